@@ -1,0 +1,133 @@
+//! Command-line interface: one binary, subcommands for each engine entry point, and the
+//! headless `--render` mode that runs the same render function as the editor's export.
+//!
+//! Errors are printed as one line naming the file and the problem; exit code 1 for failures,
+//! 2 for usage errors (clap's own). Must not contain engine logic.
+
+mod commands;
+mod progress;
+
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "retake",
+    version,
+    about = "Text-based editing of talking-head video",
+    long_about = "Text-based editing of talking-head video.\n\n\
+        The editor window arrives with the GUI issue (#9); until then retake is used from the \
+        command line: `retake info`, `retake annotate`, and `retake --render` (headless render).",
+    args_conflicts_with_subcommands = true
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    render: RenderArgs,
+}
+
+#[derive(Args, Debug)]
+struct RenderArgs {
+    /// Render headless: project + edited transcript → MP4 (the editor's export path).
+    #[arg(long, requires_all = ["project", "transcript", "out"])]
+    render: bool,
+    /// The project folder (NAME.retake) to render from.
+    #[arg(long, value_name = "PROJECT", requires = "render")]
+    project: Option<PathBuf>,
+    /// The edited transcript (plain text).
+    #[arg(long, value_name = "EDITED.txt", requires = "render")]
+    transcript: Option<PathBuf>,
+    /// Output MP4 (written atomically; never the source video).
+    #[arg(long, value_name = "OUT.mp4", requires = "render")]
+    out: Option<PathBuf>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Print the facts of a video: frames, fps, size, duration, codecs, audio.
+    Info {
+        video: PathBuf,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Create a project for a video: media facts and the transcript's words.
+    Annotate {
+        video: PathBuf,
+        /// Plain-text transcript of the speech.
+        #[arg(long, value_name = "FILE")]
+        transcript: Option<PathBuf>,
+        /// Project folder to create (must end in .retake).
+        #[arg(short = 'o', long = "out", value_name = "PROJECT")]
+        out: PathBuf,
+        /// Language of the speech.
+        #[arg(long, default_value = "en")]
+        lang: String,
+        /// Replace an existing project at the output path.
+        #[arg(long)]
+        force: bool,
+    },
+}
+
+pub fn run() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Some(Command::Info { video, json }) => commands::info(&video, json),
+        Some(Command::Annotate {
+            video,
+            transcript,
+            out,
+            lang,
+            force,
+        }) => commands::annotate(&video, transcript.as_deref(), &out, &lang, force),
+        None => match cli.render {
+            RenderArgs {
+                render: true,
+                project: Some(project),
+                transcript: Some(transcript),
+                out: Some(out),
+            } => commands::render(project, transcript, out),
+            _ => {
+                use clap::CommandFactory;
+                let _ = Cli::command().print_help();
+                return ExitCode::SUCCESS;
+            }
+        },
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("retake: error: {}", one_line(&e.to_string()));
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// A panic is a bug; report it in one line instead of a backtrace.
+pub fn install_panic_hook() {
+    if std::env::var_os("RUST_BACKTRACE").is_some() {
+        return;
+    }
+    std::panic::set_hook(Box::new(|info| {
+        let location = info
+            .location()
+            .map(|l| format!(" at {}:{}", l.file(), l.line()))
+            .unwrap_or_default();
+        let msg = info
+            .payload()
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| info.payload().downcast_ref::<String>().cloned())
+            .unwrap_or_default();
+        eprintln!(
+            "retake: internal error{location}: {} (please report this)",
+            one_line(&msg)
+        );
+    }));
+}

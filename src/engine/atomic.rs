@@ -1,0 +1,147 @@
+//! Atomic file output: write to a temporary file in the destination folder, fsync, then
+//! rename over the destination, so a crash or error never leaves a half-written file.
+//!
+//! Must not write anywhere but the destination's own folder (rename is only atomic within
+//! one file system).
+
+use std::fs::{self, File};
+use std::io::{self, Write};
+use std::path::{Path, PathBuf};
+
+/// A file being written that only appears at its destination on [`PendingFile::commit`].
+/// Dropping it without committing removes the temporary file.
+#[derive(Debug)]
+pub struct PendingFile {
+    temp: PathBuf,
+    dest: PathBuf,
+    committed: bool,
+}
+
+impl PendingFile {
+    /// Reserve a temporary path next to `dest` (a hidden `.NAME.tmp-PID-N` file) and check
+    /// that the folder is writable by creating it empty.
+    pub fn new(dest: &Path) -> io::Result<Self> {
+        let temp = temp_path_for(dest)?;
+        File::create(&temp)?;
+        Ok(Self {
+            temp,
+            dest: dest.to_path_buf(),
+            committed: false,
+        })
+    }
+
+    /// Where to write the content before committing.
+    pub fn temp_path(&self) -> &Path {
+        &self.temp
+    }
+
+    pub fn dest(&self) -> &Path {
+        &self.dest
+    }
+
+    /// fsync the temporary file, rename it over the destination and fsync the folder.
+    pub fn commit(mut self) -> io::Result<()> {
+        File::options()
+            .read(true)
+            .write(true)
+            .open(&self.temp)?
+            .sync_all()?;
+        fs::rename(&self.temp, &self.dest)?;
+        self.committed = true;
+        sync_parent(&self.dest);
+        Ok(())
+    }
+}
+
+impl Drop for PendingFile {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = fs::remove_file(&self.temp);
+        }
+    }
+}
+
+/// Write `bytes` to `dest` atomically.
+pub fn write_atomic(dest: &Path, bytes: &[u8]) -> io::Result<()> {
+    write_atomic_with(dest, bytes, |_| Ok(()))
+}
+
+/// Like [`write_atomic`], with a hook that runs after the data is written and synced but
+/// before the rename; an error from the hook aborts the write (used to test interruptions).
+pub fn write_atomic_with(
+    dest: &Path,
+    bytes: &[u8],
+    before_rename: impl FnOnce(&Path) -> io::Result<()>,
+) -> io::Result<()> {
+    let pending = PendingFile::new(dest)?;
+    {
+        let mut f = File::create(pending.temp_path())?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    before_rename(pending.temp_path())?;
+    pending.commit()
+}
+
+fn temp_path_for(dest: &Path) -> io::Result<PathBuf> {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let name = dest.file_name().ok_or_else(|| {
+        io::Error::new(io::ErrorKind::InvalidInput, "destination has no file name")
+    })?;
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let temp_name = format!(".{}.tmp-{}-{n}", name.to_string_lossy(), std::process::id());
+    Ok(dest.with_file_name(temp_name))
+}
+
+fn sync_parent(path: &Path) {
+    if let Some(parent) = path.parent() {
+        let parent = if parent.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            parent
+        };
+        if let Ok(dir) = File::open(parent) {
+            let _ = dir.sync_all();
+        }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn write_replaces_content_and_leaves_no_temp() {
+        let dir = tempfile::tempdir().unwrap();
+        let dest = dir.path().join("a.json");
+        write_atomic(&dest, b"one").unwrap();
+        write_atomic(&dest, b"two").unwrap();
+        assert_eq!(fs::read(&dest).unwrap(), b"two");
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn failure_before_rename_keeps_previous_content() {
+        let dir = tempfile::tempdir().unwrap();
+        let dest = dir.path().join("a.json");
+        write_atomic(&dest, b"old").unwrap();
+        let err = write_atomic_with(&dest, b"new", |_| Err(io::Error::other("simulated crash")));
+        assert!(err.is_err());
+        assert_eq!(fs::read(&dest).unwrap(), b"old");
+        assert_eq!(
+            fs::read_dir(dir.path()).unwrap().count(),
+            1,
+            "temp file removed"
+        );
+    }
+
+    #[test]
+    fn unwritable_folder_is_an_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("plain-file");
+        fs::write(&file, b"x").unwrap();
+        assert!(write_atomic(&file.join("child.json"), b"x").is_err());
+    }
+}

@@ -1,0 +1,179 @@
+//! Background jobs: long work (annotate, render, later search and training) runs off the
+//! caller's thread behind a handle with progress, cancellation and a result.
+//!
+//! The work itself receives a [`JobContext`]: it checks [`JobContext::check_cancelled`] and
+//! reports progress. The same functions run synchronously for the CLI ([`JobContext::new`])
+//! and in a thread for the GUI ([`spawn`]). Must not know about any UI toolkit: the caller
+//! passes a plain callback to be told about progress.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+
+/// Progress of a job: a fraction in `[0, 1]` and the stage it is in.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Progress {
+    pub fraction: f32,
+    pub stage: String,
+}
+
+/// The error a job returns when it noticed a cancellation request.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("cancelled")]
+pub struct Cancelled;
+
+/// Shared cancellation flag.
+#[derive(Debug, Clone, Default)]
+pub struct CancelToken(Arc<AtomicBool>);
+
+impl CancelToken {
+    pub fn cancel(&self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+    pub fn is_cancelled(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+}
+
+type ProgressSink = Arc<dyn Fn(&Progress) + Send + Sync>;
+
+/// What a running job sees: its cancellation token and where to report progress.
+#[derive(Clone)]
+pub struct JobContext {
+    cancel: CancelToken,
+    sink: ProgressSink,
+}
+
+impl JobContext {
+    /// A context that reports progress to `sink` and is cancelled through `cancel`.
+    pub fn new(cancel: CancelToken, sink: impl Fn(&Progress) + Send + Sync + 'static) -> Self {
+        Self {
+            cancel,
+            sink: Arc::new(sink),
+        }
+    }
+
+    /// A context that reports nowhere and is never cancelled (tests, small tools).
+    pub fn silent() -> Self {
+        Self::new(CancelToken::default(), |_| {})
+    }
+
+    pub fn report(&self, fraction: f32, stage: &str) {
+        (self.sink)(&Progress {
+            fraction: fraction.clamp(0.0, 1.0),
+            stage: stage.to_owned(),
+        });
+    }
+
+    pub fn check_cancelled(&self) -> Result<(), Cancelled> {
+        if self.cancel.is_cancelled() {
+            Err(Cancelled)
+        } else {
+            Ok(())
+        }
+    }
+
+    pub fn cancel_token(&self) -> &CancelToken {
+        &self.cancel
+    }
+}
+
+/// Handle to a job running in its own thread. Dropping the handle cancels the job.
+pub struct JobHandle<T> {
+    cancel: CancelToken,
+    progress: Arc<Mutex<Progress>>,
+    thread: Option<JoinHandle<T>>,
+}
+
+/// Run `work` in a new thread. `on_progress` is called (from the job's thread) after every
+/// progress report, e.g. to ask the UI for a repaint.
+pub fn spawn<T: Send + 'static>(
+    work: impl FnOnce(&JobContext) -> T + Send + 'static,
+    on_progress: impl Fn() + Send + Sync + 'static,
+) -> JobHandle<T> {
+    let cancel = CancelToken::default();
+    let progress = Arc::new(Mutex::new(Progress {
+        fraction: 0.0,
+        stage: "starting".into(),
+    }));
+    let shared = Arc::clone(&progress);
+    let ctx = JobContext::new(cancel.clone(), move |p| {
+        if let Ok(mut slot) = shared.lock() {
+            *slot = p.clone();
+        }
+        on_progress();
+    });
+    let thread = std::thread::spawn(move || work(&ctx));
+    JobHandle {
+        cancel,
+        progress,
+        thread: Some(thread),
+    }
+}
+
+impl<T> JobHandle<T> {
+    pub fn progress(&self) -> Progress {
+        match self.progress.lock() {
+            Ok(p) => p.clone(),
+            Err(poisoned) => poisoned.into_inner().clone(),
+        }
+    }
+
+    pub fn cancel(&self) {
+        self.cancel.cancel();
+    }
+
+    pub fn is_finished(&self) -> bool {
+        self.thread.as_ref().is_none_or(|t| t.is_finished())
+    }
+
+    /// Wait for the job and take its result; `None` if the job's thread panicked.
+    pub fn join(mut self) -> Option<T> {
+        self.thread.take().and_then(|t| t.join().ok())
+    }
+}
+
+impl<T> Drop for JobHandle<T> {
+    fn drop(&mut self) {
+        self.cancel.cancel();
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cancelled_job_stops_and_reports() {
+        let handle = spawn(
+            |ctx| {
+                for i in 0..10_000 {
+                    ctx.report(i as f32 / 10_000.0, "counting");
+                    if ctx.check_cancelled().is_err() {
+                        return Err(Cancelled);
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(1));
+                }
+                Ok(())
+            },
+            || {},
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        assert_eq!(handle.progress().stage, "counting");
+        handle.cancel();
+        assert_eq!(handle.join().unwrap(), Err(Cancelled));
+    }
+
+    #[test]
+    fn finished_job_returns_its_result() {
+        let handle = spawn(
+            |ctx| {
+                ctx.report(1.0, "done");
+                42
+            },
+            || {},
+        );
+        assert_eq!(handle.join(), Some(42));
+    }
+}

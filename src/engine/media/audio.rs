@@ -1,0 +1,241 @@
+//! `AudioReader`: the audio track decoded and resampled to a chosen rate and channel count,
+//! as interleaved `f32`, chunk by chunk (16 kHz mono for analysis, the source layout for
+//! export).
+
+use ff::util::channel_layout::ChannelLayout;
+use ffmpeg_next as ff;
+use std::path::{Path, PathBuf};
+
+use super::error::open_input;
+use super::MediaError;
+
+/// Interleaved `f32` samples in `[-1, 1]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AudioSamples {
+    pub sample_rate: u32,
+    pub channels: u16,
+    pub data: Vec<f32>,
+}
+
+impl AudioSamples {
+    /// Number of sample frames (samples per channel).
+    pub fn frames(&self) -> usize {
+        self.data.len() / self.channels.max(1) as usize
+    }
+
+    pub fn duration_s(&self) -> f64 {
+        self.frames() as f64 / self.sample_rate.max(1) as f64
+    }
+}
+
+pub struct AudioReader {
+    path: PathBuf,
+    input: ff::format::context::Input,
+    decoder: ff::decoder::Audio,
+    resampler: Option<ff::software::resampling::Context>,
+    stream_index: usize,
+    out_rate: u32,
+    out_channels: u16,
+    source_rate: u32,
+    source_channels: u16,
+    eof_sent: bool,
+    flushed: bool,
+}
+
+impl AudioReader {
+    /// Open the best audio stream of `path`, converting to `rate` Hz and `channels` channels
+    /// (`None` keeps the source's). `Ok(None)` when the file has no audio.
+    pub fn open(
+        path: &Path,
+        rate: Option<u32>,
+        channels: Option<u16>,
+    ) -> Result<Option<Self>, MediaError> {
+        let input = open_input(path)?;
+        let Some(stream) = input.streams().best(ff::media::Type::Audio) else {
+            return Ok(None);
+        };
+        let stream_index = stream.index();
+        let decoder = ff::codec::context::Context::from_parameters(stream.parameters())
+            .and_then(|c| c.decoder().audio())
+            .map_err(|e| MediaError::decode(path, "the audio stream", e))?;
+        let (source_rate, source_channels) = (decoder.rate(), decoder.channels());
+        if source_rate == 0 || source_channels == 0 {
+            return Err(MediaError::damaged(
+                path,
+                "the audio stream has no sample rate",
+            ));
+        }
+        Ok(Some(Self {
+            path: path.to_path_buf(),
+            input,
+            decoder,
+            resampler: None,
+            stream_index,
+            out_rate: rate.unwrap_or(source_rate),
+            out_channels: channels.unwrap_or(source_channels),
+            source_rate,
+            source_channels,
+            eof_sent: false,
+            flushed: false,
+        }))
+    }
+
+    pub fn source_rate(&self) -> u32 {
+        self.source_rate
+    }
+
+    pub fn source_channels(&self) -> u16 {
+        self.source_channels
+    }
+
+    pub fn out_rate(&self) -> u32 {
+        self.out_rate
+    }
+
+    pub fn out_channels(&self) -> u16 {
+        self.out_channels
+    }
+
+    /// The next chunk of converted samples, or `None` at the end of the track.
+    pub fn next_chunk(&mut self) -> Result<Option<AudioSamples>, MediaError> {
+        loop {
+            let mut frame = ff::frame::Audio::empty();
+            match self.decoder.receive_frame(&mut frame) {
+                Ok(()) => {
+                    let data = self.convert(&frame)?;
+                    if !data.is_empty() {
+                        return Ok(Some(self.samples(data)));
+                    }
+                }
+                Err(ff::Error::Eof) => {
+                    if self.flushed {
+                        return Ok(None);
+                    }
+                    self.flushed = true;
+                    let data = self.flush_resampler()?;
+                    if !data.is_empty() {
+                        return Ok(Some(self.samples(data)));
+                    }
+                    return Ok(None);
+                }
+                Err(ff::Error::Other { errno }) if errno == ff::ffi::EAGAIN => self.feed()?,
+                Err(e) => return Err(MediaError::decode(&self.path, "audio", e)),
+            }
+        }
+    }
+
+    /// Decode the whole track (for analysis; 16 kHz mono is 64 kB per second).
+    pub fn read_all(mut self) -> Result<AudioSamples, MediaError> {
+        let mut data = Vec::new();
+        while let Some(chunk) = self.next_chunk()? {
+            data.extend_from_slice(&chunk.data);
+        }
+        Ok(self.samples(data))
+    }
+
+    fn samples(&self, data: Vec<f32>) -> AudioSamples {
+        AudioSamples {
+            sample_rate: self.out_rate,
+            channels: self.out_channels,
+            data,
+        }
+    }
+
+    fn feed(&mut self) -> Result<(), MediaError> {
+        let mut packet = ff::Packet::empty();
+        loop {
+            match packet.read(&mut self.input) {
+                Ok(()) if packet.stream() == self.stream_index => {
+                    return match self.decoder.send_packet(&packet) {
+                        Ok(()) | Err(ff::Error::InvalidData) => Ok(()),
+                        Err(e) => Err(MediaError::decode(&self.path, "an audio packet", e)),
+                    };
+                }
+                Ok(()) => continue,
+                Err(ff::Error::Eof) => {
+                    if !self.eof_sent {
+                        self.eof_sent = true;
+                        self.decoder
+                            .send_eof()
+                            .map_err(|e| MediaError::decode(&self.path, "the end of audio", e))?;
+                    }
+                    return Ok(());
+                }
+                Err(e) => {
+                    return Err(MediaError::damaged(
+                        &self.path,
+                        format!("reading an audio packet: {e}"),
+                    ))
+                }
+            }
+        }
+    }
+
+    fn out_format() -> ff::format::Sample {
+        ff::format::Sample::F32(ff::format::sample::Type::Packed)
+    }
+
+    fn convert(&mut self, frame: &ff::frame::Audio) -> Result<Vec<f32>, MediaError> {
+        let mut frame = frame.clone();
+        if frame.channel_layout().is_empty() {
+            frame.set_channel_layout(ChannelLayout::default(i32::from(frame.channels())));
+        }
+        if self.resampler.is_none() {
+            let r = ff::software::resampling::Context::get(
+                frame.format(),
+                frame.channel_layout(),
+                frame.rate(),
+                Self::out_format(),
+                ChannelLayout::default(i32::from(self.out_channels)),
+                self.out_rate,
+            )
+            .map_err(|e| MediaError::decode(&self.path, "audio (resampler)", e))?;
+            self.resampler = Some(r);
+        }
+        let capacity =
+            frame.samples() * self.out_rate as usize / frame.rate().max(1) as usize + 256;
+        let mut out = self.out_frame(capacity);
+        if let Some(r) = self.resampler.as_mut() {
+            r.run(&frame, &mut out)
+                .map_err(|e| MediaError::decode(&self.path, "audio (resampling)", e))?;
+        }
+        Ok(self.interleaved(&out))
+    }
+
+    fn flush_resampler(&mut self) -> Result<Vec<f32>, MediaError> {
+        let mut data = Vec::new();
+        while self.resampler.is_some() {
+            let mut out = self.out_frame(4096);
+            let Some(r) = self.resampler.as_mut() else {
+                break;
+            };
+            r.flush(&mut out)
+                .map_err(|e| MediaError::decode(&self.path, "audio (resampler flush)", e))?;
+            if out.samples() == 0 {
+                break;
+            }
+            data.extend(self.interleaved(&out));
+        }
+        Ok(data)
+    }
+
+    fn out_frame(&self, capacity: usize) -> ff::frame::Audio {
+        let mut out = ff::frame::Audio::new(
+            Self::out_format(),
+            capacity,
+            ChannelLayout::default(i32::from(self.out_channels)),
+        );
+        out.set_rate(self.out_rate);
+        out
+    }
+
+    fn interleaved(&self, out: &ff::frame::Audio) -> Vec<f32> {
+        let n = out.samples() * self.out_channels as usize;
+        let bytes = out.data(0);
+        bytes
+            .chunks_exact(4)
+            .take(n)
+            .map(|b| f32::from_ne_bytes([b[0], b[1], b[2], b[3]]))
+            .collect()
+    }
+}

@@ -1,0 +1,115 @@
+//! The frame table: presentation timestamps of every video frame and the keyframes among
+//! them, built by demuxing (no decoding). It turns "frame i" into a timestamp and a seek
+//! target, which is what makes random access frame-accurate.
+
+use ffmpeg_next as ff;
+use std::path::Path;
+
+use super::MediaError;
+
+/// Timestamps (in the stream's time base) of every frame in presentation order.
+#[derive(Debug, Clone)]
+pub struct FrameTable {
+    pts: Vec<i64>,
+    keyframes: Vec<i64>,
+}
+
+impl FrameTable {
+    /// Demux every packet of `stream_index` in `input` and collect its timestamps. A read
+    /// error other than the end of the file, or fewer frames than the header declares, is a
+    /// damaged file.
+    pub(crate) fn build(
+        input: &mut ff::format::context::Input,
+        stream_index: usize,
+        declared_frames: i64,
+        path: &Path,
+    ) -> Result<Self, MediaError> {
+        let mut pts = Vec::new();
+        let mut keyframes = Vec::new();
+        let mut packet = ff::Packet::empty();
+        loop {
+            match packet.read(input) {
+                Ok(()) => {}
+                Err(ff::Error::Eof) => break,
+                Err(e) => {
+                    return Err(MediaError::damaged(
+                        path,
+                        format!("reading packet after {} frames: {e}", pts.len()),
+                    ))
+                }
+            }
+            if packet.stream() != stream_index {
+                continue;
+            }
+            let Some(ts) = packet.pts().or(packet.dts()) else {
+                return Err(MediaError::damaged(
+                    path,
+                    format!("video packet {} has no timestamp", pts.len()),
+                ));
+            };
+            pts.push(ts);
+            if packet.is_key() {
+                keyframes.push(ts);
+            }
+        }
+        if pts.is_empty() {
+            return Err(MediaError::damaged(path, "the video stream has no frames"));
+        }
+        if declared_frames > 0 && (pts.len() as i64) < declared_frames {
+            return Err(MediaError::damaged(
+                path,
+                format!(
+                    "the header declares {declared_frames} video frames but only {} are present",
+                    pts.len()
+                ),
+            ));
+        }
+        pts.sort_unstable();
+        pts.dedup();
+        keyframes.sort_unstable();
+        if keyframes.first().is_none_or(|&k| k > pts[0]) {
+            // Streams that do not flag keyframes: the first frame is always decodable.
+            keyframes.insert(0, pts[0]);
+        }
+        Ok(Self { pts, keyframes })
+    }
+
+    pub fn len(&self) -> usize {
+        self.pts.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.pts.is_empty()
+    }
+
+    /// Presentation timestamp of frame `i`.
+    pub fn pts(&self, i: usize) -> Option<i64> {
+        self.pts.get(i).copied()
+    }
+
+    /// Index of the frame with exactly this timestamp.
+    pub fn index_of(&self, pts: i64) -> Option<usize> {
+        self.pts.binary_search(&pts).ok()
+    }
+
+    /// Index of the frame shown at timestamp `pts` (the last frame starting at or before it).
+    pub fn index_at_or_before(&self, pts: i64) -> usize {
+        match self.pts.binary_search(&pts) {
+            Ok(i) => i,
+            Err(0) => 0,
+            Err(i) => i - 1,
+        }
+    }
+
+    /// The keyframe to seek to so that decoding reaches frame `i`; `back` steps further
+    /// back (for streams whose frames reference across a keyframe).
+    pub fn seek_target(&self, i: usize, back: usize) -> i64 {
+        let target = self.pts.get(i).copied().unwrap_or(i64::MAX);
+        let k = match self.keyframes.binary_search(&target) {
+            Ok(k) => k,
+            Err(0) => 0,
+            Err(k) => k - 1,
+        };
+        self.keyframes[k.saturating_sub(back)]
+    }
+}

@@ -1,0 +1,40 @@
+//! Media I/O on FFmpeg (ffmpeg-next): probing, frame-accurate random access to video frames,
+//! audio decoding and resampling, and H.264 + AAC encoding into MP4.
+//!
+//! Everything streams: memory does not grow with the length of a video (the frame table is
+//! one `i64` per frame). Decoders and encoders follow the codecs' send/receive shape. Must not
+//! know about projects, transcripts or the GUI, and must never write to a source file.
+
+mod audio;
+mod encode;
+mod error;
+mod index;
+mod probe;
+mod video;
+
+pub use audio::{AudioReader, AudioSamples};
+pub use encode::{AudioSettings, Mp4Writer, VideoSettings};
+pub use error::MediaError;
+pub use index::FrameTable;
+pub use probe::{probe, AudioInfo, MediaInfo};
+pub use video::VideoReader;
+
+/// Re-exported so callers can name frames without depending on ffmpeg-next themselves.
+pub use ffmpeg_next::frame::Video as VideoFrame;
+
+use std::sync::Once;
+
+/// Initialise FFmpeg once per process and silence its own logging (errors reach the user
+/// through [`MediaError`]; set `RETAKE_FFMPEG_LOG=1` to see FFmpeg's messages).
+pub fn init() {
+    static INIT: Once = Once::new();
+    INIT.call_once(|| {
+        let _ = ffmpeg_next::init();
+        let level = if std::env::var_os("RETAKE_FFMPEG_LOG").is_some() {
+            ffmpeg_next::util::log::Level::Info
+        } else {
+            ffmpeg_next::util::log::Level::Quiet
+        };
+        ffmpeg_next::util::log::set_level(level);
+    });
+}

@@ -1,0 +1,128 @@
+//! `probe`: the facts of a media file that the editor and `retake info` report — exact frame
+//! count, frame rate, size, codecs, audio layout.
+
+use ffmpeg_next as ff;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+use super::error::open_input;
+use super::{FrameTable, MediaError};
+use crate::timeline::Rational;
+
+/// What a video file holds. Serialized as `retake info --json` and into `project.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MediaInfo {
+    /// Number of video frames (counted by demuxing every packet, not read from the header).
+    pub frames: u32,
+    /// Frames per second (the stream's average frame rate).
+    pub fps: f64,
+    /// The same rate as an exact fraction.
+    pub fps_rational: Rational,
+    pub width: u32,
+    pub height: u32,
+    /// Length of the file (the container's duration) in seconds.
+    pub duration_s: f64,
+    /// Length of the video stream: `frames / fps`.
+    pub video_duration_s: f64,
+    pub video_codec: String,
+    pub pixel_format: String,
+    pub container: String,
+    pub audio: Option<AudioInfo>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AudioInfo {
+    pub codec: String,
+    pub sample_rate: u32,
+    pub channels: u16,
+    pub duration_s: f64,
+}
+
+/// Read the facts of the video at `path`. Fails with a [`MediaError`] naming the file when it
+/// is missing, empty, not media, has no video, or is damaged.
+pub fn probe(path: &Path) -> Result<MediaInfo, MediaError> {
+    let (info, _) = probe_with_table(path)?;
+    Ok(info)
+}
+
+pub(crate) fn probe_with_table(path: &Path) -> Result<(MediaInfo, FrameTable), MediaError> {
+    let mut input = open_input(path)?;
+    let container = input.format().name().to_owned();
+    let container_duration = input.duration();
+    let video = input
+        .streams()
+        .best(ff::media::Type::Video)
+        .ok_or_else(|| MediaError::NoVideo {
+            path: path.to_path_buf(),
+        })?;
+    let video_index = video.index();
+    let declared_frames = video.frames();
+    let fps = stream_fps(&video).ok_or_else(|| {
+        MediaError::damaged(path, "the video stream declares no usable frame rate")
+    })?;
+    let vparams = video.parameters();
+    let video_codec = vparams.id().name().to_owned();
+    let vdec = ff::codec::context::Context::from_parameters(vparams)
+        .and_then(|c| c.decoder().video())
+        .map_err(|e| MediaError::decode(path, format!("the {video_codec} video stream"), e))?;
+    let (width, height) = (vdec.width(), vdec.height());
+    if width == 0 || height == 0 {
+        return Err(MediaError::damaged(
+            path,
+            "the video stream has no frame size",
+        ));
+    }
+    let pixel_format = format!("{:?}", vdec.format()).to_lowercase();
+
+    let audio = match input.streams().best(ff::media::Type::Audio) {
+        None => None,
+        Some(a) => {
+            let params = a.parameters();
+            let codec = params.id().name().to_owned();
+            let adec = ff::codec::context::Context::from_parameters(params)
+                .and_then(|c| c.decoder().audio())
+                .map_err(|e| MediaError::decode(path, format!("the {codec} audio stream"), e))?;
+            let tb = a.time_base();
+            let duration_s = if a.duration() > 0 {
+                a.duration() as f64 * f64::from(tb)
+            } else {
+                container_duration as f64 / f64::from(ff::ffi::AV_TIME_BASE)
+            };
+            Some(AudioInfo {
+                codec,
+                sample_rate: adec.rate(),
+                channels: adec.channels(),
+                duration_s,
+            })
+        }
+    };
+
+    let table = FrameTable::build(&mut input, video_index, declared_frames, path)?;
+    let frames = u32::try_from(table.len())
+        .map_err(|_| MediaError::damaged(path, "more than 2^32 video frames"))?;
+    let duration_s = if container_duration > 0 {
+        container_duration as f64 / f64::from(ff::ffi::AV_TIME_BASE)
+    } else {
+        frames as f64 / fps.as_f64()
+    };
+    let info = MediaInfo {
+        frames,
+        fps: fps.as_f64(),
+        fps_rational: fps,
+        width,
+        height,
+        duration_s,
+        video_duration_s: frames as f64 * fps.den as f64 / fps.num as f64,
+        video_codec,
+        pixel_format,
+        container,
+        audio,
+    };
+    Ok((info, table))
+}
+
+fn stream_fps(stream: &ff::format::stream::Stream) -> Option<Rational> {
+    [stream.avg_frame_rate(), stream.rate()]
+        .into_iter()
+        .find_map(|r| Rational::new(r.numerator().into(), r.denominator().into()))
+}

@@ -1,0 +1,13 @@
+//! Everything that computes or touches the outside world: media I/O, the project store,
+//! background jobs and the headless render path shared by the GUI and `retake --render`.
+//!
+//! Must not depend on the GUI (egui/eframe): the app reaches the engine only through this
+//! module's public API, and the engine reports progress through callbacks, never widgets.
+
+pub mod annotate;
+pub mod atomic;
+pub mod job;
+pub mod media;
+pub mod phonetics;
+pub mod project;
+pub mod render;

@@ -1,0 +1,229 @@
+//! Reading and writing a project folder.
+
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
+use std::io;
+use std::path::{Path, PathBuf};
+
+use super::{sha256_file, ProjectError, SourceRef};
+use crate::engine::atomic;
+use crate::engine::media::MediaInfo;
+use crate::timeline::Word;
+
+/// The project format this build writes; it reads this and every older version.
+pub const FORMAT_VERSION: u32 = 1;
+
+const PROJECT_FILE: &str = "project.json";
+const TRANSCRIPT_FILE: &str = "transcript.json";
+
+/// `project.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProjectMeta {
+    pub format_version: u32,
+    /// Version of retake that wrote the project.
+    pub written_by: String,
+    pub source: SourceRef,
+    pub media: MediaInfo,
+    /// BCP-47-like language code of the speech (e.g. "en", "de").
+    pub language: String,
+}
+
+/// Where the transcript's words came from.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum TranscriptOrigin {
+    /// Given by the user (`--transcript FILE`).
+    User { file: PathBuf },
+    /// No transcript was given; the word list is empty until one is provided.
+    None,
+}
+
+/// `transcript.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TranscriptDoc {
+    pub format_version: u32,
+    pub origin: TranscriptOrigin,
+    /// The transcript as the user wrote it.
+    pub text: String,
+    pub words: Vec<Word>,
+}
+
+/// An open project: its folder and its documents.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Project {
+    dir: PathBuf,
+    pub meta: ProjectMeta,
+    pub transcript: TranscriptDoc,
+}
+
+impl Project {
+    /// Create a new project folder `dir` (must end in `.retake`) for `source`. With `replace`,
+    /// an existing project at `dir` is overwritten file by file (atomically).
+    pub fn create(
+        dir: &Path,
+        source: &Path,
+        media: MediaInfo,
+        transcript: TranscriptDoc,
+        language: &str,
+        replace: bool,
+    ) -> Result<Self, ProjectError> {
+        if dir.extension().and_then(|e| e.to_str()) != Some("retake") {
+            return Err(ProjectError::BadName {
+                dir: dir.to_path_buf(),
+            });
+        }
+        let source_abs = std::fs::canonicalize(source).map_err(|e| ProjectError::io(source, e))?;
+        let existed = dir.exists();
+        if existed {
+            let is_project = dir.join(PROJECT_FILE).is_file();
+            let is_empty = std::fs::read_dir(dir).is_ok_and(|mut d| d.next().is_none());
+            if !(is_empty || replace && is_project) {
+                return Err(ProjectError::Exists {
+                    dir: dir.to_path_buf(),
+                });
+            }
+        }
+        if let Ok(dir_abs) = std::fs::canonicalize(dir.parent().unwrap_or(Path::new("."))) {
+            if dir_abs.join(dir.file_name().unwrap_or_default()) == source_abs {
+                return Err(ProjectError::OverlapsSource {
+                    dir: dir.to_path_buf(),
+                });
+            }
+        }
+        let sha256 = sha256_file(&source_abs).map_err(|e| ProjectError::io(&source_abs, e))?;
+        let size_bytes = std::fs::metadata(&source_abs)
+            .map_err(|e| ProjectError::io(&source_abs, e))?
+            .len();
+        std::fs::create_dir_all(dir).map_err(|e| ProjectError::io(dir, e))?;
+        let project = Self {
+            dir: dir.to_path_buf(),
+            meta: ProjectMeta {
+                format_version: FORMAT_VERSION,
+                written_by: format!("retake {}", env!("CARGO_PKG_VERSION")),
+                source: SourceRef {
+                    path: source_abs,
+                    sha256,
+                    size_bytes,
+                },
+                media,
+                language: language.to_owned(),
+            },
+            transcript,
+        };
+        if let Err(e) = project.save() {
+            if !existed {
+                let _ = std::fs::remove_dir_all(dir);
+            }
+            return Err(e);
+        }
+        Ok(project)
+    }
+
+    /// Open the project at `dir`, checking its format and that the source video is unchanged.
+    pub fn open(dir: &Path) -> Result<Self, ProjectError> {
+        let meta_path = dir.join(PROJECT_FILE);
+        if !meta_path.is_file() {
+            return Err(ProjectError::NotAProject {
+                dir: dir.to_path_buf(),
+            });
+        }
+        let meta: ProjectMeta = read_versioned(&meta_path)?;
+        let transcript: TranscriptDoc = read_versioned(&dir.join(TRANSCRIPT_FILE))?;
+        let project = Self {
+            dir: dir.to_path_buf(),
+            meta,
+            transcript,
+        };
+        project.verify_source()?;
+        Ok(project)
+    }
+
+    /// Write every document of the project atomically.
+    pub fn save(&self) -> Result<(), ProjectError> {
+        self.save_with(|_| Ok(()))
+    }
+
+    /// [`Project::save`] with a hook run before each file's rename (tests simulate crashes).
+    pub fn save_with(
+        &self,
+        mut before_rename: impl FnMut(&Path) -> io::Result<()>,
+    ) -> Result<(), ProjectError> {
+        write_json(
+            &self.dir.join(TRANSCRIPT_FILE),
+            &self.transcript,
+            &mut before_rename,
+        )?;
+        // project.json last: a folder with it is a complete project.
+        write_json(&self.dir.join(PROJECT_FILE), &self.meta, &mut before_rename)
+    }
+
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    pub fn source_path(&self) -> &Path {
+        &self.meta.source.path
+    }
+
+    fn verify_source(&self) -> Result<(), ProjectError> {
+        let src = &self.meta.source;
+        if !src.path.is_file() {
+            return Err(ProjectError::SourceMissing {
+                dir: self.dir.clone(),
+                source_path: src.path.clone(),
+            });
+        }
+        let size = std::fs::metadata(&src.path)
+            .map_err(|e| ProjectError::io(&src.path, e))?
+            .len();
+        let found = if size == src.size_bytes {
+            sha256_file(&src.path).map_err(|e| ProjectError::io(&src.path, e))?
+        } else {
+            format!("a file of {size} bytes instead of {}", src.size_bytes)
+        };
+        if found != src.sha256 {
+            return Err(ProjectError::SourceChanged {
+                dir: self.dir.clone(),
+                source_path: src.path.clone(),
+                expected: src.sha256.clone(),
+                found,
+            });
+        }
+        Ok(())
+    }
+}
+
+fn write_json<T: Serialize>(
+    path: &Path,
+    value: &T,
+    before_rename: &mut impl FnMut(&Path) -> io::Result<()>,
+) -> Result<(), ProjectError> {
+    let mut bytes = serde_json::to_vec_pretty(value).map_err(|e| ProjectError::Corrupt {
+        file: path.to_path_buf(),
+        detail: e.to_string(),
+    })?;
+    bytes.push(b'\n');
+    atomic::write_atomic_with(path, &bytes, |tmp| before_rename(tmp))
+        .map_err(|e| ProjectError::io(path, e))
+}
+
+#[derive(Deserialize)]
+struct VersionProbe {
+    format_version: u32,
+}
+
+fn read_versioned<T: DeserializeOwned>(path: &Path) -> Result<T, ProjectError> {
+    let bytes = std::fs::read(path).map_err(|e| ProjectError::io(path, e))?;
+    let corrupt = |e: serde_json::Error| ProjectError::Corrupt {
+        file: path.to_path_buf(),
+        detail: e.to_string(),
+    };
+    let probe: VersionProbe = serde_json::from_slice(&bytes).map_err(corrupt)?;
+    if probe.format_version > FORMAT_VERSION {
+        return Err(ProjectError::NewerFormat {
+            file: path.to_path_buf(),
+            found: probe.format_version,
+            supported: FORMAT_VERSION,
+        });
+    }
+    serde_json::from_slice(&bytes).map_err(corrupt)
+}

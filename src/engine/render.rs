@@ -1,0 +1,194 @@
+//! The render path shared by `retake --render` and the editor's export: from a project and
+//! an edited transcript to an MP4.
+//!
+//! Today only the unedited transcript renders (a faithful re-encode of the source, with no
+//! synthesized frames and therefore no watermark needed). Any edit fails with a clear
+//! message until the synthesis stages land; this module must never pretend to apply an edit.
+
+use std::path::{Path, PathBuf};
+
+use crate::engine::job::{Cancelled, JobContext};
+use crate::engine::media::{
+    AudioReader, AudioSettings, MediaError, Mp4Writer, VideoReader, VideoSettings,
+};
+use crate::engine::project::{Project, ProjectError};
+use crate::timeline::Word;
+use crate::transcript;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error(transparent)]
+    Project(#[from] ProjectError),
+    #[error(transparent)]
+    Media(#[from] MediaError),
+    #[error("{}: {detail}", path.display())]
+    Transcript { path: PathBuf, detail: String },
+    #[error(
+        "{}: the transcript differs from the project's at word {word} ({found} instead of {expected}); editing arrives in issue #7 (synthesis plan) and #8 (GPU render) — this build only re-renders the unedited transcript",
+        path.display()
+    )]
+    EditingNotAvailable {
+        path: PathBuf,
+        word: usize,
+        expected: String,
+        found: String,
+    },
+    #[error("{}: refusing to overwrite the source video", path.display())]
+    WouldOverwriteSource { path: PathBuf },
+    #[error("render cancelled")]
+    Cancelled(#[from] Cancelled),
+}
+
+/// What to render.
+#[derive(Debug, Clone)]
+pub struct RenderRequest {
+    pub project: PathBuf,
+    pub transcript: PathBuf,
+    pub out: PathBuf,
+}
+
+/// What was written.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RenderSummary {
+    pub out: PathBuf,
+    pub frames: u32,
+    pub audio_samples: usize,
+}
+
+/// Quality of re-encoded (copied) footage: visually lossless H.264.
+const COPY_CRF: u8 = 16;
+
+pub fn render(req: &RenderRequest, ctx: &JobContext) -> Result<RenderSummary, RenderError> {
+    ctx.report(0.0, "opening project");
+    let project = Project::open(&req.project)?;
+    let text = read_transcript_text(&req.transcript)?;
+    let edited = transcript::words_from_text(&text);
+    if let Some((word, expected, found)) = first_difference(&project.transcript.words, &edited) {
+        return Err(RenderError::EditingNotAvailable {
+            path: req.transcript.clone(),
+            word,
+            expected,
+            found,
+        });
+    }
+    refuse_source_overwrite(project.source_path(), &req.out)?;
+    reencode(project.source_path(), &req.out, ctx)
+}
+
+/// Read a plain-text transcript file, with errors that name it.
+pub fn read_transcript_text(path: &Path) -> Result<String, RenderError> {
+    let bytes = std::fs::read(path).map_err(|e| RenderError::Transcript {
+        path: path.to_path_buf(),
+        detail: match e.kind() {
+            std::io::ErrorKind::NotFound => "file not found".into(),
+            _ => e.to_string(),
+        },
+    })?;
+    String::from_utf8(bytes).map_err(|e| RenderError::Transcript {
+        path: path.to_path_buf(),
+        detail: format!(
+            "expected UTF-8 text, found invalid bytes at offset {}",
+            e.utf8_error().valid_up_to()
+        ),
+    })
+}
+
+/// Index (1-based) and text of the first word where two transcripts differ for matching.
+fn first_difference(original: &[Word], edited: &[Word]) -> Option<(usize, String, String)> {
+    let describe = |w: Option<&Word>| w.map_or("the end".to_owned(), |w| format!("\"{}\"", w.text));
+    let n = original.len().max(edited.len());
+    (0..n).find_map(|i| {
+        let (a, b) = (original.get(i), edited.get(i));
+        let same = match (a, b) {
+            (Some(a), Some(b)) => transcript::match_key(&a.text) == transcript::match_key(&b.text),
+            _ => false,
+        };
+        (!same).then(|| (i + 1, describe(a), describe(b)))
+    })
+}
+
+fn refuse_source_overwrite(source: &Path, out: &Path) -> Result<(), RenderError> {
+    let out_abs = out
+        .parent()
+        .map(|p| {
+            if p.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                p
+            }
+        })
+        .and_then(|p| std::fs::canonicalize(p).ok())
+        .map(|p| p.join(out.file_name().unwrap_or_default()));
+    let out_abs = std::fs::canonicalize(out).ok().or(out_abs);
+    if out_abs.as_deref() == Some(source) {
+        return Err(RenderError::WouldOverwriteSource {
+            path: out.to_path_buf(),
+        });
+    }
+    Ok(())
+}
+
+/// Re-encode `source` to `out` frame for frame, with its audio at the source rate.
+pub fn reencode(source: &Path, out: &Path, ctx: &JobContext) -> Result<RenderSummary, RenderError> {
+    let mut video = VideoReader::open(source)?;
+    let info = video.info().clone();
+    let mut audio = AudioReader::open(source, None, None)?;
+    let audio_settings = audio.as_ref().map(|a| AudioSettings {
+        sample_rate: a.out_rate(),
+        channels: a.out_channels(),
+        bit_rate: 96_000 * a.out_channels() as usize,
+    });
+    let mut writer = Mp4Writer::create(
+        out,
+        VideoSettings {
+            width: info.width & !1,
+            height: info.height & !1,
+            fps: info.fps_rational,
+            crf: COPY_CRF,
+            preset: "medium".into(),
+        },
+        audio_settings,
+        vec![(
+            "comment".into(),
+            "retake: re-encoded source, no synthesized frames".into(),
+        )],
+    )?;
+    let total = info.frames.max(1);
+    let mut frames = 0u32;
+    let mut audio_samples = 0usize;
+    let mut audio_done = audio.is_none();
+    while let Some((_, frame)) = video.next_frame()? {
+        ctx.check_cancelled()?;
+        writer.send_video_frame(&frame)?;
+        frames += 1;
+        // Keep audio up to the video's time, so the muxer's interleaving buffer stays small.
+        let video_time = frames as f64 / info.fps;
+        while !audio_done {
+            let Some(reader) = audio.as_mut() else { break };
+            if audio_samples as f64 / reader.out_rate() as f64 >= video_time {
+                break;
+            }
+            match reader.next_chunk()? {
+                Some(chunk) => {
+                    audio_samples += chunk.frames();
+                    writer.send_audio(&chunk.data)?;
+                }
+                None => audio_done = true,
+            }
+        }
+        ctx.report(frames as f32 / total as f32, "encoding");
+    }
+    if let Some(reader) = audio.as_mut() {
+        while let Some(chunk) = reader.next_chunk()? {
+            audio_samples += chunk.frames();
+            writer.send_audio(&chunk.data)?;
+        }
+    }
+    ctx.report(1.0, "finishing");
+    let out = writer.finish()?;
+    Ok(RenderSummary {
+        out,
+        frames,
+        audio_samples,
+    })
+}

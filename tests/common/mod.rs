@@ -1,0 +1,107 @@
+//! Shared helpers for integration tests: where the real clips are, running the binary,
+//! and frame comparison.
+#![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The folder with the real clips: `RETAKE_MEDIA`, default `../shared/media`.
+pub fn media_dir() -> PathBuf {
+    match std::env::var_os("RETAKE_MEDIA") {
+        Some(p) => PathBuf::from(p),
+        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/media"),
+    }
+}
+
+/// Path of clip `name` (e.g. "clip-a.mp4"), or `None` when the clips are absent. When
+/// `RETAKE_MEDIA` is set (CI sets it) a missing clip fails the test; otherwise the test is
+/// skipped, loudly.
+pub fn clip(name: &str) -> Option<PathBuf> {
+    let p = media_dir().join(name);
+    if p.is_file() {
+        return Some(p);
+    }
+    if std::env::var_os("RETAKE_MEDIA").is_some() {
+        panic!("RETAKE_MEDIA is set but {} is missing", p.display());
+    }
+    eprintln!(
+        "\n*** SKIPPED: test clip {} not found (set RETAKE_MEDIA to the clips folder) ***\n",
+        p.display()
+    );
+    None
+}
+
+pub const ALL_CLIPS: [&str; 5] = [
+    "clip-a.mp4",
+    "clip-b.mp4",
+    "clip-c.mp4",
+    "clip-d.mp4",
+    "clip-e.mpg",
+];
+
+pub fn retake() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_retake"))
+}
+
+pub fn run(cmd: &mut Command) -> Output {
+    cmd.output().expect("run retake")
+}
+
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Peak signal-to-noise ratio in dB over all planes of two 8-bit frames of one format.
+pub fn psnr_sse(
+    a: &retake::engine::media::VideoFrame,
+    b: &retake::engine::media::VideoFrame,
+) -> (f64, u64) {
+    assert_eq!(
+        (a.width(), a.height(), a.format()),
+        (b.width(), b.height(), b.format())
+    );
+    let mut sse = 0f64;
+    let mut n = 0u64;
+    for plane in 0..a.planes() {
+        let (w, h) = (
+            a.plane_width(plane) as usize,
+            a.plane_height(plane) as usize,
+        );
+        let (sa, sb) = (a.stride(plane), b.stride(plane));
+        let (da, db) = (a.data(plane), b.data(plane));
+        for y in 0..h {
+            let ra = &da[y * sa..y * sa + w];
+            let rb = &db[y * sb..y * sb + w];
+            for (x, z) in ra.iter().zip(rb) {
+                let d = *x as f64 - *z as f64;
+                sse += d * d;
+            }
+        }
+        n += (w * h) as u64;
+    }
+    (sse, n)
+}
+
+pub fn psnr_from(sse: f64, n: u64) -> f64 {
+    if sse == 0.0 {
+        return f64::INFINITY;
+    }
+    10.0 * (255.0f64 * 255.0 / (sse / n as f64)).log10()
+}
+
+/// A hash of a frame's visible pixels (strides ignored).
+pub fn frame_digest(f: &retake::engine::media::VideoFrame) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    for plane in 0..f.planes() {
+        let (w, rows) = (
+            f.plane_width(plane) as usize,
+            f.plane_height(plane) as usize,
+        );
+        let s = f.stride(plane);
+        for y in 0..rows {
+            f.data(plane)[y * s..y * s + w].hash(&mut h);
+        }
+    }
+    h.finish()
+}

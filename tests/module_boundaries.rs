@@ -1,0 +1,86 @@
+//! The module boundaries of DESIGN.md, checked on the sources: `timeline` and `transcript`
+//! are pure (no I/O, no engine), `timeline` depends on nothing of ours, and `engine` never
+//! imports the GUI toolkit.
+#![allow(clippy::unwrap_used)]
+
+use std::path::{Path, PathBuf};
+
+fn rust_files(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return out;
+    };
+    for e in entries.flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(rust_files(&p));
+        } else if p.extension().is_some_and(|x| x == "rs") {
+            out.push(p);
+        }
+    }
+    out
+}
+
+fn violations(module: &str, forbidden: &[&str]) -> Vec<String> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("src")
+        .join(module);
+    let files = rust_files(&root);
+    assert!(!files.is_empty(), "no sources under {}", root.display());
+    let mut found = Vec::new();
+    for f in files {
+        let text = std::fs::read_to_string(&f).unwrap();
+        for (n, line) in text.lines().enumerate() {
+            let code = line.split("//").next().unwrap_or("");
+            for bad in forbidden {
+                if code.contains(bad) {
+                    found.push(format!("{}:{}: uses {bad}", f.display(), n + 1));
+                }
+            }
+        }
+    }
+    found
+}
+
+const IO: &[&str] = &[
+    "std::fs",
+    "std::process",
+    "std::net",
+    "File::",
+    "ffmpeg",
+    "wgpu",
+    "egui",
+];
+
+#[test]
+fn timeline_is_pure_and_independent() {
+    let mut forbidden = IO.to_vec();
+    forbidden.extend([
+        "crate::engine",
+        "crate::transcript",
+        "crate::app",
+        "crate::gpu",
+    ]);
+    let v = violations("timeline", &forbidden);
+    assert!(v.is_empty(), "{v:#?}");
+}
+
+#[test]
+fn transcript_is_pure() {
+    let mut forbidden = IO.to_vec();
+    forbidden.extend(["crate::engine", "crate::app", "crate::gpu"]);
+    let v = violations("transcript", &forbidden);
+    assert!(v.is_empty(), "{v:#?}");
+}
+
+#[test]
+fn engine_does_not_depend_on_the_gui() {
+    let v = violations("engine", &["egui", "eframe", "crate::app"]);
+    assert!(v.is_empty(), "{v:#?}");
+}
+
+#[test]
+fn the_checker_catches_a_violation() {
+    // The engine does use ffmpeg: the same scan must report it, or the checks above prove nothing.
+    assert!(!violations("engine", &["ffmpeg"]).is_empty());
+}

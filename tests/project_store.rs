@@ -1,0 +1,159 @@
+//! Acceptance: project saves are atomic (an interrupted save leaves the previous project
+//! loadable), and a project refuses to open against a changed source video.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use retake::engine::annotate::{annotate, AnnotateRequest};
+use retake::engine::job::JobContext;
+use retake::engine::project::{Project, ProjectError};
+use std::path::{Path, PathBuf};
+
+fn make_project(dir: &Path, source: &Path) -> PathBuf {
+    let transcript = dir.join("t.txt");
+    std::fs::write(&transcript, "It's a bit like beer that's gone off.").unwrap();
+    let out = dir.join("clip.retake");
+    annotate(
+        &AnnotateRequest {
+            video: source.to_path_buf(),
+            transcript: Some(transcript),
+            out: out.clone(),
+            language: "en".into(),
+            replace: false,
+        },
+        &JobContext::silent(),
+    )
+    .unwrap();
+    out
+}
+
+fn copy_of_clip(dir: &Path) -> Option<PathBuf> {
+    let src = common::clip("clip-d.mp4")?;
+    let copy = dir.join("source.mp4");
+    std::fs::copy(src, &copy).unwrap();
+    Some(copy)
+}
+
+#[test]
+fn interrupted_save_leaves_previous_project_loadable() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(source) = copy_of_clip(dir.path()) else {
+        return;
+    };
+    let path = make_project(dir.path(), &source);
+    let before = Project::open(&path).unwrap();
+
+    let mut edited = before.clone();
+    edited.transcript.text = "changed".into();
+    edited.meta.language = "de".into();
+    // Fail after the data is written and synced, before the rename: a crash mid-save.
+    let mut calls = 0;
+    let result = edited.save_with(|tmp| {
+        calls += 1;
+        assert!(tmp.exists(), "temp file written before rename");
+        Err(std::io::Error::other("simulated power loss"))
+    });
+    assert!(result.is_err());
+    assert_eq!(calls, 1);
+    let after = Project::open(&path).unwrap();
+    assert_eq!(after, before, "previous project intact");
+    let names: Vec<String> = std::fs::read_dir(&path)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        names.iter().all(|n| !n.contains(".tmp")),
+        "temp left: {names:?}"
+    );
+
+    // A second interruption, now between the two files: transcript.json is new, project.json
+    // old; the project still opens (each file is whole).
+    let mut n = 0;
+    let _ = edited.save_with(|_| {
+        n += 1;
+        if n == 2 {
+            Err(std::io::Error::other("crash"))
+        } else {
+            Ok(())
+        }
+    });
+    let mixed = Project::open(&path).unwrap();
+    assert_eq!(mixed.meta, before.meta);
+    assert_eq!(mixed.transcript.text, "changed");
+}
+
+#[test]
+fn changed_source_is_refused_with_a_clear_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(source) = copy_of_clip(dir.path()) else {
+        return;
+    };
+    let path = make_project(dir.path(), &source);
+    assert!(Project::open(&path).is_ok());
+
+    // Same size, one byte different.
+    let mut bytes = std::fs::read(&source).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0xff;
+    std::fs::write(&source, &bytes).unwrap();
+    let err = Project::open(&path).unwrap_err();
+    assert!(matches!(err, ProjectError::SourceChanged { .. }), "{err}");
+    let msg = err.to_string();
+    assert!(
+        msg.contains("source.mp4") && msg.contains("changed"),
+        "{msg}"
+    );
+
+    std::fs::remove_file(&source).unwrap();
+    let err = Project::open(&path).unwrap_err();
+    assert!(matches!(err, ProjectError::SourceMissing { .. }), "{err}");
+}
+
+#[test]
+fn project_never_writes_next_to_the_source_and_source_is_untouched() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(source) = copy_of_clip(dir.path()) else {
+        return;
+    };
+    let src_dir = dir.path().join("footage");
+    std::fs::create_dir(&src_dir).unwrap();
+    let source_in = src_dir.join("clip.mp4");
+    std::fs::rename(&source, &source_in).unwrap();
+    let hash_before = retake::engine::project::sha256_file(&source_in).unwrap();
+    let projects = dir.path().join("projects");
+    std::fs::create_dir(&projects).unwrap();
+    make_project(&projects, &source_in);
+    let listing: Vec<_> = std::fs::read_dir(&src_dir).unwrap().collect();
+    assert_eq!(listing.len(), 1, "nothing written beside the source");
+    assert_eq!(
+        retake::engine::project::sha256_file(&source_in).unwrap(),
+        hash_before
+    );
+}
+
+#[test]
+fn newer_format_and_damaged_files_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(source) = copy_of_clip(dir.path()) else {
+        return;
+    };
+    let path = make_project(dir.path(), &source);
+    let meta = path.join("project.json");
+    let text = std::fs::read_to_string(&meta).unwrap();
+    std::fs::write(
+        &meta,
+        text.replace("\"format_version\": 1", "\"format_version\": 99"),
+    )
+    .unwrap();
+    let msg = Project::open(&path).unwrap_err().to_string();
+    assert!(
+        msg.contains("project.json") && msg.contains("newer"),
+        "{msg}"
+    );
+    std::fs::write(&meta, "{ not json").unwrap();
+    let msg = Project::open(&path).unwrap_err().to_string();
+    assert!(
+        msg.contains("project.json") && msg.contains("damaged"),
+        "{msg}"
+    );
+}
