@@ -49,4 +49,15 @@ if [ ! -f "$stamp" ] || ! cmp -s "$py_requirements" "$stamp"; then
   "$venv/bin/pip" install -q -r "$py_requirements"
   cp "$py_requirements" "$stamp"
 fi
+# PocketSphinx 5.1.1 sources and en-us models (the PyPI sdist); build.rs compiles the C library
+# with cmake. --no-build-isolation lets pip read the sdist's metadata with the scikit-build-core
+# already in the venv instead of fetching a build environment.
+ps_version=5.1.1
+ps_dir="$venv/pocketsphinx-$ps_version"
+if [ ! -f "$ps_dir/CMakeLists.txt" ]; then
+  log "fetching the PocketSphinx $ps_version source distribution"
+  "$venv/bin/pip" download -q --no-deps --no-binary :all: --no-build-isolation \
+    "pocketsphinx==$ps_version" -d "$venv/downloads"
+  tar -xzf "$venv/downloads/pocketsphinx-$ps_version.tar.gz" -C "$venv"
+fi
 log "ok"

@@ -3,6 +3,7 @@
 use anyhow::Result;
 use std::path::{Path, PathBuf};
 
+use retake::engine::align;
 use retake::engine::annotate::{self, AnnotateRequest};
 use retake::engine::media::{self, MediaInfo};
 use retake::engine::render::{self, RenderRequest};
@@ -81,4 +82,90 @@ pub fn render(project: PathBuf, transcript: PathBuf, out: PathBuf) -> Result<()>
         summary.frames
     );
     Ok(())
+}
+
+pub fn align(media: &Path, transcript: &Path, json: bool, textgrid: Option<&Path>) -> Result<()> {
+    let text = render::read_transcript_text(transcript)?;
+    let words = retake::transcript::words_from_text(&text);
+    let result = align::align_file(media, &words, &stderr_context("align"))?;
+    let a = &result.alignment;
+    if let Some(out) = textgrid {
+        let grid = retake::transcript::interchange::textgrid_from_words(&a.timed_words())
+            .map_err(|e| anyhow::anyhow!("{}: {e}", out.display()))?;
+        retake::engine::atomic::write_atomic(out, grid.as_bytes())
+            .map_err(|e| anyhow::anyhow!("{}: {e}", out.display()))?;
+    }
+    if json {
+        let report = serde_json::json!({
+            "words": a.words,
+            "phones": a.phones,
+            "unaligned_words": a.unaligned_words,
+            "audio_s": result.audio_s,
+            "speed_x_realtime": result.speed_x_realtime(),
+        });
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        for w in &a.words {
+            match (w.start, w.end) {
+                (Some(s), Some(e)) => println!(
+                    "{s:8.3} {e:8.3}  {:<20} conf {:.2}",
+                    w.text,
+                    w.confidence.unwrap_or(0.0)
+                ),
+                _ => println!("       -        -  {:<20} (not aligned)", w.text),
+            }
+        }
+        eprintln!(
+            "align: {} words, {} unaligned, {:.1} s of audio at {:.1}x real time",
+            a.words.len(),
+            a.unaligned_words.len(),
+            result.audio_s,
+            result.speed_x_realtime()
+        );
+    }
+    Ok(())
+}
+
+pub fn transcribe(media: &Path, json: bool) -> Result<()> {
+    let draft = align::transcribe_file(media, &stderr_context("transcribe"))?;
+    if json {
+        let report = serde_json::json!({
+            "draft": true,
+            "note": "machine transcript from PocketSphinx; correct it before editing",
+            "text": draft.text,
+            "words": draft.words,
+            "speed_x_realtime": draft.audio_s / draft.elapsed_s.max(1e-9),
+        });
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        eprintln!("transcribe: DRAFT — machine transcript, correct it before editing");
+        println!("{}", draft.text);
+    }
+    Ok(())
+}
+
+fn print_report<T: serde::Serialize + std::fmt::Display>(report: &T, json: bool) -> Result<()> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(report)?);
+    } else {
+        print!("{report}");
+    }
+    Ok(())
+}
+
+pub fn phonemes(text: &str, lang: &str, json: bool) -> Result<()> {
+    print_report(&retake::engine::phonetics::phonemes(text, lang)?, json)
+}
+
+pub fn diff(original: &Path, edited: &Path, json: bool) -> Result<()> {
+    let (a, b) = (
+        render::read_transcript_text(original)?,
+        render::read_transcript_text(edited)?,
+    );
+    print_report(&retake::engine::phonetics::diff_report(&a, &b), json)
+}
+
+pub fn fillers(transcript: &Path, json: bool) -> Result<()> {
+    let text = render::read_transcript_text(transcript)?;
+    print_report(&retake::engine::phonetics::fillers_report(&text), json)
 }

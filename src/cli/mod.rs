@@ -69,6 +69,48 @@ enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Force-align a transcript to a recording: words and phones with times.
+    Align {
+        media: PathBuf,
+        /// Plain-text transcript of the speech.
+        #[arg(long, value_name = "FILE")]
+        transcript: PathBuf,
+        /// Machine-readable output.
+        #[arg(long)]
+        json: bool,
+        /// Also write a Praat TextGrid (words and phones tiers).
+        #[arg(long, value_name = "OUT")]
+        textgrid: Option<PathBuf>,
+    },
+    /// Draft a transcript with the offline recognizer (a draft to correct, not the truth).
+    Transcribe {
+        media: PathBuf,
+        /// Machine-readable output with word times and probabilities.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Phones and visemes of a text (CMUdict, espeak-ng for unknown words or --lang).
+    Phonemes {
+        text: String,
+        /// Language (espeak-ng voice, e.g. en, de, fr).
+        #[arg(long, default_value = "en")]
+        lang: String,
+        #[arg(long)]
+        json: bool,
+    },
+    /// The edit operations that turn one transcript into another.
+    Diff {
+        original: PathBuf,
+        edited: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Filler words and repetitions in a transcript, as suggestions (never applied).
+    Fillers {
+        transcript: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 pub fn run() -> ExitCode {
@@ -82,6 +124,20 @@ pub fn run() -> ExitCode {
             lang,
             force,
         }) => commands::annotate(&video, transcript.as_deref(), &out, &lang, force),
+        Some(Command::Align {
+            media,
+            transcript,
+            json,
+            textgrid,
+        }) => commands::align(&media, &transcript, json, textgrid.as_deref()),
+        Some(Command::Transcribe { media, json }) => commands::transcribe(&media, json),
+        Some(Command::Phonemes { text, lang, json }) => commands::phonemes(&text, &lang, json),
+        Some(Command::Diff {
+            original,
+            edited,
+            json,
+        }) => commands::diff(&original, &edited, json),
+        Some(Command::Fillers { transcript, json }) => commands::fillers(&transcript, json),
         None => match cli.render {
             RenderArgs {
                 render: true,

@@ -1,11 +1,13 @@
 //! Annotate: the once-per-video job that turns a source video (and optionally its
-//! transcript) into a project. Today it records the media facts and the transcript's words;
-//! alignment (#4) and face tracking (#6) add their stages here.
+//! transcript) into a project: media facts, the transcript's words (or a recognizer draft,
+//! labelled as such) force-aligned to the speech with phones. Face tracking (#6) adds its
+//! stage here.
 //!
 //! Must not modify the source video, and must not leave a half-made project behind.
 
 use std::path::PathBuf;
 
+use crate::engine::align::{self, AlignFileError};
 use crate::engine::job::{Cancelled, JobContext};
 use crate::engine::media::{self, MediaError};
 use crate::engine::project::{
@@ -24,6 +26,8 @@ pub enum AnnotateError {
     NoAudio { path: PathBuf },
     #[error(transparent)]
     Transcript(#[from] RenderError),
+    #[error(transparent)]
+    Align(#[from] AlignFileError),
     #[error("annotate cancelled")]
     Cancelled(#[from] Cancelled),
 }
@@ -47,25 +51,55 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
         });
     }
     ctx.check_cancelled()?;
+    let stage = |name: &'static str, from: f32, to: f32| {
+        let outer = ctx.clone();
+        JobContext::new(ctx.cancel_token().clone(), move |p| {
+            outer.report(
+                from + (to - from) * p.fraction,
+                &format!("{name}: {}", p.stage),
+            )
+        })
+    };
     let doc = match &req.transcript {
         Some(file) => {
             let text = read_transcript_text(file)?;
+            let words = transcript::words_from_text(&text);
+            let aligned = align::align_file(&req.video, &words, &stage("align", 0.05, 0.9))?;
+            let alignment = aligned.alignment;
             TranscriptDoc {
                 format_version: FORMAT_VERSION,
                 origin: TranscriptOrigin::User {
                     file: std::fs::canonicalize(file).unwrap_or_else(|_| file.clone()),
                 },
-                words: transcript::words_from_text(&text),
+                words: alignment.timed_words(),
+                alignment: Some(alignment),
                 text,
             }
         }
-        None => TranscriptDoc {
-            format_version: FORMAT_VERSION,
-            origin: TranscriptOrigin::None,
-            text: String::new(),
-            words: Vec::new(),
-        },
+        None => {
+            let draft = align::transcribe_file(&req.video, &stage("transcribe", 0.05, 0.5))?;
+            let words = transcript::words_from_text(&draft.text);
+            let origin = if words.is_empty() {
+                TranscriptOrigin::None
+            } else {
+                TranscriptOrigin::Draft
+            };
+            let (words, alignment) = if words.is_empty() {
+                (words, None)
+            } else {
+                let a = align::align_file(&req.video, &words, &stage("align", 0.5, 0.9))?;
+                (a.alignment.timed_words(), Some(a.alignment))
+            };
+            TranscriptDoc {
+                format_version: FORMAT_VERSION,
+                origin,
+                text: draft.text,
+                words,
+                alignment,
+            }
+        }
     };
+    ctx.check_cancelled()?;
     ctx.report(0.5, "hashing source and writing project");
     let project = Project::create(&req.out, &req.video, info, doc, &req.language, req.replace)?;
     ctx.report(1.0, "done");

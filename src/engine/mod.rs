@@ -4,6 +4,7 @@
 //! Must not depend on the GUI (egui/eframe): the app reaches the engine only through this
 //! module's public API, and the engine reports progress through callbacks, never widgets.
 
+pub mod align;
 pub mod annotate;
 pub mod atomic;
 pub mod job;

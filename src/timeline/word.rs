@@ -28,6 +28,11 @@ pub struct Word {
 }
 
 impl Word {
+    /// Whether the word has a time span.
+    pub fn is_timed(&self) -> bool {
+        self.start.is_some() && self.end.is_some()
+    }
+
     pub fn untimed(text: impl Into<String>) -> Self {
         Self {
             text: text.into(),

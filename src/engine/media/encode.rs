@@ -70,7 +70,11 @@ impl Mp4Writer {
         metadata: Vec<(String, String)>,
     ) -> Result<Self, MediaError> {
         super::init();
-        if !video.width.is_multiple_of(2) || !video.height.is_multiple_of(2) || video.width == 0 || video.height == 0 {
+        if !video.width.is_multiple_of(2)
+            || !video.height.is_multiple_of(2)
+            || video.width == 0
+            || video.height == 0
+        {
             return Err(MediaError::encode(
                 dest,
                 format!(

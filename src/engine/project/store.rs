@@ -5,6 +5,7 @@ use std::io;
 use std::path::{Path, PathBuf};
 
 use super::{sha256_file, ProjectError, SourceRef};
+use crate::engine::align::Alignment;
 use crate::engine::atomic;
 use crate::engine::media::MediaInfo;
 use crate::timeline::Word;
@@ -33,7 +34,10 @@ pub struct ProjectMeta {
 pub enum TranscriptOrigin {
     /// Given by the user (`--transcript FILE`).
     User { file: PathBuf },
-    /// No transcript was given; the word list is empty until one is provided.
+    /// No transcript was given; the words are PocketSphinx's recognition, a draft for the
+    /// user to correct.
+    Draft,
+    /// No transcript and no recognizable speech; the word list is empty.
     None,
 }
 
@@ -44,7 +48,12 @@ pub struct TranscriptDoc {
     pub origin: TranscriptOrigin,
     /// The transcript as the user wrote it.
     pub text: String,
+    /// The words, timed and with phones once aligned.
     pub words: Vec<Word>,
+    /// The forced alignment (per-word confidence, chosen pronunciation, every phone and
+    /// silence as `sp`), when one was made.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alignment: Option<Alignment>,
 }
 
 /// An open project: its folder and its documents.

@@ -1,0 +1,395 @@
+//! Forced alignment (paper sec. 3.1): the transcript's words and phones timed against the
+//! speech, offline, with PocketSphinx 5 (en-us acoustic model from its PyPI sdist).
+//!
+//! How: the display words become spoken words (numbers and abbreviations expanded by
+//! `transcript`); words PocketSphinx's dictionary lacks are added with retake's G2P (CMUdict,
+//! else espeak-ng) with stress removed. Pass 1 aligns words over the whole recording; the
+//! recording is then cut at the silences pass 1 found into pieces of about
+//! [`PIECE_TARGET_S`], and every piece is aligned again — words, then phones
+//! (`ps_set_alignment`) — in parallel with rayon. A piece that fails is retried with wider
+//! beams, then split in two; if it still fails, its words are returned with `aligned:
+//! false` and no times. Nothing is ever spread evenly and called aligned.
+//!
+//! Must not write files; the caller stores the result in the project.
+
+mod ffi;
+mod result;
+mod sphinx;
+
+pub use result::{AlignedPhone, AlignedWord, Alignment};
+pub use sphinx::{Beams, ModelPaths};
+
+use rayon::prelude::*;
+use std::path::PathBuf;
+
+use crate::engine::job::{Cancelled, JobContext};
+use crate::engine::phonetics;
+use crate::timeline::Word;
+use crate::transcript::{self, G2p};
+use result::{Piece, TimedToken};
+use sphinx::{RawSegment, Sphinx, FRAME_RATE};
+
+/// Pieces of the second pass aim at this length (seconds of audio).
+pub const PIECE_TARGET_S: f64 = 20.0;
+/// Audio kept on each side of a piece's words so their edges are not clipped.
+const PIECE_MARGIN_S: f64 = 0.15;
+
+#[derive(Debug, thiserror::Error)]
+pub enum AlignError {
+    #[error("{}: PocketSphinx model file missing; run `make setup` (installer/setup.sh)", path.display())]
+    ModelMissing { path: PathBuf },
+    #[error("the aligner found no path through the transcript for this audio")]
+    SearchFailed,
+    #[error("the transcript has no words to align")]
+    NoWords,
+    #[error("expected 16 kHz mono audio, got {rate} Hz with {channels} channels")]
+    WrongAudio { rate: u32, channels: u16 },
+    #[error("cannot pronounce {word:?}: {detail}")]
+    Pronunciation { word: String, detail: String },
+    #[error("aligner: {0}")]
+    Internal(String),
+    #[error("alignment cancelled")]
+    Cancelled(#[from] Cancelled),
+}
+
+/// Align `words` (display words of the transcript) to `audio` (16 kHz mono samples).
+pub fn align(
+    words: &[Word],
+    audio: &[f32],
+    model: &ModelPaths,
+    ctx: &JobContext,
+) -> Result<Alignment, AlignError> {
+    ctx.report(0.0, "preparing pronunciations");
+    let spoken = spoken_tokens(words);
+    if spoken.iter().all(|s| s.is_empty()) {
+        return Err(AlignError::NoWords);
+    }
+    let pcm = to_i16(audio);
+    let flat: Vec<(usize, String)> = spoken
+        .iter()
+        .enumerate()
+        .flat_map(|(i, toks)| toks.iter().map(move |t| (i, t.clone())))
+        .collect();
+    let additions = oov_pronunciations(&flat, model)?;
+    ctx.check_cancelled()?;
+
+    ctx.report(0.05, "aligning words (pass 1)");
+    let mut first = Sphinx::for_alignment(model, Beams::WIDE)?;
+    add_words(&mut first, &additions)?;
+    let text = join_tokens(&flat);
+    let pass1 = match first.align(&text, &pcm) {
+        Ok(segs) => Some(word_segments(&segs)),
+        Err(AlignError::SearchFailed) => None,
+        Err(e) => return Err(e),
+    };
+    drop(first);
+    ctx.check_cancelled()?;
+
+    let pieces = match pass1 {
+        Some(ref segs) if segs.len() == flat.len() => cut_pieces(segs, pcm.len()),
+        // Pass 1 failed: one piece over everything; the retry ladder takes it from there.
+        _ => vec![Piece {
+            tokens: 0..flat.len(),
+            samples: 0..pcm.len(),
+        }],
+    };
+    ctx.report(0.3, "aligning phones (pass 2)");
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let n = pieces.len();
+    let results: Vec<Result<Vec<TimedToken>, AlignError>> = pieces
+        .par_iter()
+        .map(|p| {
+            ctx.check_cancelled()?;
+            let r = align_piece(p, &flat, &pcm, &additions, model, 0);
+            let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            ctx.report(0.3 + 0.7 * k as f32 / n as f32, "aligning phones (pass 2)");
+            r
+        })
+        .collect();
+    let mut timed: Vec<TimedToken> = Vec::new();
+    for r in results {
+        timed.extend(r?);
+    }
+    Ok(result::assemble(
+        words,
+        &flat,
+        timed,
+        pcm.len() as f64 / 16_000.0,
+    ))
+}
+
+/// Spoken lower-case tokens for each display word (empty for unspoken tokens).
+fn spoken_tokens(words: &[Word]) -> Vec<Vec<String>> {
+    (0..words.len())
+        .map(|i| {
+            let next = words.get(i + 1).map(|w| w.text.as_str());
+            transcript::spoken_words(&words[i].text, next)
+                .into_iter()
+                .map(|t| t.trim_matches('\'').to_string())
+                .filter(|t| !t.is_empty())
+                .collect()
+        })
+        .collect()
+}
+
+fn join_tokens(flat: &[(usize, String)]) -> String {
+    flat.iter()
+        .map(|(_, t)| t.as_str())
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+fn to_i16(audio: &[f32]) -> Vec<i16> {
+    audio
+        .iter()
+        .map(|s| (s.clamp(-1.0, 1.0) * 32767.0).round() as i16)
+        .collect()
+}
+
+/// Pronunciations (model phone set: upper-case ARPABET without stress) for tokens PocketSphinx's
+/// dictionary lacks.
+fn oov_pronunciations(
+    flat: &[(usize, String)],
+    model: &ModelPaths,
+) -> Result<Vec<(String, String)>, AlignError> {
+    let probe = Sphinx::for_alignment(model, Beams::WIDE)?;
+    let mut missing: Vec<&str> = flat
+        .iter()
+        .map(|(_, t)| t.as_str())
+        .filter(|t| !probe.knows(t))
+        .collect();
+    missing.sort_unstable();
+    missing.dedup();
+    if missing.is_empty() {
+        return Ok(Vec::new());
+    }
+    let dict = phonetics::dictionary().map_err(|e| AlignError::Pronunciation {
+        word: missing[0].to_string(),
+        detail: e.to_string(),
+    })?;
+    let espeak = phonetics::EspeakNg::default();
+    let g2p = G2p::new(dict, &espeak, "en");
+    missing
+        .into_iter()
+        .map(|w| {
+            let p = g2p
+                .pronounce_token(w, None)
+                .map_err(|e| AlignError::Pronunciation {
+                    word: w.to_string(),
+                    detail: e.to_string(),
+                })?;
+            let phones: Vec<String> = p
+                .phones
+                .iter()
+                .map(|ph| {
+                    ph.trim_end_matches(|c: char| c.is_ascii_digit())
+                        .to_uppercase()
+                })
+                .collect();
+            Ok((w.to_string(), phones.join(" ")))
+        })
+        .collect()
+}
+
+fn add_words(s: &mut Sphinx, additions: &[(String, String)]) -> Result<(), AlignError> {
+    for (w, p) in additions {
+        s.add_word(w, p)?;
+    }
+    Ok(())
+}
+
+fn is_filler(name: &str) -> bool {
+    name.starts_with('<') || name.starts_with('[') || name == "(NULL)" || name.is_empty()
+}
+
+/// The non-silence word segments of an alignment, in order.
+fn word_segments(segs: &[RawSegment]) -> Vec<RawSegment> {
+    segs.iter()
+        .filter(|s| !is_filler(&s.name))
+        .cloned()
+        .collect()
+}
+
+/// Cut at gaps between consecutive words (silence found by pass 1) so that each piece is
+/// about [`PIECE_TARGET_S`] long.
+fn cut_pieces(words: &[RawSegment], total_samples: usize) -> Vec<Piece> {
+    let sample_of = |frame: i32| ((frame.max(0) as f64 / FRAME_RATE) * 16_000.0) as usize;
+    let mut pieces = Vec::new();
+    let mut start_tok = 0;
+    let mut start_sample = 0;
+    for i in 1..words.len() {
+        let gap_start = words[i - 1].start + words[i - 1].frames;
+        let gap_end = words[i].start;
+        let piece_len = (gap_start - words[start_tok].start) as f64 / FRAME_RATE;
+        if gap_end > gap_start && piece_len >= PIECE_TARGET_S {
+            let cut = sample_of((gap_start + gap_end) / 2);
+            pieces.push(Piece {
+                tokens: start_tok..i,
+                samples: start_sample..cut,
+            });
+            start_tok = i;
+            start_sample = cut;
+        }
+    }
+    pieces.push(Piece {
+        tokens: start_tok..words.len(),
+        samples: start_sample..total_samples,
+    });
+    pieces
+}
+
+/// Align one piece; on failure retry with the widest beams, then as two halves.
+fn align_piece(
+    piece: &Piece,
+    flat: &[(usize, String)],
+    pcm: &[i16],
+    additions: &[(String, String)],
+    model: &ModelPaths,
+    depth: usize,
+) -> Result<Vec<TimedToken>, AlignError> {
+    let lo = piece
+        .samples
+        .start
+        .saturating_sub((PIECE_MARGIN_S * 16_000.0) as usize);
+    let hi = (piece.samples.end + (PIECE_MARGIN_S * 16_000.0) as usize).min(pcm.len());
+    let text = join_tokens(&flat[piece.tokens.clone()]);
+    for beams in [Beams::WIDE, Beams::WIDEST] {
+        let mut s = Sphinx::for_alignment(model, beams)?;
+        add_words(&mut s, additions)?;
+        match s.align(&text, &pcm[lo..hi]) {
+            Ok(segs) => {
+                let words = word_segments(&segs);
+                if words.len() == piece.tokens.len() {
+                    let offset = (lo as f64 / 16_000.0 * FRAME_RATE).round() as i32;
+                    return Ok(piece
+                        .tokens
+                        .clone()
+                        .zip(words)
+                        .map(|(token, seg)| TimedToken {
+                            token,
+                            segment: result::shifted(seg, offset),
+                        })
+                        .collect());
+                }
+            }
+            Err(AlignError::SearchFailed) => {}
+            Err(e) => return Err(e),
+        }
+    }
+    if depth < 2 && piece.tokens.len() >= 2 && piece.samples.len() > 16_000 {
+        let (a, b) = piece.halves(pcm);
+        let mut out = align_piece(&a, flat, pcm, additions, model, depth + 1)?;
+        out.extend(align_piece(&b, flat, pcm, additions, model, depth + 1)?);
+        return Ok(out);
+    }
+    // Unaligned: these tokens get no times.
+    Ok(Vec::new())
+}
+
+/// An alignment of a media file's speech, with how fast it ran.
+#[derive(Debug, Clone)]
+pub struct FileAlignment {
+    pub alignment: Alignment,
+    pub audio_s: f64,
+    pub elapsed_s: f64,
+}
+
+impl FileAlignment {
+    /// Seconds of audio aligned per second of processing.
+    pub fn speed_x_realtime(&self) -> f64 {
+        self.audio_s / self.elapsed_s.max(1e-9)
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum AlignFileError {
+    #[error(transparent)]
+    Media(#[from] crate::engine::media::MediaError),
+    #[error("{}: contains no audio stream to align", path.display())]
+    NoAudio { path: PathBuf },
+    #[error("{}: {source}", path.display())]
+    Align { path: PathBuf, source: AlignError },
+}
+
+/// Decode the speech of `media` at 16 kHz mono and align `words` to it.
+pub fn align_file(
+    media: &std::path::Path,
+    words: &[Word],
+    ctx: &JobContext,
+) -> Result<FileAlignment, AlignFileError> {
+    let started = std::time::Instant::now();
+    let reader = crate::engine::media::AudioReader::open(media, Some(16_000), Some(1))?
+        .ok_or_else(|| AlignFileError::NoAudio {
+            path: media.to_path_buf(),
+        })?;
+    let audio = reader.read_all()?;
+    let wrap = |source| AlignFileError::Align {
+        path: media.to_path_buf(),
+        source,
+    };
+    let model = ModelPaths::locate().map_err(wrap)?;
+    let alignment = align(words, &audio.data, &model, ctx).map_err(wrap)?;
+    Ok(FileAlignment {
+        alignment,
+        audio_s: audio.duration_s(),
+        elapsed_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// A machine transcript of the speech, for the user to correct: PocketSphinx's recognizer
+/// with its en-us language model. Always labelled a draft.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Draft {
+    pub text: String,
+    pub words: Vec<DraftWord>,
+    pub audio_s: f64,
+    pub elapsed_s: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct DraftWord {
+    pub text: String,
+    pub start: f64,
+    pub end: f64,
+    /// Posterior probability of the word from the recognizer's lattice.
+    pub probability: f64,
+}
+
+/// Recognize the speech of `media` (16 kHz mono) into a draft transcript.
+pub fn transcribe_file(media: &std::path::Path, ctx: &JobContext) -> Result<Draft, AlignFileError> {
+    let started = std::time::Instant::now();
+    let reader = crate::engine::media::AudioReader::open(media, Some(16_000), Some(1))?
+        .ok_or_else(|| AlignFileError::NoAudio {
+            path: media.to_path_buf(),
+        })?;
+    let audio = reader.read_all()?;
+    let wrap = |source| AlignFileError::Align {
+        path: media.to_path_buf(),
+        source,
+    };
+    ctx.report(0.1, "recognizing speech (draft)");
+    let model = ModelPaths::locate().map_err(wrap)?;
+    let mut sphinx = Sphinx::for_recognition(&model).map_err(wrap)?;
+    let segs = sphinx.recognize(&to_i16(&audio.data)).map_err(wrap)?;
+    let words: Vec<DraftWord> = segs
+        .into_iter()
+        .filter(|s| !is_filler(&s.name))
+        .map(|s| DraftWord {
+            text: s.name.split('(').next().unwrap_or(&s.name).to_string(),
+            start: s.start as f64 / FRAME_RATE,
+            end: (s.end + 1) as f64 / FRAME_RATE,
+            probability: s.posterior,
+        })
+        .collect();
+    ctx.report(1.0, "done");
+    Ok(Draft {
+        text: words
+            .iter()
+            .map(|w| w.text.as_str())
+            .collect::<Vec<_>>()
+            .join(" "),
+        words,
+        audio_s: audio.duration_s(),
+        elapsed_s: started.elapsed().as_secs_f64(),
+    })
+}
