@@ -6,7 +6,7 @@ SHELL := /bin/bash
 export RETAKE_MEDIA ?= $(abspath ../shared/media)
 CARGO ?= cargo
 
-.PHONY: setup build run test lint unit fmt clean
+.PHONY: setup build run test lint unit bench fmt clean
 
 setup:
 	@bash installer/setup.sh
@@ -28,6 +28,10 @@ unit: setup
 	$(CARGO) test
 
 test: lint unit
+
+# Benchmarks (speed targets are reported, not asserted by timed unit tests).
+bench: setup
+	$(CARGO) test --release --test alignment -- --ignored --nocapture
 
 fmt:
 	$(CARGO) fmt

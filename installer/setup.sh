@@ -19,6 +19,7 @@ apt_packages=(
   libavfilter-dev libavdevice-dev ffmpeg
   mesa-vulkan-drivers xvfb
   espeak-ng libespeak-ng-dev
+  festival festvox-kallpc16k
   libasound2-dev
   python3-venv
 )

@@ -35,6 +35,24 @@ fn copy_of_clip(dir: &Path) -> Option<PathBuf> {
 }
 
 #[test]
+fn annotate_stores_aligned_words_and_phones() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(source) = copy_of_clip(dir.path()) else {
+        return;
+    };
+    let project = Project::open(&make_project(dir.path(), &source)).unwrap();
+    let words = &project.transcript.words;
+    assert_eq!(words.len(), 8);
+    assert!(
+        words.iter().all(|w| w.is_timed() && !w.phones.is_empty()),
+        "{words:?}"
+    );
+    let alignment = project.transcript.alignment.as_ref().unwrap();
+    assert!(alignment.phones.iter().any(|p| p.label == "sp"));
+    assert!(alignment.words.iter().all(|w| w.confidence.is_some()));
+}
+
+#[test]
 fn interrupted_save_leaves_previous_project_loadable() {
     let dir = tempfile::tempdir().unwrap();
     let Some(source) = copy_of_clip(dir.path()) else {

@@ -42,6 +42,10 @@ pub enum AlignError {
     SearchFailed,
     #[error("the transcript has no words to align")]
     NoWords,
+    #[error(
+        "the audio is silent (loudest 25 ms at {peak_dbfs:.0} dBFS); there is no speech to align"
+    )]
+    Silent { peak_dbfs: f64 },
     #[error("expected 16 kHz mono audio, got {rate} Hz with {channels} channels")]
     WrongAudio { rate: u32, channels: u16 },
     #[error("cannot pronounce {word:?}: {detail}")]
@@ -63,6 +67,10 @@ pub fn align(
     let spoken = spoken_tokens(words);
     if spoken.iter().all(|s| s.is_empty()) {
         return Err(AlignError::NoWords);
+    }
+    let peak_dbfs = loudest_window_dbfs(audio);
+    if peak_dbfs < SILENCE_DBFS {
+        return Err(AlignError::Silent { peak_dbfs });
     }
     let pcm = to_i16(audio);
     let flat: Vec<(usize, String)> = spoken
@@ -137,6 +145,18 @@ fn join_tokens(flat: &[(usize, String)]) -> String {
         .map(|(_, t)| t.as_str())
         .collect::<Vec<_>>()
         .join(" ")
+}
+
+/// Audio whose loudest 25 ms window stays below this level holds no speech.
+const SILENCE_DBFS: f64 = -55.0;
+
+/// RMS level of the loudest 25 ms window, in dB relative to full scale.
+fn loudest_window_dbfs(audio: &[f32]) -> f64 {
+    let peak = audio
+        .chunks(400)
+        .map(|w| (w.iter().map(|s| (*s as f64).powi(2)).sum::<f64>() / w.len() as f64).sqrt())
+        .fold(0.0, f64::max);
+    20.0 * peak.max(1e-10).log10()
 }
 
 fn to_i16(audio: &[f32]) -> Vec<i16> {
@@ -261,13 +281,17 @@ fn align_piece(
                 let words = word_segments(&segs);
                 if words.len() == piece.tokens.len() {
                     let offset = (lo as f64 / 16_000.0 * FRAME_RATE).round() as i32;
+                    // Margins overlap the neighbours; times stay inside this piece's cut.
+                    let frame_of =
+                        |sample: usize| (sample as f64 / 16_000.0 * FRAME_RATE).round() as i32;
+                    let bounds = (frame_of(piece.samples.start), frame_of(piece.samples.end));
                     return Ok(piece
                         .tokens
                         .clone()
                         .zip(words)
                         .map(|(token, seg)| TimedToken {
                             token,
-                            segment: result::shifted(seg, offset),
+                            segment: result::clipped(result::shifted(seg, offset), bounds),
                         })
                         .collect());
                 }

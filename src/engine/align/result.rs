@@ -124,6 +124,19 @@ pub(super) fn shifted(mut seg: RawSegment, offset: i32) -> RawSegment {
     seg
 }
 
+/// `seg` (and its children) limited to frames `[lo, hi)`, keeping at least one frame each.
+pub(super) fn clipped(mut seg: RawSegment, (lo, hi): (i32, i32)) -> RawSegment {
+    let end = (seg.start + seg.frames).min(hi);
+    seg.start = seg.start.clamp(lo, (hi - 1).max(lo));
+    seg.frames = (end - seg.start).max(1);
+    seg.children = seg
+        .children
+        .into_iter()
+        .map(|c| clipped(c, (seg.start, seg.start + seg.frames)))
+        .collect();
+    seg
+}
+
 fn secs(frames: i32) -> f64 {
     frames as f64 / FRAME_RATE
 }

@@ -102,7 +102,7 @@ impl AudioReader {
             let mut frame = ff::frame::Audio::empty();
             match self.decoder.receive_frame(&mut frame) {
                 Ok(()) => {
-                    let data = self.convert(&frame)?;
+                    let data = self.convert(&mut frame)?;
                     if !data.is_empty() {
                         return Ok(Some(self.samples(data)));
                     }
@@ -175,10 +175,11 @@ impl AudioReader {
         ff::format::Sample::F32(ff::format::sample::Type::Packed)
     }
 
-    fn convert(&mut self, frame: &ff::frame::Audio) -> Result<Vec<f32>, MediaError> {
-        let mut frame = frame.clone();
+    fn convert(&mut self, frame: &mut ff::frame::Audio) -> Result<Vec<f32>, MediaError> {
+        // Not cloned: ffmpeg-next's clone allocates by layout, which may be empty here.
         if frame.channel_layout().is_empty() {
-            frame.set_channel_layout(ChannelLayout::default(i32::from(frame.channels())));
+            // PCM in WAV often declares no layout; the decoder still knows the channel count.
+            frame.set_channel_layout(ChannelLayout::default(i32::from(self.source_channels)));
         }
         if self.resampler.is_none() {
             let r = ff::software::resampling::Context::get(
@@ -196,7 +197,7 @@ impl AudioReader {
             frame.samples() * self.out_rate as usize / frame.rate().max(1) as usize + 256;
         let mut out = self.out_frame(capacity);
         if let Some(r) = self.resampler.as_mut() {
-            r.run(&frame, &mut out)
+            r.run(frame, &mut out)
                 .map_err(|e| MediaError::decode(&self.path, "audio (resampling)", e))?;
         }
         Ok(self.interleaved(&out))
