@@ -63,6 +63,7 @@ pub fn align(
     model: &ModelPaths,
     ctx: &JobContext,
 ) -> Result<Alignment, AlignError> {
+    trace("start");
     ctx.report(0.0, "preparing pronunciations");
     let spoken = spoken_tokens(words);
     if spoken.iter().all(|s| s.is_empty()) {
@@ -81,16 +82,24 @@ pub fn align(
     let additions = oov_pronunciations(&flat, model)?;
     ctx.check_cancelled()?;
 
+    trace("pronunciations done");
     ctx.report(0.05, "aligning words (pass 1)");
-    let mut first = Sphinx::for_alignment(model, Beams::WIDE)?;
-    add_words(&mut first, &additions)?;
+    // Pass 1 only finds the pauses to cut at: default beams (narrower beams were measured
+    // to fail and cost a retry), widened if they fail.
     let text = join_tokens(&flat);
-    let pass1 = match first.align(&text, &pcm) {
-        Ok(segs) => Some(word_segments(&segs)),
-        Err(AlignError::SearchFailed) => None,
-        Err(e) => return Err(e),
-    };
-    drop(first);
+    let mut pass1 = None;
+    for beams in [Beams::DEFAULT, Beams::WIDE] {
+        let mut first = Sphinx::for_alignment(model, beams)?;
+        add_words(&mut first, &additions)?;
+        match first.align(&text, &pcm) {
+            Ok(segs) => {
+                pass1 = Some(word_segments(&segs));
+                break;
+            }
+            Err(AlignError::SearchFailed) => {}
+            Err(e) => return Err(e),
+        }
+    }
     ctx.check_cancelled()?;
 
     let pieces = match pass1 {
@@ -101,6 +110,7 @@ pub fn align(
             samples: 0..pcm.len(),
         }],
     };
+    trace(&format!("pass 1 done, {} pieces", pieces.len()));
     ctx.report(0.3, "aligning phones (pass 2)");
     let done = std::sync::atomic::AtomicUsize::new(0);
     let n = pieces.len();
@@ -114,6 +124,7 @@ pub fn align(
             r
         })
         .collect();
+    trace("pass 2 done");
     let mut timed: Vec<TimedToken> = Vec::new();
     for r in results {
         timed.extend(r?);
@@ -124,6 +135,16 @@ pub fn align(
         timed,
         pcm.len() as f64 / 16_000.0,
     ))
+}
+
+/// With `RETAKE_ALIGN_TRACE` set, print stage times to stderr (for benchmarking).
+fn trace(stage: &str) {
+    use std::sync::OnceLock;
+    static START: OnceLock<std::time::Instant> = OnceLock::new();
+    if std::env::var_os("RETAKE_ALIGN_TRACE").is_some() {
+        let t0 = START.get_or_init(std::time::Instant::now);
+        eprintln!("align trace: {:8.3} s  {stage}", t0.elapsed().as_secs_f64());
+    }
 }
 
 /// Spoken lower-case tokens for each display word (empty for unspoken tokens).

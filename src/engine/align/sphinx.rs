@@ -52,6 +52,13 @@ pub struct Beams {
 }
 
 impl Beams {
+    /// PocketSphinx's defaults.
+    pub const DEFAULT: Beams = Beams {
+        beam: 1e-48,
+        wbeam: 7e-29,
+        pbeam: 1e-48,
+    };
+
     pub const WIDE: Beams = Beams {
         beam: 1e-80,
         wbeam: 1e-60,

@@ -15,6 +15,8 @@ pub const FORMAT_VERSION: u32 = 1;
 
 const PROJECT_FILE: &str = "project.json";
 const TRANSCRIPT_FILE: &str = "transcript.json";
+const EDITS_FILE: &str = "edits.json";
+const AUTOSAVE_FILE: &str = "cache/autosave.json";
 
 /// `project.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -54,6 +56,30 @@ pub struct TranscriptDoc {
     /// silence as `sp`), when one was made.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub alignment: Option<Alignment>,
+}
+
+/// `edits.json` (and the autosave copy in `cache/`): the edited transcript. Words copied from
+/// the original keep their times; new words have none.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EditsDoc {
+    pub format_version: u32,
+    pub text: String,
+    pub words: Vec<Word>,
+}
+
+impl EditsDoc {
+    pub fn new(words: Vec<Word>) -> Self {
+        let text = words
+            .iter()
+            .map(|w| w.text.as_str())
+            .collect::<Vec<_>>()
+            .join(" ");
+        Self {
+            format_version: FORMAT_VERSION,
+            text,
+            words,
+        }
+    }
 }
 
 /// An open project: its folder and its documents.
@@ -167,6 +193,41 @@ impl Project {
 
     pub fn dir(&self) -> &Path {
         &self.dir
+    }
+
+    /// Save the edited transcript (`edits.json`) atomically and drop the autosave.
+    pub fn save_edits(&self, edits: &EditsDoc) -> Result<(), ProjectError> {
+        write_json(&self.dir.join(EDITS_FILE), edits, &mut |_| Ok(()))?;
+        let autosave = self.dir.join(AUTOSAVE_FILE);
+        if autosave.exists() {
+            std::fs::remove_file(&autosave).map_err(|e| ProjectError::io(&autosave, e))?;
+        }
+        Ok(())
+    }
+
+    /// Write the crash-recovery copy of unsaved edits (`cache/autosave.json`).
+    pub fn autosave_edits(&self, edits: &EditsDoc) -> Result<(), ProjectError> {
+        let cache = self.dir.join("cache");
+        std::fs::create_dir_all(&cache).map_err(|e| ProjectError::io(&cache, e))?;
+        write_json(&self.dir.join(AUTOSAVE_FILE), edits, &mut |_| Ok(()))
+    }
+
+    /// The saved edits, if any.
+    pub fn load_edits(&self) -> Result<Option<EditsDoc>, ProjectError> {
+        self.load_optional(EDITS_FILE)
+    }
+
+    /// Unsaved edits left by a session that did not close cleanly, if any.
+    pub fn load_autosave(&self) -> Result<Option<EditsDoc>, ProjectError> {
+        self.load_optional(AUTOSAVE_FILE)
+    }
+
+    fn load_optional(&self, name: &str) -> Result<Option<EditsDoc>, ProjectError> {
+        let path = self.dir.join(name);
+        if !path.is_file() {
+            return Ok(None);
+        }
+        read_versioned(&path).map(Some)
     }
 
     pub fn source_path(&self) -> &Path {

@@ -1,0 +1,59 @@
+//! The error type of face tracking: every variant names the file or model involved and says
+//! what was expected.
+
+use std::path::PathBuf;
+
+use crate::engine::media::MediaError;
+
+#[derive(Debug, thiserror::Error)]
+pub enum FaceError {
+    #[error(
+        "{}: ONNX Runtime library not found; expected libonnxruntime.so.1.32.0 from the \
+         onnxruntime==1.32.0 wheel (run installer/face_models.sh, or set RETAKE_ORT_DYLIB)",
+        path.display()
+    )]
+    RuntimeMissing { path: PathBuf },
+    #[error("{}: cannot load ONNX Runtime: {detail}", path.display())]
+    RuntimeLoad { path: PathBuf, detail: String },
+    #[error(
+        "{}: face model not found; expected the ONNX conversion of MediaPipe 0.10.21's {what} \
+         (run installer/face_models.sh, or set RETAKE_FACE_MODELS to its folder)",
+        path.display()
+    )]
+    ModelMissing { path: PathBuf, what: &'static str },
+    #[error("{}: cannot load face model: {detail}", path.display())]
+    ModelLoad { path: PathBuf, detail: String },
+    #[error("{}: expected {expected}, but the model has {got}", path.display())]
+    ModelShape {
+        path: PathBuf,
+        expected: String,
+        got: String,
+    },
+    #[error("{}: inference failed: {detail}", path.display())]
+    Inference { path: PathBuf, detail: String },
+    #[error(
+        "{}: frame {index} is {width}x{height}; expected a picture of at least 1x1 pixel",
+        path.display()
+    )]
+    BadFrame {
+        path: PathBuf,
+        index: u32,
+        width: u32,
+        height: u32,
+    },
+    #[error("{}: cannot convert frame {index} to RGB: {detail}", path.display())]
+    Convert {
+        path: PathBuf,
+        index: u32,
+        detail: String,
+    },
+    #[error(transparent)]
+    Media(#[from] MediaError),
+    #[error("{}: cannot write: {source}", path.display())]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("face tracking cancelled")]
+    Cancelled,
+}
