@@ -50,6 +50,9 @@ if [ ! -f "$stamp" ] || ! cmp -s "$py_requirements" "$stamp"; then
   "$venv/bin/pip" install -q -r "$py_requirements"
   cp "$py_requirements" "$stamp"
 fi
+# Face models (MediaPipe 0.10.21's TFLite models converted to ONNX) and ONNX Runtime.
+bash "$here/installer/face_models.sh" "$venv"
+
 # PocketSphinx 5.1.1 sources and en-us models (the PyPI sdist); build.rs compiles the C library
 # with cmake. --no-build-isolation lets pip read the sdist's metadata with the scikit-build-core
 # already in the venv instead of fetching a build environment.

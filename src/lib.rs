@@ -6,6 +6,7 @@
 //! - [`engine`]: everything that computes or touches the outside world (media, project store, jobs).
 //!   Never depends on the GUI.
 
+pub mod app;
 pub mod engine;
 pub mod timeline;
 pub mod transcript;

@@ -4,6 +4,7 @@
 //! Errors are printed as one line naming the file and the problem; exit code 1 for failures,
 //! 2 for usage errors (clap's own). Must not contain engine logic.
 
+mod analysis;
 mod commands;
 mod progress;
 
@@ -17,8 +18,8 @@ use std::process::ExitCode;
     version,
     about = "Text-based editing of talking-head video",
     long_about = "Text-based editing of talking-head video.\n\n\
-        The editor window arrives with the GUI issue (#9); until then retake is used from the \
-        command line: `retake info`, `retake annotate`, and `retake --render` (headless render).",
+        Without arguments retake opens the editor window; every stage is also a subcommand, and \
+        `retake --render` renders headless with the same engine function as the editor's export.",
     args_conflicts_with_subcommands = true
 )]
 pub struct Cli {
@@ -111,6 +112,55 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Open the editor on a project folder or a video (the same as `retake PATH` in the GUI).
+    Open { path: PathBuf },
+    /// Viseme search (paper sec. 3.3): the best corpus ranges for a query's phones.
+    Search {
+        #[arg(long, value_name = "PROJECT", conflicts_with = "corpus")]
+        project: Option<PathBuf>,
+        /// `{"phones":[{"label","start","end"}]}`
+        #[arg(long, value_name = "PHONES.json")]
+        corpus: Option<PathBuf>,
+        /// ARPABET phones, e.g. "F AA1 K S".
+        #[arg(long, conflicts_with = "text")]
+        query: Option<String>,
+        /// Words to pronounce and search for.
+        #[arg(long)]
+        text: Option<String>,
+        /// Phone lengths in seconds, comma-separated (with --query).
+        #[arg(long, requires = "query")]
+        durations: Option<String>,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Appendix A statistics of a project's phones: exact-match probabilities and viseme
+    /// durations, as JSON and PNG plots.
+    CorpusStats {
+        project: PathBuf,
+        /// Folder for corpus-stats.json and the plots (default: PROJECT/cache/corpus-stats).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Benchmark the viseme search on a synthetic 1-hour corpus built from a real text.
+    BenchSearch {
+        /// English text to build the corpus from.
+        #[arg(long, value_name = "FILE")]
+        text: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Track the face in every frame: 468 MediaPipe landmarks per frame.
+    Track {
+        video: PathBuf,
+        /// Write the per-frame landmarks as JSON.
+        #[arg(long, value_name = "OUT")]
+        json: Option<PathBuf>,
+        /// Stop after this many frames.
+        #[arg(long)]
+        max_frames: Option<u32>,
+    },
 }
 
 pub fn run() -> ExitCode {
@@ -138,6 +188,32 @@ pub fn run() -> ExitCode {
             json,
         }) => commands::diff(&original, &edited, json),
         Some(Command::Fillers { transcript, json }) => commands::fillers(&transcript, json),
+        Some(Command::Open { path }) => retake::app::run(Some(path)).map_err(Into::into),
+        Some(Command::Search {
+            project,
+            corpus,
+            query,
+            text,
+            durations,
+            json,
+        }) => analysis::search(analysis::SearchArgs {
+            project: project.as_deref(),
+            corpus: corpus.as_deref(),
+            query: query.as_deref(),
+            text: text.as_deref(),
+            durations: durations.as_deref(),
+            json,
+        }),
+        Some(Command::CorpusStats { project, out, json }) => {
+            let out = out.unwrap_or_else(|| project.join("cache/corpus-stats"));
+            analysis::corpus_stats_cmd(&project, &out, json)
+        }
+        Some(Command::BenchSearch { text, json }) => analysis::bench_search(&text, json),
+        Some(Command::Track {
+            video,
+            json,
+            max_frames,
+        }) => analysis::track(&video, json.as_deref(), max_frames),
         None => match cli.render {
             RenderArgs {
                 render: true,
@@ -145,11 +221,8 @@ pub fn run() -> ExitCode {
                 transcript: Some(transcript),
                 out: Some(out),
             } => commands::render(project, transcript, out),
-            _ => {
-                use clap::CommandFactory;
-                let _ = Cli::command().print_help();
-                return ExitCode::SUCCESS;
-            }
+            // No arguments: the editor.
+            _ => retake::app::run(None).map_err(Into::into),
         },
     };
     match result {

@@ -7,8 +7,10 @@
 pub mod align;
 pub mod annotate;
 pub mod atomic;
+pub mod face;
 pub mod job;
 pub mod media;
 pub mod phonetics;
 pub mod project;
 pub mod render;
+pub mod search;

@@ -85,7 +85,12 @@ pub fn rect_from_detection(
 
 /// `RectTransformationCalculator` with `square_long: true`, no shift, scale `scale` on both
 /// axes.
-pub fn square_long_scaled(rect: NormRect, scale: f32, image_width: u32, image_height: u32) -> NormRect {
+pub fn square_long_scaled(
+    rect: NormRect,
+    scale: f32,
+    image_width: u32,
+    image_height: u32,
+) -> NormRect {
     let (iw, ih) = (image_width as f32, image_height as f32);
     let long_side = (rect.width * iw).max(rect.height * ih);
     NormRect {
@@ -96,7 +101,11 @@ pub fn square_long_scaled(rect: NormRect, scale: f32, image_width: u32, image_he
 }
 
 /// The ROI of the face detector's first detection (`FaceDetectionFrontDetectionToRoi`).
-pub fn roi_from_detection(det: &Detection, image_width: u32, image_height: u32) -> Option<NormRect> {
+pub fn roi_from_detection(
+    det: &Detection,
+    image_width: u32,
+    image_height: u32,
+) -> Option<NormRect> {
     let rect = rect_from_detection(det, 0, 1, image_width, image_height)?;
     Some(square_long_scaled(rect, 1.5, image_width, image_height))
 }
@@ -176,7 +185,12 @@ pub fn project_detection(det: &Detection, m: &[f32; 6]) -> Detection {
     let project = |x: f32, y: f32| [m[0] * x + m[1] * y + m[2], m[3] * x + m[4] * y + m[5]];
     let (x0, y0) = (det.xmin, det.ymin);
     let (x1, y1) = (det.xmin + det.width, det.ymin + det.height);
-    let corners = [project(x0, y0), project(x1, y0), project(x1, y1), project(x0, y1)];
+    let corners = [
+        project(x0, y0),
+        project(x1, y0),
+        project(x1, y1),
+        project(x0, y1),
+    ];
     let mut lo = [f32::MAX; 2];
     let mut hi = [f32::MIN; 2];
     for c in &corners {

@@ -205,7 +205,15 @@ mod tests {
             rotation: 0.0,
         };
         let mut out = vec![0.0; 4 * 4 * 3];
-        assert!(warp_to_tensor(&img, &roi, 4, 4, Border::Zero, (0.0, 255.0), &mut out));
+        assert!(warp_to_tensor(
+            &img,
+            &roi,
+            4,
+            4,
+            Border::Zero,
+            (0.0, 255.0),
+            &mut out
+        ));
         for y in 0..4 {
             for x in 0..4 {
                 let i = (y * 4 + x) * 3;
@@ -228,10 +236,26 @@ mod tests {
             rotation: 0.0,
         };
         let mut out = vec![0.0; 2 * 2 * 3];
-        assert!(warp_to_tensor(&img, &roi, 2, 2, Border::Zero, (0.0, 255.0), &mut out));
+        assert!(warp_to_tensor(
+            &img,
+            &roi,
+            2,
+            2,
+            Border::Zero,
+            (0.0, 255.0),
+            &mut out
+        ));
         assert_eq!(out[2], 7.0);
         assert_eq!(out[5], 0.0, "outside the picture is zero");
-        assert!(warp_to_tensor(&img, &roi, 2, 2, Border::Replicate, (0.0, 255.0), &mut out));
+        assert!(warp_to_tensor(
+            &img,
+            &roi,
+            2,
+            2,
+            Border::Replicate,
+            (0.0, 255.0),
+            &mut out
+        ));
         assert_eq!(out[3], 30.0, "replicate repeats the last column");
     }
 
@@ -252,6 +276,14 @@ mod tests {
             rotation: 0.0,
         };
         let mut out = vec![0.0; 12];
-        assert!(!warp_to_tensor(&img, &roi, 2, 2, Border::Zero, (0.0, 1.0), &mut out));
+        assert!(!warp_to_tensor(
+            &img,
+            &roi,
+            2,
+            2,
+            Border::Zero,
+            (0.0, 1.0),
+            &mut out
+        ));
     }
 }

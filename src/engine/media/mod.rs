@@ -10,6 +10,7 @@ mod encode;
 mod error;
 mod index;
 mod probe;
+mod rgba;
 mod video;
 
 pub use audio::{AudioReader, AudioSamples};
@@ -17,6 +18,7 @@ pub use encode::{AudioSettings, Mp4Writer, VideoSettings};
 pub use error::MediaError;
 pub use index::FrameTable;
 pub use probe::{probe, AudioInfo, MediaInfo};
+pub use rgba::{RgbaConverter, RgbaImage};
 pub use video::VideoReader;
 
 /// Re-exported so callers can name frames without depending on ffmpeg-next themselves.

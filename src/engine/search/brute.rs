@@ -17,7 +17,11 @@ fn from_start(q: &Phones, v: &Phones, s: usize, chi: f64, barrier: bool) -> Vec<
     let w = v.len() - s;
     let mut d = vec![vec![0.0f64; w + 1]; q.len() + 1];
     for j in 1..=w {
-        let del = if barrier && is_sp(&v[s + j - 1].0) { f64::INFINITY } else { 1.0 };
+        let del = if barrier && is_sp(&v[s + j - 1].0) {
+            f64::INFINITY
+        } else {
+            1.0
+        };
         d[0][j] = d[0][j - 1] + del;
     }
     for i in 1..=q.len() {
@@ -30,7 +34,11 @@ fn from_start(q: &Phones, v: &Phones, s: usize, chi: f64, barrier: bool) -> Vec<
             } else {
                 c_vis(vl, ql) * (vd + qd) + chi * (vd - qd).abs()
             };
-            let del = if barrier && is_sp(vl) { f64::INFINITY } else { 1.0 };
+            let del = if barrier && is_sp(vl) {
+                f64::INFINITY
+            } else {
+                1.0
+            };
             d[i][j] = (d[i - 1][j - 1] + swap)
                 .min(d[i - 1][j] + 1.0)
                 .min(d[i][j - 1] + del);

@@ -11,7 +11,7 @@ use serde::Deserialize;
 
 use super::SearchError;
 use crate::engine::align::{AlignedPhone, Alignment};
-use crate::timeline::Phone;
+use crate::timeline::{Phone, Word};
 use crate::transcript::viseme::{phoneme_identity, viseme_of, Viseme};
 
 /// Phoneme code of silence (`sp`, `sil`, empty label).
@@ -138,6 +138,8 @@ pub struct Corpus {
 pub(crate) struct Group {
     pub code: Code,
     pub positions: Vec<u32>,
+    /// (duration, position), sorted by duration then position.
+    pub by_duration: Vec<(f64, u32)>,
     pub dur_min: f64,
     pub dur_max: f64,
 }
@@ -168,6 +170,7 @@ impl Corpus {
                 groups.resize_with(g + 1, || Group {
                     code: c,
                     positions: Vec::new(),
+                    by_duration: Vec::new(),
                     dur_min: f64::INFINITY,
                     dur_max: f64::NEG_INFINITY,
                 });
@@ -175,8 +178,13 @@ impl Corpus {
             let group = &mut groups[g];
             group.code = c;
             group.positions.push(i as u32);
+            group.by_duration.push((d, i as u32));
             group.dur_min = group.dur_min.min(d);
             group.dur_max = group.dur_max.max(d);
+        }
+        for g in &mut groups {
+            g.by_duration
+                .sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         }
         Ok(Self {
             codes,
@@ -215,6 +223,33 @@ impl Corpus {
                 end: p.end.0,
             })
             .collect();
+        Self::new(&phones)
+    }
+
+    /// The phones of timed words (e.g. a project's `transcript.words` when it has no
+    /// `alignment`), with an `sp` filling every gap between phones.
+    pub fn from_words(words: &[Word]) -> Result<Self, SearchError> {
+        let mut phones: Vec<CorpusPhone> = Vec::new();
+        let mut t: Option<f64> = None;
+        for p in words
+            .iter()
+            .filter(|w| w.is_timed())
+            .flat_map(|w| &w.phones)
+        {
+            if let Some(t) = t.filter(|&t| p.start.0 > t + 1e-6) {
+                phones.push(CorpusPhone {
+                    label: "sp".into(),
+                    start: t,
+                    end: p.start.0,
+                });
+            }
+            t = Some(t.map_or(p.end.0, |t| t.max(p.end.0)));
+            phones.push(CorpusPhone {
+                label: p.symbol.clone(),
+                start: p.start.0,
+                end: p.end.0,
+            });
+        }
         Self::new(&phones)
     }
 

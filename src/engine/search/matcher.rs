@@ -75,20 +75,110 @@ pub(crate) fn match_piece(
             ops: Vec::new(),
         }));
     }
-    if limit < INSERT {
+    if piece.code.len() == 1 {
+        Ok(single(
+            corpus,
+            params,
+            piece.code[0],
+            piece.dur[0],
+            limit,
+            cells,
+        ))
+    } else if limit < INSERT {
         diagonal(corpus, params, piece, limit, abort, cells)
     } else {
         banded(corpus, params, piece, limit, abort, cells)
     }
 }
 
+/// About how many cells [`match_piece`] will compute (to decide whether threads pay off).
+pub(crate) fn estimate_cells(
+    corpus: &Corpus,
+    params: &SearchParams,
+    piece: &Piece,
+    limit: f64,
+) -> usize {
+    match piece.code.len() {
+        0 => 0,
+        1 => 3 * corpus.groups.len(),
+        k if limit < INSERT => corpus
+            .groups
+            .iter()
+            .filter(|g| group_bound(params, piece.code[0], piece.dur[0], g) <= limit)
+            .map(|g| g.positions.len())
+            .sum::<usize>()
+            .saturating_mul(k.min(2)),
+        k => corpus.len().saturating_mul(k),
+    }
+}
+
 /// Lower bound of Eq. 1 for query phone (`q`, `dq`) against any phone of group `g`.
 fn group_bound(params: &SearchParams, q: Code, dq: f64, g: &super::corpus::Group) -> f64 {
-    if params.silence_barrier && g.code.is_silence() && !q.is_silence() {
+    if g.positions.is_empty() || (params.silence_barrier && g.code.is_silence() && !q.is_silence())
+    {
         return f64::INFINITY;
     }
     let nearest = dq.clamp(g.dur_min, g.dur_max);
     SearchParams::c_vis(q, g.code) * (dq + g.dur_min) + params.chi * (dq - nearest).abs()
+}
+
+/// A single query phone: its best swap anywhere (or 1, inserted with no partner). Eq. 1
+/// against one phoneme group is convex and piecewise linear in the corpus length `dv` (slope
+/// `C_vis − χ` below `dq`, `C_vis + χ` above), so its minimum over the group is at the
+/// shortest instance or at an instance next to `dq` in the group's length order.
+fn single(
+    corpus: &Corpus,
+    params: &SearchParams,
+    q: Code,
+    dq: f64,
+    limit: f64,
+    cells: &mut u64,
+) -> Outcome {
+    let mut best: Option<(f64, usize)> = None;
+    for g in &corpus.groups {
+        if g.by_duration.is_empty() || group_bound(params, q, dq, g) > best.map_or(INSERT, |b| b.0)
+        {
+            continue;
+        }
+        let at = g.by_duration.partition_point(|e| e.0 < dq);
+        // The first entry of a run of equal lengths has the smallest position.
+        let first_of = |i: usize| g.by_duration.partition_point(|e| e.0 < g.by_duration[i].0);
+        let mut candidates = vec![0];
+        if at < g.by_duration.len() {
+            candidates.push(at);
+        }
+        if at > 0 {
+            candidates.push(first_of(at - 1));
+        }
+        for i in candidates {
+            let (dv, pos) = g.by_duration[i];
+            let c = params.swap(q, dq, g.code, dv);
+            *cells += 1;
+            let pos = pos as usize;
+            if best.is_none_or(|(b, bp)| c < b || (c == b && pos < bp)) {
+                best = Some((c, pos));
+            }
+        }
+    }
+    let m = match best {
+        Some((c, pos)) if c <= INSERT => PieceMatch {
+            cost: c,
+            start: pos,
+            end: pos + 1,
+            ops: vec![Op::Swap],
+        },
+        _ => PieceMatch {
+            cost: INSERT,
+            start: 0,
+            end: 0,
+            ops: vec![Op::Insert],
+        },
+    };
+    if m.cost <= limit {
+        Outcome::Exact(m)
+    } else {
+        Outcome::Above(limit)
+    }
 }
 
 fn diagonal(
@@ -118,20 +208,29 @@ fn diagonal(
                 break;
             }
             polled += 1;
-            if polled % POLL == 0 && abort() {
+            if polled.is_multiple_of(POLL) && abort() {
                 return Err(Cancelled);
             }
             let mut sum = 0.0;
             let mut whole = true;
             for t in 0..k {
-                sum += params.swap(piece.code[t], piece.dur[t], corpus.code[s + t], corpus.dur[s + t]);
+                sum += params.swap(
+                    piece.code[t],
+                    piece.dur[t],
+                    corpus.code[s + t],
+                    corpus.dur[s + t],
+                );
                 *cells += 1;
                 if sum > best {
                     whole = false;
                     break;
                 }
             }
-            if whole && (best_start.is_none() || sum < best || best_start.is_some_and(|b| s < b && sum == best)) {
+            if whole
+                && (best_start.is_none()
+                    || sum < best
+                    || best_start.is_some_and(|b| s < b && sum == best))
+            {
                 best = sum;
                 best_start = Some(s);
             }
@@ -160,7 +259,13 @@ fn banded(
     let cap = limit.min(k as f64);
     // col[i] = D[i][j]: best cost of query prefix i ending after corpus phone j (free start).
     let mut col: Vec<f64> = (0..=k)
-        .map(|i| if i as f64 <= cap { i as f64 } else { f64::INFINITY })
+        .map(|i| {
+            if i as f64 <= cap {
+                i as f64
+            } else {
+                f64::INFINITY
+            }
+        })
         .collect();
     let mut active = col.iter().rposition(|v| v.is_finite()).unwrap_or(0);
     let (mut best, mut best_end) = if col[k].is_finite() {
@@ -224,7 +329,8 @@ pub(crate) fn window(
         d[at(i, 0)] = i as f64;
         for j in 1..=w {
             let (v, dv) = (corpus.code[from + j - 1], corpus.dur[from + j - 1]);
-            let diag = d[at(i - 1, j - 1)] + params.swap(piece.code[i - 1], piece.dur[i - 1], v, dv);
+            let diag =
+                d[at(i - 1, j - 1)] + params.swap(piece.code[i - 1], piece.dur[i - 1], v, dv);
             d[at(i, j)] = diag
                 .min(d[at(i, j - 1)] + params.delete(v))
                 .min(d[at(i - 1, j)] + INSERT);

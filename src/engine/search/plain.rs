@@ -10,7 +10,12 @@ use super::cost::{SearchParams, INSERT};
 use super::query::Query;
 
 /// `C_match` of `code`/`dur` against the corpus, by the full DP (k × n cells).
-pub fn c_match_plain(corpus: &Corpus, params: &SearchParams, code: &[Code], dur: &[f64]) -> f64 {
+pub(crate) fn c_match_plain(
+    corpus: &Corpus,
+    params: &SearchParams,
+    code: &[Code],
+    dur: &[f64],
+) -> f64 {
     let n = corpus.len();
     let mut prev = vec![0.0f64; n + 1];
     let mut cur = vec![0.0f64; n + 1];
@@ -19,7 +24,9 @@ pub fn c_match_plain(corpus: &Corpus, params: &SearchParams, code: &[Code], dur:
         for j in 1..=n {
             let (v, dv) = (corpus.code[j - 1], corpus.dur[j - 1]);
             let diag = prev[j - 1] + params.swap(code[i - 1], dur[i - 1], v, dv);
-            cur[j] = diag.min(prev[j] + INSERT).min(cur[j - 1] + params.delete(v));
+            cur[j] = diag
+                .min(prev[j] + INSERT)
+                .min(cur[j - 1] + params.delete(v));
         }
         std::mem::swap(&mut prev, &mut cur);
     }

@@ -101,9 +101,9 @@ impl Query {
         let mut labels = Vec::new();
         for (i, w) in words.iter().enumerate() {
             let next = words.get(i + 1).map(|n| n.text.as_str());
-            let p = g2p
-                .pronounce_token(&w.text, next)
-                .map_err(|e| SearchError::BadQuery(format!("cannot pronounce {:?}: {e}", w.text)))?;
+            let p = g2p.pronounce_token(&w.text, next).map_err(|e| {
+                SearchError::BadQuery(format!("cannot pronounce {:?}: {e}", w.text))
+            })?;
             labels.extend(p.phones);
         }
         Self::from_labels(&labels, None, model, at)
@@ -296,8 +296,13 @@ mod tests {
         assert!(Query::parse("F XX", None, &m, None).is_err());
         assert!(Query::parse("F AA1", Some(&[0.1]), &m, None).is_err());
         assert!(Query::parse("F AA1", Some(&[0.1, f64::NAN]), &m, None).is_err());
-        let q = Query::parse("F AA1", Some(&parse_durations("0.09, 0.12").unwrap()), &m, None)
-            .unwrap();
+        let q = Query::parse(
+            "F AA1",
+            Some(&parse_durations("0.09, 0.12").unwrap()),
+            &m,
+            None,
+        )
+        .unwrap();
         assert_eq!(q.phones[1].duration, 0.12);
         assert!(parse_durations("0.1,x").is_err());
     }

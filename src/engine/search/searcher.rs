@@ -19,7 +19,7 @@ use rayon::prelude::*;
 
 use super::corpus::{Code, Corpus};
 use super::cost::SearchParams;
-use super::matcher::{match_piece, Op, Outcome, Piece, PieceMatch};
+use super::matcher::{estimate_cells, match_piece, Op, Outcome, Piece, PieceMatch};
 use super::query::Query;
 use super::result::{SearchResult, SearchStats, Segment};
 use super::SearchError;
@@ -39,6 +39,9 @@ pub struct Searcher {
 
 /// Relative slack on limits so rounding in `S − φ/|W|` never hides a tie.
 const SLACK: f64 = 1e-9;
+
+/// Levels with less estimated work than this are matched on the calling thread.
+const PARALLEL_CELLS: usize = 200_000;
 
 enum Choice {
     Piece(Arc<Outcome>),
@@ -96,9 +99,8 @@ impl Searcher {
     pub fn search(&self, query: &Query, ctx: &JobContext) -> Result<SearchResult, SearchError> {
         let t0 = Instant::now();
         let gen = self.generation.fetch_add(1, Ordering::SeqCst) + 1;
-        let abort = || {
-            ctx.cancel_token().is_cancelled() || self.generation.load(Ordering::SeqCst) != gen
-        };
+        let abort =
+            || ctx.cancel_token().is_cancelled() || self.generation.load(Ordering::SeqCst) != gen;
         let m = query.len();
         if m == 0 {
             return Err(SearchError::BadQuery("the query has no phones".into()));
@@ -150,19 +152,58 @@ impl Searcher {
                     todo.push((key.clone(), *limit));
                 }
             }
-            let done: Vec<(PieceKey, Result<Outcome, Cancelled>, u64)> = todo
-                .into_par_iter()
+            let unpack = |key: &PieceKey| -> (Vec<Code>, Vec<f64>) {
+                key.iter()
+                    .map(|&(p, v, d)| {
+                        (
+                            Code {
+                                phoneme: p,
+                                viseme: v,
+                            },
+                            f64::from_bits(d),
+                        )
+                    })
+                    .unzip()
+            };
+            let work: usize = todo
+                .iter()
                 .map(|(key, limit)| {
-                    let (pc, pd): (Vec<Code>, Vec<f64>) = key
-                        .iter()
-                        .map(|&(p, v, d)| (Code { phoneme: p, viseme: v }, f64::from_bits(d)))
-                        .unzip();
-                    let piece = Piece { code: &pc, dur: &pd };
-                    let mut cells = 0u64;
-                    let r = match_piece(&self.corpus, &self.params, &piece, limit, &abort, &mut cells);
-                    (key, r, cells)
+                    let (pc, pd) = unpack(key);
+                    estimate_cells(
+                        &self.corpus,
+                        &self.params,
+                        &Piece {
+                            code: &pc,
+                            dur: &pd,
+                        },
+                        *limit,
+                    )
                 })
-                .collect();
+                .sum();
+            let run = |(key, limit): (PieceKey, f64)| {
+                let (pc, pd) = unpack(&key);
+                let piece = Piece {
+                    code: &pc,
+                    dur: &pd,
+                };
+                let mut cells = 0u64;
+                let r = match_piece(
+                    &self.corpus,
+                    &self.params,
+                    &piece,
+                    limit,
+                    &abort,
+                    &mut cells,
+                );
+                (key, r, cells)
+            };
+            // Waking threads costs more than a few hundred thousand cells of work.
+            let done: Vec<(PieceKey, Result<Outcome, Cancelled>, u64)> =
+                if work >= PARALLEL_CELLS && todo.len() > 1 {
+                    todo.into_par_iter().map(run).collect()
+                } else {
+                    todo.into_iter().map(run).collect()
+                };
             let mut cancelled = false;
             if let Ok(mut cache) = self.cache.lock() {
                 for (key, r, cells) in done {
@@ -182,9 +223,9 @@ impl Searcher {
             }
             for (a, s, cut, key, _) in level {
                 let b = a + len;
-                let outcome = self
-                    .cached(&key)
-                    .ok_or_else(|| SearchError::Internal("a matched piece left the cache".into()))?;
+                let outcome = self.cached(&key).ok_or_else(|| {
+                    SearchError::Internal("a matched piece left the cache".into())
+                })?;
                 let alone = match &*outcome {
                     Outcome::Exact(pm) => pm.cost + self.params.c_len(len),
                     Outcome::Above(_) => f64::INFINITY,
@@ -230,7 +271,9 @@ impl Searcher {
                 }
                 Outcome::Above(_) => Err(SearchError::Internal("chose an unmatched piece".into())),
             },
-            _ => Err(SearchError::Internal(format!("no choice for piece {a}..{b}"))),
+            _ => Err(SearchError::Internal(format!(
+                "no choice for piece {a}..{b}"
+            ))),
         }
     }
 
@@ -269,7 +312,11 @@ impl Searcher {
             } else {
                 corpus.time_at(pm.start)
             },
-            corpus_labels: corpus.labels.get(pm.start..pm.end).map(<[String]>::to_vec).unwrap_or_default(),
+            corpus_labels: corpus
+                .labels
+                .get(pm.start..pm.end)
+                .map(<[String]>::to_vec)
+                .unwrap_or_default(),
         }
     }
 }

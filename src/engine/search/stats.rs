@@ -152,8 +152,13 @@ pub fn corpus_stats(corpus: &Corpus, opts: &StatsOptions) -> CorpusStats {
         })
         .collect();
     viseme_durations.sort_by_key(|s| s.viseme);
-    let medians = viseme_durations.iter().map(|s| s.median).filter(|m| *m > 0.0);
-    let (lo, hi) = medians.fold((f64::INFINITY, 0.0f64), |(lo, hi), m| (lo.min(m), hi.max(m)));
+    let medians = viseme_durations
+        .iter()
+        .map(|s| s.median)
+        .filter(|m| *m > 0.0);
+    let (lo, hi) = medians.fold((f64::INFINITY, 0.0f64), |(lo, hi), m| {
+        (lo.min(m), hi.max(m))
+    });
     let speech_phones = (0..corpus.len()).filter(|&i| speech(i)).count();
     CorpusStats {
         phones: corpus.len(),
@@ -187,7 +192,10 @@ pub fn write_corpus_stats(stats: &CorpusStats, dir: &Path) -> Result<Vec<PathBuf
     let files = [
         (dir.join(STATS_JSON), json),
         (dir.join(MATCH_PNG), super::plot::exact_match_png(stats)?),
-        (dir.join(DURATION_PNG), super::plot::viseme_durations_png(stats)?),
+        (
+            dir.join(DURATION_PNG),
+            super::plot::viseme_durations_png(stats)?,
+        ),
     ];
     for (path, bytes) in &files {
         write_atomic(path, bytes).map_err(io(path))?;
@@ -204,11 +212,22 @@ impl fmt::Display for CorpusStats {
         )?;
         writeln!(f, "exact match elsewhere (leave-one-out), K = length:")?;
         writeln!(f, "   K  windows  phonemes  visemes")?;
-        let pct = |p: Option<f64>| p.map_or("     -".to_string(), |p| format!("{:6.1}%", 100.0 * p));
+        let pct =
+            |p: Option<f64>| p.map_or("     -".to_string(), |p| format!("{:6.1}%", 100.0 * p));
         for r in &self.exact_match {
-            writeln!(f, "  {:2}  {:7}  {}  {}", r.k, r.windows, pct(r.phoneme), pct(r.viseme))?;
+            writeln!(
+                f,
+                "  {:2}  {:7}  {}  {}",
+                r.k,
+                r.windows,
+                pct(r.phoneme),
+                pct(r.viseme)
+            )?;
         }
-        writeln!(f, "viseme lengths (s):  count    min    p05 median    p95    max")?;
+        writeln!(
+            f,
+            "viseme lengths (s):  count    min    p05 median    p95    max"
+        )?;
         for s in &self.viseme_durations {
             writeln!(
                 f,
@@ -254,8 +273,13 @@ mod tests {
         // Visemes: M and B are both v13, so "M AA" / "B ..." classes merge.
         assert_eq!(s.exact_match[0].viseme, Some(1.0));
         assert_eq!(s.silences, 1);
-        let v13 = s.viseme_durations.iter().find(|v| v.viseme == Viseme::V13).unwrap();
-        assert_eq!((v13.count, v13.min, v13.max), (3, 0.05, 0.1));
+        let v13 = s
+            .viseme_durations
+            .iter()
+            .find(|v| v.viseme == Viseme::V13)
+            .unwrap();
+        assert_eq!(v13.count, 3);
+        assert!((v13.min - 0.05).abs() < 1e-9 && (v13.max - 0.1).abs() < 1e-9);
     }
 
     #[test]
@@ -266,8 +290,7 @@ mod tests {
         let out = dir.path().join("stats");
         let files = write_corpus_stats(&s, &out).unwrap();
         assert_eq!(files.len(), 3);
-        let back: CorpusStats =
-            serde_json::from_slice(&std::fs::read(&files[0]).unwrap()).unwrap();
+        let back: CorpusStats = serde_json::from_slice(&std::fs::read(&files[0]).unwrap()).unwrap();
         assert_eq!(back.exact_match.len(), 10);
         for png in &files[1..] {
             let bytes = std::fs::read(png).unwrap();

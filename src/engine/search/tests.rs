@@ -85,12 +85,17 @@ const LABELS: [&str; 10] = ["AA1", "AA0", "AE1", "M", "B", "P", "F", "S", "T", "
 fn phones(max: usize, min: usize, long: bool) -> impl Strategy<Value = Vec<(String, f64)>> {
     let dur = if long { 0.01f64..2.5 } else { 0.02f64..0.3 };
     prop::collection::vec(
-        (prop::sample::select(&LABELS[..]).prop_map(str::to_string), dur),
+        (
+            prop::sample::select(&LABELS[..]).prop_map(str::to_string),
+            dur,
+        ),
         min..=max,
     )
 }
 
-fn case() -> impl Strategy<Value = (Vec<(String, f64)>, Vec<(String, f64)>, SearchParams)> {
+type Case = (Vec<(String, f64)>, Vec<(String, f64)>, SearchParams);
+
+fn case() -> impl Strategy<Value = Case> {
     (
         any::<bool>(),
         prop::sample::select(vec![0.001, 0.3, 1.5]),
@@ -135,7 +140,12 @@ fn sample_corpus() -> Corpus {
     let p: Vec<(String, f64)> = text
         .split_whitespace()
         .enumerate()
-        .map(|(i, l)| (l.to_string(), typical_duration(l) * (0.8 + 0.05 * (i % 7) as f64)))
+        .map(|(i, l)| {
+            (
+                l.to_string(),
+                typical_duration(l) * (0.8 + 0.05 * (i % 7) as f64),
+            )
+        })
         .collect();
     corpus_of(&p)
 }
@@ -145,7 +155,13 @@ fn finds_an_exact_word() {
     let c = Arc::new(sample_corpus());
     let m = DurationModel::from_corpus(&c);
     let q = Query::parse("F AA1 K S", None, &m, None).unwrap();
-    let r = search(c.clone(), &q, SearchParams::default(), &JobContext::silent()).unwrap();
+    let r = search(
+        c.clone(),
+        &q,
+        SearchParams::default(),
+        &JobContext::silent(),
+    )
+    .unwrap();
     assert_eq!(r.segments.len(), 1, "{r}");
     let s = &r.segments[0];
     assert_eq!(s.corpus_labels, ["F", "AA1", "K", "S"]);
@@ -162,14 +178,26 @@ fn a_match_never_spans_a_silence() {
     let c = Arc::new(sample_corpus());
     let m = DurationModel::from_corpus(&c);
     let q = Query::parse("K S JH AH1", None, &m, None).unwrap();
-    let r = search(c.clone(), &q, SearchParams::default(), &JobContext::silent()).unwrap();
+    let r = search(
+        c.clone(),
+        &q,
+        SearchParams::default(),
+        &JobContext::silent(),
+    )
+    .unwrap();
     for s in &r.segments {
         assert!(!s.corpus_labels.iter().any(|l| l == "sp"), "{r}");
     }
     assert!(r.segments.len() >= 2, "{r}");
     // With an explicit pause the query can use the corpus's.
     let q = Query::parse("K S sp JH AH1", None, &m, None).unwrap();
-    let r = search(c.clone(), &q, SearchParams::default(), &JobContext::silent()).unwrap();
+    let r = search(
+        c.clone(),
+        &q,
+        SearchParams::default(),
+        &JobContext::silent(),
+    )
+    .unwrap();
     assert_eq!(r.segments.len(), 1, "{r}");
 }
 
@@ -241,7 +269,13 @@ fn a_newer_search_cancels_the_older() {
 fn empty_corpus_inserts_everything() {
     let c = Arc::new(corpus_of(&[]));
     let q = Query::parse("F AA1", Some(&[0.1, 0.1]), &DurationModel::typical(), None).unwrap();
-    let r = search(c.clone(), &q, SearchParams::default(), &JobContext::silent()).unwrap();
+    let r = search(
+        c.clone(),
+        &q,
+        SearchParams::default(),
+        &JobContext::silent(),
+    )
+    .unwrap();
     assert!((r.cost - (2.0 + 0.0005)).abs() < 1e-12, "{r}");
     check_result(&r, &c, &q, &SearchParams::default());
 }
@@ -256,4 +290,56 @@ fn corpus_json_is_parsed_and_checked() {
     assert_eq!(c.label(1), Some("F"));
     assert!(Corpus::from_phones_json(r#"{"phones":[{"label":"F","start":1,"end":0.5}]}"#).is_err());
     assert!(Corpus::from_phones_json("[]").is_err());
+}
+
+#[test]
+fn corpus_from_timed_words_fills_gaps_with_silence() {
+    use crate::timeline::{Phone, Seconds, Word};
+    let phone = |s: &str, a: f64, b: f64| Phone {
+        symbol: s.into(),
+        start: Seconds(a),
+        end: Seconds(b),
+    };
+    let word = |phones: Vec<Phone>| Word {
+        text: "w".into(),
+        start: Some(phones[0].start),
+        end: Some(phones[phones.len() - 1].end),
+        phones,
+    };
+    let words = vec![
+        word(vec![phone("F", 0.0, 0.1), phone("AA1", 0.1, 0.2)]),
+        word(vec![phone("K", 0.5, 0.6)]),
+        Word::untimed("x"),
+    ];
+    let c = Corpus::from_words(&words).unwrap();
+    let labels: Vec<&str> = (0..c.len()).filter_map(|i| c.label(i)).collect();
+    assert_eq!(labels, ["F", "AA1", "sp", "K"]);
+    assert!((c.duration(2).unwrap() - 0.3).abs() < 1e-12);
+}
+
+#[test]
+fn text_queries_use_the_dictionary() {
+    let dict = crate::engine::phonetics::dictionary().unwrap();
+    let espeak = crate::engine::phonetics::EspeakNg::default();
+    let g2p = crate::transcript::G2p::new(dict, &espeak, "en");
+    let q = Query::from_text("fox", &g2p, &DurationModel::typical(), None).unwrap();
+    assert_eq!(q.labels(), ["F", "AA1", "K", "S"]);
+    assert!((q.phones[0].duration - typical_duration("F")).abs() < 1e-12);
+}
+
+#[test]
+fn the_benchmark_runs_and_agrees_with_the_plain_dp() {
+    let text = "The quick brown fox jumps over the lazy dog. A stitch in time saves nine, \
+                they said, and the early bird catches the worm.";
+    let opts = BenchOptions {
+        seconds: 60.0,
+        queries: 8,
+        ..BenchOptions::default()
+    };
+    let r = benchmark(text, &opts, SearchParams::default(), &JobContext::silent()).unwrap();
+    assert_eq!(r.queries, 8);
+    assert_eq!(r.mismatches, 0);
+    assert!(r.text_passes > 1.0 && r.corpus_seconds >= 60.0);
+    assert!(r.plain.is_some() && r.speedup_total.is_some());
+    assert!(r.query_phones_max <= 15);
 }

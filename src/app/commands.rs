@@ -1,0 +1,168 @@
+//! Every user action as a named command with a label, a doc line and a default shortcut.
+//! Menus, the command palette and the shortcut help are generated from [`Command::ALL`].
+//!
+//! Must not perform the actions (the app does); this is the single list of what exists.
+
+use egui::{Key, KeyboardShortcut, Modifiers};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Command {
+    Open,
+    Save,
+    Undo,
+    Redo,
+    DeleteSelection,
+    CutSelection,
+    PasteMove,
+    RemoveAllFillers,
+    PlayPause,
+    ShuttleBack,
+    ShuttleStop,
+    ShuttleForward,
+    FrameBack,
+    FrameForward,
+    GoToStart,
+    GoToEnd,
+    SelectPrevWord,
+    SelectNextWord,
+    ZoomIn,
+    ZoomOut,
+    Palette,
+}
+
+impl Command {
+    pub const ALL: [Command; 21] = [
+        Command::Open,
+        Command::Save,
+        Command::Undo,
+        Command::Redo,
+        Command::DeleteSelection,
+        Command::CutSelection,
+        Command::PasteMove,
+        Command::RemoveAllFillers,
+        Command::PlayPause,
+        Command::ShuttleBack,
+        Command::ShuttleStop,
+        Command::ShuttleForward,
+        Command::FrameBack,
+        Command::FrameForward,
+        Command::GoToStart,
+        Command::GoToEnd,
+        Command::SelectPrevWord,
+        Command::SelectNextWord,
+        Command::ZoomIn,
+        Command::ZoomOut,
+        Command::Palette,
+    ];
+
+    pub fn label(self) -> &'static str {
+        match self {
+            Command::Open => "Open…",
+            Command::Save => "Save",
+            Command::Undo => "Undo",
+            Command::Redo => "Redo",
+            Command::DeleteSelection => "Delete selected words",
+            Command::CutSelection => "Cut words (to move)",
+            Command::PasteMove => "Paste (move cut words here)",
+            Command::RemoveAllFillers => "Remove all fillers",
+            Command::PlayPause => "Play / pause",
+            Command::ShuttleBack => "Shuttle backward",
+            Command::ShuttleStop => "Shuttle stop",
+            Command::ShuttleForward => "Shuttle forward",
+            Command::FrameBack => "Previous frame",
+            Command::FrameForward => "Next frame",
+            Command::GoToStart => "Go to start",
+            Command::GoToEnd => "Go to end",
+            Command::SelectPrevWord => "Extend selection left",
+            Command::SelectNextWord => "Extend selection right",
+            Command::ZoomIn => "Zoom tracks in",
+            Command::ZoomOut => "Zoom tracks out",
+            Command::Palette => "Command palette",
+        }
+    }
+
+    pub fn doc(self) -> &'static str {
+        match self {
+            Command::Open => "Open a project folder (.retake) or a video to annotate",
+            Command::Save => "Save the edited transcript into the project",
+            Command::Undo => "Undo the last edit (one typing burst is one step)",
+            Command::Redo => "Redo the last undone edit",
+            Command::DeleteSelection => "Remove the selected words; the video follows",
+            Command::CutSelection => "Cut the selected words to move them elsewhere",
+            Command::PasteMove => "Move the cut words before the selected word",
+            Command::RemoveAllFillers => "Delete every suggested filler word and repetition",
+            Command::PlayPause => "Start or stop playback",
+            Command::ShuttleBack => "Play backward (J)",
+            Command::ShuttleStop => "Stop shuttling (K)",
+            Command::ShuttleForward => "Play forward, faster on repeat (L)",
+            Command::FrameBack => "Step one frame back",
+            Command::FrameForward => "Step one frame forward",
+            Command::GoToStart => "Move the playhead to the start",
+            Command::GoToEnd => "Move the playhead to the end",
+            Command::SelectPrevWord => "Extend the word selection to the left",
+            Command::SelectNextWord => "Extend the word selection to the right",
+            Command::ZoomIn => "Show less time in the tracks",
+            Command::ZoomOut => "Show more time in the tracks",
+            Command::Palette => "List every command and its shortcut",
+        }
+    }
+
+    pub fn shortcut(self) -> Option<KeyboardShortcut> {
+        let plain = |k| Some(KeyboardShortcut::new(Modifiers::NONE, k));
+        let cmd = |k| Some(KeyboardShortcut::new(Modifiers::COMMAND, k));
+        let cmd_shift = |k| {
+            Some(KeyboardShortcut::new(
+                Modifiers::COMMAND | Modifiers::SHIFT,
+                k,
+            ))
+        };
+        let shift = |k| Some(KeyboardShortcut::new(Modifiers::SHIFT, k));
+        match self {
+            Command::Open => cmd(Key::O),
+            Command::Save => cmd(Key::S),
+            Command::Undo => cmd(Key::Z),
+            Command::Redo => cmd_shift(Key::Z),
+            Command::DeleteSelection => plain(Key::Delete),
+            Command::CutSelection => cmd(Key::X),
+            Command::PasteMove => cmd(Key::V),
+            Command::RemoveAllFillers => None,
+            Command::PlayPause => plain(Key::Space),
+            Command::ShuttleBack => plain(Key::J),
+            Command::ShuttleStop => plain(Key::K),
+            Command::ShuttleForward => plain(Key::L),
+            Command::FrameBack => plain(Key::ArrowLeft),
+            Command::FrameForward => plain(Key::ArrowRight),
+            Command::GoToStart => plain(Key::Home),
+            Command::GoToEnd => plain(Key::End),
+            Command::SelectPrevWord => shift(Key::ArrowLeft),
+            Command::SelectNextWord => shift(Key::ArrowRight),
+            Command::ZoomIn => cmd(Key::Plus),
+            Command::ZoomOut => cmd(Key::Minus),
+            Command::Palette => cmd_shift(Key::P),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shortcuts_are_unique_and_every_command_is_listed() {
+        let mut seen = std::collections::HashSet::new();
+        for c in Command::ALL {
+            assert!(!c.label().is_empty() && !c.doc().is_empty());
+            if let Some(s) = c.shortcut() {
+                assert!(
+                    seen.insert(format!("{:?}", s)),
+                    "{c:?} shares a shortcut"
+                );
+            }
+        }
+        assert_eq!(
+            Command::ALL.len(),
+            seen.len() + 1,
+            "only RemoveAllFillers has no default"
+        );
+    }
+}

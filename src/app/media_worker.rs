@@ -1,0 +1,111 @@
+//! Background media work for the editor: decoding the frame under the playhead (newest
+//! request wins, older ones are skipped) and computing the waveform envelope. Results come
+//! back over channels; the UI thread never decodes.
+//!
+//! Must not touch the document; it only reads the source video.
+
+use std::path::PathBuf;
+use std::sync::mpsc::{channel, Receiver, Sender};
+
+use crate::engine::media::{AudioReader, RgbaConverter, VideoFrame, VideoReader};
+
+/// Longest side of preview frames (the viewer never needs the full 1920 px).
+const PREVIEW_MAX_SIDE: u32 = 960;
+
+pub struct DecodedFrame {
+    pub index: u32,
+    pub image: egui::ColorImage,
+}
+
+pub struct FrameSource {
+    requests: Sender<u32>,
+    frames: Receiver<Result<DecodedFrame, String>>,
+}
+
+impl FrameSource {
+    pub fn spawn(video: PathBuf, repaint: egui::Context) -> Self {
+        let (req_tx, req_rx) = channel::<u32>();
+        let (out_tx, out_rx) = channel();
+        std::thread::spawn(move || {
+            let mut reader = match VideoReader::open(&video) {
+                Ok(r) => r,
+                Err(e) => {
+                    let _ = out_tx.send(Err(e.to_string()));
+                    return;
+                }
+            };
+            let mut converter = RgbaConverter::default();
+            while let Ok(mut index) = req_rx.recv() {
+                while let Ok(newer) = req_rx.try_recv() {
+                    index = newer;
+                }
+                let result = reader
+                    .frame_at(index)
+                    .map_err(|e| e.to_string())
+                    .and_then(|f| to_image(&f, &mut converter))
+                    .map(|image| DecodedFrame { index, image });
+                if out_tx.send(result).is_err() {
+                    return;
+                }
+                repaint.request_repaint();
+            }
+        });
+        Self {
+            requests: req_tx,
+            frames: out_rx,
+        }
+    }
+
+    pub fn request(&self, index: u32) {
+        let _ = self.requests.send(index);
+    }
+
+    /// The newest decoded frame since the last call, if any.
+    pub fn latest(&self) -> Option<Result<DecodedFrame, String>> {
+        self.frames.try_iter().last()
+    }
+}
+
+fn to_image(frame: &VideoFrame, converter: &mut RgbaConverter) -> Result<egui::ColorImage, String> {
+    let img = converter
+        .convert(frame, PREVIEW_MAX_SIDE)
+        .map_err(|e| e.to_string())?;
+    Ok(egui::ColorImage::from_rgba_unmultiplied(
+        [img.width as usize, img.height as usize],
+        &img.pixels,
+    ))
+}
+
+/// Peak level of every 10 ms of the speech, for the waveform track.
+pub struct Waveform {
+    pub peaks: Vec<f32>,
+    pub step_s: f64,
+}
+
+/// Compute the waveform in a thread; poll the receiver.
+pub fn spawn_waveform(
+    video: PathBuf,
+    repaint: egui::Context,
+) -> Receiver<Result<Waveform, String>> {
+    let (tx, rx) = channel();
+    std::thread::spawn(move || {
+        let result = (|| {
+            let reader = AudioReader::open(&video, Some(16_000), Some(1))
+                .map_err(|e| e.to_string())?
+                .ok_or_else(|| format!("{}: no audio", video.display()))?;
+            let audio = reader.read_all().map_err(|e| e.to_string())?;
+            let peaks = audio
+                .data
+                .chunks(160)
+                .map(|c| c.iter().fold(0.0f32, |m, s| m.max(s.abs())))
+                .collect();
+            Ok(Waveform {
+                peaks,
+                step_s: 0.01,
+            })
+        })();
+        let _ = tx.send(result);
+        repaint.request_repaint();
+    });
+    rx
+}

@@ -1,0 +1,520 @@
+//! The editor: an eframe application over the engine's public API — video viewer,
+//! transcript editing with undo, tracks (waveform, words, phones, visemes), jobs with
+//! progress. Long work runs in engine jobs or worker threads; the UI thread never waits.
+//!
+//! Must not compute anything the engine can (no decoding, no alignment here) and must not be
+//! needed by the engine: the dependency points one way.
+
+mod commands;
+mod document;
+mod media_worker;
+mod open_ui;
+mod tracks_ui;
+mod transcript_ui;
+mod viewer_ui;
+
+pub use commands::Command;
+pub use document::Document;
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use crate::engine::project::Project;
+use media_worker::{FrameSource, Waveform};
+
+/// Autosave unsaved edits this often (crash recovery).
+const AUTOSAVE_EVERY: Duration = Duration::from_secs(3);
+
+#[derive(Debug, thiserror::Error)]
+pub enum AppError {
+    #[error("cannot start the editor window: {0}")]
+    Window(String),
+}
+
+/// Start the editor, optionally opening a project or video.
+pub fn run(open: Option<PathBuf>) -> Result<(), AppError> {
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_title("retake")
+            .with_inner_size([1400.0, 900.0]),
+        ..Default::default()
+    };
+    eframe::run_native(
+        "retake",
+        options,
+        Box::new(move |cc| {
+            let mut app = RetakeApp::new(cc.egui_ctx.clone());
+            if let Some(path) = open {
+                app.open_path(&path);
+            }
+            Ok(Box::new(app))
+        }),
+    )
+    .map_err(|e| AppError::Window(e.to_string()))
+}
+
+/// Playback state of the viewer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transport {
+    /// Playhead in source seconds.
+    pub time_s: f64,
+    /// 0 = paused; 1 = normal speed forward; negative = backward (J/K/L shuttle).
+    pub rate: f64,
+}
+
+pub struct RetakeApp {
+    ctx: egui::Context,
+    pub doc: Option<Document>,
+    pub transport: Transport,
+    /// Selected words of the edited transcript (half-open range; empty = a cursor).
+    pub selection: std::ops::Range<usize>,
+    /// Words cut with Ctrl+X, waiting for Ctrl+V (a move).
+    clipboard: Option<std::ops::Range<usize>>,
+    frames: Option<FrameSource>,
+    frame_texture: Option<egui::TextureHandle>,
+    shown_frame: Option<u32>,
+    waveform_rx: Option<std::sync::mpsc::Receiver<Result<Waveform, String>>>,
+    pub waveform: Option<Waveform>,
+    pub tracks_zoom: f64,
+    pub insert_text: String,
+    open: open_ui::OpenState,
+    palette_open: bool,
+    pub status: String,
+    last_tick: Instant,
+    last_autosave: Instant,
+}
+
+impl RetakeApp {
+    pub fn new(ctx: egui::Context) -> Self {
+        Self {
+            ctx,
+            doc: None,
+            transport: Transport {
+                time_s: 0.0,
+                rate: 0.0,
+            },
+            selection: 0..0,
+            clipboard: None,
+            frames: None,
+            frame_texture: None,
+            shown_frame: None,
+            waveform_rx: None,
+            waveform: None,
+            tracks_zoom: 1.0,
+            insert_text: String::new(),
+            open: open_ui::OpenState::default(),
+            palette_open: false,
+            status: "Open a project (.retake) or a video to begin.".into(),
+            last_tick: Instant::now(),
+            last_autosave: Instant::now(),
+        }
+    }
+
+    /// Open a project folder, or start annotating a video into a new project.
+    pub fn open_path(&mut self, path: &std::path::Path) {
+        if path.is_dir() {
+            match Project::open(path).and_then(Document::open) {
+                Ok(doc) => self.set_document(doc),
+                Err(e) => self.status = e.to_string(),
+            }
+        } else {
+            self.open.start_annotate(path, &self.ctx);
+        }
+    }
+
+    pub fn set_document(&mut self, doc: Document) {
+        let source = doc.project.source_path().to_path_buf();
+        self.status = if doc.recovered {
+            "Recovered unsaved edits from the last session.".into()
+        } else {
+            format!("Opened {}", doc.project.dir().display())
+        };
+        self.frames = Some(FrameSource::spawn(source.clone(), self.ctx.clone()));
+        self.waveform_rx = Some(media_worker::spawn_waveform(source, self.ctx.clone()));
+        self.waveform = None;
+        self.shown_frame = None;
+        self.transport = Transport {
+            time_s: 0.0,
+            rate: 0.0,
+        };
+        self.selection = 0..0;
+        self.doc = Some(doc);
+    }
+
+    pub fn fps(&self) -> f64 {
+        self.doc.as_ref().map_or(30.0, |d| d.project.meta.media.fps)
+    }
+
+    pub fn duration_s(&self) -> f64 {
+        self.doc
+            .as_ref()
+            .map_or(0.0, |d| d.project.meta.media.video_duration_s)
+    }
+
+    pub fn seek(&mut self, t: f64) {
+        self.transport.time_s = t.clamp(0.0, (self.duration_s() - 1e-6).max(0.0));
+    }
+
+    fn current_frame(&self) -> u32 {
+        let f = (self.transport.time_s * self.fps()).floor() as i64;
+        let last = self
+            .doc
+            .as_ref()
+            .map_or(0, |d| d.project.meta.media.frames.saturating_sub(1));
+        f.clamp(0, i64::from(last)) as u32
+    }
+
+    /// Everything per frame: time, background results, autosave, then the panels.
+    pub fn ui_main(&mut self, ui: &mut egui::Ui) {
+        self.tick();
+        self.handle_shortcuts(ui);
+        egui::Panel::top("menu").show(ui, |ui| self.menu_ui(ui));
+        egui::Panel::bottom("status").show(ui, |ui| {
+            ui.horizontal(|ui| {
+                ui.label(&self.status);
+                self.open.progress_ui(ui);
+            });
+        });
+        if self.doc.is_none() {
+            egui::CentralPanel::default().show(ui, |ui| self.empty_ui(ui));
+        } else {
+            egui::Panel::bottom("tracks")
+                .resizable(true)
+                .default_size(260.0)
+                .show(ui, |ui| {
+                    tracks_ui::tracks_ui(self, ui);
+                });
+            egui::Panel::right("transcript")
+                .resizable(true)
+                .default_size(520.0)
+                .show(ui, |ui| {
+                    transcript_ui::transcript_ui(self, ui);
+                });
+            egui::CentralPanel::default().show(ui, |ui| viewer_ui::viewer_ui(self, ui));
+        }
+        if self.palette_open {
+            self.palette_ui(ui);
+        }
+    }
+
+    fn tick(&mut self) {
+        let now = Instant::now();
+        let dt = now.duration_since(self.last_tick).as_secs_f64().min(0.25);
+        self.last_tick = now;
+        if self.transport.rate != 0.0 {
+            let t = self.transport.time_s + dt * self.transport.rate;
+            if t <= 0.0 || t >= self.duration_s() {
+                self.transport.rate = 0.0;
+            }
+            self.seek(t);
+            self.ctx.request_repaint();
+        }
+        if let Some(doc) = self.open.poll(&mut self.status) {
+            self.set_document(doc);
+        }
+        if let Some(rx) = &self.waveform_rx {
+            if let Ok(result) = rx.try_recv() {
+                match result {
+                    Ok(w) => self.waveform = Some(w),
+                    Err(e) => self.status = format!("waveform: {e}"),
+                }
+                self.waveform_rx = None;
+            }
+        }
+        let wanted = self.current_frame();
+        if let Some(frames) = &self.frames {
+            if self.shown_frame != Some(wanted) {
+                frames.request(wanted);
+            }
+            if let Some(result) = frames.latest() {
+                match result {
+                    Ok(f) => {
+                        self.shown_frame = Some(f.index);
+                        match &mut self.frame_texture {
+                            Some(t) => t.set(f.image, egui::TextureOptions::LINEAR),
+                            None => {
+                                self.frame_texture = Some(self.ctx.load_texture(
+                                    "video-frame",
+                                    f.image,
+                                    egui::TextureOptions::LINEAR,
+                                ))
+                            }
+                        }
+                    }
+                    Err(e) => self.status = e,
+                }
+            }
+        }
+        if now.duration_since(self.last_autosave) > AUTOSAVE_EVERY {
+            self.last_autosave = now;
+            if let Some(doc) = &self.doc {
+                if let Err(e) = doc.autosave() {
+                    self.status = format!("autosave failed: {e}");
+                }
+            }
+        }
+    }
+
+    pub fn frame_texture(&self) -> Option<&egui::TextureHandle> {
+        self.frame_texture.as_ref()
+    }
+
+    pub fn shown_frame(&self) -> Option<u32> {
+        self.shown_frame
+    }
+
+    fn handle_shortcuts(&mut self, ui: &mut egui::Ui) {
+        // Typing into a text field must not trigger single-key commands.
+        let typing = ui.ctx().egui_wants_keyboard_input();
+        for c in Command::ALL {
+            let Some(s) = c.shortcut() else { continue };
+            if typing && s.modifiers.is_none() {
+                continue;
+            }
+            if ui.ctx().input_mut(|i| i.consume_shortcut(&s)) {
+                self.execute(c);
+            }
+        }
+        if !typing
+            && ui
+                .ctx()
+                .input_mut(|i| i.consume_key(egui::Modifiers::NONE, egui::Key::Backspace))
+        {
+            self.execute(Command::DeleteSelection);
+        }
+    }
+
+    /// Perform a command (from a shortcut, a menu, the palette or a test).
+    pub fn execute(&mut self, c: Command) {
+        let frame = 1.0 / self.fps();
+        let result: Result<(), String> = match c {
+            Command::Open => {
+                self.open.dialog_open = true;
+                Ok(())
+            }
+            Command::Save => self.with_doc(|d| d.save().map_err(|e| e.to_string())),
+            Command::Undo => self.with_doc(|d| d.undo().map(|_| ()).map_err(|e| e.to_string())),
+            Command::Redo => self.with_doc(|d| d.redo().map(|_| ()).map_err(|e| e.to_string())),
+            Command::DeleteSelection => {
+                let sel = self.selection.clone();
+                let r = self.with_doc(|d| d.delete(sel).map_err(|e| e.to_string()));
+                self.selection = self.selection.start..self.selection.start;
+                r
+            }
+            Command::CutSelection => {
+                self.clipboard = (!self.selection.is_empty()).then(|| self.selection.clone());
+                Ok(())
+            }
+            Command::PasteMove => match self.clipboard.take() {
+                Some(range) => {
+                    let to = self.selection.start;
+                    self.with_doc(|d| d.move_words(range, to).map_err(|e| e.to_string()))
+                }
+                None => Ok(()),
+            },
+            Command::RemoveAllFillers => self.remove_fillers(),
+            Command::PlayPause => {
+                self.transport.rate = if self.transport.rate == 0.0 { 1.0 } else { 0.0 };
+                Ok(())
+            }
+            Command::ShuttleBack => {
+                self.transport.rate = if self.transport.rate < 0.0 {
+                    self.transport.rate * 2.0
+                } else {
+                    -1.0
+                };
+                Ok(())
+            }
+            Command::ShuttleStop => {
+                self.transport.rate = 0.0;
+                Ok(())
+            }
+            Command::ShuttleForward => {
+                self.transport.rate = if self.transport.rate > 0.0 {
+                    (self.transport.rate * 2.0).min(8.0)
+                } else {
+                    1.0
+                };
+                Ok(())
+            }
+            Command::FrameBack => {
+                self.seek(self.transport.time_s - frame);
+                Ok(())
+            }
+            Command::FrameForward => {
+                self.seek(self.transport.time_s + frame);
+                Ok(())
+            }
+            Command::GoToStart => {
+                self.seek(0.0);
+                Ok(())
+            }
+            Command::GoToEnd => {
+                self.seek(self.duration_s());
+                Ok(())
+            }
+            Command::SelectPrevWord => {
+                self.selection.start = self.selection.start.saturating_sub(1);
+                Ok(())
+            }
+            Command::SelectNextWord => {
+                let n = self.doc.as_ref().map_or(0, |d| d.words().len());
+                self.selection.end = (self.selection.end + 1).min(n);
+                Ok(())
+            }
+            Command::ZoomIn => {
+                self.tracks_zoom = (self.tracks_zoom * 1.5).min(50.0);
+                Ok(())
+            }
+            Command::ZoomOut => {
+                self.tracks_zoom = (self.tracks_zoom / 1.5).max(1.0);
+                Ok(())
+            }
+            Command::Palette => {
+                self.palette_open = !self.palette_open;
+                Ok(())
+            }
+        };
+        if let Err(e) = result {
+            self.status = e;
+        }
+    }
+
+    fn with_doc(
+        &mut self,
+        f: impl FnOnce(&mut Document) -> Result<(), String>,
+    ) -> Result<(), String> {
+        match self.doc.as_mut() {
+            Some(d) => f(d),
+            None => Err("no project is open".into()),
+        }
+    }
+
+    fn remove_fillers(&mut self) -> Result<(), String> {
+        let Some(doc) = self.doc.as_mut() else {
+            return Ok(());
+        };
+        let fillers = crate::transcript::detect_fillers(doc.words());
+        // Delete from the end so earlier ranges stay valid.
+        for f in fillers.iter().rev() {
+            doc.delete(f.delete.clone()).map_err(|e| e.to_string())?;
+        }
+        self.status = format!("Removed {} fillers", fillers.len());
+        Ok(())
+    }
+
+    fn menu_ui(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal(|ui| {
+            for (title, cmds) in [
+                ("File", &[Command::Open, Command::Save][..]),
+                (
+                    "Edit",
+                    &[
+                        Command::Undo,
+                        Command::Redo,
+                        Command::DeleteSelection,
+                        Command::CutSelection,
+                        Command::PasteMove,
+                        Command::RemoveAllFillers,
+                    ][..],
+                ),
+                (
+                    "Play",
+                    &[
+                        Command::PlayPause,
+                        Command::ShuttleBack,
+                        Command::ShuttleStop,
+                        Command::ShuttleForward,
+                        Command::FrameBack,
+                        Command::FrameForward,
+                        Command::GoToStart,
+                        Command::GoToEnd,
+                    ][..],
+                ),
+                (
+                    "View",
+                    &[Command::ZoomIn, Command::ZoomOut, Command::Palette][..],
+                ),
+            ] {
+                ui.menu_button(title, |ui| {
+                    for &c in cmds {
+                        let shortcut = c
+                            .shortcut()
+                            .map(|s| ui.ctx().format_shortcut(&s))
+                            .unwrap_or_default();
+                        if ui
+                            .add(egui::Button::new(c.label()).shortcut_text(shortcut))
+                            .on_hover_text(c.doc())
+                            .clicked()
+                        {
+                            self.execute(c);
+                            ui.close();
+                        }
+                    }
+                });
+            }
+            if let Some(doc) = &self.doc {
+                let name = doc
+                    .project
+                    .dir()
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                ui.separator();
+                ui.label(if doc.is_dirty() {
+                    format!("{name} •")
+                } else {
+                    name
+                });
+            }
+        });
+        self.open.dialog_ui(ui);
+        if let Some(path) = self.open.take_requested() {
+            self.open_path(&path);
+        }
+    }
+
+    fn empty_ui(&mut self, ui: &mut egui::Ui) {
+        ui.vertical_centered(|ui| {
+            ui.add_space(ui.available_height() / 3.0);
+            ui.heading("retake");
+            ui.label("Edit the transcript; the video follows.");
+            if ui.button("Open…").clicked() {
+                self.execute(Command::Open);
+            }
+        });
+    }
+
+    fn palette_ui(&mut self, ui: &mut egui::Ui) {
+        let mut chosen = None;
+        let mut open = self.palette_open;
+        egui::Window::new("Commands")
+            .open(&mut open)
+            .show(ui.ctx(), |ui| {
+                egui::Grid::new("palette").striped(true).show(ui, |ui| {
+                    for c in Command::ALL {
+                        if ui.button(c.label()).on_hover_text(c.doc()).clicked() {
+                            chosen = Some(c);
+                        }
+                        ui.label(
+                            c.shortcut()
+                                .map(|s| ui.ctx().format_shortcut(&s))
+                                .unwrap_or_default(),
+                        );
+                        ui.label(c.doc());
+                        ui.end_row();
+                    }
+                });
+            });
+        self.palette_open = open && chosen.is_none();
+        if let Some(c) = chosen {
+            self.execute(c);
+        }
+    }
+}
+
+impl eframe::App for RetakeApp {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        self.ui_main(ui);
+    }
+}

@@ -1,0 +1,156 @@
+//! The tracks panel, aligned with the playhead: waveform, words, phonemes and visemes
+//! (coloured by the 17 groups of Table 1). Click to seek; Ctrl+± or the slider zooms.
+
+use super::RetakeApp;
+use crate::transcript::{viseme_of, Viseme};
+
+const ROW: f32 = 34.0;
+
+/// A distinct colour per viseme group (`sp` grey).
+pub fn viseme_colour(v: Viseme) -> egui::Color32 {
+    if v == Viseme::SILENCE {
+        return egui::Color32::from_gray(70);
+    }
+    let i = Viseme::ALL.iter().position(|x| *x == v).unwrap_or(0) as f32;
+    let hue = i / 16.0;
+    egui::ecolor::Hsva::new(hue, 0.55, 0.75, 1.0).into()
+}
+
+pub fn tracks_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
+    let duration = app.duration_s().max(1e-3);
+    ui.horizontal(|ui| {
+        ui.label("Tracks");
+        ui.add(
+            egui::Slider::new(&mut app.tracks_zoom, 1.0..=50.0)
+                .logarithmic(true)
+                .text("zoom"),
+        );
+    });
+    let width = ui.available_width();
+    let visible = duration / app.tracks_zoom;
+    // Keep the playhead in view.
+    let start = (app.transport.time_s - visible / 2.0).clamp(0.0, (duration - visible).max(0.0));
+    let (rect, response) =
+        ui.allocate_exact_size(egui::vec2(width, ROW * 4.0 + 8.0), egui::Sense::click());
+    let painter = ui.painter_at(rect);
+    painter.rect_filled(rect, 0.0, egui::Color32::from_gray(20));
+    let x_of = |t: f64| rect.left() + ((t - start) / visible) as f32 * rect.width();
+    let row = |k: f32| {
+        egui::Rect::from_min_size(
+            rect.min + egui::vec2(0.0, 2.0 + k * ROW),
+            egui::vec2(rect.width(), ROW - 4.0),
+        )
+    };
+
+    if let Some(w) = &app.waveform {
+        let r = row(0.0);
+        let mid = r.center().y;
+        let first = (start / w.step_s) as usize;
+        let last = (((start + visible) / w.step_s) as usize).min(w.peaks.len());
+        let step = ((last.saturating_sub(first)) as f32 / r.width()).max(1.0) as usize;
+        for i in (first..last).step_by(step) {
+            let x = x_of(i as f64 * w.step_s);
+            let h = w.peaks[i] * r.height() / 2.0;
+            painter.line_segment(
+                [egui::pos2(x, mid - h), egui::pos2(x, mid + h)],
+                egui::Stroke::new(1.0, egui::Color32::from_rgb(90, 170, 220)),
+            );
+        }
+    } else {
+        painter.text(
+            row(0.0).left_center(),
+            egui::Align2::LEFT_CENTER,
+            "waveform…",
+            egui::FontId::proportional(12.0),
+            egui::Color32::GRAY,
+        );
+    }
+
+    if let Some(doc) = &app.doc {
+        let font = egui::FontId::proportional(11.0);
+        for w in doc.original_words() {
+            let (Some(s), Some(e)) = (w.start, w.end) else {
+                continue;
+            };
+            let r = row(1.0);
+            let span = egui::Rect::from_x_y_ranges(x_of(s.0)..=x_of(e.0), r.y_range());
+            if span.right() < rect.left() || span.left() > rect.right() {
+                continue;
+            }
+            let kept = doc
+                .words()
+                .iter()
+                .any(|k| k.start == w.start && k.text == w.text);
+            let fill = if kept {
+                egui::Color32::from_gray(55)
+            } else {
+                egui::Color32::from_rgb(120, 40, 40)
+            };
+            painter.rect_filled(span.shrink(0.5), 2.0, fill);
+            painter.text(
+                span.left_center() + egui::vec2(2.0, 0.0),
+                egui::Align2::LEFT_CENTER,
+                &w.text,
+                font.clone(),
+                egui::Color32::WHITE,
+            );
+        }
+        if let Some(alignment) = &doc.project.transcript.alignment {
+            for p in &alignment.phones {
+                if p.end < start || p.start > start + visible {
+                    continue;
+                }
+                let (r2, r3) = (row(2.0), row(3.0));
+                let xs = x_of(p.start)..=x_of(p.end);
+                let ph = egui::Rect::from_x_y_ranges(xs.clone(), r2.y_range());
+                painter.rect_stroke(
+                    ph.shrink(0.5),
+                    1.0,
+                    egui::Stroke::new(1.0, egui::Color32::from_gray(90)),
+                    egui::StrokeKind::Inside,
+                );
+                if ph.width() > 14.0 {
+                    painter.text(
+                        ph.center(),
+                        egui::Align2::CENTER_CENTER,
+                        &p.label,
+                        font.clone(),
+                        egui::Color32::LIGHT_GRAY,
+                    );
+                }
+                let v = viseme_of(&p.label).unwrap_or(Viseme::SILENCE);
+                let vr = egui::Rect::from_x_y_ranges(xs, r3.y_range());
+                painter.rect_filled(vr.shrink(0.5), 1.0, viseme_colour(v));
+                if vr.width() > 18.0 {
+                    painter.text(
+                        vr.center(),
+                        egui::Align2::CENTER_CENTER,
+                        v.label(),
+                        font.clone(),
+                        egui::Color32::BLACK,
+                    );
+                }
+            }
+        }
+    }
+    let x = x_of(app.transport.time_s);
+    painter.line_segment(
+        [egui::pos2(x, rect.top()), egui::pos2(x, rect.bottom())],
+        egui::Stroke::new(2.0, egui::Color32::from_rgb(250, 210, 60)),
+    );
+    for (k, name) in ["wave", "words", "phones", "visemes"].iter().enumerate() {
+        painter.text(
+            row(k as f32).left_top() + egui::vec2(2.0, 0.0),
+            egui::Align2::LEFT_TOP,
+            *name,
+            egui::FontId::monospace(9.0),
+            egui::Color32::from_gray(150),
+        );
+    }
+    if let Some(pos) = response.interact_pointer_pos() {
+        if response.clicked() {
+            let t = start + ((pos.x - rect.left()) / rect.width()) as f64 * visible;
+            app.seek(t);
+        }
+    }
+}

@@ -1,0 +1,123 @@
+//! Subcommands over the analysis stages: viseme search, corpus statistics, the search
+//! benchmark and face tracking. Thin adapters; the work is in `retake::engine`.
+
+use anyhow::{anyhow, Result};
+use std::path::Path;
+use std::sync::Arc;
+
+use retake::engine::face::{track_video, TrackVideoOptions};
+use retake::engine::job::JobContext;
+use retake::engine::phonetics;
+use retake::engine::project::Project;
+use retake::engine::search::{
+    self, corpus_stats, parse_durations, write_corpus_stats, BenchOptions, Corpus, DurationModel,
+    Query, SearchParams, StatsOptions,
+};
+use retake::transcript::G2p;
+
+use super::progress::stderr_context;
+
+fn project_corpus(project: &Path) -> Result<Corpus> {
+    let p = Project::open(project)?;
+    let corpus = match &p.transcript.alignment {
+        Some(a) => Corpus::from_alignment(a),
+        None => Corpus::from_words(&p.transcript.words),
+    };
+    corpus.map_err(|e| anyhow!("{}: {e}", project.display()))
+}
+
+pub struct SearchArgs<'a> {
+    pub project: Option<&'a Path>,
+    pub corpus: Option<&'a Path>,
+    pub query: Option<&'a str>,
+    pub text: Option<&'a str>,
+    pub durations: Option<&'a str>,
+    pub json: bool,
+}
+
+pub fn search(a: SearchArgs) -> Result<()> {
+    let corpus = match (a.project, a.corpus) {
+        (Some(p), _) => project_corpus(p)?,
+        (None, Some(file)) => {
+            let text =
+                std::fs::read_to_string(file).map_err(|e| anyhow!("{}: {e}", file.display()))?;
+            Corpus::from_phones_json(&text).map_err(|e| anyhow!("{}: {e}", file.display()))?
+        }
+        (None, None) => return Err(anyhow!("give --project PROJECT or --corpus PHONES.json")),
+    };
+    let model = DurationModel::from_corpus(&corpus);
+    let query = match (a.query, a.text) {
+        (Some(q), _) => {
+            let d = a.durations.map(parse_durations).transpose()?;
+            Query::parse(q, d.as_deref(), &model, None)?
+        }
+        (None, Some(t)) => {
+            let espeak = phonetics::EspeakNg::default();
+            let g2p = G2p::new(phonetics::dictionary()?, &espeak, "en");
+            Query::from_text(t, &g2p, &model, None)?
+        }
+        (None, None) => return Err(anyhow!("give --query \"F AA1 K S\" or --text WORDS")),
+    };
+    let result = search::search(
+        Arc::new(corpus),
+        &query,
+        SearchParams::default(),
+        &JobContext::silent(),
+    )?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&result)?);
+    } else {
+        print!("{result}");
+    }
+    Ok(())
+}
+
+pub fn corpus_stats_cmd(project: &Path, out: &Path, json: bool) -> Result<()> {
+    let corpus = project_corpus(project)?;
+    let stats = corpus_stats(&corpus, &StatsOptions::default());
+    let written = write_corpus_stats(&stats, out)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&stats)?);
+    } else {
+        print!("{stats}");
+    }
+    for f in written {
+        eprintln!("corpus-stats: wrote {}", f.display());
+    }
+    Ok(())
+}
+
+pub fn bench_search(text_file: &Path, json: bool) -> Result<()> {
+    let text =
+        std::fs::read_to_string(text_file).map_err(|e| anyhow!("{}: {e}", text_file.display()))?;
+    let report = search::benchmark(
+        &text,
+        &BenchOptions::default(),
+        SearchParams::default(),
+        &stderr_context("bench-search"),
+    )?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print!("{report}");
+    }
+    Ok(())
+}
+
+pub fn track(video: &Path, json_out: Option<&Path>, max_frames: Option<u32>) -> Result<()> {
+    let options = TrackVideoOptions {
+        max_frames,
+        ..Default::default()
+    };
+    let report = track_video(video, &options, &stderr_context("track"))?;
+    if let Some(out) = json_out {
+        report.write_json(out)?;
+    }
+    eprintln!(
+        "track: {} of {} frames with a face, {:.1} frames/s",
+        report.frames_with_face(),
+        report.frames.len(),
+        report.fps_processed
+    );
+    Ok(())
+}

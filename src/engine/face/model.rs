@@ -1,0 +1,224 @@
+//! The two ONNX models (MediaPipe 0.10.21's short-range face detector and 468-point face
+//! mesh, converted by `installer/face_models.sh`) and the ONNX Runtime they run on.
+//!
+//! ONNX Runtime is loaded dynamically (ort `load-dynamic`) once per process with
+//! `ort::init_from`, which reports a missing library as an error instead of panicking; every
+//! later [`FaceModels::load`] shares that environment. Knows nothing about video or ROIs.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use ort::environment::Environment;
+use ort::session::Session;
+use ort::value::TensorRef;
+
+use super::FaceError;
+
+pub const DETECTOR_FILE: &str = "face_detection_short_range.onnx";
+pub const LANDMARK_FILE: &str = "face_landmark.onnx";
+pub const ORT_LIBRARY: &str = "libonnxruntime.so.1.32.0";
+
+/// Where the models and the runtime library are.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FacePaths {
+    /// Folder holding [`DETECTOR_FILE`] and [`LANDMARK_FILE`].
+    pub models: PathBuf,
+    /// `libonnxruntime.so.1.32.0`.
+    pub ort_dylib: PathBuf,
+}
+
+impl FacePaths {
+    /// `RETAKE_FACE_MODELS` and `RETAKE_ORT_DYLIB` when set; otherwise the first `models/`
+    /// folder holding the converted models among: beside the executable, its parent, the
+    /// current folder, and the source tree this was built from.
+    pub fn locate() -> Self {
+        let mut roots: Vec<PathBuf> = Vec::new();
+        if let Ok(exe) = std::env::current_exe() {
+            for dir in exe.ancestors().skip(1).take(4) {
+                roots.push(dir.to_path_buf());
+            }
+        }
+        if let Ok(cwd) = std::env::current_dir() {
+            roots.push(cwd);
+        }
+        roots.push(PathBuf::from(env!("CARGO_MANIFEST_DIR")));
+        let root = roots
+            .iter()
+            .find(|r| r.join("models/face").join(LANDMARK_FILE).is_file())
+            .or(roots.last())
+            .cloned()
+            .unwrap_or_default();
+        let models = std::env::var_os("RETAKE_FACE_MODELS")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| root.join("models/face"));
+        let ort_dylib = std::env::var_os("RETAKE_ORT_DYLIB")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| {
+                root.join("models/onnxruntime/onnxruntime/capi")
+                    .join(ORT_LIBRARY)
+            });
+        Self { models, ort_dylib }
+    }
+}
+
+/// The process's ONNX Runtime environment, created on first use from `dylib`.
+fn environment(dylib: &Path) -> Result<Environment, FaceError> {
+    static ENV: OnceLock<Result<Environment, String>> = OnceLock::new();
+    if !dylib.is_file() && ENV.get().is_none() {
+        return Err(FaceError::RuntimeMissing {
+            path: dylib.to_path_buf(),
+        });
+    }
+    let env = ENV.get_or_init(|| {
+        let builder = ort::init_from(dylib).map_err(|e| e.to_string())?;
+        builder
+            .with_name("retake-face")
+            .build()
+            .map_err(|e| e.to_string())
+    });
+    env.clone().map_err(|detail| FaceError::RuntimeLoad {
+        path: dylib.to_path_buf(),
+        detail,
+    })
+}
+
+/// One ONNX model with a single float input of a fixed NHWC shape.
+pub struct Model {
+    path: PathBuf,
+    session: Session,
+    input_shape: [usize; 4],
+    outputs: Vec<String>,
+}
+
+impl Model {
+    fn load(
+        env: &Environment,
+        path: PathBuf,
+        what: &'static str,
+        input_shape: [usize; 4],
+        outputs: &[&str],
+        threads: usize,
+    ) -> Result<Self, FaceError> {
+        if !path.is_file() {
+            return Err(FaceError::ModelMissing { path, what });
+        }
+        let load_err = |e: String| FaceError::ModelLoad {
+            path: path.clone(),
+            detail: e,
+        };
+        let session = Session::builder(env)
+            .map_err(|e| load_err(e.to_string()))?
+            .with_intra_threads(threads.max(1))
+            .map_err(|e| load_err(e.to_string()))?
+            .with_inter_threads(1)
+            .map_err(|e| load_err(e.to_string()))?
+            .commit_from_file(&path)
+            .map_err(|e| load_err(e.to_string()))?;
+        let got: Vec<String> = session
+            .outputs()
+            .iter()
+            .map(|o| o.name().to_string())
+            .collect();
+        if session.inputs().len() != 1 || outputs.iter().any(|o| !got.iter().any(|g| g == o)) {
+            return Err(FaceError::ModelShape {
+                path,
+                expected: format!("one input and outputs {outputs:?} ({what})"),
+                got: format!("{} inputs and outputs {got:?}", session.inputs().len()),
+            });
+        }
+        Ok(Self {
+            path,
+            session,
+            input_shape,
+            outputs: outputs.iter().map(|s| s.to_string()).collect(),
+        })
+    }
+
+    /// Run on one NHWC input; returns each named output's values, in the order asked for at
+    /// load time, each checked to hold `lens[i]` floats.
+    pub fn run(&mut self, input: &[f32], lens: &[usize]) -> Result<Vec<Vec<f32>>, FaceError> {
+        let infer = |detail: String| FaceError::Inference {
+            path: self.path.clone(),
+            detail,
+        };
+        let tensor = TensorRef::from_array_view((self.input_shape, input))
+            .map_err(|e| infer(e.to_string()))?;
+        let outputs = self
+            .session
+            .run(ort::inputs![tensor])
+            .map_err(|e| infer(e.to_string()))?;
+        let mut result = Vec::with_capacity(self.outputs.len());
+        for (name, &len) in self.outputs.iter().zip(lens) {
+            let value = outputs
+                .get(name)
+                .ok_or_else(|| infer(format!("no output `{name}`")))?;
+            let (_, data) = value
+                .try_extract_tensor::<f32>()
+                .map_err(|e| infer(format!("output `{name}`: {e}")))?;
+            if data.len() != len {
+                return Err(infer(format!(
+                    "output `{name}` has {} values, expected {len}",
+                    data.len()
+                )));
+            }
+            result.push(data.to_vec());
+        }
+        Ok(result)
+    }
+}
+
+/// Both models, ready to run.
+pub struct FaceModels {
+    pub detector: Model,
+    pub landmarks: Model,
+}
+
+impl FaceModels {
+    /// Load the models from `paths`, initialising ONNX Runtime on first use. `threads` is
+    /// ONNX Runtime's intra-op thread count per model (1 keeps a core free for decoding).
+    pub fn load(paths: &FacePaths, threads: usize) -> Result<Self, FaceError> {
+        let env = environment(&paths.ort_dylib)?;
+        let detector = Model::load(
+            &env,
+            paths.models.join(DETECTOR_FILE),
+            "face_detection_short_range.tflite",
+            [1, 128, 128, 3],
+            &["regressors", "classificators"],
+            threads,
+        )?;
+        let landmarks = Model::load(
+            &env,
+            paths.models.join(LANDMARK_FILE),
+            "face_landmark.tflite",
+            [1, 192, 192, 3],
+            &["conv2d_21", "conv2d_31"],
+            threads,
+        )?;
+        Ok(Self {
+            detector,
+            landmarks,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_missing_runtime_is_an_error_that_says_how_to_get_it() {
+        let paths = FacePaths {
+            models: PathBuf::from("/nonexistent/models/face"),
+            ort_dylib: PathBuf::from("/nonexistent/libonnxruntime.so.1.32.0"),
+        };
+        let Err(err) = FaceModels::load(&paths, 1) else {
+            panic!("loading from /nonexistent succeeded");
+        };
+        let msg = err.to_string();
+        assert!(
+            msg.contains("/nonexistent/libonnxruntime.so.1.32.0"),
+            "{msg}"
+        );
+        assert!(msg.contains("installer/face_models.sh"), "{msg}");
+    }
+}
