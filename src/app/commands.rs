@@ -153,10 +153,7 @@ mod tests {
         for c in Command::ALL {
             assert!(!c.label().is_empty() && !c.doc().is_empty());
             if let Some(s) = c.shortcut() {
-                assert!(
-                    seen.insert(format!("{:?}", s)),
-                    "{c:?} shares a shortcut"
-                );
+                assert!(seen.insert(format!("{:?}", s)), "{c:?} shares a shortcut");
             }
         }
         assert_eq!(

@@ -266,7 +266,16 @@ impl RetakeApp {
     fn handle_shortcuts(&mut self, ui: &mut egui::Ui) {
         // Typing into a text field must not trigger single-key commands.
         let typing = ui.ctx().egui_wants_keyboard_input();
-        for c in Command::ALL {
+        // egui matches shortcuts ignoring extra Shift/Alt, so try the ones with more modifiers
+        // first: Shift+→ must not be taken by →.
+        let mut ordered: Vec<Command> = Command::ALL.to_vec();
+        ordered.sort_by_key(|c| {
+            std::cmp::Reverse(c.shortcut().map_or(0, |s| {
+                let m = s.modifiers;
+                u8::from(m.shift) + u8::from(m.alt) + u8::from(m.command || m.ctrl)
+            }))
+        });
+        for c in ordered {
             let Some(s) = c.shortcut() else { continue };
             if typing && s.modifiers.is_none() {
                 continue;

@@ -1,0 +1,1 @@
+//! Retiming and blending (placeholder while being written).

@@ -1,0 +1,1 @@
+//! Voice (placeholder while being written).

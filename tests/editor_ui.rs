@@ -1,0 +1,153 @@
+//! The editor driven through its accessibility tree with egui_kittest (by label, not by
+//! coordinates) on clip-a's real project: click a word → the playhead moves to its start;
+//! delete two words → transcript and document change; undo restores; the panels show real
+//! data. Also writes a rendered screenshot (lavapipe) when RETAKE_UI_SHOT names a file.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use egui_kittest::kittest::Queryable;
+use egui_kittest::Harness;
+use retake::app::{Command, RetakeApp};
+use retake::engine::annotate::{annotate, AnnotateRequest};
+use retake::engine::job::JobContext;
+
+fn clip_a_project(dir: &std::path::Path) -> Option<std::path::PathBuf> {
+    let video = common::clip("clip-a.mp4")?;
+    let transcript = common::media_dir().join("clip-a.transcript.auto.txt");
+    let out = dir.join("clip-a.retake");
+    annotate(
+        &AnnotateRequest {
+            video,
+            transcript: Some(transcript),
+            out: out.clone(),
+            language: "en".into(),
+            replace: false,
+        },
+        &JobContext::silent(),
+    )
+    .unwrap();
+    Some(out)
+}
+
+fn texts(app: &RetakeApp) -> Vec<String> {
+    app.doc
+        .as_ref()
+        .unwrap()
+        .words()
+        .iter()
+        .map(|w| w.text.clone())
+        .collect()
+}
+
+#[test]
+fn click_delete_undo_through_the_ui() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(project) = clip_a_project(dir.path()) else {
+        return;
+    };
+    let mut harness = Harness::builder()
+        .with_size(egui::vec2(1400.0, 900.0))
+        .build_ui_state(
+            |ui, app: &mut Option<RetakeApp>| {
+                app.get_or_insert_with(|| RetakeApp::new(ui.ctx().clone()))
+                    .ui_main(ui);
+            },
+            None,
+        );
+    harness.run_steps(2);
+    harness.state_mut().as_mut().unwrap().open_path(&project);
+    harness.run_steps(4);
+    let original = texts(harness.state().as_ref().unwrap());
+    assert_eq!(original.len(), 53);
+
+    // Click a word: selection and playhead follow it.
+    harness.get_by_label("Shanghai").click();
+    harness.run_steps(3);
+    let app = harness.state().as_ref().unwrap();
+    let shanghai = app
+        .doc
+        .as_ref()
+        .unwrap()
+        .words()
+        .iter()
+        .position(|w| w.text == "Shanghai")
+        .unwrap();
+    let start = app.doc.as_ref().unwrap().words()[shanghai].start.unwrap().0;
+    assert_eq!(app.selection, shanghai..shanghai + 1);
+    assert!(
+        (app.transport.time_s - start).abs() < 1e-6,
+        "playhead {} vs {start}",
+        app.transport.time_s
+    );
+
+    // Shift+Right extends to two words; the Delete key removes them.
+    harness.key_press_modifiers(egui::Modifiers::SHIFT, egui::Key::ArrowRight);
+    harness.run_steps(2);
+    assert_eq!(
+        harness.state().as_ref().unwrap().selection,
+        shanghai..shanghai + 2
+    );
+    harness.key_press(egui::Key::Delete);
+    harness.run_steps(2);
+    let edited = texts(harness.state().as_ref().unwrap());
+    assert_eq!(edited.len(), 51);
+    assert!(!edited.contains(&"Shanghai".to_string()));
+    assert!(harness
+        .state()
+        .as_ref()
+        .unwrap()
+        .doc
+        .as_ref()
+        .unwrap()
+        .is_dirty());
+    // The transcript panel says what edits cannot do yet.
+    harness.get_by_label_contains("Live preview and export of edits need the synthesis stages");
+
+    // Ctrl+Z restores the words.
+    harness.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    harness.run_steps(2);
+    assert_eq!(texts(harness.state().as_ref().unwrap()), original);
+
+    // The viewer shows a decoded frame of the source (real pixels, not a placeholder).
+    for _ in 0..50 {
+        harness.run_steps(1);
+        if harness.state().as_ref().unwrap().shown_frame().is_some() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    assert!(
+        harness.state().as_ref().unwrap().shown_frame().is_some(),
+        "a frame was decoded"
+    );
+    for _ in 0..50 {
+        harness.run_steps(1);
+        if harness.state().as_ref().unwrap().waveform.is_some() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    assert!(
+        harness.state().as_ref().unwrap().waveform.is_some(),
+        "the waveform track was computed"
+    );
+
+    if let Some(path) = std::env::var_os("RETAKE_UI_SHOT") {
+        // Show an edit in the screenshot: delete "speed train".
+        let app = harness.state_mut().as_mut().unwrap();
+        let i = app
+            .doc
+            .as_ref()
+            .unwrap()
+            .words()
+            .iter()
+            .position(|w| w.text == "speed")
+            .unwrap();
+        app.selection = i..i + 2;
+        app.execute(Command::DeleteSelection);
+        harness.run_steps(3);
+        let image = harness.render().expect("render with wgpu");
+        image.save(path).unwrap();
+    }
+}
