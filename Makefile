@@ -14,11 +14,9 @@ setup:
 build: setup
 	$(CARGO) build --release
 
-# The editor window arrives with the GUI issue (#9). Until then `make run` prints the usage,
-# and with VIDEO=path also the facts of that video: `make run VIDEO=clip.mp4`.
+# Opens the editor; `make run OPEN=path/to/NAME.retake` (or a video) opens that.
 run: build
-	@./target/release/retake --help
-	@if [ -n "$(VIDEO)" ]; then ./target/release/retake info "$(VIDEO)"; fi
+	./target/release/retake $(if $(OPEN),open "$(OPEN)",)
 
 lint: setup
 	$(CARGO) fmt --check
@@ -32,6 +30,8 @@ test: lint unit
 # Benchmarks (speed targets are reported, not asserted by timed unit tests).
 bench: setup
 	$(CARGO) test --release --test alignment -- --ignored --nocapture
+	$(CARGO) test --release --test face_reference -- --ignored --nocapture
+	$(CARGO) run --release -- bench-search --text "$(abspath ../shared/paper/fried2019-text-based-editing-of-talking-head-video.md)"
 
 fmt:
 	$(CARGO) fmt
