@@ -279,7 +279,8 @@ fn cut_pieces(words: &[RawSegment], total_samples: usize) -> Vec<Piece> {
     pieces
 }
 
-/// Align one piece; on failure retry with the widest beams, then as two halves.
+/// Align one piece with default beams; on failure retry with wider and the widest beams,
+/// then as two halves.
 fn align_piece(
     piece: &Piece,
     flat: &[(usize, String)],
@@ -294,7 +295,7 @@ fn align_piece(
         .saturating_sub((PIECE_MARGIN_S * 16_000.0) as usize);
     let hi = (piece.samples.end + (PIECE_MARGIN_S * 16_000.0) as usize).min(pcm.len());
     let text = join_tokens(&flat[piece.tokens.clone()]);
-    for beams in [Beams::WIDE, Beams::WIDEST] {
+    for beams in [Beams::DEFAULT, Beams::WIDE, Beams::WIDEST] {
         let mut s = Sphinx::for_alignment(model, beams)?;
         add_words(&mut s, additions)?;
         match s.align(&text, &pcm[lo..hi]) {
