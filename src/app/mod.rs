@@ -79,6 +79,10 @@ pub struct RetakeApp {
     pub insert_text: String,
     open: open_ui::OpenState,
     palette_open: bool,
+    /// The window was asked to close with unsaved edits; the dialog is showing.
+    confirm_close: bool,
+    /// The user chose to close (saved or discarded).
+    closing: bool,
     pub status: String,
     last_tick: Instant,
     last_autosave: Instant,
@@ -104,6 +108,8 @@ impl RetakeApp {
             insert_text: String::new(),
             open: open_ui::OpenState::default(),
             palette_open: false,
+            confirm_close: false,
+            closing: false,
             status: "Open a project (.retake) or a video to begin.".into(),
             last_tick: Instant::now(),
             last_autosave: Instant::now(),
@@ -195,6 +201,51 @@ impl RetakeApp {
         if self.palette_open {
             self.palette_ui(ui);
         }
+        self.close_guard_ui(ui);
+    }
+
+    /// Closing with unsaved edits asks first: save, discard, or keep editing.
+    fn close_guard_ui(&mut self, ui: &mut egui::Ui) {
+        let dirty = self.doc.as_ref().is_some_and(Document::is_dirty);
+        if ui.ctx().input(|i| i.viewport().close_requested()) && dirty && !self.closing {
+            ui.ctx()
+                .send_viewport_cmd(egui::ViewportCommand::CancelClose);
+            self.confirm_close = true;
+        }
+        if !self.confirm_close {
+            return;
+        }
+        egui::Window::new("Unsaved edits")
+            .collapsible(false)
+            .resizable(false)
+            .show(ui.ctx(), |ui| {
+                ui.label("The transcript has edits that are not saved.");
+                ui.horizontal(|ui| {
+                    if ui.button("Save and close").clicked() {
+                        self.execute(Command::Save);
+                        if !self.doc.as_ref().is_some_and(Document::is_dirty) {
+                            self.close_now(ui);
+                        }
+                    }
+                    if ui.button("Close without saving").clicked() {
+                        if let Some(doc) = &self.doc {
+                            if let Err(e) = doc.project.discard_autosave() {
+                                self.status = e.to_string();
+                            }
+                        }
+                        self.close_now(ui);
+                    }
+                    if ui.button("Keep editing").clicked() {
+                        self.confirm_close = false;
+                    }
+                });
+            });
+    }
+
+    fn close_now(&mut self, ui: &egui::Ui) {
+        self.closing = true;
+        self.confirm_close = false;
+        ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
     }
 
     fn tick(&mut self) {

@@ -198,6 +198,11 @@ impl Project {
     /// Save the edited transcript (`edits.json`) atomically and drop the autosave.
     pub fn save_edits(&self, edits: &EditsDoc) -> Result<(), ProjectError> {
         write_json(&self.dir.join(EDITS_FILE), edits, &mut |_| Ok(()))?;
+        self.discard_autosave()
+    }
+
+    /// Remove the crash-recovery copy (the user discarded the unsaved edits).
+    pub fn discard_autosave(&self) -> Result<(), ProjectError> {
         let autosave = self.dir.join(AUTOSAVE_FILE);
         if autosave.exists() {
             std::fs::remove_file(&autosave).map_err(|e| ProjectError::io(&autosave, e))?;
