@@ -121,3 +121,29 @@ pub fn track(video: &Path, json_out: Option<&Path>, max_frames: Option<u32>) -> 
     );
     Ok(())
 }
+
+pub fn plan(project: &Path, transcript: &Path, json: bool) -> Result<()> {
+    let p = Project::open(project)?;
+    let text = retake::engine::render::read_transcript_text(transcript)?;
+    let plan = retake::engine::blend::plan(&p, &text, None, &stderr_context("plan"))?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&plan)?);
+    } else {
+        let edited = plan
+            .regions
+            .iter()
+            .filter(|r| r.kind != retake::timeline::plan::RegionKind::Copy)
+            .count();
+        println!(
+            "{} frames at {:.3} fps ({:.3} s), {} audio samples at {} Hz, {} regions ({edited} edited), expressions {}",
+            plan.frames.len(),
+            plan.fps,
+            plan.duration_s,
+            plan.audio_samples,
+            plan.sample_rate,
+            plan.regions.len(),
+            if plan.expressions_available { "from the face track" } else { "not available (no face parameters yet)" }
+        );
+    }
+    Ok(())
+}

@@ -112,6 +112,15 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The synthesis plan of an edited transcript: every output frame and audio piece.
+    Plan {
+        project: PathBuf,
+        /// The edited transcript (plain text).
+        #[arg(long, value_name = "EDITED.txt")]
+        transcript: PathBuf,
+        #[arg(long)]
+        json: bool,
+    },
     /// Open the editor on a project folder or a video (the same as `retake PATH` in the GUI).
     Open { path: PathBuf },
     /// Viseme search (paper sec. 3.3): the best corpus ranges for a query's phones.
@@ -188,6 +197,11 @@ pub fn run() -> ExitCode {
             json,
         }) => commands::diff(&original, &edited, json),
         Some(Command::Fillers { transcript, json }) => commands::fillers(&transcript, json),
+        Some(Command::Plan {
+            project,
+            transcript,
+            json,
+        }) => analysis::plan(&project, &transcript, json),
         Some(Command::Open { path }) => retake::app::run(Some(path)).map_err(Into::into),
         Some(Command::Search {
             project,

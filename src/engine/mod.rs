@@ -7,6 +7,7 @@
 pub mod align;
 pub mod annotate;
 pub mod atomic;
+pub mod blend;
 pub mod face;
 pub mod job;
 pub mod media;
@@ -14,3 +15,4 @@ pub mod phonetics;
 pub mod project;
 pub mod render;
 pub mod search;
+pub mod voice;

@@ -1,1 +1,361 @@
-//! Retiming and blending (placeholder while being written).
+//! Retiming and blending (paper sec. 3.4): from an edited transcript to a
+//! [`Plan`](crate::timeline::plan::Plan) of every output frame and audio sample.
+//!
+//! How:
+//! 1. `layout`: the transcript diff becomes output spans. Every source word owns the source
+//!    time from a cut before it to the cut before the next word; cuts are placed at the
+//!    quietest point of the pause between words (± 10 ms when there is none). Kept and moved
+//!    words copy their spans; deleted words drop theirs; new words get the speaker's phone
+//!    lengths (`DurationModel`, local rate) and a viseme search (sec. 3.3) for their phones.
+//! 2. `regions`: every seam (a join of non-adjacent source, or new words) opens an edited
+//!    region, widened to the sentences on both sides ([`Background`]) and merged with regions
+//!    it touches. Outside them the output is the source, frame for frame.
+//! 3. `frames`: in a region the background is the original stretch between the untouched
+//!    neighbours, retimed to the region's new length by nearest-neighbour sampling; the
+//!    expression δ follows the audio — kept phones at their source times, new phones as
+//!    `F·|w_j|` linear samples of their matched corpus frames — cross-faded over 67 ms at
+//!    every seam.
+//! 4. `audio`: the output audio as pieces: kept source audio and own-voice units (the
+//!    matched corpus phones, stretched by `voice` with WSOLA), equal-power cross-fades at
+//!    the joins, own voice matched in loudness to its surroundings.
+//!
+//! Face parameters come through the [`FrameParams`] trait; without them the plan's
+//! expressions are empty and `expressions_available` is false. Pose T, identity α, β and
+//! illumination γ are not in the plan yet: the face model does not exist yet (γ will be
+//! interpolated across each region, T taken from `background`).
+//!
+//! Must not decode video, render or write files; reads the source audio only through
+//! `voice`/`media` in [`Planner::open`].
+
+mod audio;
+mod frames;
+mod layout;
+mod regions;
+#[cfg(test)]
+pub(crate) mod tests;
+
+use std::sync::Arc;
+
+use crate::engine::job::{Cancelled, JobContext};
+use crate::engine::media::{AudioReader, MediaError};
+use crate::engine::phonetics::{self, EspeakNg};
+use crate::engine::project::Project;
+use crate::engine::search::{
+    Corpus, CorpusPhone, DurationModel, SearchError, SearchParams, Searcher,
+};
+use crate::timeline::plan::Plan;
+use crate::timeline::{Rational, Word};
+use crate::transcript::G2p;
+
+/// Per-frame face parameters of the source video (the face module implements this).
+pub trait FrameParams: Sync {
+    /// Length of every expression vector.
+    fn dims(&self) -> usize;
+    /// Expression δ of source frame `frame`; `None` where no face was tracked.
+    fn expression(&self, frame: u32) -> Option<&[f32]>;
+}
+
+/// Expression vectors held in memory (tests, caches): `frames[i]` is source frame `i`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ExpressionTrack {
+    pub dims: usize,
+    pub frames: Vec<Option<Vec<f32>>>,
+}
+
+impl FrameParams for ExpressionTrack {
+    fn dims(&self) -> usize {
+        self.dims
+    }
+
+    fn expression(&self, frame: u32) -> Option<&[f32]> {
+        self.frames.get(frame as usize)?.as_deref()
+    }
+}
+
+/// How far an edited region reaches around each seam.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Background {
+    /// The whole sentence on each side (the paper's choice).
+    Sentence,
+    /// This many words on each side.
+    Words(usize),
+}
+
+/// Knobs of the plan; `Default` is the paper's setting.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanOptions {
+    /// Output frame rate; `None` keeps the source's.
+    pub fps: Option<Rational>,
+    pub background: Background,
+    /// Length of the expression cross-fade at each seam, seconds (paper: 67 ms).
+    pub seam_s: f64,
+    /// Length of the audio cross-fade at each join, seconds.
+    pub audio_fade_s: f64,
+    /// How far a cut may move into speech when words have no pause between them, seconds.
+    pub cut_slack_s: f64,
+    pub search: SearchParams,
+}
+
+impl Default for PlanOptions {
+    fn default() -> Self {
+        Self {
+            fps: None,
+            background: Background::Sentence,
+            seam_s: 0.067,
+            audio_fade_s: 0.010,
+            cut_slack_s: 0.010,
+            search: SearchParams::default(),
+        }
+    }
+}
+
+/// What can go wrong while planning.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    #[error("the source has no frames (expected a video with at least one frame)")]
+    NoFrames,
+    #[error("source frames {first}..={last} ({start_s:.3}–{end_s:.3} s) have no tracked face; the edit needs them, so it is refused")]
+    NoFace {
+        first: u32,
+        last: u32,
+        start_s: f64,
+        end_s: f64,
+    },
+    #[error("cannot pronounce {word:?}: {reason}")]
+    Pronounce { word: String, reason: String },
+    #[error("new words need the speaker's audio, but {0} has no audio track")]
+    NoAudio(String),
+    #[error("new words {words:?} need a corpus, but the project has no aligned phones")]
+    NoCorpus { words: String },
+    #[error(transparent)]
+    Search(#[from] SearchError),
+    #[error(transparent)]
+    Media(#[from] MediaError),
+    #[error("planning cancelled")]
+    Cancelled,
+    #[error("internal planning error: {0}")]
+    Internal(String),
+}
+
+impl From<Cancelled> for PlanError {
+    fn from(_: Cancelled) -> Self {
+        PlanError::Cancelled
+    }
+}
+
+/// Turns a display token into ARPABET phones (the project's G2P in production).
+pub trait Pronounce: Send + Sync {
+    fn phones(&self, token: &str, next: Option<&str>) -> Result<Vec<String>, String>;
+}
+
+/// CMUdict with the espeak-ng fallback.
+struct DictPronouncer {
+    espeak: EspeakNg,
+}
+
+impl Pronounce for DictPronouncer {
+    fn phones(&self, token: &str, next: Option<&str>) -> Result<Vec<String>, String> {
+        let dict = phonetics::dictionary().map_err(|e| e.to_string())?;
+        let g2p = G2p::new(dict, &self.espeak, "en");
+        g2p.pronounce_token(token, next)
+            .map(|p| p.phones)
+            .map_err(|e| e.to_string())
+    }
+}
+
+/// The source side of a plan: words, corpus, audio, frame facts.
+pub struct SourceClip {
+    /// The aligned words of the original transcript.
+    pub words: Vec<Word>,
+    /// Corpus phones (silences as `sp`), e.g. the project's alignment.
+    pub phones: Vec<CorpusPhone>,
+    pub fps: Rational,
+    pub frames: u32,
+    pub sample_rate: u32,
+    pub channels: u16,
+    /// Interleaved source audio at `sample_rate` (empty when the video has none).
+    pub audio: Vec<f32>,
+    /// Name used in messages (the source path).
+    pub name: String,
+}
+
+/// A loaded source, ready to plan edits of it (keeps the search cache between edits).
+pub struct Planner<'a> {
+    clip: SourceClip,
+    params: Option<&'a dyn FrameParams>,
+    pronounce: Box<dyn Pronounce + 'a>,
+    searcher: Option<Searcher>,
+    model: DurationModel,
+    mono: Vec<f32>,
+    pub options: PlanOptions,
+}
+
+impl<'a> Planner<'a> {
+    /// Plans for `clip`; phones of new words from `pronounce`.
+    pub fn new(
+        clip: SourceClip,
+        params: Option<&'a dyn FrameParams>,
+        pronounce: Box<dyn Pronounce + 'a>,
+        options: PlanOptions,
+    ) -> Result<Self, PlanError> {
+        if clip.frames == 0 {
+            return Err(PlanError::NoFrames);
+        }
+        let phones = searchable_phones(&clip, params);
+        let (searcher, model) = if phones.is_empty() {
+            (None, DurationModel::typical())
+        } else {
+            let corpus = Arc::new(Corpus::new(&phones)?);
+            let model = DurationModel::from_corpus(&corpus);
+            (Some(Searcher::new(corpus, options.search)?), model)
+        };
+        let mono = crate::engine::voice::mono(&clip.audio, clip.channels);
+        Ok(Self {
+            clip,
+            params,
+            pronounce,
+            searcher,
+            model,
+            mono,
+            options,
+        })
+    }
+
+    /// A project's source: its aligned words and phones, its audio at the source rate, and
+    /// the dictionary G2P for new words.
+    pub fn open(
+        project: &Project,
+        params: Option<&'a dyn FrameParams>,
+        options: PlanOptions,
+    ) -> Result<Self, PlanError> {
+        let media = &project.meta.media;
+        let path = project.source_path();
+        let (rate, channels) = media
+            .audio
+            .as_ref()
+            .map_or((48_000, 1), |a| (a.sample_rate, a.channels.max(1)));
+        let audio = match AudioReader::open(path, Some(rate), Some(channels))? {
+            Some(r) => r.read_all()?.data,
+            None => Vec::new(),
+        };
+        let words = project.transcript.words.clone();
+        let phones = match &project.transcript.alignment {
+            Some(a) => a
+                .phones
+                .iter()
+                .map(|p| CorpusPhone {
+                    label: p.label.clone(),
+                    start: p.start,
+                    end: p.end,
+                })
+                .collect(),
+            None => phones_of_words(&words),
+        };
+        let clip = SourceClip {
+            words,
+            phones,
+            fps: media.fps_rational,
+            frames: media.frames,
+            sample_rate: rate,
+            channels,
+            audio,
+            name: path.display().to_string(),
+        };
+        let pronounce = Box::new(DictPronouncer {
+            espeak: EspeakNg::default(),
+        });
+        Self::new(clip, params, pronounce, options)
+    }
+
+    pub fn clip(&self) -> &SourceClip {
+        &self.clip
+    }
+
+    /// The plan for the edited transcript `edited_text`.
+    pub fn plan(&self, edited_text: &str, ctx: &JobContext) -> Result<Plan, PlanError> {
+        let edited = crate::transcript::words_from_text(edited_text);
+        self.plan_words(&edited, ctx)
+    }
+
+    /// The plan for edited display words (copied words are matched to the original by text).
+    pub fn plan_words(&self, edited: &[Word], ctx: &JobContext) -> Result<Plan, PlanError> {
+        ctx.report(0.0, "diff");
+        let tx = crate::transcript::diff(&self.clip.words, edited);
+        let env = layout::Env {
+            clip: &self.clip,
+            mono: &self.mono,
+            pronounce: self.pronounce.as_ref(),
+            searcher: self.searcher.as_ref(),
+            model: &self.model,
+            options: &self.options,
+        };
+        ctx.report(0.1, "layout and search");
+        let lay = layout::layout(&env, &tx, edited, ctx)?;
+        ctx.check_cancelled()?;
+        ctx.report(0.6, "regions");
+        let regs = regions::regions(&env, &lay, edited);
+        ctx.report(0.7, "frames");
+        let fps = self.options.fps.unwrap_or(self.clip.fps);
+        let frames = frames::frames(&env, &lay, &regs, fps, self.params)?;
+        ctx.report(0.9, "audio");
+        let plan = audio::assemble(&env, lay, regs, frames, fps, self.params);
+        plan.check()
+            .map_err(|e| PlanError::Internal(e.to_string()))?;
+        ctx.report(1.0, "done");
+        Ok(plan)
+    }
+}
+
+/// The plan of `edited_text` against `project` (reads the source audio).
+pub fn plan(
+    project: &Project,
+    edited_text: &str,
+    params: Option<&dyn FrameParams>,
+    ctx: &JobContext,
+) -> Result<Plan, PlanError> {
+    Planner::open(project, params, PlanOptions::default())?.plan(edited_text, ctx)
+}
+
+/// Corpus phones of timed words with `sp` filling the gaps.
+fn phones_of_words(words: &[Word]) -> Vec<CorpusPhone> {
+    let mut out: Vec<CorpusPhone> = Vec::new();
+    let mut t: Option<f64> = None;
+    for p in words
+        .iter()
+        .filter(|w| w.is_timed())
+        .flat_map(|w| &w.phones)
+    {
+        if let Some(t) = t.filter(|&t| p.start.0 > t + 1e-6) {
+            out.push(CorpusPhone {
+                label: "sp".into(),
+                start: t,
+                end: p.start.0,
+            });
+        }
+        t = Some(t.map_or(p.end.0, |t: f64| t.max(p.end.0)));
+        out.push(CorpusPhone {
+            label: p.symbol.clone(),
+            start: p.start.0,
+            end: p.end.0,
+        });
+    }
+    out
+}
+
+/// The clip's phones for searching: phones over frames without a face become `sp`, which
+/// the search never matches to speech, so new words are never made of faceless frames.
+fn searchable_phones(clip: &SourceClip, params: Option<&dyn FrameParams>) -> Vec<CorpusPhone> {
+    let mut phones = clip.phones.clone();
+    let Some(params) = params else {
+        return phones;
+    };
+    let fps = clip.fps.as_f64();
+    for p in &mut phones {
+        let first = (p.start * fps).floor().max(0.0) as u32;
+        let last = ((p.end * fps).ceil() as u32).min(clip.frames.saturating_sub(1));
+        if (first..=last).any(|f| params.expression(f).is_none()) {
+            p.label = "sp".into();
+        }
+    }
+    phones
+}

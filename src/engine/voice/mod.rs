@@ -1,1 +1,261 @@
-//! Voice (placeholder while being written).
+//! Audio for a plan (DESIGN step 10): the kept original audio and the speaker's own voice
+//! for new words, rendered from the plan's [`AudioPiece`]s — source samples, own-voice units
+//! time-stretched with WSOLA (pitch kept, [`wsola`]), equal-power cross-fades at every join
+//! — plus the measurements planning needs: short-time energy (cuts at quiet points) and
+//! loudness (own voice matched to its surroundings).
+//!
+//! Not yet: espeak-ng TTS and recorded takes as voices (issue 7, options 2 and 3).
+//! Must not decide the plan; reads audio only in [`render_project`].
+
+#[cfg(test)]
+mod tests;
+pub mod wsola;
+
+use std::ops::Range;
+
+use crate::engine::media::{AudioReader, MediaError};
+use crate::engine::project::Project;
+use crate::timeline::plan::{AudioPiece, AudioSource, Plan};
+
+#[derive(Debug, thiserror::Error)]
+pub enum VoiceError {
+    #[error("the plan wants {want_rate} Hz × {want_ch} channels, the source audio given is {got_rate} Hz × {got_ch}")]
+    Layout {
+        want_rate: u32,
+        want_ch: u16,
+        got_rate: u32,
+        got_ch: u16,
+    },
+    #[error(transparent)]
+    Media(#[from] MediaError),
+}
+
+/// Mono mix of interleaved audio.
+pub fn mono(interleaved: &[f32], channels: u16) -> Vec<f32> {
+    let ch = channels.max(1) as usize;
+    interleaved
+        .chunks_exact(ch)
+        .map(|f| f.iter().sum::<f32>() / ch as f32)
+        .collect()
+}
+
+/// Short-time energy of a mono signal, by prefix sums.
+pub struct Energy {
+    prefix: Vec<f64>,
+    window: usize,
+}
+
+impl Energy {
+    pub fn new(mono: &[f32], window: usize) -> Self {
+        let mut prefix = Vec::with_capacity(mono.len() + 1);
+        prefix.push(0.0);
+        let mut acc = 0.0f64;
+        for &s in mono {
+            acc += (s as f64) * (s as f64);
+            prefix.push(acc);
+        }
+        Self {
+            prefix,
+            window: window.max(1),
+        }
+    }
+
+    /// Mean square over the window centred on sample `p`.
+    pub fn at(&self, p: usize) -> f64 {
+        let n = self.prefix.len() - 1;
+        let a = p.saturating_sub(self.window / 2).min(n);
+        let b = (p + self.window.div_ceil(2)).min(n);
+        if b <= a {
+            return 0.0;
+        }
+        (self.prefix[b] - self.prefix[a]) / (b - a) as f64
+    }
+
+    /// The quietest position in `lo..=hi` (ties: nearest the middle); `None` without audio
+    /// or for an empty range.
+    pub fn quietest(&self, lo: usize, hi: usize) -> Option<usize> {
+        if self.prefix.len() <= 1 || hi < lo {
+            return None;
+        }
+        let mid = (lo + hi) / 2;
+        (lo..=hi).min_by(|&a, &b| {
+            self.at(a)
+                .total_cmp(&self.at(b))
+                .then(a.abs_diff(mid).cmp(&b.abs_diff(mid)))
+        })
+    }
+}
+
+/// RMS over the 20 ms blocks of `ranges` that are within 26 dB of the loudest block
+/// (speech, not pauses); `None` when there is none.
+fn speech_rms(mono: &[f32], ranges: &[Range<u64>], block: usize) -> Option<f64> {
+    let mut blocks = Vec::new();
+    for r in ranges {
+        let (a, b) = (r.start as usize, (r.end as usize).min(mono.len()));
+        let mut i = a;
+        while i + block <= b {
+            let ms = mono[i..i + block]
+                .iter()
+                .map(|s| (*s as f64) * (*s as f64))
+                .sum::<f64>()
+                / block as f64;
+            blocks.push(ms);
+            i += block;
+        }
+    }
+    let max = blocks.iter().copied().fold(0.0, f64::max);
+    if max <= 0.0 {
+        return None;
+    }
+    let loud: Vec<f64> = blocks.into_iter().filter(|&m| m >= max * 0.0025).collect();
+    Some((loud.iter().sum::<f64>() / loud.len() as f64).sqrt())
+}
+
+/// Gain that brings the speech in `own` to the loudness of the speech in `around`
+/// (source sample ranges of the mono mix), limited to ±6 dB; 1 when either is silent.
+pub fn loudness_gain(mono: &[f32], around: &[Range<u64>], own: &[Range<u64>]) -> f32 {
+    let block = 320.max(mono.len() / 100_000);
+    match (
+        speech_rms(mono, around, block),
+        speech_rms(mono, own, block),
+    ) {
+        (Some(a), Some(o)) if o > 0.0 => (a / o).clamp(0.5, 2.0) as f32,
+        _ => 1.0,
+    }
+}
+
+/// Renders the plan's audio from the source audio (interleaved, at the plan's rate and
+/// channel count): `plan.audio_samples · plan.channels` interleaved samples.
+pub fn render(plan: &Plan, source: &[f32]) -> Vec<f32> {
+    let ch = plan.channels.max(1) as usize;
+    let total = plan.audio_samples as usize;
+    let mut out = vec![0f32; total * ch];
+    for piece in &plan.audio {
+        let samples = render_piece(piece, source, ch, plan.sample_rate);
+        let start = piece.out_start as i64 - piece.lead as i64;
+        for (i, frame) in samples.chunks_exact(ch).enumerate() {
+            let o = start + i as i64;
+            if o < 0 || o as usize >= total {
+                continue;
+            }
+            let o = o as usize * ch;
+            for (c, s) in frame.iter().enumerate() {
+                out[o + c] += s;
+            }
+        }
+    }
+    out
+}
+
+/// Equal-power gain `i` samples into a fade of `n` (rising).
+fn rise(i: usize, n: usize) -> f32 {
+    (std::f32::consts::FRAC_PI_2 * (i as f32 + 0.5) / n as f32).sin()
+}
+
+/// One piece over `out_start - lead .. out_start + len + tail`, with gain and fades.
+fn render_piece(p: &AudioPiece, source: &[f32], ch: usize, rate: u32) -> Vec<f32> {
+    let n = p.lead as usize + p.len as usize + p.tail as usize;
+    let mut buf = match &p.source {
+        AudioSource::Source { start } => {
+            let first = *start as i64 - p.lead as i64;
+            let mut b = vec![0f32; n * ch];
+            for i in 0..n {
+                let s = first + i as i64;
+                if s >= 0 && ((s as usize + 1) * ch) <= source.len() {
+                    let s = s as usize * ch;
+                    b[i * ch..(i + 1) * ch].copy_from_slice(&source[s..s + ch]);
+                }
+            }
+            b
+        }
+        AudioSource::OwnVoice { units, join } => {
+            let mut b = vec![0f32; n * ch];
+            let voice = own_voice(units, *join as usize, source, ch, rate);
+            let off = p.lead as usize * ch;
+            for (d, s) in b[off..].iter_mut().zip(&voice) {
+                *d = *s;
+            }
+            b
+        }
+        AudioSource::Silence => vec![0f32; n * ch],
+    };
+    let (fi, fo) = (p.fade_in as usize, p.fade_out as usize);
+    for (i, frame) in buf.chunks_exact_mut(ch).enumerate() {
+        let mut g = p.gain;
+        if i < fi {
+            g *= rise(i, fi);
+        }
+        if fo > 0 && i + fo >= n {
+            g *= rise(n - 1 - i, fo);
+        }
+        frame.iter_mut().for_each(|s| *s *= g);
+    }
+    buf
+}
+
+/// Own-voice units stretched to their phone lengths and joined with `join`-sample
+/// equal-power cross-fades (each unit but the last runs `join` samples longer, into the next).
+fn own_voice(
+    units: &[crate::timeline::plan::VoiceUnit],
+    join: usize,
+    source: &[f32],
+    ch: usize,
+    rate: u32,
+) -> Vec<f32> {
+    let total: usize = units.iter().map(|u| u.out_len() as usize).sum();
+    let mut out = vec![0f32; (total + join) * ch];
+    let mut at = 0usize;
+    for (k, u) in units.iter().enumerate() {
+        let len = u.out_len() as usize;
+        let next = units.get(k + 1).map(|n| n.out_len() as usize);
+        let j_out = next.map_or(0, |nl| join.min(len / 2).min(nl / 2));
+        let j_in = if k == 0 {
+            0
+        } else {
+            join.min(len / 2).min(units[k - 1].out_len() as usize / 2)
+        };
+        let a = (u.source_start as usize * ch).min(source.len());
+        let b = ((u.source_start + u.source_len()) as usize * ch).min(source.len());
+        let mut input = source[a..b].to_vec();
+        input.resize(u.source_len() as usize * ch, 0.0);
+        let y = wsola::stretch(&input, ch, &u.phones, j_out, rate);
+        let m = y.len() / ch;
+        for (i, frame) in y.chunks_exact(ch).enumerate() {
+            let mut g = 1.0;
+            if i < j_in {
+                g *= rise(i, j_in);
+            }
+            if j_out > 0 && i + j_out >= m {
+                g *= rise(m - 1 - i, j_out);
+            }
+            for (c, s) in frame.iter().enumerate() {
+                out[(at + i) * ch + c] += g * s;
+            }
+        }
+        at += len;
+    }
+    out.truncate(total * ch);
+    out
+}
+
+/// The plan's audio from the project's source video (decoded at the plan's rate and
+/// channel count).
+pub fn render_project(plan: &Plan, project: &Project) -> Result<Vec<f32>, VoiceError> {
+    let path = project.source_path();
+    let source = match AudioReader::open(path, Some(plan.sample_rate), Some(plan.channels))? {
+        Some(r) => {
+            let a = r.read_all()?;
+            if a.sample_rate != plan.sample_rate || a.channels != plan.channels {
+                return Err(VoiceError::Layout {
+                    want_rate: plan.sample_rate,
+                    want_ch: plan.channels,
+                    got_rate: a.sample_rate,
+                    got_ch: a.channels,
+                });
+            }
+            a.data
+        }
+        None => Vec::new(),
+    };
+    Ok(render(plan, &source))
+}

@@ -1,0 +1,225 @@
+//! One plan entry per output frame: background by nearest-neighbour retiming of the region's
+//! source stretch; expression δ from the source time that the audio plays at that instant
+//! (kept phones at rate 1, new phones stretched over their matched corpus phones), linearly
+//! interpolated between source frames and cross-faded over the seam length at every seam.
+//! Outside edited regions frames are the source frames, untouched.
+//!
+//! Must not read media; refuses (names the time range) when an edited region needs a
+//! source frame without a face.
+
+use super::layout::{Env, Layout, SpanKind};
+use super::regions::Reg;
+use super::{FrameParams, PlanError};
+use crate::timeline::plan::{PlanFrame, RegionKind};
+use crate::timeline::{FrameIndex, Rational};
+
+/// A linear piece of the expression time map: output `out0..out1` (seconds) plays source
+/// time `src0 + (t - out0) · rate`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct MapPiece {
+    pub out0: f64,
+    pub out1: f64,
+    pub src0: f64,
+    pub rate: f64,
+}
+
+impl MapPiece {
+    fn at(&self, t: f64) -> f64 {
+        self.src0 + (t - self.out0) * self.rate
+    }
+
+    fn src1(&self) -> f64 {
+        self.at(self.out1)
+    }
+}
+
+/// The expression time map of the whole output.
+pub(super) fn time_map(lay: &Layout, rate: f64) -> Vec<MapPiece> {
+    let mut out: Vec<MapPiece> = Vec::new();
+    for s in &lay.spans {
+        let o = s.out_start as f64 / rate;
+        match &s.kind {
+            SpanKind::Source { src_start } => out.push(MapPiece {
+                out0: o,
+                out1: s.out_end() as f64 / rate,
+                src0: *src_start as f64 / rate,
+                rate: 1.0,
+            }),
+            SpanKind::Voice { phones, .. } => {
+                let mut t = o;
+                for p in phones {
+                    let d = p.out_len as f64 / rate;
+                    let piece = match &p.corpus {
+                        Some((_, r)) if d > 0.0 => MapPiece {
+                            out0: t,
+                            out1: t + d,
+                            src0: r.start as f64 / rate,
+                            rate: (r.end - r.start) as f64 / rate / d,
+                        },
+                        // No partner: hold the previous phone's last source time.
+                        _ => MapPiece {
+                            out0: t,
+                            out1: t + d,
+                            src0: out.last().map_or(0.0, MapPiece::src1),
+                            rate: 0.0,
+                        },
+                    };
+                    if d > 0.0 {
+                        out.push(piece);
+                    }
+                    t += d;
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Expression at a continuous source time, linearly interpolated; `Err(frame)` names a
+/// frame without a face.
+fn expression_at(
+    params: &dyn FrameParams,
+    s: f64,
+    fps: f64,
+    frames: u32,
+    out: &mut [f32],
+) -> Result<(), u32> {
+    let last = frames.saturating_sub(1);
+    let x = (s * fps).clamp(0.0, last as f64);
+    let f0 = x.floor() as u32;
+    let f1 = (f0 + 1).min(last);
+    let a = (x - f0 as f64) as f32;
+    let e0 = params.expression(f0).ok_or(f0)?;
+    let e1 = params.expression(f1).ok_or(f1)?;
+    for ((o, &v0), &v1) in out.iter_mut().zip(e0).zip(e1) {
+        *o = v0 + (v1 - v0) * a;
+    }
+    Ok(())
+}
+
+/// All output frames at `fps`.
+pub(super) fn frames(
+    env: &Env<'_>,
+    lay: &Layout,
+    regs: &[Reg],
+    fps: Rational,
+    params: Option<&dyn FrameParams>,
+) -> Result<Vec<PlanFrame>, PlanError> {
+    let clip = env.clip;
+    let rate = clip.sample_rate as f64;
+    let src_fps = clip.fps.as_f64();
+    let last = clip.frames.saturating_sub(1);
+    let n = frame_count(lay.total, clip.sample_rate, fps);
+    let map = time_map(lay, rate);
+    let h = env.options.seam_s / 2.0;
+    // Seams: output times where the map jumps by more than half a source frame.
+    let seams: Vec<(f64, usize)> = map
+        .windows(2)
+        .enumerate()
+        .filter(|(_, w)| (w[0].src1() - w[1].src0).abs() > 0.5 / src_fps)
+        .map(|(i, w)| (w[0].out1, i))
+        .collect();
+    let dims = params.map_or(0, |p| p.dims());
+    let nearest = |s: f64| FrameIndex(((s * src_fps).round().max(0.0) as u32).min(last));
+    let mut out = Vec::with_capacity(n);
+    let mut piece = 0usize;
+    let mut reg = 0usize;
+    let mut faceless: Option<u32> = None;
+    let mut tmp = vec![0f32; dims];
+    for k in 0..n {
+        let t = k as f64 * fps.den as f64 / fps.num as f64;
+        let p = t * rate;
+        while reg + 1 < regs.len() && p >= regs[reg].out.end as f64 {
+            reg += 1;
+        }
+        while piece + 1 < map.len() && t >= map[piece].out1 {
+            piece += 1;
+        }
+        let r = &regs[reg];
+        let src_t = map.get(piece).map_or(t, |m| m.at(t));
+        if r.kind == RegionKind::Copy {
+            let bg = nearest(src_t);
+            let expression = params
+                .and_then(|pr| pr.expression(bg.0))
+                .map(<[f32]>::to_vec)
+                .unwrap_or_default();
+            out.push(PlanFrame {
+                background: bg,
+                region: None,
+                seam_weight: 0.0,
+                expression,
+            });
+            continue;
+        }
+        let region_id = reg as u32;
+        let len = (r.out.end - r.out.start).max(1) as f64;
+        let u = ((p - r.out.start as f64) / len).clamp(0.0, 1.0);
+        let bsrc = r.src.start as f64 + u * (r.src.end - r.src.start) as f64;
+        let bg = nearest(bsrc / rate);
+        let seam = seams
+            .iter()
+            .filter(|(b, _)| (t - b).abs() < h)
+            .min_by(|a, b| (t - a.0).abs().total_cmp(&(t - b.0).abs()));
+        let seam_weight = seam.map_or(0.0, |(b, _)| (1.0 - (t - b).abs() / h) as f32);
+        let mut expression = Vec::new();
+        if let Some(pr) = params {
+            if pr.expression(bg.0).is_none() {
+                faceless.get_or_insert(bg.0);
+            }
+            expression = vec![0f32; dims];
+            let res = match seam {
+                None => expression_at(pr, src_t, src_fps, clip.frames, &mut expression),
+                Some(&(b, i)) => {
+                    let w = ((t - (b - h)) / (2.0 * h)).clamp(0.0, 1.0) as f32;
+                    let left = map[i].at(t).max(0.0);
+                    let right = map[i + 1].at(t).max(0.0);
+                    expression_at(pr, left, src_fps, clip.frames, &mut expression).and_then(|_| {
+                        expression_at(pr, right, src_fps, clip.frames, &mut tmp)?;
+                        for (e, r) in expression.iter_mut().zip(&tmp) {
+                            *e = *e * (1.0 - w) + r * w;
+                        }
+                        Ok(())
+                    })
+                }
+            };
+            if let Err(f) = res {
+                faceless.get_or_insert(f);
+            }
+        }
+        out.push(PlanFrame {
+            background: bg,
+            region: Some(region_id),
+            seam_weight: seam_weight.clamp(0.0, 1.0),
+            expression,
+        });
+    }
+    if let (Some(f), Some(pr)) = (faceless, params) {
+        return Err(no_face(pr, f, clip.frames, src_fps));
+    }
+    Ok(out)
+}
+
+/// The error naming the run of faceless frames around `f`.
+fn no_face(params: &dyn FrameParams, f: u32, frames: u32, fps: f64) -> PlanError {
+    let mut first = f;
+    while first > 0 && params.expression(first - 1).is_none() {
+        first -= 1;
+    }
+    let mut last = f;
+    while last + 1 < frames && params.expression(last + 1).is_none() {
+        last += 1;
+    }
+    PlanError::NoFace {
+        first,
+        last,
+        start_s: first as f64 / fps,
+        end_s: (last + 1) as f64 / fps,
+    }
+}
+
+/// Output frames for `samples` of audio: the nearest whole number.
+pub(super) fn frame_count(samples: u64, rate: u32, fps: Rational) -> usize {
+    let num = samples as u128 * fps.num as u128;
+    let den = rate.max(1) as u128 * fps.den as u128;
+    ((2 * num + den) / (2 * den)) as usize
+}

@@ -1,0 +1,323 @@
+//! The output timeline in source-rate samples: cuts between source words, spans of kept
+//! source audio and of new words (query phones with the speaker's lengths, matched by the
+//! viseme search), and where every target word plays.
+//!
+//! Must not decide regions or frames; pure computation on the loaded clip.
+
+use std::ops::Range;
+
+use super::{PlanError, PlanOptions, Pronounce, SourceClip};
+use crate::engine::job::JobContext;
+use crate::engine::search::{DurationModel, Query, Searcher};
+use crate::engine::voice;
+use crate::timeline::plan::audio_samples_for_frames;
+use crate::timeline::Word;
+use crate::transcript::{Piece, Transaction};
+
+/// What planning reads.
+pub(super) struct Env<'a> {
+    pub clip: &'a SourceClip,
+    pub mono: &'a [f32],
+    pub pronounce: &'a dyn Pronounce,
+    pub searcher: Option<&'a Searcher>,
+    pub model: &'a DurationModel,
+    pub options: &'a PlanOptions,
+}
+
+/// One query phone of new words.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct VoicePhone {
+    pub label: String,
+    pub out_len: u64,
+    /// Matched corpus phone and its source sample range.
+    pub corpus: Option<(usize, Range<u64>)>,
+}
+
+/// A search segment: query phones `query` (indices into the span's phones) ← corpus phones.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct SpanMatch {
+    pub query: Range<usize>,
+    pub corpus: Range<usize>,
+    pub source_s: (f64, f64),
+    pub query_labels: Vec<String>,
+    pub corpus_labels: Vec<String>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub(super) enum SpanKind {
+    /// Source samples from `src_start`.
+    Source { src_start: u64 },
+    /// New words.
+    Voice {
+        phones: Vec<VoicePhone>,
+        matches: Vec<SpanMatch>,
+    },
+}
+
+/// A stretch of the output, in source-rate sample frames.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct Span {
+    pub out_start: u64,
+    pub len: u64,
+    pub kind: SpanKind,
+}
+
+impl Span {
+    pub fn out_end(&self) -> u64 {
+        self.out_start + self.len
+    }
+}
+
+/// Where a target word comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Origin {
+    Source(usize),
+    New,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct Layout {
+    pub spans: Vec<Span>,
+    /// Per source boundary `0..=n` (before word i; `n` = after the last), source samples.
+    pub cuts: Vec<u64>,
+    /// Per target word: origin and output sample range.
+    pub origin: Vec<Origin>,
+    pub word_out: Vec<Range<u64>>,
+    /// Output length in samples (before padding to whole frames).
+    pub total: u64,
+    /// Source length in samples (the video's duration).
+    pub source_len: u64,
+}
+
+/// Lays out the output of `tx` (edited words `edited`, for the text of new words).
+pub(super) fn layout(
+    env: &Env<'_>,
+    tx: &Transaction,
+    edited: &[Word],
+    ctx: &JobContext,
+) -> Result<Layout, PlanError> {
+    let clip = env.clip;
+    let rate = clip.sample_rate as f64;
+    let source_len = audio_samples_for_frames(clip.frames as u64, clip.sample_rate, clip.fps);
+    let cuts = cuts(env, source_len);
+    let n = clip.words.len();
+    let mut spans: Vec<Span> = Vec::new();
+    let mut origin = Vec::new();
+    let mut word_out = Vec::new();
+    let mut at = 0u64;
+    push_source(&mut spans, &mut at, 0, cuts[0]);
+    let mut target = 0usize;
+    for piece in tx.pieces() {
+        ctx.check_cancelled()?;
+        match piece {
+            Piece::Source { start, end } => {
+                for i in *start..*end {
+                    origin.push(Origin::Source(i));
+                    word_out.push(at + (cuts[i] - cuts[*start])..at + (cuts[i + 1] - cuts[*start]));
+                }
+                push_source(&mut spans, &mut at, cuts[*start], cuts[*end]);
+            }
+            Piece::New { words } => {
+                let insert_at = spans.last().map_or(0.0, |s| match s.kind {
+                    SpanKind::Source { src_start } => (src_start + s.len) as f64 / rate,
+                    SpanKind::Voice { .. } => 0.0,
+                });
+                let span = new_words(
+                    env,
+                    edited,
+                    target,
+                    words,
+                    insert_at,
+                    at,
+                    &mut word_out,
+                    ctx,
+                )?;
+                origin.extend(std::iter::repeat_n(Origin::New, words.len()));
+                if span.len > 0 {
+                    at += span.len;
+                    spans.push(span);
+                }
+            }
+        }
+        target += piece.len();
+    }
+    push_source(&mut spans, &mut at, cuts[n], source_len);
+    Ok(Layout {
+        spans,
+        cuts,
+        origin,
+        word_out,
+        total: at,
+        source_len,
+    })
+}
+
+/// Appends source samples `from..to`, merging with a span that ends where it starts.
+fn push_source(spans: &mut Vec<Span>, at: &mut u64, from: u64, to: u64) {
+    if to <= from {
+        return;
+    }
+    let len = to - from;
+    if let Some(Span {
+        len: l,
+        kind: SpanKind::Source { src_start },
+        ..
+    }) = spans.last_mut()
+    {
+        if *src_start + *l == from {
+            *l += len;
+            *at += len;
+            return;
+        }
+    }
+    spans.push(Span {
+        out_start: *at,
+        len,
+        kind: SpanKind::Source { src_start: from },
+    });
+    *at += len;
+}
+
+/// Cut before every source word and after the last, at the quietest point of the pause
+/// (source samples, non-decreasing).
+fn cuts(env: &Env<'_>, source_len: u64) -> Vec<u64> {
+    let clip = env.clip;
+    let rate = clip.sample_rate as f64;
+    let words = &clip.words;
+    let n = words.len();
+    let slack = env.options.cut_slack_s;
+    let energy = voice::Energy::new(env.mono, (0.010 * rate).round() as usize);
+    let dur = source_len as f64 / rate;
+    let mut out = Vec::with_capacity(n + 1);
+    let mut prev_end = 0.0f64;
+    let mut prev_start = 0.0f64;
+    let mut last = 0u64;
+    for i in 0..=n {
+        let next = words[i.min(n)..].iter().find(|w| w.is_timed());
+        let (next_start, next_end) = next
+            .and_then(|w| Some((w.start?.0, w.end?.0)))
+            .unwrap_or((dur, dur));
+        let (lo, hi) = (prev_end.min(next_start), next_start.max(prev_end));
+        let lo_s = (lo - slack).max(prev_start).max(0.0);
+        let hi_s = (hi + slack).min(next_end).min(dur);
+        let pick = energy
+            .quietest(
+                (lo_s * rate).round() as usize,
+                (hi_s * rate).round() as usize,
+            )
+            .map_or(((lo + hi) / 2.0 * rate).round() as u64, |p| p as u64);
+        let pick = pick.clamp(last, source_len);
+        out.push(pick);
+        last = pick;
+        if let Some(w) = words.get(i).filter(|w| w.is_timed()) {
+            prev_start = w.start.map_or(prev_start, |s| s.0);
+            prev_end = w.end.map_or(prev_end, |e| e.0);
+        }
+    }
+    out
+}
+
+/// The span of new words `words` (target index `target`), inserted at source time `at_s`,
+/// starting at output sample `out_start`; pushes each word's output range.
+#[allow(clippy::too_many_arguments)]
+fn new_words(
+    env: &Env<'_>,
+    edited: &[Word],
+    target: usize,
+    words: &[Word],
+    at_s: f64,
+    out_start: u64,
+    word_out: &mut Vec<Range<u64>>,
+    ctx: &JobContext,
+) -> Result<Span, PlanError> {
+    let rate = env.clip.sample_rate as f64;
+    let mut labels: Vec<String> = Vec::new();
+    let mut word_phones = Vec::with_capacity(words.len());
+    for (k, w) in words.iter().enumerate() {
+        let next = edited.get(target + k + 1).map(|n| n.text.as_str());
+        let phones =
+            env.pronounce
+                .phones(&w.text, next)
+                .map_err(|reason| PlanError::Pronounce {
+                    word: w.text.clone(),
+                    reason,
+                })?;
+        word_phones.push(labels.len()..labels.len() + phones.len());
+        labels.extend(phones);
+    }
+    let text = || {
+        words
+            .iter()
+            .map(|w| w.text.as_str())
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    if labels.is_empty() {
+        word_out.extend(std::iter::repeat_n(out_start..out_start, words.len()));
+        return Ok(Span {
+            out_start,
+            len: 0,
+            kind: SpanKind::Voice {
+                phones: Vec::new(),
+                matches: Vec::new(),
+            },
+        });
+    }
+    if env.clip.audio.is_empty() {
+        return Err(PlanError::NoAudio(env.clip.name.clone()));
+    }
+    let searcher = env
+        .searcher
+        .ok_or_else(|| PlanError::NoCorpus { words: text() })?;
+    let query = Query::from_labels(&labels, None, env.model, Some(at_s))?;
+    let result = searcher.search(&query, ctx)?;
+    // Phone lengths by cumulative rounding, so the span is exactly the rounded sum.
+    let mut bounds = Vec::with_capacity(labels.len() + 1);
+    let mut t = 0.0;
+    bounds.push(0u64);
+    for p in &query.phones {
+        t += p.duration;
+        bounds.push((t * rate).round() as u64);
+    }
+    let corpus = searcher.corpus();
+    let sample = |s: f64| (s * rate).round().max(0.0) as u64;
+    let mut phones: Vec<VoicePhone> = labels
+        .iter()
+        .enumerate()
+        .map(|(j, l)| VoicePhone {
+            label: l.clone(),
+            out_len: bounds[j + 1] - bounds[j],
+            corpus: None,
+        })
+        .collect();
+    let mut matches = Vec::new();
+    for seg in &result.segments {
+        for &(q, c) in &seg.pairs {
+            if let (Some(q), Some(c)) = (q, c) {
+                let start = corpus.time_at(c);
+                let end = start + corpus.duration(c).unwrap_or(0.0);
+                if let Some(p) = phones.get_mut(q) {
+                    p.corpus = Some((c, sample(start)..sample(end)));
+                }
+            }
+        }
+        matches.push(SpanMatch {
+            query: seg.query_start..seg.query_end,
+            corpus: seg.corpus_start..seg.corpus_end,
+            source_s: (seg.start_s, seg.end_s),
+            query_labels: labels
+                .get(seg.query_start..seg.query_end)
+                .map(<[String]>::to_vec)
+                .unwrap_or_default(),
+            corpus_labels: seg.corpus_labels.clone(),
+        });
+    }
+    for r in word_phones {
+        word_out.push(out_start + bounds[r.start]..out_start + bounds[r.end]);
+    }
+    Ok(Span {
+        out_start,
+        len: bounds[labels.len()],
+        kind: SpanKind::Voice { phones, matches },
+    })
+}

@@ -1,0 +1,214 @@
+//! Acceptance (issue 7) on real aligned clips: deleting words shortens audio and video by
+//! the deleted words' span ± 1 frame; every plan of a random edit has audio and video of
+//! equal length; new words come out as own voice from matched corpus ranges.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use proptest::prelude::*;
+use retake::engine::annotate::{annotate, AnnotateRequest};
+use retake::engine::blend::{PlanOptions, Planner};
+use retake::engine::job::JobContext;
+use retake::engine::project::Project;
+use retake::engine::voice;
+use retake::timeline::plan::{audio_samples_for_frames, AudioSource, RegionKind};
+
+const CLIP_D_TEXT: &str = "It's a bit like beer that's gone off. And it's not as salty as the \
+stuff you buy in the supermarket. But it's not right. You wouldn't have that for breakfast \
+and go out and have a good day.";
+
+/// An annotated project of `clip` in a temp dir kept for the whole test run.
+fn project(clip: &str, text: &str) -> Option<Project> {
+    let src = common::clip(clip)?;
+    let dir = tempfile::tempdir().unwrap().keep();
+    let transcript = dir.join("t.txt");
+    std::fs::write(&transcript, text).unwrap();
+    let out: PathBuf = dir.join("clip.retake");
+    annotate(
+        &AnnotateRequest {
+            video: src,
+            transcript: Some(transcript),
+            out: out.clone(),
+            language: "en".into(),
+            replace: false,
+        },
+        &JobContext::silent(),
+    )
+    .unwrap();
+    Some(Project::open(Path::new(&out)).unwrap())
+}
+
+fn clip_d() -> Option<&'static Project> {
+    static P: OnceLock<Option<Project>> = OnceLock::new();
+    P.get_or_init(|| project("clip-d.mp4", CLIP_D_TEXT))
+        .as_ref()
+}
+
+fn clip_a() -> Option<&'static Project> {
+    static P: OnceLock<Option<Project>> = OnceLock::new();
+    P.get_or_init(|| {
+        let text =
+            std::fs::read_to_string(common::media_dir().join("clip-a.transcript.auto.txt")).ok()?;
+        project("clip-a.mp4", &text)
+    })
+    .as_ref()
+}
+
+fn texts(p: &Project) -> Vec<String> {
+    p.transcript.words.iter().map(|w| w.text.clone()).collect()
+}
+
+/// Deletes words `range` and checks the lengths; returns (shortening, words' duration).
+fn delete_check(p: &Project, range: std::ops::Range<usize>) -> (f64, f64) {
+    let planner = Planner::open(p, None, PlanOptions::default()).unwrap();
+    let ctx = JobContext::silent();
+    let all = texts(p);
+    let src = planner.plan(&all.join(" "), &ctx).unwrap();
+    let mut kept = all.clone();
+    kept.drain(range.clone());
+    let plan = planner.plan(&kept.join(" "), &ctx).unwrap();
+    plan.check().unwrap();
+    let w = &p.transcript.words;
+    let word_start = w[range.start].start.unwrap().0;
+    let word_end = w[range.end - 1].end.unwrap().0;
+    // The cut before and after sits in the pause around the words (at its quietest point).
+    let pause_before = word_start - w[range.start - 1].end.unwrap().0;
+    let pause_after = w[range.end].start.unwrap().0 - word_end;
+    let frame = 1.0 / plan.fps;
+    let short = src.duration_s - plan.duration_s;
+    let dur = word_end - word_start;
+    let audio_short = (src.audio_samples - plan.audio_samples) as f64 / plan.sample_rate as f64;
+    eprintln!(
+        "deleted {:?}: words {dur:.3} s (pauses {pause_before:.3} / {pause_after:.3} s), video −{short:.3} s, audio −{audio_short:.3} s",
+        &all[range.clone()]
+    );
+    assert!(short >= dur - frame && short <= dur + pause_before + pause_after + frame);
+    assert!((audio_short - short).abs() <= frame);
+    let audio = voice::render_project(&plan, p).unwrap();
+    assert_eq!(
+        audio.len() as u64,
+        plan.audio_samples * plan.channels as u64
+    );
+    assert!(audio.iter().all(|s| s.is_finite()));
+    (short, dur)
+}
+
+#[test]
+fn deleting_words_shortens_audio_and_video_by_their_span() {
+    if let Some(p) = clip_d() {
+        // "beer" and "that's gone" (inside a sentence; tight joins).
+        let (short, dur) = delete_check(p, 4..5);
+        assert!((short - dur).abs() <= 1.0 / 25.0 + 0.03, "{short} vs {dur}");
+        delete_check(p, 5..7);
+    }
+    if let Some(p) = clip_a() {
+        delete_check(p, 10..13);
+        delete_check(p, 30..31);
+    }
+}
+
+#[test]
+fn new_words_are_own_voice_from_matched_corpus_ranges() {
+    let Some(p) = clip_d() else { return };
+    let planner = Planner::open(p, None, PlanOptions::default()).unwrap();
+    let text = CLIP_D_TEXT.replace("like beer", "like salty beer");
+    let plan = planner.plan(&text, &JobContext::silent()).unwrap();
+    plan.check().unwrap();
+    assert!(!plan.expressions_available);
+    let r = plan
+        .regions
+        .iter()
+        .find(|r| r.kind == RegionKind::Synthesized)
+        .expect("a synthesized region");
+    assert!(!r.matches.is_empty());
+    let units: Vec<_> = plan
+        .audio
+        .iter()
+        .filter_map(|a| match &a.source {
+            AudioSource::OwnVoice { units, .. } => Some(units.clone()),
+            _ => None,
+        })
+        .flatten()
+        .collect();
+    assert!(!units.is_empty());
+    let rate = plan.sample_rate as f64;
+    for u in &units {
+        let (a, b) = (
+            u.source_start as f64 / rate,
+            (u.source_start + u.source_len()) as f64 / rate,
+        );
+        assert!(
+            r.matches
+                .iter()
+                .any(|m| a >= m.source_start_s - 1e-3 && b <= m.source_end_s + 1e-3),
+            "unit {a:.3}..{b:.3} s is not inside a matched corpus range"
+        );
+    }
+    let audio = voice::render_project(&plan, p).unwrap();
+    assert_eq!(
+        audio.len() as u64,
+        plan.audio_samples * plan.channels as u64
+    );
+    let v = serde_json::to_value(&plan).unwrap();
+    for k in [
+        "fps",
+        "duration_s",
+        "sample_rate",
+        "audio_samples",
+        "regions",
+        "frames",
+    ] {
+        assert!(v.get(k).is_some(), "JSON lacks {k}");
+    }
+    assert_eq!(v["frames"].as_array().unwrap().len(), plan.frames.len());
+}
+
+#[derive(Debug, Clone)]
+enum Op {
+    Delete(usize, usize),
+    Move(usize, usize, usize),
+    Insert(usize, usize),
+}
+
+fn ops() -> impl Strategy<Value = Vec<Op>> {
+    let op = prop_oneof![
+        (0..40usize, 1..4usize).prop_map(|(a, n)| Op::Delete(a, n)),
+        (0..40usize, 1..4usize, 0..40usize).prop_map(|(a, n, t)| Op::Move(a, n, t)),
+        (0..40usize, 0..4usize).prop_map(|(a, w)| Op::Insert(a, w)),
+    ];
+    proptest::collection::vec(op, 1..4)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+    #[test]
+    fn audio_and_video_lengths_are_equal_in_every_plan(ops in ops()) {
+        let Some(p) = clip_d() else { return Ok(()) };
+        let mut w = texts(p);
+        for op in ops {
+            if w.is_empty() { break; }
+            match op {
+                Op::Delete(a, n) => { let a = a % w.len(); let e = (a + n).min(w.len()); w.drain(a..e); }
+                Op::Move(a, n, t) => {
+                    let a = a % w.len(); let e = (a + n).min(w.len());
+                    let run: Vec<String> = w.drain(a..e).collect();
+                    let t = t % (w.len() + 1);
+                    w.splice(t..t, run);
+                }
+                Op::Insert(a, k) => { let a = a % (w.len() + 1); w.insert(a, ["salty", "beer", "day", "good"][k].into()); }
+            }
+        }
+        let planner = Planner::open(p, None, PlanOptions::default()).unwrap();
+        let plan = planner.plan(&w.join(" "), &JobContext::silent()).unwrap();
+        prop_assert_eq!(plan.check(), Ok(()));
+        prop_assert_eq!(
+            plan.audio_samples,
+            audio_samples_for_frames(plan.frames.len() as u64, plan.sample_rate, plan.fps_rational)
+        );
+        let audio = voice::render_project(&plan, p).unwrap();
+        prop_assert_eq!(audio.len() as u64, plan.audio_samples * plan.channels as u64);
+    }
+}
