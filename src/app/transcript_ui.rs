@@ -69,8 +69,9 @@ pub fn transcript_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
     if edited {
         ui.colored_label(
             egui::Color32::from_rgb(230, 160, 60),
-            "Edited. Live preview and export of edits need the synthesis stages (issues #5–#8), \
-             which have not landed; `retake --render` renders only the unedited transcript.",
+            "Edited. Live preview and export of edits need the synthesis stages (issues #5–#8): \
+             search and plan exist, the GPU composite that re-renders the mouth has not landed; \
+             `retake --render` renders only the unedited transcript.",
         );
     }
     let fillers = detect_fillers(&words);

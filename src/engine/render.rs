@@ -2,8 +2,10 @@
 //! an edited transcript to an MP4.
 //!
 //! Today only the unedited transcript renders (a faithful re-encode of the source, with no
-//! synthesized frames and therefore no watermark needed). Any edit fails with a clear
-//! message until the synthesis stages land; this module must never pretend to apply an edit.
+//! synthesized frames and therefore no watermark needed). The synthesis plan of an edit
+//! exists (`engine::blend`), but its frames need the mouth re-rendered (GPU composite, #8);
+//! until then any edit fails with a clear message. This module must never pretend to apply an
+//! edit, e.g. by exporting retimed background frames whose lips do not match the audio.
 
 use std::path::{Path, PathBuf};
 
@@ -24,7 +26,7 @@ pub enum RenderError {
     #[error("{}: {detail}", path.display())]
     Transcript { path: PathBuf, detail: String },
     #[error(
-        "{}: the transcript differs from the project's at word {word} ({found} instead of {expected}); editing arrives in issue #7 (synthesis plan) and #8 (GPU render) — this build only re-renders the unedited transcript",
+        "{}: the transcript differs from the project's at word {word} ({found} instead of {expected}); editing arrives in issue #8 (GPU composite, re-rendering the mouth) — this build only re-renders the unedited transcript; `retake plan` shows the plan an edit will render",
         path.display()
     )]
     EditingNotAvailable {
