@@ -101,6 +101,25 @@ fn click_delete_undo_through_the_ui() {
         .as_ref()
         .unwrap()
         .is_dirty());
+    // The plan of the edit is computed in a background job: one retimed region.
+    for _ in 0..50 {
+        harness.run_steps(1);
+        if harness.state().as_ref().unwrap().plan.is_some() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    let plan = harness
+        .state()
+        .as_ref()
+        .unwrap()
+        .plan
+        .clone()
+        .expect("a plan of the edit");
+    assert!(plan
+        .regions
+        .iter()
+        .any(|r| r.kind == retake::timeline::plan::RegionKind::Retimed));
     // The transcript panel says what edits cannot do yet.
     harness.get_by_label_contains("Live preview and export of edits need the synthesis stages");
 

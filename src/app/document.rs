@@ -65,6 +65,11 @@ impl Document {
         &self.project.transcript.words
     }
 
+    /// Changes with every edit, undo and redo.
+    pub fn revision(&self) -> u64 {
+        self.revision
+    }
+
     pub fn is_dirty(&self) -> bool {
         self.revision != self.saved_revision
     }

@@ -81,6 +81,12 @@ pub struct RetakeApp {
     palette_open: bool,
     /// The window was asked to close with unsaved edits; the dialog is showing.
     confirm_close: bool,
+    /// The synthesis plan of the current edit, computed in a job after each change.
+    pub plan: Option<crate::timeline::plan::Plan>,
+    plan_job: Option<crate::engine::job::JobHandle<Result<crate::timeline::plan::Plan, String>>>,
+    /// Revision the plan (or the running plan job) is for, and when that revision appeared.
+    plan_revision: Option<u64>,
+    revision_seen: (u64, Instant),
     /// The user chose to close (saved or discarded).
     closing: bool,
     pub status: String,
@@ -109,6 +115,10 @@ impl RetakeApp {
             open: open_ui::OpenState::default(),
             palette_open: false,
             confirm_close: false,
+            plan: None,
+            plan_job: None,
+            plan_revision: None,
+            revision_seen: (0, Instant::now()),
             closing: false,
             status: "Open a project (.retake) or a video to begin.".into(),
             last_tick: Instant::now(),
@@ -144,6 +154,9 @@ impl RetakeApp {
             rate: 0.0,
         };
         self.selection = 0..0;
+        self.plan = None;
+        self.plan_job = None;
+        self.plan_revision = None;
         self.doc = Some(doc);
     }
 
@@ -296,6 +309,7 @@ impl RetakeApp {
                 }
             }
         }
+        self.update_plan(now);
         if now.duration_since(self.last_autosave) > AUTOSAVE_EVERY {
             self.last_autosave = now;
             if let Some(doc) = &self.doc {
@@ -304,6 +318,52 @@ impl RetakeApp {
                 }
             }
         }
+    }
+
+    /// Re-plan the edit in a background job, ~50 ms after the last change; a newer change
+    /// drops (and so cancels) the older job.
+    fn update_plan(&mut self, now: Instant) {
+        if let Some(job) = &self.plan_job {
+            if job.is_finished() {
+                if let Some(job) = self.plan_job.take() {
+                    match job.join() {
+                        Some(Ok(plan)) => self.plan = Some(plan),
+                        Some(Err(e)) => {
+                            self.plan = None;
+                            self.status = format!("plan: {e}");
+                        }
+                        None => self.status = "plan job stopped unexpectedly".into(),
+                    }
+                }
+            }
+        }
+        let Some(doc) = &self.doc else { return };
+        let rev = doc.revision();
+        if rev != self.revision_seen.0 {
+            self.revision_seen = (rev, now);
+        }
+        let settled = now.duration_since(self.revision_seen.1) >= Duration::from_millis(50);
+        if self.plan_revision == Some(rev) || !settled {
+            if !settled {
+                self.ctx.request_repaint_after(Duration::from_millis(50));
+            }
+            return;
+        }
+        self.plan_revision = Some(rev);
+        let project = doc.project.clone();
+        let text = doc.text();
+        let repaint = self.ctx.clone();
+        self.plan_job = Some(crate::engine::job::spawn(
+            move |jc| {
+                let face = crate::engine::blend::ProjectFaceParams::load(project.dir())
+                    .map_err(|e| e.to_string())?;
+                let params = face
+                    .as_ref()
+                    .map(|f| f as &dyn crate::engine::blend::FrameParams);
+                crate::engine::blend::plan(&project, &text, params, jc).map_err(|e| e.to_string())
+            },
+            move || repaint.request_repaint(),
+        ));
     }
 
     pub fn frame_texture(&self) -> Option<&egui::TextureHandle> {

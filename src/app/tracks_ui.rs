@@ -1,7 +1,9 @@
-//! The tracks panel, aligned with the playhead: waveform, words, phonemes and visemes
-//! (coloured by the 17 groups of Table 1). Click to seek; Ctrl+± or the slider zooms.
+//! The tracks panel, aligned with the playhead: waveform, words, phonemes, visemes
+//! (coloured by the 17 groups of Table 1) and the edited regions of the current plan
+//! (retimed vs synthesized). Click to seek; Ctrl+± or the slider zooms.
 
 use super::RetakeApp;
+use crate::timeline::plan::RegionKind;
 use crate::transcript::{viseme_of, Viseme};
 
 const ROW: f32 = 34.0;
@@ -133,12 +135,48 @@ pub fn tracks_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
             }
         }
     }
+    if let Some(plan) = &app.plan {
+        // Edited regions of the plan, at the source footage they retime (copy regions omitted).
+        let r = row(4.0);
+        for region in &plan.regions {
+            let colour = match region.kind {
+                RegionKind::Copy => continue,
+                RegionKind::Retimed => egui::Color32::from_rgb(200, 140, 40),
+                RegionKind::Synthesized => egui::Color32::from_rgb(190, 70, 190),
+            };
+            let span = egui::Rect::from_x_y_ranges(
+                x_of(region.source_start_s)..=x_of(region.source_end_s),
+                r.y_range(),
+            );
+            painter.rect_filled(span.shrink(0.5), 2.0, colour);
+            let label = format!(
+                "{:?} -> {:.2}-{:.2} s out",
+                region.kind, region.start_s, region.end_s
+            );
+            painter.text(
+                span.left_center() + egui::vec2(3.0, 0.0),
+                egui::Align2::LEFT_CENTER,
+                label,
+                egui::FontId::proportional(11.0),
+                egui::Color32::BLACK,
+            );
+        }
+    }
     let x = x_of(app.transport.time_s);
     painter.line_segment(
         [egui::pos2(x, rect.top()), egui::pos2(x, rect.bottom())],
         egui::Stroke::new(2.0, egui::Color32::from_rgb(250, 210, 60)),
     );
-    for (k, name) in ["wave", "words", "phones", "visemes"].iter().enumerate() {
+    for (k, name) in [
+        "wave",
+        "words",
+        "phones",
+        "visemes",
+        "edited regions (plan)",
+    ]
+    .iter()
+    .enumerate()
+    {
         painter.text(
             row(k as f32).left_top() + egui::vec2(2.0, 0.0),
             egui::Align2::LEFT_TOP,

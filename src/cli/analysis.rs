@@ -125,7 +125,11 @@ pub fn track(video: &Path, json_out: Option<&Path>, max_frames: Option<u32>) -> 
 pub fn plan(project: &Path, transcript: &Path, json: bool) -> Result<()> {
     let p = Project::open(project)?;
     let text = retake::engine::render::read_transcript_text(transcript)?;
-    let plan = retake::engine::blend::plan(&p, &text, None, &stderr_context("plan"))?;
+    let face = retake::engine::blend::ProjectFaceParams::load(project)?;
+    let params = face
+        .as_ref()
+        .map(|f| f as &dyn retake::engine::blend::FrameParams);
+    let plan = retake::engine::blend::plan(&p, &text, params, &stderr_context("plan"))?;
     if json {
         println!("{}", serde_json::to_string_pretty(&plan)?);
     } else {

@@ -1,13 +1,14 @@
 //! Annotate: the once-per-video job that turns a source video (and optionally its
 //! transcript) into a project: media facts, the transcript's words (or a recognizer draft,
-//! labelled as such) force-aligned to the speech with phones. Face tracking (#6) adds its
-//! stage here.
+//! labelled as such) force-aligned to the speech with phones, and the face tracked and
+//! fitted in every frame (pose, expression δ, illumination γ) into `face/`.
 //!
 //! Must not modify the source video, and must not leave a half-made project behind.
 
 use std::path::PathBuf;
 
 use crate::engine::align::{self, AlignFileError};
+use crate::engine::face::{fit_video, FaceError, FitVideoOptions};
 use crate::engine::job::{Cancelled, JobContext};
 use crate::engine::media::{self, MediaError};
 use crate::engine::project::{
@@ -28,6 +29,8 @@ pub enum AnnotateError {
     Transcript(#[from] RenderError),
     #[error(transparent)]
     Align(#[from] AlignFileError),
+    #[error(transparent)]
+    Face(#[from] FaceError),
     #[error("annotate cancelled")]
     Cancelled(#[from] Cancelled),
 }
@@ -64,7 +67,7 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
         Some(file) => {
             let text = read_transcript_text(file)?;
             let words = transcript::words_from_text(&text);
-            let aligned = align::align_file(&req.video, &words, &stage("align", 0.05, 0.9))?;
+            let aligned = align::align_file(&req.video, &words, &stage("align", 0.05, 0.3))?;
             let alignment = aligned.alignment;
             TranscriptDoc {
                 format_version: FORMAT_VERSION,
@@ -77,7 +80,7 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
             }
         }
         None => {
-            let draft = align::transcribe_file(&req.video, &stage("transcribe", 0.05, 0.5))?;
+            let draft = align::transcribe_file(&req.video, &stage("transcribe", 0.05, 0.2))?;
             let words = transcript::words_from_text(&draft.text);
             let origin = if words.is_empty() {
                 TranscriptOrigin::None
@@ -87,7 +90,7 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
             let (words, alignment) = if words.is_empty() {
                 (words, None)
             } else {
-                let a = align::align_file(&req.video, &words, &stage("align", 0.5, 0.9))?;
+                let a = align::align_file(&req.video, &words, &stage("align", 0.2, 0.3))?;
                 (a.alignment.timed_words(), Some(a.alignment))
             };
             TranscriptDoc {
@@ -100,8 +103,19 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
         }
     };
     ctx.check_cancelled()?;
-    ctx.report(0.5, "hashing source and writing project");
+    let face = fit_video(
+        &req.video,
+        &FitVideoOptions::default(),
+        &stage("face", 0.3, 0.95),
+    )?;
+    ctx.check_cancelled()?;
+    ctx.report(0.95, "hashing source and writing project");
     let project = Project::create(&req.out, &req.video, info, doc, &req.language, req.replace)?;
+    let face_dir = project.dir().join("face");
+    face.params.save(&face_dir)?;
+    if let Some(lighting) = &face.lighting {
+        lighting.save(&face_dir)?;
+    }
     ctx.report(1.0, "done");
     Ok(project)
 }

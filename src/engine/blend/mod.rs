@@ -28,6 +28,7 @@
 //! `voice`/`media` in [`Planner::open`].
 
 mod audio;
+mod face_params;
 mod frames;
 mod layout;
 mod regions;
@@ -48,6 +49,8 @@ use crate::timeline::{Rational, Word};
 use crate::transcript::G2p;
 
 /// Per-frame face parameters of the source video (the face module implements this).
+pub use face_params::ProjectFaceParams;
+
 pub trait FrameParams: Sync {
     /// Length of every expression vector.
     fn dims(&self) -> usize;

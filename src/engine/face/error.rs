@@ -56,4 +56,27 @@ pub enum FaceError {
     },
     #[error("face tracking cancelled")]
     Cancelled,
+    #[error(
+        "{}: none of its {frames} frames has a usable face (a face-presence score of at least \
+         the threshold); cannot fit the face model",
+        path.display()
+    )]
+    NoUsableFace { path: PathBuf, frames: usize },
+    #[error("{}: cannot read: {source}", path.display())]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{}: not a valid retake face file: {detail}", path.display())]
+    Format { path: PathBuf, detail: String },
+    #[error(
+        "{}: face data format version {found}, but this retake reads version {expected}; \
+         run `retake annotate` again to refit the face",
+        path.display()
+    )]
+    Version {
+        path: PathBuf,
+        found: u32,
+        expected: u32,
+    },
 }
