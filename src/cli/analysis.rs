@@ -5,7 +5,7 @@ use anyhow::{anyhow, Result};
 use std::path::Path;
 use std::sync::Arc;
 
-use retake::engine::face::{track_video, TrackVideoOptions};
+use retake::engine::face::{fit_video, FitVideoOptions, TrackVideoOptions};
 use retake::engine::job::JobContext;
 use retake::engine::phonetics;
 use retake::engine::project::Project;
@@ -105,19 +105,54 @@ pub fn bench_search(text_file: &Path, json: bool) -> Result<()> {
 }
 
 pub fn track(video: &Path, json_out: Option<&Path>, max_frames: Option<u32>) -> Result<()> {
-    let options = TrackVideoOptions {
-        max_frames,
+    let options = FitVideoOptions {
+        track: TrackVideoOptions {
+            max_frames,
+            ..Default::default()
+        },
         ..Default::default()
     };
-    let report = track_video(video, &options, &stderr_context("track"))?;
+    let r = fit_video(video, &options, &stderr_context("track"))?;
     if let Some(out) = json_out {
-        report.write_json(out)?;
+        let frames: Vec<serde_json::Value> = r
+            .report
+            .frames
+            .iter()
+            .enumerate()
+            .map(|(i, f)| {
+                let fit = r.params.smoothed.get(i);
+                let gamma = r
+                    .lighting
+                    .as_ref()
+                    .and_then(|l| l.gamma.get(i).copied().flatten());
+                serde_json::json!({
+                    "index": f.index,
+                    "face": f.face,
+                    "score": f.score,
+                    "landmarks": f.landmarks,
+                    "usable": fit.map(|x| x.usable),
+                    "fit_residual_iod": fit.map(|x| x.residual).filter(|x| x.is_finite()),
+                    "pose": fit.map(|x| &x.pose),
+                    "expression": fit.map(|x| &x.expression),
+                    "illumination": gamma.map(|g| g.to_vec()),
+                })
+            })
+            .collect();
+        let doc = serde_json::json!({
+            "source": video,
+            "fps_processed": r.report.fps_processed,
+            "expression_components": r.params.model.components(),
+            "frames": frames,
+        });
+        let bytes = serde_json::to_vec(&doc)?;
+        retake::engine::atomic::write_atomic(out, &bytes)
+            .map_err(|e| anyhow!("{}: {e}", out.display()))?;
     }
     eprintln!(
-        "track: {} of {} frames with a face, {:.1} frames/s",
-        report.frames_with_face(),
-        report.frames.len(),
-        report.fps_processed
+        "track: {} of {} frames with a face, {:.1} frames/s tracking",
+        r.report.frames_with_face(),
+        r.report.frames.len(),
+        r.report.fps_processed
     );
     Ok(())
 }
