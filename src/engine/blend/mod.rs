@@ -252,7 +252,7 @@ impl<'a> Planner<'a> {
                     end: p.end,
                 })
                 .collect(),
-            None => phones_of_words(&words),
+            None => crate::engine::search::corpus::phones_of_words(&words),
         };
         let clip = SourceClip {
             words,
@@ -317,32 +317,6 @@ pub fn plan(
     ctx: &JobContext,
 ) -> Result<Plan, PlanError> {
     Planner::open(project, params, PlanOptions::default())?.plan(edited_text, ctx)
-}
-
-/// Corpus phones of timed words with `sp` filling the gaps.
-fn phones_of_words(words: &[Word]) -> Vec<CorpusPhone> {
-    let mut out: Vec<CorpusPhone> = Vec::new();
-    let mut t: Option<f64> = None;
-    for p in words
-        .iter()
-        .filter(|w| w.is_timed())
-        .flat_map(|w| &w.phones)
-    {
-        if let Some(t) = t.filter(|&t| p.start.0 > t + 1e-6) {
-            out.push(CorpusPhone {
-                label: "sp".into(),
-                start: t,
-                end: p.start.0,
-            });
-        }
-        t = Some(t.map_or(p.end.0, |t: f64| t.max(p.end.0)));
-        out.push(CorpusPhone {
-            label: p.symbol.clone(),
-            start: p.start.0,
-            end: p.end.0,
-        });
-    }
-    out
 }
 
 /// The clip's phones for searching: phones over frames without a face become `sp`, which

@@ -229,28 +229,7 @@ impl Corpus {
     /// The phones of timed words (e.g. a project's `transcript.words` when it has no
     /// `alignment`), with an `sp` filling every gap between phones.
     pub fn from_words(words: &[Word]) -> Result<Self, SearchError> {
-        let mut phones: Vec<CorpusPhone> = Vec::new();
-        let mut t: Option<f64> = None;
-        for p in words
-            .iter()
-            .filter(|w| w.is_timed())
-            .flat_map(|w| &w.phones)
-        {
-            if let Some(t) = t.filter(|&t| p.start.0 > t + 1e-6) {
-                phones.push(CorpusPhone {
-                    label: "sp".into(),
-                    start: t,
-                    end: p.start.0,
-                });
-            }
-            t = Some(t.map_or(p.end.0, |t| t.max(p.end.0)));
-            phones.push(CorpusPhone {
-                label: p.symbol.clone(),
-                start: p.start.0,
-                end: p.end.0,
-            });
-        }
-        Self::new(&phones)
+        Self::new(&phones_of_words(words))
     }
 
     /// Parse the text of a `PHONES.json` file: `{"phones":[{"label","start","end"}]}`.
@@ -291,4 +270,30 @@ impl Corpus {
     pub fn duration(&self, i: usize) -> Option<f64> {
         self.dur.get(i).copied()
     }
+}
+
+/// The phones of timed words as corpus phones, with an `sp` filling every gap between them.
+pub fn phones_of_words(words: &[Word]) -> Vec<CorpusPhone> {
+    let mut phones: Vec<CorpusPhone> = Vec::new();
+    let mut t: Option<f64> = None;
+    for p in words
+        .iter()
+        .filter(|w| w.is_timed())
+        .flat_map(|w| &w.phones)
+    {
+        if let Some(t) = t.filter(|&t| p.start.0 > t + 1e-6) {
+            phones.push(CorpusPhone {
+                label: "sp".into(),
+                start: t,
+                end: p.start.0,
+            });
+        }
+        t = Some(t.map_or(p.end.0, |t| t.max(p.end.0)));
+        phones.push(CorpusPhone {
+            label: p.symbol.clone(),
+            start: p.start.0,
+            end: p.end.0,
+        });
+    }
+    phones
 }
