@@ -212,3 +212,64 @@ proptest! {
         prop_assert_eq!(audio.len() as u64, plan.audio_samples * plan.channels as u64);
     }
 }
+
+/// Issue #7 acceptance 2, as a benchmark (it reports, it does not gate CI): the 99th
+/// percentile of frame-to-frame expression change at seams vs within untouched footage, on
+/// clip-a with its fitted face, over single- and double-word deletions.
+/// `cargo test --test plan -- --ignored --nocapture seam`
+#[test]
+#[ignore = "benchmark: reports seam smoothness"]
+fn bench_seam_smoothness_on_real_expressions() {
+    let Some(p) = clip_a() else { return };
+    let face = retake::engine::blend::ProjectFaceParams::load(p.dir())
+        .unwrap()
+        .expect("annotate stores face parameters");
+    let params: &dyn retake::engine::blend::FrameParams = &face;
+    let planner = Planner::open(p, Some(params), PlanOptions::default()).unwrap();
+    let ctx = JobContext::silent();
+    let all = texts(p);
+    let step = |a: &[f32], b: &[f32]| -> f64 {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| ((x - y) as f64).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let p99 = |mut v: Vec<f64>| {
+        v.sort_by(|a, b| a.total_cmp(b));
+        v[(v.len() * 99 / 100).min(v.len() - 1)]
+    };
+    // Untouched footage: consecutive source frames.
+    let frames = p.meta.media.frames;
+    let within: Vec<f64> = (1..frames)
+        .filter_map(|i| {
+            let (a, b) = (params.expression(i - 1)?, params.expression(i)?);
+            Some(step(a, b))
+        })
+        .collect();
+    let mut seams = Vec::new();
+    let mut edits = 0;
+    for start in (2..all.len() - 3).step_by(3) {
+        for len in [1usize, 2] {
+            let mut kept = all.clone();
+            kept.drain(start..start + len);
+            let plan = planner.plan(&kept.join(" "), &ctx).unwrap();
+            edits += 1;
+            for w in plan.frames.windows(2) {
+                if w[1].seam_weight > 0.0
+                    && !w[0].expression.is_empty()
+                    && !w[1].expression.is_empty()
+                {
+                    seams.push(step(&w[0].expression, &w[1].expression));
+                }
+            }
+        }
+    }
+    let (a, b) = (p99(seams.clone()), p99(within.clone()));
+    eprintln!(
+        "clip-a seam smoothness over {edits} deletions: p99 frame-to-frame |Δδ| at seams {a:.4} ({} steps) vs within untouched footage {b:.4} ({} steps)",
+        seams.len(),
+        within.len()
+    );
+    assert!(!seams.is_empty());
+}
