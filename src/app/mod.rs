@@ -77,6 +77,8 @@ pub struct RetakeApp {
     pub waveform: Option<Waveform>,
     pub tracks_zoom: f64,
     pub insert_text: String,
+    /// Filler suggestions and the document revision they were computed for.
+    fillers: Option<(u64, Vec<crate::transcript::FillerCandidate>)>,
     open: open_ui::OpenState,
     palette_open: bool,
     /// The window was asked to close with unsaved edits; the dialog is showing.
@@ -112,6 +114,7 @@ impl RetakeApp {
             waveform: None,
             tracks_zoom: 1.0,
             insert_text: String::new(),
+            fillers: None,
             open: open_ui::OpenState::default(),
             palette_open: false,
             confirm_close: false,
@@ -157,6 +160,7 @@ impl RetakeApp {
         self.plan = None;
         self.plan_job = None;
         self.plan_revision = None;
+        self.fillers = None;
         self.doc = Some(doc);
     }
 

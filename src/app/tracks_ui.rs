@@ -70,6 +70,13 @@ pub fn tracks_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
 
     if let Some(doc) = &app.doc {
         let font = egui::FontId::proportional(11.0);
+        // Original words still in the edit (copied words keep their times): one pass, not a
+        // search per word, since this runs every frame.
+        let kept: std::collections::HashSet<(u64, &str)> = doc
+            .words()
+            .iter()
+            .filter_map(|k| Some((k.start?.0.to_bits(), k.text.as_str())))
+            .collect();
         for w in doc.original_words() {
             let (Some(s), Some(e)) = (w.start, w.end) else {
                 continue;
@@ -79,10 +86,7 @@ pub fn tracks_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
             if span.right() < rect.left() || span.left() > rect.right() {
                 continue;
             }
-            let kept = doc
-                .words()
-                .iter()
-                .any(|k| k.start == w.start && k.text == w.text);
+            let kept = kept.contains(&(s.0.to_bits(), w.text.as_str()));
             let fill = if kept {
                 egui::Color32::from_gray(55)
             } else {

@@ -74,7 +74,15 @@ pub fn transcript_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
              `retake --render` renders only the unedited transcript.",
         );
     }
-    let fillers = detect_fillers(&words);
+    let revision = app.doc.as_ref().map_or(0, |d| d.revision());
+    if app.fillers.as_ref().is_none_or(|(r, _)| *r != revision) {
+        app.fillers = Some((revision, detect_fillers(&words)));
+    }
+    let fillers = app
+        .fillers
+        .as_ref()
+        .map(|(_, f)| f.clone())
+        .unwrap_or_default();
     ui.horizontal(|ui| {
         ui.label(format!("{} filler suggestions", fillers.len()));
         if !fillers.is_empty() && ui.button("Remove all fillers").clicked() {

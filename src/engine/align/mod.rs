@@ -357,6 +357,18 @@ pub enum AlignFileError {
     Align { path: PathBuf, source: AlignError },
 }
 
+/// The speech of `media` as 16 kHz mono samples.
+fn speech_of(
+    media: &std::path::Path,
+) -> Result<crate::engine::media::AudioSamples, AlignFileError> {
+    crate::engine::media::AudioReader::open(media, Some(16_000), Some(1))?
+        .ok_or_else(|| AlignFileError::NoAudio {
+            path: media.to_path_buf(),
+        })?
+        .read_all()
+        .map_err(Into::into)
+}
+
 /// Decode the speech of `media` at 16 kHz mono and align `words` to it.
 pub fn align_file(
     media: &std::path::Path,
@@ -364,11 +376,7 @@ pub fn align_file(
     ctx: &JobContext,
 ) -> Result<FileAlignment, AlignFileError> {
     let started = std::time::Instant::now();
-    let reader = crate::engine::media::AudioReader::open(media, Some(16_000), Some(1))?
-        .ok_or_else(|| AlignFileError::NoAudio {
-            path: media.to_path_buf(),
-        })?;
-    let audio = reader.read_all()?;
+    let audio = speech_of(media)?;
     let wrap = |source| AlignFileError::Align {
         path: media.to_path_buf(),
         source,
@@ -404,11 +412,7 @@ pub struct DraftWord {
 /// Recognize the speech of `media` (16 kHz mono) into a draft transcript.
 pub fn transcribe_file(media: &std::path::Path, ctx: &JobContext) -> Result<Draft, AlignFileError> {
     let started = std::time::Instant::now();
-    let reader = crate::engine::media::AudioReader::open(media, Some(16_000), Some(1))?
-        .ok_or_else(|| AlignFileError::NoAudio {
-            path: media.to_path_buf(),
-        })?;
-    let audio = reader.read_all()?;
+    let audio = speech_of(media)?;
     let wrap = |source| AlignFileError::Align {
         path: media.to_path_buf(),
         source,
