@@ -8,5 +8,6 @@
 
 pub mod app;
 pub mod engine;
+pub mod gpu;
 pub mod timeline;
 pub mod transcript;

@@ -80,6 +80,26 @@ fn engine_does_not_depend_on_the_gui() {
 }
 
 #[test]
+fn gpu_depends_on_nothing_of_ours() {
+    let v = violations(
+        "gpu",
+        &[
+            "crate::engine",
+            "crate::app",
+            "crate::timeline",
+            "crate::transcript",
+            "egui",
+            "eframe",
+        ],
+    );
+    assert!(
+        v.is_empty(),
+        "gpu must not know the rest of retake:\n{}",
+        v.join("\n")
+    );
+}
+
+#[test]
 fn the_checker_catches_a_violation() {
     // The engine does use ffmpeg: the same scan must report it, or the checks above prove nothing.
     assert!(!violations("engine", &["ffmpeg"]).is_empty());

@@ -6,6 +6,7 @@
 
 mod analysis;
 mod commands;
+mod export_cmds;
 mod progress;
 
 use clap::{Args, Parser, Subcommand};
@@ -170,6 +171,25 @@ enum Command {
         #[arg(long)]
         max_frames: Option<u32>,
     },
+    /// Self-reenactment: render every frame of the project's clip from its own tracked
+    /// parameters (donors ≥ 1 s away) and report the error against the real frames.
+    Reenact {
+        project: PathBuf,
+        /// composite, transfer or neural.
+        #[arg(long, default_value = "transfer")]
+        renderer: retake::engine::compose::RendererKind,
+        /// Source frames START..END (default: all).
+        #[arg(long, value_name = "A..B")]
+        frames: Option<String>,
+        /// Take donors only from frames START..END.
+        #[arg(long, value_name = "A..B")]
+        train_frames: Option<String>,
+        /// Save every 30th output frame as PNG into this folder.
+        #[arg(long, value_name = "DIR")]
+        png_dir: Option<PathBuf>,
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 pub fn run() -> ExitCode {
@@ -228,6 +248,21 @@ pub fn run() -> ExitCode {
             json,
             max_frames,
         }) => analysis::track(&video, json.as_deref(), max_frames),
+        Some(Command::Reenact {
+            project,
+            renderer,
+            frames,
+            train_frames,
+            png_dir,
+            json,
+        }) => export_cmds::reenact_cmd(export_cmds::ReenactArgs {
+            project,
+            renderer,
+            frames,
+            train_frames,
+            png_dir,
+            json,
+        }),
         None => match cli.render {
             RenderArgs {
                 render: true,

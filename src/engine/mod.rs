@@ -8,6 +8,8 @@ pub mod align;
 pub mod annotate;
 pub mod atomic;
 pub mod blend;
+pub mod compose;
+pub mod export;
 pub mod face;
 pub mod job;
 pub mod media;

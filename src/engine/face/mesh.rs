@@ -38,6 +38,14 @@ pub fn triangulate(model: &FaceModel) -> Vec<[u32; 3]> {
         .collect()
 }
 
+/// Delaunay triangles of arbitrary 2D points (positively oriented in x right, y down).
+pub fn triangulate_points(pts: &[[f64; 2]]) -> Vec<[u32; 3]> {
+    delaunay(pts)
+        .into_iter()
+        .map(|t| t.map(|i| i as u32))
+        .collect()
+}
+
 fn centroid(p: &[[f64; 2]], t: &[usize; 3]) -> [f64; 2] {
     let [a, b, c] = t.map(|i| p[i]);
     [(a[0] + b[0] + c[0]) / 3.0, (a[1] + b[1] + c[1]) / 3.0]

@@ -72,3 +72,30 @@ impl RgbaConverter {
         })
     }
 }
+
+/// An RGBA8 picture (`width × height`, tightly packed) as a frame the encoder takes.
+pub fn frame_from_rgba(
+    rgba: &[u8],
+    width: u32,
+    height: u32,
+) -> Result<ff::frame::Video, MediaError> {
+    let row = width as usize * 4;
+    if rgba.len() != row * height as usize {
+        return Err(MediaError::Decode {
+            path: "rendered frame".into(),
+            what: "RGBA frame".into(),
+            detail: format!(
+                "{} bytes, expected {} for {width}x{height}",
+                rgba.len(),
+                row * height as usize
+            ),
+        });
+    }
+    let mut frame = ff::frame::Video::new(ff::format::Pixel::RGBA, width, height);
+    let stride = frame.stride(0);
+    let data = frame.data_mut(0);
+    for (y, src) in rgba.chunks_exact(row).enumerate() {
+        data[y * stride..y * stride + row].copy_from_slice(src);
+    }
+    Ok(frame)
+}

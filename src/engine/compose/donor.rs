@@ -1,0 +1,138 @@
+//! Donor frames for the transfer renderer: which source frame lends its lower face to a
+//! planned expression (the nearest mouth shape, optionally far enough in time or among given
+//! training frames, so a self-reenactment cannot copy the answer), and the decoded crops of
+//! those frames (decoded once, in file order).
+
+use std::collections::{BTreeSet, HashMap};
+use std::path::Path;
+
+use super::rig::{self, OUTER_LIPS};
+use super::FaceRig;
+use crate::engine::face::INNER_LIPS;
+use crate::engine::job::JobContext;
+use crate::engine::media::{MediaError, RgbaConverter, VideoReader};
+
+/// Which frames may be donors.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct DonorPolicy {
+    /// A donor must be at least this many frames away from the frame being rendered.
+    pub min_gap_frames: u32,
+    /// When set, only these source frames may be donors.
+    pub allowed: Option<BTreeSet<u32>>,
+}
+
+/// A donor frame's pixels around its lower face.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DonorCrop {
+    pub index: u32,
+    /// Top-left corner of the crop in the source frame, pixels.
+    pub origin: [u32; 2],
+    pub width: u32,
+    pub height: u32,
+    pub rgba: Vec<u8>,
+}
+
+/// Mouth-shape descriptors of every usable frame, for nearest-neighbour donor search.
+pub struct DonorIndex {
+    frames: Vec<(u32, Vec<f32>, [f32; 3])>,
+}
+
+fn mouth_points() -> impl Iterator<Item = usize> {
+    OUTER_LIPS
+        .into_iter()
+        .chain(INNER_LIPS)
+        .chain([152, 148, 377, 176, 400, 149, 378])
+}
+
+fn descriptor(rig: &FaceRig, expression: &[f32]) -> Vec<f32> {
+    let s = rig.params.model.shape(expression);
+    mouth_points()
+        .flat_map(|i| s.get(i).copied().unwrap_or_default())
+        .map(|x| x as f32)
+        .collect()
+}
+
+impl DonorIndex {
+    pub fn new(rig: &FaceRig) -> Self {
+        let frames = rig
+            .params
+            .fits
+            .iter()
+            .filter(|f| f.usable)
+            .map(|f| (f.index, descriptor(rig, &f.expression), f.pose.rotation))
+            .collect();
+        Self { frames }
+    }
+
+    /// The best donor for `expression` rendered at source frame `at` (its pose `rotation`).
+    pub fn choose(
+        &self,
+        rig: &FaceRig,
+        expression: &[f32],
+        at: u32,
+        policy: &DonorPolicy,
+    ) -> Option<u32> {
+        let want = descriptor(rig, expression);
+        let rot = rig.pose(at).map(|p| p.rotation).unwrap_or_default();
+        self.frames
+            .iter()
+            .filter(|(i, _, _)| i.abs_diff(at) >= policy.min_gap_frames)
+            .filter(|(i, _, _)| policy.allowed.as_ref().is_none_or(|a| a.contains(i)))
+            .map(|(i, d, r)| {
+                let shape: f32 = d.iter().zip(&want).map(|(a, b)| (a - b) * (a - b)).sum();
+                let pose: f32 = r.iter().zip(&rot).map(|(a, b)| (a - b) * (a - b)).sum();
+                (*i, shape + pose)
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(i, _)| i)
+    }
+}
+
+/// The crop rectangle of donor frame `i`: its observed lower face with the ring, with margin.
+fn crop_rect(rig: &FaceRig, i: u32, w: u32, h: u32) -> Option<[u32; 4]> {
+    let posed = rig.observed(i)?;
+    let lower = posed.pixels.iter().map(|p| [p[0], p[1]]);
+    rig::bounds(lower, 0.05, w, h)
+}
+
+/// Decode the `needed` frames of `video` (in file order, one pass) and crop each.
+pub fn collect_crops(
+    video: &Path,
+    rig: &FaceRig,
+    needed: &BTreeSet<u32>,
+    ctx: &JobContext,
+) -> Result<HashMap<u32, DonorCrop>, MediaError> {
+    let mut reader = VideoReader::open(video)?;
+    let (w, h) = (reader.info().width, reader.info().height);
+    let mut conv = RgbaConverter::default();
+    let mut out = HashMap::new();
+    let total = needed.len().max(1);
+    for (k, &i) in needed.iter().enumerate() {
+        if ctx.cancel_token().is_cancelled() {
+            break;
+        }
+        let Some([x0, y0, x1, y1]) = crop_rect(rig, i, w, h) else {
+            continue;
+        };
+        let frame = reader.frame_at(i)?;
+        let img = conv.convert(&frame, u32::MAX)?;
+        let (cw, ch) = (x1 - x0, y1 - y0);
+        let mut rgba = Vec::with_capacity((cw * ch * 4) as usize);
+        for y in y0..y1 {
+            let start = ((y * img.width + x0) * 4) as usize;
+            rgba.extend_from_slice(&img.pixels[start..start + (cw * 4) as usize]);
+        }
+        out.insert(
+            i,
+            DonorCrop {
+                index: i,
+                origin: [x0, y0],
+                width: cw,
+                height: ch,
+                rgba,
+            },
+        );
+        ctx.report(k as f32 / total as f32, "decoding donor frames");
+    }
+    Ok(out)
+}
