@@ -1,12 +1,12 @@
 //! The subcommands: thin adapters from arguments to engine calls and from results to text.
 
 use anyhow::Result;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use retake::engine::align;
 use retake::engine::annotate::{self, AnnotateRequest};
 use retake::engine::media::{self, MediaInfo};
-use retake::engine::render::{self, RenderRequest};
+use retake::engine::render;
 
 use super::progress::stderr_context;
 
@@ -62,24 +62,6 @@ pub fn annotate(
         project.dir().display(),
         project.transcript.words.len(),
         project.meta.media.frames
-    );
-    Ok(())
-}
-
-pub fn render(project: PathBuf, transcript: PathBuf, out: PathBuf) -> Result<()> {
-    let ctx = stderr_context("render");
-    let summary = render::render(
-        &RenderRequest {
-            project,
-            transcript,
-            out,
-        },
-        &ctx,
-    )?;
-    eprintln!(
-        "render: wrote {} ({} frames)",
-        summary.out.display(),
-        summary.frames
     );
     Ok(())
 }

@@ -4,7 +4,11 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use retake::engine::compose::{FaceRig, RendererKind};
-use retake::engine::export::reenact::{reenact, ReenactOptions};
+use retake::engine::export::reenact::{reenact, ReenactError, ReenactOptions};
+use retake::engine::export::verify::verify;
+use retake::engine::export::{LabelScope, MarkedWriter, OutputSpec, WatermarkOptions};
+use retake::engine::render::{self, RenderOutcome, RenderRequest};
+use retake::engine::watermark::{Corner, LabelOptions, MIN_LABEL_HEIGHT_FRAC, MIN_LABEL_OPACITY};
 use retake::gpu::GpuContext;
 
 use super::progress::stderr_context;
@@ -32,7 +36,141 @@ pub struct ReenactArgs {
     pub frames: Option<String>,
     pub train_frames: Option<String>,
     pub png_dir: Option<PathBuf>,
+    pub out: Option<PathBuf>,
+    pub export: super::ExportArgs,
     pub json: bool,
+}
+
+fn corner(s: &str) -> Result<Corner> {
+    Ok(match s {
+        "top-left" => Corner::TopLeft,
+        "top-right" => Corner::TopRight,
+        "bottom-left" => Corner::BottomLeft,
+        "bottom-right" => Corner::BottomRight,
+        _ => anyhow::bail!(
+            "--label-corner `{s}`: expected top-left, top-right, bottom-left or bottom-right"
+        ),
+    })
+}
+
+/// The watermark's form from the CLI (there is no option to leave it out).
+pub fn watermark_options(a: &super::ExportArgs) -> Result<WatermarkOptions> {
+    let scope = match a.label_scope.as_str() {
+        "synthesized" => LabelScope::Synthesized,
+        "whole" => LabelScope::WholeVideo,
+        s => anyhow::bail!("--label-scope `{s}`: expected synthesized or whole"),
+    };
+    anyhow::ensure!(
+        a.label_size.is_finite() && a.label_opacity.is_finite(),
+        "--label-size and --label-opacity must be numbers"
+    );
+    if a.label_size < MIN_LABEL_HEIGHT_FRAC || a.label_opacity < MIN_LABEL_OPACITY {
+        eprintln!(
+            "retake: note: the label is at least {MIN_LABEL_HEIGHT_FRAC} of the frame height and {MIN_LABEL_OPACITY} opaque; smaller values are raised"
+        );
+    }
+    Ok(WatermarkOptions {
+        label: LabelOptions {
+            corner: corner(&a.label_corner)?,
+            height_frac: a.label_size,
+            opacity: a.label_opacity,
+            ..LabelOptions::default()
+        },
+        scope,
+    })
+}
+
+pub fn render_cmd(
+    project: PathBuf,
+    transcript: PathBuf,
+    out: PathBuf,
+    export: &super::ExportArgs,
+) -> Result<()> {
+    let ctx = stderr_context("render");
+    let req = RenderRequest {
+        project,
+        transcript,
+        out,
+        renderer: export.renderer,
+        consent: export.consent.clone(),
+        watermark: watermark_options(export)?,
+    };
+    match render::render(&req, &ctx)? {
+        RenderOutcome::Reencoded(s) => {
+            eprintln!(
+                "render: wrote {} ({} frames, transcript unedited: re-encoded source, no synthesized frames)",
+                s.out.display(),
+                s.frames
+            );
+        }
+        RenderOutcome::Exported(s) => {
+            let ranges: Vec<String> = s
+                .synthetic_ranges
+                .iter()
+                .map(|r| format!("{:.2}–{:.2} s", r[0], r[1]))
+                .collect();
+            eprintln!(
+                "render: wrote {} ({} frames, {:.2} s; {} synthesized frames [{}], watermarked; renderer {}; provenance {}); plan {:.1} s, donors {:.1} s, GPU {:.1} s, watermark {:.1} s, decode+encode {:.1} s, total {:.1} s",
+                s.out.display(),
+                s.frames,
+                s.duration_s,
+                s.synthesized_frames,
+                ranges.join(", "),
+                s.renderer.name(),
+                s.provenance.as_ref().map_or("none".into(), |p| p.display().to_string()),
+                s.timings.plan_s,
+                s.timings.donors_s,
+                s.timings.render_s,
+                s.timings.watermark_s,
+                s.timings.encode_s,
+                s.timings.total_s,
+            );
+            if std::env::var_os("RETAKE_RENDER_JSON").is_some() {
+                println!("{}", serde_json::to_string_pretty(&s)?);
+            }
+        }
+    }
+    Ok(())
+}
+
+pub fn verify_cmd(file: &Path, json: bool) -> Result<()> {
+    let report = verify(file, &stderr_context("verify"))?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
+    if report.watermarked {
+        let ranges: Vec<String> = report
+            .synthetic_ranges
+            .iter()
+            .map(|r| format!("{:.2}–{:.2} s", r[0], r[1]))
+            .collect();
+        println!(
+            "{}: made with retake — synthesized ranges {} (mark score {:.1}, threshold {:.1}){}",
+            file.display(),
+            ranges.join(", "),
+            report.max_score,
+            report.threshold,
+            report
+                .payload
+                .map(|p| format!("; project {:08x}", p.project_id))
+                .unwrap_or_default()
+        );
+    } else {
+        println!(
+            "{}: no retake watermark found in {} frames (strongest score {:.1}, threshold {:.1}){}",
+            file.display(),
+            report.frames_checked,
+            report.max_score,
+            report.threshold,
+            if report.metadata.synthetic_tag {
+                "; but its MP4 tags say it is synthetically edited"
+            } else {
+                ""
+            }
+        );
+    }
+    Ok(())
 }
 
 pub fn reenact_cmd(args: ReenactArgs) -> Result<()> {
@@ -50,6 +188,37 @@ pub fn reenact_cmd(args: ReenactArgs) -> Result<()> {
         std::fs::create_dir_all(d).with_context(|| format!("{}: cannot create", d.display()))?;
     }
     let ctx = stderr_context("reenact");
+    let n = opts
+        .frames
+        .clone()
+        .map_or(project.meta.media.frames, |r| r.end - r.start) as usize;
+    let segments = [(0usize, n)];
+    let mut writer = match &args.out {
+        Some(out) => {
+            anyhow::ensure!(
+                args.export
+                    .consent
+                    .as_deref()
+                    .is_some_and(|c| !c.trim().is_empty()),
+                "{}: writing reenacted (synthesized) frames needs a consent statement (--consent \"…\")",
+                out.display()
+            );
+            let spec = OutputSpec {
+                fps: project.meta.media.fps_rational,
+                width: w,
+                height: h,
+                audio: None,
+                segments: &segments,
+            };
+            Some(MarkedWriter::with_spec(
+                out,
+                &project,
+                &spec,
+                &watermark_options(&args.export)?,
+            )?)
+        }
+        None => None,
+    };
     let report = reenact(
         project.source_path(),
         &rig,
@@ -65,14 +234,22 @@ pub fn reenact_cmd(args: ReenactArgs) -> Result<()> {
                         w,
                         h,
                     )
-                    .map_err(|e| {
-                        retake::engine::export::reenact::ReenactError::Invalid(e.to_string())
-                    })?;
+                    .map_err(|e| ReenactError::Invalid(e.to_string()))?;
                 }
+            }
+            if let Some(wr) = writer.as_mut() {
+                let mut pixels = rgba.to_vec();
+                wr.mark(&mut pixels, 0)
+                    .map_err(|e| ReenactError::Invalid(e.to_string()))?;
+                wr.send_rgba(&pixels, w, h)?;
             }
             Ok(())
         },
     )?;
+    if let Some(wr) = writer {
+        let out = wr.finish(&[])?;
+        eprintln!("reenact: wrote {} (watermarked)", out.display());
+    }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {

@@ -44,6 +44,33 @@ struct RenderArgs {
     /// Output MP4 (written atomically; never the source video).
     #[arg(long, value_name = "OUT.mp4", requires = "render")]
     out: Option<PathBuf>,
+    #[command(flatten)]
+    export: ExportArgs,
+}
+
+/// How an edit is rendered and labelled (the watermark itself is always applied).
+#[derive(Args, Debug, Clone)]
+pub struct ExportArgs {
+    /// Renderer of edited frames: transfer (photoreal, before training), composite (the
+    /// conditioning image) or neural (needs a trained model).
+    #[arg(long, default_value = "transfer")]
+    renderer: retake::engine::compose::RendererKind,
+    /// Who is shown and that they agreed to this synthetic edit (required for edits;
+    /// recorded in the provenance file).
+    #[arg(long, value_name = "STATEMENT")]
+    consent: Option<String>,
+    /// Corner of the visible "AI-edited" label: top-left, top-right, bottom-left, bottom-right.
+    #[arg(long, default_value = "bottom-right")]
+    label_corner: String,
+    /// Label text height as a fraction of the frame height (at least 0.03).
+    #[arg(long, default_value_t = 0.04)]
+    label_size: f32,
+    /// Label opacity (at least 0.5).
+    #[arg(long, default_value_t = 0.8)]
+    label_opacity: f32,
+    /// Where the label is shown: synthesized (edited frames only) or whole (every frame).
+    #[arg(long, default_value = "synthesized")]
+    label_scope: String,
 }
 
 #[derive(Subcommand, Debug)]
@@ -187,6 +214,18 @@ enum Command {
         /// Save every 30th output frame as PNG into this folder.
         #[arg(long, value_name = "DIR")]
         png_dir: Option<PathBuf>,
+        /// Also write the reenacted frames as a watermarked MP4.
+        #[arg(long, value_name = "OUT.mp4")]
+        out: Option<PathBuf>,
+        #[command(flatten)]
+        export: ExportArgs,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Whether a video was made by retake and which time ranges are synthesized — from the
+    /// invisible mark in the pixels, with MP4 tags and provenance reported when present.
+    Verify {
+        file: PathBuf,
         #[arg(long)]
         json: bool,
     },
@@ -254,6 +293,8 @@ pub fn run() -> ExitCode {
             frames,
             train_frames,
             png_dir,
+            out,
+            export,
             json,
         }) => export_cmds::reenact_cmd(export_cmds::ReenactArgs {
             project,
@@ -261,15 +302,19 @@ pub fn run() -> ExitCode {
             frames,
             train_frames,
             png_dir,
+            out,
+            export,
             json,
         }),
+        Some(Command::Verify { file, json }) => export_cmds::verify_cmd(&file, json),
         None => match cli.render {
             RenderArgs {
                 render: true,
                 project: Some(project),
                 transcript: Some(transcript),
                 out: Some(out),
-            } => commands::render(project, transcript, out),
+                export,
+            } => export_cmds::render_cmd(project, transcript, out, &export),
             // No arguments: the editor.
             _ => retake::app::run(None).map_err(Into::into),
         },

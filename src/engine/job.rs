@@ -76,6 +76,21 @@ impl JobContext {
     pub fn cancel_token(&self) -> &CancelToken {
         &self.cancel
     }
+
+    /// A context for a stage that spans `from..to` of this job's progress: its 0..1 maps
+    /// there; same cancellation.
+    pub fn sub(&self, from: f32, to: f32) -> JobContext {
+        let sink = self.sink.clone();
+        JobContext {
+            cancel: self.cancel.clone(),
+            sink: Arc::new(move |p: &Progress| {
+                sink(&Progress {
+                    fraction: from + (to - from) * p.fraction.clamp(0.0, 1.0),
+                    stage: p.stage.clone(),
+                })
+            }),
+        }
+    }
 }
 
 /// Handle to a job running in its own thread. Dropping the handle cancels the job.

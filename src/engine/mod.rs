@@ -18,3 +18,4 @@ pub mod project;
 pub mod render;
 pub mod search;
 pub mod voice;
+pub mod watermark;

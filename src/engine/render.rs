@@ -1,11 +1,9 @@
 //! The render path shared by `retake --render` and the editor's export: from a project and
 //! an edited transcript to an MP4.
 //!
-//! Today only the unedited transcript renders (a faithful re-encode of the source, with no
-//! synthesized frames and therefore no watermark needed). The synthesis plan of an edit
-//! exists (`engine::blend`), but its frames need the mouth re-rendered (GPU composite, #8);
-//! until then any edit fails with a clear message. This module must never pretend to apply an
-//! edit, e.g. by exporting retimed background frames whose lips do not match the audio.
+//! The unedited transcript renders as a faithful re-encode of the source (no synthesized
+//! frames, so no watermark); an edited one goes through `engine::export` (plan, GPU render,
+//! mandatory watermark, provenance), which needs a consent statement.
 
 use std::path::{Path, PathBuf};
 
@@ -25,16 +23,8 @@ pub enum RenderError {
     Media(#[from] MediaError),
     #[error("{}: {detail}", path.display())]
     Transcript { path: PathBuf, detail: String },
-    #[error(
-        "{}: the transcript differs from the project's at word {word} ({found} instead of {expected}); editing arrives in issue #8 (GPU composite, re-rendering the mouth) — this build only re-renders the unedited transcript; `retake plan` shows the plan an edit will render",
-        path.display()
-    )]
-    EditingNotAvailable {
-        path: PathBuf,
-        word: usize,
-        expected: String,
-        found: String,
-    },
+    #[error(transparent)]
+    Export(#[from] crate::engine::export::ExportError),
     #[error("{}: refusing to overwrite the source video", path.display())]
     WouldOverwriteSource { path: PathBuf },
     #[error("render cancelled")]
@@ -47,6 +37,19 @@ pub struct RenderRequest {
     pub project: PathBuf,
     pub transcript: PathBuf,
     pub out: PathBuf,
+    pub renderer: crate::engine::compose::RendererKind,
+    /// Required when the transcript is edited.
+    pub consent: Option<String>,
+    pub watermark: crate::engine::export::WatermarkOptions,
+}
+
+/// What a render did.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RenderOutcome {
+    /// The transcript was unedited: the source re-encoded.
+    Reencoded(RenderSummary),
+    /// An edit, exported with its watermark.
+    Exported(Box<crate::engine::export::ExportSummary>),
 }
 
 /// What was written.
@@ -60,21 +63,31 @@ pub struct RenderSummary {
 /// Quality of re-encoded (copied) footage: visually lossless H.264.
 const COPY_CRF: u8 = 16;
 
-pub fn render(req: &RenderRequest, ctx: &JobContext) -> Result<RenderSummary, RenderError> {
+pub fn render(req: &RenderRequest, ctx: &JobContext) -> Result<RenderOutcome, RenderError> {
     ctx.report(0.0, "opening project");
     let project = Project::open(&req.project)?;
     let text = read_transcript_text(&req.transcript)?;
     let edited = transcript::words_from_text(&text);
-    if let Some((word, expected, found)) = first_difference(&project.transcript.words, &edited) {
-        return Err(RenderError::EditingNotAvailable {
-            path: req.transcript.clone(),
-            word,
-            expected,
-            found,
-        });
-    }
     refuse_source_overwrite(project.source_path(), &req.out)?;
-    reencode(project.source_path(), &req.out, ctx)
+    if first_difference(&project.transcript.words, &edited).is_none() {
+        return Ok(RenderOutcome::Reencoded(reencode(
+            project.source_path(),
+            &req.out,
+            ctx,
+        )?));
+    }
+    let summary = crate::engine::export::export(
+        &crate::engine::export::ExportRequest {
+            project: req.project.clone(),
+            edited_text: text,
+            out: req.out.clone(),
+            renderer: req.renderer,
+            consent: req.consent.clone(),
+            watermark: req.watermark.clone(),
+        },
+        ctx,
+    )?;
+    Ok(RenderOutcome::Exported(Box::new(summary)))
 }
 
 /// Read a plain-text transcript file, with errors that name it.

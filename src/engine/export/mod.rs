@@ -1,5 +1,343 @@
-//! Export: a plan rendered frame by frame (`engine::compose` on the GPU), watermarked, and
-//! encoded with its audio; and self-reenactment of a clip, which measures a renderer.
-//! The watermark is not optional anywhere here.
+//! Export: an edited transcript planned (`engine::blend`), every edited frame re-rendered on
+//! the GPU (`engine::compose`), watermarked (`engine::watermark`: visible label, invisible
+//! mark), encoded with the plan's audio (`engine::voice`) into an H.264/AAC MP4 tagged as
+//! synthetic, with a provenance record beside it. Frames outside edited regions are the
+//! decoded source frames, sent to the encoder untouched. Atomic (temp file, rename),
+//! cancellable, with progress. The GUI's export and `retake --render` both call [`export`].
+//!
+//! There is no way to export an edited frame without the label and the mark, and no export
+//! of an edit without a consent statement. Must not know about the CLI or the GUI.
 
+mod provenance;
 pub mod reenact;
+mod source;
+pub mod verify;
+mod writer;
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+pub use provenance::{provenance_path, Provenance, PROVENANCE_FORMAT};
+pub use writer::{project_id, LabelScope, MarkedWriter, OutputSpec, WatermarkOptions};
+
+use crate::engine::blend::{PlanError, PlanOptions, Planner};
+use crate::engine::compose::{
+    collect_crops, ComposeError, DonorIndex, DonorPolicy, FaceRig, FrameComposer, FrameRequest,
+    RendererKind,
+};
+use crate::engine::face::FaceError;
+use crate::engine::job::JobContext;
+use crate::engine::media::MediaError;
+use crate::engine::project::{Project, ProjectError};
+use crate::engine::watermark::WatermarkError;
+use crate::gpu::{GpuContext, GpuError};
+use crate::timeline::plan::{Plan, PlanFrame, RegionKind};
+
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    #[error(transparent)]
+    Project(#[from] ProjectError),
+    #[error(transparent)]
+    Media(#[from] MediaError),
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+    #[error(transparent)]
+    Compose(#[from] ComposeError),
+    #[error(transparent)]
+    Face(#[from] FaceError),
+    #[error(transparent)]
+    Gpu(#[from] GpuError),
+    #[error(transparent)]
+    Watermark(#[from] WatermarkError),
+    #[error(
+        "{}: exporting an edit needs a consent statement (--consent \"…\"): who is shown, and that they agreed to this synthetic edit; it is recorded in the provenance file",
+        out.display()
+    )]
+    ConsentRequired { out: PathBuf },
+    #[error("{}: refusing to overwrite the source video", path.display())]
+    WouldOverwriteSource { path: PathBuf },
+    #[error("{}: {detail}", path.display())]
+    Write { path: PathBuf, detail: String },
+    #[error("export cancelled")]
+    Cancelled,
+}
+
+impl From<crate::engine::job::Cancelled> for ExportError {
+    fn from(_: crate::engine::job::Cancelled) -> Self {
+        Self::Cancelled
+    }
+}
+
+/// What to export.
+#[derive(Debug, Clone)]
+pub struct ExportRequest {
+    pub project: PathBuf,
+    /// The edited transcript, plain text.
+    pub edited_text: String,
+    pub out: PathBuf,
+    pub renderer: RendererKind,
+    /// Who is shown and that they agreed; required when the export contains edits.
+    pub consent: Option<String>,
+    pub watermark: WatermarkOptions,
+}
+
+/// Seconds spent in each stage.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct ExportTimings {
+    pub plan_s: f64,
+    pub donors_s: f64,
+    /// GPU composite and read-back of edited frames.
+    pub render_s: f64,
+    /// Label and invisible mark.
+    pub watermark_s: f64,
+    /// Decoding, encoding and muxing (everything else in the frame loop).
+    pub encode_s: f64,
+    pub total_s: f64,
+}
+
+/// What was written.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ExportSummary {
+    pub out: PathBuf,
+    pub provenance: Option<PathBuf>,
+    pub frames: u32,
+    pub duration_s: f64,
+    pub audio_samples: u64,
+    /// Edited frames (re-rendered or retimed), all watermarked.
+    pub synthesized_frames: u32,
+    /// Edited frames the renderer could not redraw (no face there): kept as background.
+    pub kept_frames: u32,
+    /// Output time ranges of edited regions, seconds.
+    pub synthetic_ranges: Vec<[f64; 2]>,
+    pub renderer: RendererKind,
+    pub adapter: Option<String>,
+    pub timings: ExportTimings,
+}
+
+fn refuse_source_overwrite(source: &Path, out: &Path) -> Result<(), ExportError> {
+    let parent = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let out_abs = std::fs::canonicalize(out).ok().or_else(|| {
+        std::fs::canonicalize(parent)
+            .ok()
+            .map(|p| p.join(out.file_name().unwrap_or_default()))
+    });
+    let src_abs = std::fs::canonicalize(source).unwrap_or_else(|_| source.to_path_buf());
+    if out_abs.as_deref() == Some(src_abs.as_path()) {
+        return Err(ExportError::WouldOverwriteSource {
+            path: out.to_path_buf(),
+        });
+    }
+    Ok(())
+}
+
+/// Output frames of edited regions, as contiguous runs `[first, end)` — one watermark
+/// segment each.
+pub fn edited_segments(plan: &Plan) -> Vec<(usize, usize)> {
+    let edited = |f: &PlanFrame| {
+        f.region
+            .and_then(|r| plan.regions.iter().find(|x| x.id == r))
+            .is_some_and(|r| r.kind != RegionKind::Copy)
+    };
+    let mut out: Vec<(usize, usize)> = Vec::new();
+    for (i, f) in plan.frames.iter().enumerate() {
+        if !edited(f) {
+            continue;
+        }
+        match out.last_mut() {
+            Some((_, end)) if *end == i => *end = i + 1,
+            _ => out.push((i, i + 1)),
+        }
+    }
+    out
+}
+
+/// Plan, render, watermark and encode `req`.
+pub fn export(req: &ExportRequest, ctx: &JobContext) -> Result<ExportSummary, ExportError> {
+    let t_start = Instant::now();
+    let mut timings = ExportTimings::default();
+    ctx.report(0.0, "opening project");
+    let project = Project::open(&req.project)?;
+    refuse_source_overwrite(project.source_path(), &req.out)?;
+    let rig = match FaceRig::load(project.dir()) {
+        Ok(r) => Some(r),
+        Err(ComposeError::NoFace { .. }) => None,
+        Err(e) => return Err(e.into()),
+    };
+    let track = rig.as_ref().map(|r| writer::SmoothedTrack(&r.params));
+    let params = track
+        .as_ref()
+        .map(|t| t as &dyn crate::engine::blend::FrameParams);
+    ctx.report(0.02, "planning");
+    let planner = Planner::open(&project, params, PlanOptions::default())?;
+    let plan = planner.plan(&req.edited_text, &ctx.sub(0.02, 0.08))?;
+    timings.plan_s = t_start.elapsed().as_secs_f64();
+    let segments = edited_segments(&plan);
+    let consent = req
+        .consent
+        .as_deref()
+        .map(str::trim)
+        .filter(|c| !c.is_empty());
+    if !segments.is_empty() && consent.is_none() {
+        return Err(ExportError::ConsentRequired {
+            out: req.out.clone(),
+        });
+    }
+    let rig = match (&rig, segments.is_empty()) {
+        (Some(r), _) => Some(r),
+        (None, true) => None,
+        (None, false) => {
+            return Err(ComposeError::NoFace {
+                dir: project.dir().to_path_buf(),
+            }
+            .into())
+        }
+    };
+    let media = &project.meta.media;
+    let (w, h) = (media.width, media.height);
+
+    // Donors for transfer: one per edited frame, decoded once in file order.
+    let t = Instant::now();
+    let mut donor_of = vec![None; plan.frames.len()];
+    let mut crops = Default::default();
+    if let (Some(rig), RendererKind::Transfer) = (rig, req.renderer) {
+        let index = DonorIndex::new(rig);
+        let mut needed = BTreeSet::new();
+        for &(a, b) in &segments {
+            for (k, f) in plan.frames.iter().enumerate().take(b).skip(a) {
+                if f.expression.is_empty() {
+                    continue;
+                }
+                let d = index.choose(rig, &f.expression, f.background.0, &DonorPolicy::default());
+                donor_of[k] = d;
+                needed.extend(d);
+            }
+        }
+        crops = collect_crops(project.source_path(), rig, &needed, &ctx.sub(0.1, 0.15))?;
+        ctx.check_cancelled()?;
+    }
+    timings.donors_s = t.elapsed().as_secs_f64();
+
+    let gpu = match segments.is_empty() {
+        true => None,
+        false => Some(GpuContext::headless()?),
+    };
+    let mut composer = match &gpu {
+        Some(g) => Some(FrameComposer::new(g, req.renderer, w, h)?),
+        None => None,
+    };
+    let audio = crate::engine::voice::render(&plan, &planner.clip().audio);
+    let mut out = MarkedWriter::create(
+        &req.out,
+        &project,
+        &plan,
+        &segments,
+        &req.watermark,
+        planner.clip().audio.is_empty(),
+    )?;
+    let mut frames = source::BackgroundFrames::open(project.source_path())?;
+    let mut in_segment = vec![None; plan.frames.len()];
+    for (s, &(a, b)) in segments.iter().enumerate() {
+        in_segment[a..b].iter_mut().for_each(|x| *x = Some(s));
+    }
+    let mut kept = 0u32;
+    let total = plan.frames.len().max(1);
+    for (k, f) in plan.frames.iter().enumerate() {
+        ctx.check_cancelled()?;
+        let bg = frames.frame(f.background.0)?;
+        match (in_segment[k], rig, composer.as_mut()) {
+            (Some(segment), Some(rig), Some(composer)) => {
+                let rgba = frames.rgba(f.background.0)?;
+                let t = Instant::now();
+                let req_frame = FrameRequest {
+                    background: f.background.0,
+                    background_rgba: rgba,
+                    expression: &f.expression,
+                    donor: donor_of[k].and_then(|d| crops.get(&d)),
+                };
+                let rendered = if f.expression.is_empty() {
+                    None
+                } else {
+                    composer.render(rig, &req_frame)?.map(<[u8]>::to_vec)
+                };
+                timings.render_s += t.elapsed().as_secs_f64();
+                let mut pixels = match rendered {
+                    Some(p) => p,
+                    None => {
+                        kept += 1;
+                        rgba.to_vec()
+                    }
+                };
+                let t = Instant::now();
+                out.mark(&mut pixels, segment)?;
+                timings.watermark_s += t.elapsed().as_secs_f64();
+                out.send_rgba(&pixels, w, h)?;
+            }
+            _ => {
+                if out.labels_whole_video() {
+                    let mut pixels = frames.rgba(f.background.0)?.to_vec();
+                    let t = Instant::now();
+                    out.label_only(&mut pixels)?;
+                    timings.watermark_s += t.elapsed().as_secs_f64();
+                    out.send_rgba(&pixels, w, h)?;
+                } else {
+                    out.send_frame(&bg)?;
+                }
+            }
+        }
+        out.send_audio_until(&audio, k + 1)?;
+        if k % 10 == 0 {
+            ctx.report(0.15 + 0.83 * k as f32 / total as f32, "rendering");
+        }
+    }
+    ctx.report(0.98, "finishing");
+    let finished = out.finish(&audio)?;
+    timings.total_s = t_start.elapsed().as_secs_f64();
+    timings.encode_s = (timings.total_s
+        - timings.plan_s
+        - timings.donors_s
+        - timings.render_s
+        - timings.watermark_s)
+        .max(0.0);
+    let synthetic_ranges: Vec<[f64; 2]> = segments
+        .iter()
+        .map(|&(a, b)| [a as f64 / plan.fps, b as f64 / plan.fps])
+        .collect();
+    let provenance = if segments.is_empty() {
+        None
+    } else {
+        let record = Provenance::new(provenance::Inputs {
+            project: &project,
+            edited_text: &req.edited_text,
+            plan: &plan,
+            out: &finished,
+            renderer: req.renderer,
+            consent: consent.unwrap_or_default(),
+            watermark: &req.watermark,
+            project_id: project_id(&project),
+            synthetic_ranges: &synthetic_ranges,
+        })
+        .map_err(|detail| ExportError::Write {
+            path: finished.clone(),
+            detail,
+        })?;
+        Some(record.write_beside(&finished)?)
+    };
+    ctx.report(1.0, "done");
+    Ok(ExportSummary {
+        out: finished,
+        provenance,
+        frames: plan.frames.len() as u32,
+        duration_s: plan.duration_s,
+        audio_samples: plan.audio_samples,
+        synthesized_frames: segments.iter().map(|(a, b)| (b - a) as u32).sum(),
+        kept_frames: kept,
+        synthetic_ranges,
+        renderer: req.renderer,
+        adapter: composer.map(|mut c| c.compositor_mut().adapter().to_owned()),
+        timings,
+    })
+}

@@ -44,6 +44,8 @@ struct VideoOut {
     encoder: ff::encoder::Video,
     stream_index: usize,
     scaler: Option<ff::software::scaling::Context>,
+    /// Format and size of the frames `scaler` converts.
+    source_key: (ff::format::Pixel, u32, u32),
 }
 
 /// Streams are opened at the first video frame (its colour tags go into the stream), so
@@ -113,6 +115,29 @@ impl Mp4Writer {
         let Some(v) = self.video.as_mut() else {
             return Err(MediaError::encode(&dest, "video stream not open"));
         };
+        // Frames may change format mid-stream (decoded source frames between rendered RGBA
+        // ones): convert each with a scaler for its own format and size.
+        let (tw, th) = (self.video_settings.width, self.video_settings.height);
+        let key = (frame.format(), frame.width(), frame.height());
+        if key != v.source_key {
+            v.scaler = if key == (ff::format::Pixel::YUV420P, tw, th) {
+                None
+            } else {
+                Some(
+                    ff::software::scaling::Context::get(
+                        key.0,
+                        key.1,
+                        key.2,
+                        ff::format::Pixel::YUV420P,
+                        tw,
+                        th,
+                        ff::software::scaling::Flags::BICUBIC,
+                    )
+                    .map_err(|e| MediaError::encode(&dest, format!("pixel conversion: {e}")))?,
+                )
+            };
+            v.source_key = key;
+        }
         let mut converted;
         let source = if let Some(scaler) = v.scaler.as_mut() {
             converted = ff::frame::Video::empty();
@@ -245,6 +270,7 @@ impl Mp4Writer {
         self.video = Some(VideoOut {
             encoder,
             stream_index: video_index,
+            source_key: (first.format(), first.width(), first.height()),
             scaler,
         });
 
@@ -258,7 +284,7 @@ impl Mp4Writer {
         }
         self.output.set_metadata(meta);
         let mut header_opts = ff::Dictionary::new();
-        header_opts.set("movflags", "+faststart");
+        header_opts.set("movflags", "+faststart+use_metadata_tags");
         self.output
             .write_header_with(header_opts)
             .map_err(|e| MediaError::encode(&dest, format!("writing the MP4 header: {e}")))?;

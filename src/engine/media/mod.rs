@@ -17,7 +17,7 @@ pub use audio::{AudioReader, AudioSamples};
 pub use encode::{AudioSettings, Mp4Writer, VideoSettings};
 pub use error::MediaError;
 pub use index::FrameTable;
-pub use probe::{probe, AudioInfo, MediaInfo};
+pub use probe::{container_tags, probe, AudioInfo, MediaInfo};
 pub use rgba::{frame_from_rgba, RgbaConverter, RgbaImage};
 pub use video::VideoReader;
 

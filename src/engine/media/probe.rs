@@ -126,3 +126,13 @@ fn stream_fps(stream: &ff::format::stream::Stream) -> Option<Rational> {
         .into_iter()
         .find_map(|r| Rational::new(r.numerator().into(), r.denominator().into()))
 }
+
+/// The container's metadata tags (e.g. `comment`), in file order.
+pub fn container_tags(path: &Path) -> Result<Vec<(String, String)>, MediaError> {
+    let input = open_input(path)?;
+    Ok(input
+        .metadata()
+        .iter()
+        .map(|(k, v)| (k.to_owned(), v.to_owned()))
+        .collect())
+}

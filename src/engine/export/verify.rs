@@ -1,0 +1,96 @@
+//! `retake verify`: whether a video came out of retake and which time ranges were
+//! synthesized — from the pixels (the invisible mark) even when the metadata was stripped,
+//! with the MP4 tags and the provenance record reported beside when they are there.
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::engine::job::JobContext;
+use crate::engine::media::{container_tags, MediaError, RgbaConverter, VideoReader};
+use crate::engine::watermark::{frame_evidence, DetectedRange, Detector, Payload};
+
+/// Frames are scaled to this longer side before detection (the mark lives in low and middle
+/// frequencies, so nothing of it is lost, and decoding dominates anyway).
+const DETECT_SIDE: u32 = 1024;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct VerifyReport {
+    pub file: PathBuf,
+    /// The invisible mark was found in the pixels.
+    pub watermarked: bool,
+    pub synthetic_ranges: Vec<[f64; 2]>,
+    /// The payload of the first range whose payload decoded.
+    pub payload: Option<Payload>,
+    pub ranges: Vec<DetectedRange>,
+    pub max_score: f32,
+    pub threshold: f32,
+    pub frames_checked: u32,
+    pub metadata: Metadata,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Metadata {
+    /// The MP4 says it is synthetically edited (`retake_synthetic` tag).
+    pub synthetic_tag: bool,
+    pub tags: Vec<(String, String)>,
+    /// The provenance record beside the file, when present and readable.
+    pub provenance: Option<serde_json::Value>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum VerifyError {
+    #[error(transparent)]
+    Media(#[from] MediaError),
+    #[error("verify cancelled")]
+    Cancelled,
+    #[error("{}: {detail}", path.display())]
+    Frame { path: PathBuf, detail: String },
+}
+
+pub fn verify(path: &Path, ctx: &JobContext) -> Result<VerifyReport, VerifyError> {
+    let tags = container_tags(path)?;
+    let mut reader = VideoReader::open(path)?;
+    let fps = reader.info().fps.max(1e-3);
+    let total = reader.info().frames.max(1);
+    let mut conv = RgbaConverter::default();
+    let mut det = Detector::new();
+    let mut n = 0u32;
+    while let Some((i, frame)) = reader.next_frame()? {
+        if ctx.cancel_token().is_cancelled() {
+            return Err(VerifyError::Cancelled);
+        }
+        let img = conv.convert(&frame, DETECT_SIDE)?;
+        let ev =
+            frame_evidence(&img.pixels, img.width, img.height).map_err(|e| VerifyError::Frame {
+                path: path.to_path_buf(),
+                detail: format!("frame {i}: {e}"),
+            })?;
+        det.push(f64::from(i) / fps, ev);
+        n += 1;
+        if n % 30 == 0 {
+            ctx.report(n as f32 / total as f32, "checking frames");
+        }
+    }
+    let d = det.finish();
+    let provenance = std::fs::read(super::provenance_path(path))
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok());
+    Ok(VerifyReport {
+        file: path.to_path_buf(),
+        watermarked: d.watermarked,
+        synthetic_ranges: d.ranges.iter().map(|r| [r.start_s, r.end_s]).collect(),
+        payload: d.ranges.iter().find_map(|r| r.payload),
+        max_score: d.max_score,
+        threshold: d.threshold,
+        ranges: d.ranges,
+        frames_checked: n,
+        metadata: Metadata {
+            synthetic_tag: tags
+                .iter()
+                .any(|(k, v)| k == "retake_synthetic" && v == "1"),
+            tags,
+            provenance,
+        },
+    })
+}
