@@ -129,7 +129,7 @@ fn clip_d_round_trip_is_faithful() {
 }
 
 #[test]
-fn edited_transcript_is_refused_until_editing_lands() {
+fn an_edit_without_consent_is_refused_and_writes_nothing() {
     let Some(source) = common::clip("clip-d.mp4") else {
         return;
     };
@@ -160,7 +160,8 @@ fn edited_transcript_is_refused_until_editing_lands() {
     );
     assert_eq!(o.status.code(), Some(1));
     let err = common::stderr(&o);
-    assert!(err.contains("editing arrives in"), "{err}");
-    assert!(err.contains("\"wine\""), "{err}");
+    assert!(err.contains("consent"), "{err}");
+    assert!(err.contains("out.mp4"), "{err}");
     assert!(!out.exists());
+    assert!(!dir.path().join("out.provenance.json").exists());
 }

@@ -227,7 +227,7 @@ pub fn reenact_cmd(args: ReenactArgs) -> Result<()> {
         &ctx,
         |i, rgba, _| {
             if let Some(d) = &png_dir {
-                if i % 30 == 0 {
+                if i.is_multiple_of(30) {
                     save_png(
                         &d.join(format!("{}-{i:05}.png", opts.renderer.name())),
                         rgba,

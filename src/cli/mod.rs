@@ -54,7 +54,7 @@ pub struct ExportArgs {
     /// Renderer of edited frames: transfer (photoreal, before training), composite (the
     /// conditioning image) or neural (needs a trained model).
     #[arg(long, default_value = "transfer")]
-    renderer: retake::engine::compose::RendererKind,
+    pub renderer: retake::engine::compose::RendererKind,
     /// Who is shown and that they agreed to this synthetic edit (required for edits;
     /// recorded in the provenance file).
     #[arg(long, value_name = "STATEMENT")]
@@ -202,9 +202,6 @@ enum Command {
     /// parameters (donors ≥ 1 s away) and report the error against the real frames.
     Reenact {
         project: PathBuf,
-        /// composite, transfer or neural.
-        #[arg(long, default_value = "transfer")]
-        renderer: retake::engine::compose::RendererKind,
         /// Source frames START..END (default: all).
         #[arg(long, value_name = "A..B")]
         frames: Option<String>,
@@ -289,7 +286,6 @@ pub fn run() -> ExitCode {
         }) => analysis::track(&video, json.as_deref(), max_frames),
         Some(Command::Reenact {
             project,
-            renderer,
             frames,
             train_frames,
             png_dir,
@@ -298,7 +294,7 @@ pub fn run() -> ExitCode {
             json,
         }) => export_cmds::reenact_cmd(export_cmds::ReenactArgs {
             project,
-            renderer,
+            renderer: export.renderer,
             frames,
             train_frames,
             png_dir,

@@ -162,6 +162,18 @@ pub fn export(req: &ExportRequest, ctx: &JobContext) -> Result<ExportSummary, Ex
     ctx.report(0.0, "opening project");
     let project = Project::open(&req.project)?;
     refuse_source_overwrite(project.source_path(), &req.out)?;
+    let consent = req
+        .consent
+        .as_deref()
+        .map(str::trim)
+        .filter(|c| !c.is_empty());
+    let edited_words = crate::transcript::words_from_text(&req.edited_text);
+    let is_edit = !crate::transcript::diff(&project.transcript.words, &edited_words).is_identity();
+    if is_edit && consent.is_none() {
+        return Err(ExportError::ConsentRequired {
+            out: req.out.clone(),
+        });
+    }
     let rig = match FaceRig::load(project.dir()) {
         Ok(r) => Some(r),
         Err(ComposeError::NoFace { .. }) => None,
@@ -176,11 +188,6 @@ pub fn export(req: &ExportRequest, ctx: &JobContext) -> Result<ExportSummary, Ex
     let plan = planner.plan(&req.edited_text, &ctx.sub(0.02, 0.08))?;
     timings.plan_s = t_start.elapsed().as_secs_f64();
     let segments = edited_segments(&plan);
-    let consent = req
-        .consent
-        .as_deref()
-        .map(str::trim)
-        .filter(|c| !c.is_empty());
     if !segments.is_empty() && consent.is_none() {
         return Err(ExportError::ConsentRequired {
             out: req.out.clone(),

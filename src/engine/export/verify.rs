@@ -68,7 +68,7 @@ pub fn verify(path: &Path, ctx: &JobContext) -> Result<VerifyReport, VerifyError
             })?;
         det.push(f64::from(i) / fps, ev);
         n += 1;
-        if n % 30 == 0 {
+        if n.is_multiple_of(30) {
             ctx.report(n as f32 / total as f32, "checking frames");
         }
     }

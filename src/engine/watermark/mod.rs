@@ -1,0 +1,107 @@
+//! The mandatory watermark of every exported video that contains synthesized frames:
+//! a visible "AI-edited" label ([`Label`]) and an invisible, compression- and rescale-robust
+//! mark ([`InvisibleMark`]) in every synthesized frame, carrying a [`Payload`] (project id and
+//! segment index). [`frame_evidence`] + [`Detector`] find the synthesized time ranges and their
+//! payloads from the pixels alone (`retake verify`).
+//!
+//! Order per synthesized frame: the label first, then the invisible mark
+//! ([`mark_synthesized_frame`] does both).
+//!
+//! Must not offer any way to switch either part off, and must not do I/O, decode or encode
+//! video: it works on RGBA8 buffers (row-major, stride = width·4) handed to it.
+
+mod detect;
+mod ecc;
+mod invisible;
+mod label;
+mod prng;
+#[cfg(test)]
+pub(crate) mod testutil;
+
+pub use detect::{frame_evidence, Detector, FrameEvidence, THRESHOLD, WEAK_THRESHOLD};
+pub use invisible::InvisibleMark;
+pub use label::{Corner, Label, LabelOptions, MIN_LABEL_HEIGHT_FRAC, MIN_LABEL_OPACITY};
+
+/// What the invisible mark carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub struct Payload {
+    pub project_id: u32,
+    /// Index of the synthesized segment in the export.
+    pub segment: u16,
+}
+
+/// The verdict on a whole video.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Detection {
+    pub watermarked: bool,
+    /// Detected synthesized ranges [start_s, end_s] (end = last marked frame's time + one frame
+    /// duration) with their payloads.
+    pub ranges: Vec<DetectedRange>,
+    /// Strongest per-frame score seen (an upper bound of every range score) and the decision
+    /// threshold (for reports).
+    pub max_score: f32,
+    pub threshold: f32,
+}
+
+/// One detected synthesized range.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct DetectedRange {
+    pub start_s: f64,
+    pub end_s: f64,
+    /// `None` when the pilot is certain but the payload did not pass its CRC.
+    pub payload: Option<Payload>,
+    /// The range's pilot score (a z-score; see [`THRESHOLD`]).
+    pub score: f32,
+}
+
+/// Errors of this module.
+#[derive(Debug, thiserror::Error)]
+pub enum WatermarkError {
+    #[error("frame is {got} bytes, expected {expected} for {width}x{height} RGBA")]
+    SizeMismatch {
+        got: usize,
+        expected: usize,
+        width: u32,
+        height: u32,
+    },
+    #[error("frame size {width}x{height} is too large")]
+    TooLarge { width: u32, height: u32 },
+    #[error("label font could not be loaded: {0}")]
+    Font(String),
+    #[error("label of {label_width}x{label_height} px does not fit a {width}x{height} frame")]
+    LabelTooLarge {
+        label_width: u32,
+        label_height: u32,
+        width: u32,
+        height: u32,
+    },
+}
+
+/// Checks that an RGBA8 buffer of `len` bytes is `width`×`height`.
+pub(crate) fn check_size(len: usize, width: u32, height: u32) -> Result<(), WatermarkError> {
+    let expected = (width as usize)
+        .checked_mul(height as usize)
+        .and_then(|n| n.checked_mul(4))
+        .ok_or(WatermarkError::TooLarge { width, height })?;
+    if len == expected {
+        Ok(())
+    } else {
+        Err(WatermarkError::SizeMismatch {
+            got: len,
+            expected,
+            width,
+            height,
+        })
+    }
+}
+
+/// Watermarks one synthesized frame in the required order: the visible label, then the
+/// invisible mark. Both must be for the frame's size.
+pub fn mark_synthesized_frame(
+    rgba: &mut [u8],
+    label: &Label,
+    mark: &InvisibleMark,
+) -> Result<(), WatermarkError> {
+    label.draw(rgba)?;
+    mark.apply(rgba)
+}
