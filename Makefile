@@ -31,6 +31,7 @@ test: lint unit
 bench: setup
 	$(CARGO) test --release --test alignment -- --ignored --nocapture
 	$(CARGO) test --release --test face_reference -- --ignored --nocapture
+	$(CARGO) test --release --test export -- --ignored --nocapture
 	$(CARGO) run --release -- bench-search --text "$(abspath ../shared/paper/fried2019-text-based-editing-of-talking-head-video.md)"
 
 fmt:

@@ -120,8 +120,16 @@ fn click_delete_undo_through_the_ui() {
         .regions
         .iter()
         .any(|r| r.kind == retake::timeline::plan::RegionKind::Retimed));
-    // The transcript panel says what edits cannot do yet.
-    harness.get_by_label_contains("Live preview and export of edits need the synthesis stages");
+    // The transcript panel says what the editor cannot show yet.
+    harness.get_by_label_contains("live preview of re-rendered frames is not in the");
+    // Ctrl+E opens the export dialog; without a consent statement the edit is not exported.
+    harness.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::E);
+    harness.run_steps(3);
+    harness.get_by_label("Export video");
+    harness.get_by_label("an edit is exported only with a consent statement");
+    assert!(!harness.state().as_ref().unwrap().export.is_running());
+    harness.state_mut().as_mut().unwrap().export.open = false;
+    harness.run_steps(2);
 
     // Ctrl+Z restores the words.
     harness.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);

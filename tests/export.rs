@@ -454,3 +454,42 @@ fn composite_keeps_every_pixel_outside_the_mask_and_reenact_reports_rmse() {
         assert!(mask > 0.0 && mask < 0.2 && full < mask, "{renderer}: {r}");
     }
 }
+
+/// Benchmark (issue 8, acceptance 5): per-frame render time of `composite` and `transfer` at
+/// clip-a's 1080x1920 on this machine's device (lavapipe without a GPU), and (c) end to end.
+/// `cargo test --release --test export -- --ignored --nocapture` (part of `make bench`).
+#[test]
+#[ignore]
+fn bench_render_speed_and_end_to_end() {
+    let Some(f) = fixture() else { return };
+    xdg();
+    for renderer in ["composite", "transfer"] {
+        let o = common::run(common::retake().arg("reenact").arg(&f.project).args([
+            "--renderer",
+            renderer,
+            "--frames",
+            "0..300",
+            "--json",
+        ]));
+        assert!(o.status.success(), "{}", common::stderr(&o));
+        let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        println!(
+            "bench {renderer}: {:.1} ms/frame over {} frames at 1080x1920 on {} (target ≤ 40); reenact RMSE mask {:.4}, mouth {:.4}, full {:.4}",
+            r["render_ms"].as_f64().unwrap(),
+            r["frames_rendered"],
+            r["adapter"],
+            r["rmse_mask"].as_f64().unwrap(),
+            r["rmse_mouth"].as_f64().unwrap(),
+            r["rmse_full"].as_f64().unwrap(),
+        );
+    }
+    let t = std::time::Instant::now();
+    let edited = f.text.replacen("the first time", "the very first time", 1);
+    let (_, o) = render(f, "bench-c", &edited, &["--consent", CONSENT]);
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    println!(
+        "bench (c) one new word, end to end (plan, render, watermark, encode): {:.1} s (target ≤ 30)\n  {}",
+        t.elapsed().as_secs_f64(),
+        common::stderr(&o).lines().last().unwrap_or("")
+    );
+}

@@ -2,6 +2,8 @@
 //! real driver, pixels outside the mask are the background's bytes exactly, inside it the
 //! face layer (shaded or transferred from a donor) or the fill, and textures are pooled.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use retake::gpu::{Compositor, FaceDraw, FaceShading, GpuContext, MaskVertex, MeshVertex, ShDraw};
 
 fn context() -> GpuContext {

@@ -9,6 +9,7 @@ use egui::{Key, KeyboardShortcut, Modifiers};
 pub enum Command {
     Open,
     Save,
+    Export,
     Undo,
     Redo,
     DeleteSelection,
@@ -31,9 +32,10 @@ pub enum Command {
 }
 
 impl Command {
-    pub const ALL: [Command; 21] = [
+    pub const ALL: [Command; 22] = [
         Command::Open,
         Command::Save,
+        Command::Export,
         Command::Undo,
         Command::Redo,
         Command::DeleteSelection,
@@ -59,6 +61,7 @@ impl Command {
         match self {
             Command::Open => "Open…",
             Command::Save => "Save",
+            Command::Export => "Export video…",
             Command::Undo => "Undo",
             Command::Redo => "Redo",
             Command::DeleteSelection => "Delete selected words",
@@ -85,6 +88,7 @@ impl Command {
         match self {
             Command::Open => "Open a project folder (.retake) or a video to annotate",
             Command::Save => "Save the edited transcript into the project",
+            Command::Export => "Render the edit to an MP4 (watermarked; asks for consent)",
             Command::Undo => "Undo the last edit (one typing burst is one step)",
             Command::Redo => "Redo the last undone edit",
             Command::DeleteSelection => "Remove the selected words; the video follows",
@@ -120,6 +124,7 @@ impl Command {
         match self {
             Command::Open => cmd(Key::O),
             Command::Save => cmd(Key::S),
+            Command::Export => cmd(Key::E),
             Command::Undo => cmd(Key::Z),
             Command::Redo => cmd_shift(Key::Z),
             Command::DeleteSelection => plain(Key::Delete),

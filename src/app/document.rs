@@ -74,6 +74,12 @@ impl Document {
         self.revision != self.saved_revision
     }
 
+    /// Whether the words differ from the project's original transcript (an export then
+    /// contains synthesized frames).
+    pub fn is_edited(&self) -> bool {
+        !crate::transcript::diff(self.original_words(), &self.words).is_identity()
+    }
+
     pub fn can_undo(&self) -> bool {
         !self.undo.is_empty()
     }

@@ -7,6 +7,7 @@
 
 mod commands;
 mod document;
+mod export_ui;
 mod media_worker;
 mod open_ui;
 mod tracks_ui;
@@ -80,6 +81,7 @@ pub struct RetakeApp {
     /// Filler suggestions and the document revision they were computed for.
     fillers: Option<(u64, Vec<crate::transcript::FillerCandidate>)>,
     open: open_ui::OpenState,
+    pub export: export_ui::ExportDialog,
     palette_open: bool,
     /// The window was asked to close with unsaved edits; the dialog is showing.
     confirm_close: bool,
@@ -116,6 +118,7 @@ impl RetakeApp {
             insert_text: String::new(),
             fillers: None,
             open: open_ui::OpenState::default(),
+            export: export_ui::ExportDialog::default(),
             palette_open: false,
             confirm_close: false,
             plan: None,
@@ -217,6 +220,12 @@ impl RetakeApp {
         }
         if self.palette_open {
             self.palette_ui(ui);
+        }
+        if let Some(doc) = &self.doc {
+            self.export.ui(ui.ctx(), doc);
+        }
+        if let Some(line) = self.export.poll() {
+            self.status = line;
         }
         self.close_guard_ui(ui);
     }
@@ -417,6 +426,13 @@ impl RetakeApp {
                 Ok(())
             }
             Command::Save => self.with_doc(|d| d.save().map_err(|e| e.to_string())),
+            Command::Export => match &self.doc {
+                Some(d) => {
+                    self.export.show_for(d);
+                    Ok(())
+                }
+                None => Err("open a project to export it".into()),
+            },
             Command::Undo => self.with_doc(|d| d.undo().map(|_| ()).map_err(|e| e.to_string())),
             Command::Redo => self.with_doc(|d| d.redo().map(|_| ()).map_err(|e| e.to_string())),
             Command::DeleteSelection => {
@@ -530,7 +546,7 @@ impl RetakeApp {
     fn menu_ui(&mut self, ui: &mut egui::Ui) {
         ui.horizontal(|ui| {
             for (title, cmds) in [
-                ("File", &[Command::Open, Command::Save][..]),
+                ("File", &[Command::Open, Command::Save, Command::Export][..]),
                 (
                     "Edit",
                     &[

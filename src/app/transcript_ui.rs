@@ -69,9 +69,9 @@ pub fn transcript_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
     if edited {
         ui.colored_label(
             egui::Color32::from_rgb(230, 160, 60),
-            "Edited. Live preview and export of edits need the synthesis stages (issues #5–#8): \
-             search and plan exist, the GPU composite that re-renders the mouth has not landed; \
-             `retake --render` renders only the unedited transcript.",
+            "Edited. Export (Ctrl+E) re-renders the edited frames with a watermark. The viewer \
+             still shows source frames: the live preview of re-rendered frames is not in the \
+             editor yet (issue #9).",
         );
     }
     let revision = app.doc.as_ref().map_or(0, |d| d.revision());

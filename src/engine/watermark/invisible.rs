@@ -141,6 +141,22 @@ const MAX_BOOST: f32 = 1.5;
 /// The pattern's largest mean squared error per pixel before rounding (which adds about
 /// 1/12): PSNR 40.4 dB. Clipping at 0/255 only lowers the error.
 const MAX_MSE: f64 = 65025.0 / 10_964.782 - 1.0 / 12.0;
+/// Frames larger than this many pixels get a weaker mark: each cell averages more pixels,
+/// so the same detection margin needs less amplitude, and the mark's faint mottling on flat
+/// areas (shirts, walls) is what a viewer would notice.
+const FULL_STRENGTH_PIXELS: f64 = 500_000.0;
+/// The weakest mark, as a fraction of full strength (1080×1920: PSNR ≈ 43.5 dB; measured on
+/// clip-a after a half-scale CRF 28 re-encode: every range found, z min ≈ 10 vs 7.5).
+const MIN_STRENGTH: f64 = 0.7;
+
+/// Amplitude scale for a frame size: 1 up to [`FULL_STRENGTH_PIXELS`], then falling with
+/// the square root of the area to [`MIN_STRENGTH`].
+pub(crate) fn strength(width: u32, height: u32) -> f32 {
+    let area = f64::from(width) * f64::from(height);
+    (FULL_STRENGTH_PIXELS / area.max(1.0))
+        .sqrt()
+        .clamp(MIN_STRENGTH, 1.0) as f32
+}
 
 /// What one (size, payload) needs, computed once.
 #[derive(Debug, Clone)]
@@ -156,7 +172,10 @@ struct Plan {
     /// cell amplitudes.
     gram_x: Vec<[f64; 2]>,
     gram_y: Vec<[f64; 2]>,
-    /// Cell means of the plain pattern (every cell at ±[`AMPLITUDE`]); empty when the frame is
+    /// [`AMPLITUDE`] × [`strength`] of this frame size, and the energy budget to match.
+    amplitude: f32,
+    max_mse: f64,
+    /// Cell means of the plain pattern (every cell at ±`amplitude`); empty when the frame is
     /// smaller than the grid (then the mark is not informed).
     base_means: Vec<f32>,
 }
@@ -194,6 +213,8 @@ impl InvisibleMark {
                 ty,
                 layout,
                 code,
+                amplitude: AMPLITUDE * strength(width, height),
+                max_mse: MAX_MSE * f64::from(strength(width, height)).powi(2),
                 base_means: Vec::new(),
             };
             if w >= grid.nx && h >= grid.ny {
@@ -257,7 +278,7 @@ impl Plan {
 
     fn base_amplitudes(&self) -> Vec<f32> {
         (0..self.grid.cells())
-            .map(|c| AMPLITUDE * self.sign(c))
+            .map(|c| self.amplitude * self.sign(c))
             .collect()
     }
 
@@ -285,7 +306,7 @@ impl Plan {
         for k in 0..CODED_BITS {
             if gain[k] > 0.0 {
                 let need = BIT_MARGIN * energy[k].sqrt() - margin[k];
-                boost[k] = (need / gain[k]).clamp(0.0, MAX_BOOST * AMPLITUDE);
+                boost[k] = (need / gain[k]).clamp(0.0, MAX_BOOST * self.amplitude);
             }
         }
         // Scale the boosts by the largest s <= 1 that keeps the exact pattern energy
@@ -300,10 +321,10 @@ impl Plan {
         let e0 = self.energy(&base, &base);
         let e1 = self.energy(&base, &boost_cells);
         let e2 = self.energy(&boost_cells, &boost_cells);
-        let room = MAX_MSE - e0;
+        let room = self.max_mse - e0;
         let scale = if e2 <= 0.0 || room <= 0.0 {
             0.0
-        } else if e0 + 2.0 * e1 + e2 <= MAX_MSE {
+        } else if e0 + 2.0 * e1 + e2 <= self.max_mse {
             1.0
         } else {
             // Positive root of e2·s² + 2·e1·s - room = 0.
@@ -406,7 +427,7 @@ fn add_pattern(rgba: &mut [u8], width: usize, plan: &Plan, amps: &[f32]) {
 
 #[cfg(test)]
 mod tests {
-    use super::super::testutil::psnr_rgb;
+    use super::super::testutil::{psnr_rgb, synthetic_frame};
     use super::*;
 
     #[test]
@@ -431,6 +452,40 @@ mod tests {
         }
         let (lo, hi) = (per_bit.iter().min().unwrap(), per_bit.iter().max().unwrap());
         assert!(*lo >= 26 && hi - lo <= 1, "{lo}..{hi}");
+    }
+
+    #[test]
+    fn informed_mark_keeps_psnr_and_is_deterministic() {
+        let (w, h) = (480u32, 270u32);
+        let p = Payload {
+            project_id: 99,
+            segment: 1,
+        };
+        let mark = InvisibleMark::new(w, h, p);
+        let mut rng = SplitMix64::new(4);
+        let noise: Vec<u8> = (0..w * h * 4).map(|_| rng.next_u64() as u8).collect();
+        let flat = vec![90u8; (w * h * 4) as usize];
+        let mut dark = synthetic_frame(w, h, 8);
+        for v in &mut dark {
+            *v /= 8;
+        }
+        for host in [synthetic_frame(w, h, 1), noise, flat, dark] {
+            let mut a = host.clone();
+            mark.apply(&mut a).unwrap();
+            let psnr = psnr_rgb(&host, &a);
+            assert!(psnr >= 40.0, "PSNR {psnr:.2} dB");
+            let mut b = host.clone();
+            mark.apply(&mut b).unwrap();
+            assert_eq!(a, b);
+            // Only luma: R, G and B move together (up to clipping), alpha never.
+            for (o, m) in host.chunks_exact(4).zip(a.chunks_exact(4)) {
+                assert_eq!(o[3], m[3]);
+                let d: Vec<i16> = (0..3).map(|c| i16::from(m[c]) - i16::from(o[c])).collect();
+                if o[..3].iter().all(|&v| (8..248).contains(&v)) {
+                    assert!(d[0] == d[1] && d[1] == d[2], "{d:?}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -21,6 +21,8 @@ pub const MIN_LABEL_OPACITY: f32 = 0.5;
 /// The largest text ink height accepted (larger requests are clamped down).
 const MAX_LABEL_HEIGHT_FRAC: f32 = 0.25;
 const DEFAULT_TEXT: &str = "AI-edited";
+/// Frames with a side above this are refused (the label would be huge to rasterize).
+const MAX_FRAME_SIDE: u32 = 16_384;
 
 /// Which corner the label sits in.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -96,11 +98,24 @@ pub struct Label {
     ink_height: usize,
 }
 
-/// Text coverage (0..1) on a tight ink bitmap.
+/// Text coverage (0..1) on a tight ink bitmap; `solid_h` counts the rows with a pixel at
+/// least half covered (the text height that is promised).
 struct Ink {
     w: usize,
     h: usize,
     cov: Vec<f32>,
+    solid_h: usize,
+}
+
+impl Ink {
+    fn empty() -> Self {
+        Ink {
+            w: 0,
+            h: 0,
+            cov: Vec::new(),
+            solid_h: 0,
+        }
+    }
 }
 
 fn rasterize(font: &FontRef<'_>, text: &str, px: f32) -> Ink {
@@ -123,11 +138,7 @@ fn rasterize(font: &FontRef<'_>, text: &str, px: f32) -> Ink {
         }
     }
     if outlines.is_empty() {
-        return Ink {
-            w: 0,
-            h: 0,
-            cov: Vec::new(),
-        };
+        return Ink::empty();
     }
     let min_x = outlines
         .iter()
@@ -159,8 +170,8 @@ fn rasterize(font: &FontRef<'_>, text: &str, px: f32) -> Ink {
             }
         });
     }
-    // Trim rows/columns without visible ink (px_bounds are rounded outwards).
-    let visible = |v: f32| v > 0.25;
+    // Trim rows/columns without ink (px_bounds are rounded outwards).
+    let visible = |v: f32| v > 0.02;
     let rows: Vec<usize> = (0..h)
         .filter(|&y| cov[y * w..(y + 1) * w].iter().any(|&v| visible(v)))
         .collect();
@@ -170,21 +181,21 @@ fn rasterize(font: &FontRef<'_>, text: &str, px: f32) -> Ink {
     let (Some(&y0), Some(&y1), Some(&x0), Some(&x1)) =
         (rows.first(), rows.last(), cols.first(), cols.last())
     else {
-        return Ink {
-            w: 0,
-            h: 0,
-            cov: Vec::new(),
-        };
+        return Ink::empty();
     };
     let (tw, th) = (x1 - x0 + 1, y1 - y0 + 1);
     let mut out = vec![0f32; tw * th];
     for y in 0..th {
         out[y * tw..(y + 1) * tw].copy_from_slice(&cov[(y0 + y) * w + x0..(y0 + y) * w + x0 + tw]);
     }
+    let solid_h = (0..th)
+        .filter(|&y| out[y * tw..(y + 1) * tw].iter().any(|&v| v >= 0.5))
+        .count();
     Ink {
         w: tw,
         h: th,
         cov: out,
+        solid_h,
     }
 }
 
@@ -202,20 +213,23 @@ impl Label {
     /// Rasterizes the label for `width`×`height` frames. `Err` when the font cannot be read or
     /// the label (at its minimum size) does not fit the frame.
     pub fn new(width: u32, height: u32, options: &LabelOptions) -> Result<Self, WatermarkError> {
+        if width > MAX_FRAME_SIDE || height > MAX_FRAME_SIDE {
+            return Err(WatermarkError::TooLarge { width, height });
+        }
         let options = options.clamped();
         let font = FontRef::try_from_slice(epaint_default_fonts::UBUNTU_LIGHT)
             .map_err(|e| WatermarkError::Font(e.to_string()))?;
         let target = (options.height_frac * height as f32).ceil().max(1.0) as usize;
         // Size the font so the text's ink is `target` pixels high.
         let probe = rasterize(&font, &options.text, 200.0);
-        let mut px = if probe.h > 0 {
-            200.0 * target as f32 / probe.h as f32
+        let mut px = if probe.solid_h > 0 {
+            200.0 * target as f32 / probe.solid_h as f32
         } else {
             target as f32
         };
         let mut ink = rasterize(&font, &options.text, px);
         for _ in 0..8 {
-            if ink.h >= target {
+            if ink.solid_h >= target {
                 break;
             }
             px *= 1.0 + 0.5 / target as f32 + 0.02;
@@ -247,7 +261,7 @@ impl Label {
             Corner::TopLeft | Corner::TopRight => margin,
             Corner::BottomLeft | Corner::BottomRight => fh - margin - box_h,
         };
-        let radius = 0.3 * box_h as f32;
+        let radius = (0.3 * box_h as f32).min(0.5 * box_w.min(box_h) as f32);
         let mut alpha = vec![0u16; box_w * box_h];
         let mut value = vec![0u8; box_w * box_h];
         for y in 0..box_h {
@@ -272,7 +286,7 @@ impl Label {
             box_h,
             alpha,
             value,
-            ink_height: ink.h,
+            ink_height: ink.solid_h,
         })
     }
 
@@ -313,7 +327,7 @@ impl Label {
         &self.options
     }
 
-    /// Height of the text's ink in pixels.
+    /// Height of the text's ink in pixels (rows with a pixel at least half covered).
     pub fn text_height(&self) -> u32 {
         self.ink_height as u32
     }
@@ -472,5 +486,18 @@ mod tests {
             Err(WatermarkError::LabelTooLarge { .. })
         ));
         assert!(Label::new(0, 0, &LabelOptions::default()).is_err());
+        assert!(matches!(
+            Label::new(100_000, 100, &LabelOptions::default()),
+            Err(WatermarkError::TooLarge { .. })
+        ));
+        // A single narrow glyph: the box is narrower than its corner radius would like.
+        let narrow = LabelOptions {
+            text: "I".into(),
+            ..LabelOptions::default()
+        };
+        let label = Label::new(640, 360, &narrow).unwrap();
+        let mut f = vec![200u8; 640 * 360 * 4];
+        label.draw(&mut f).unwrap();
+        assert!(label.text_height() >= 11);
     }
 }

@@ -105,3 +105,43 @@ pub fn mark_synthesized_frame(
     label.draw(rgba)?;
     mark.apply(rgba)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn types_can_cross_threads() {
+        fn send_sync<T: Send + Sync>() {}
+        send_sync::<InvisibleMark>();
+        send_sync::<Label>();
+        send_sync::<Detector>();
+        send_sync::<FrameEvidence>();
+        send_sync::<WatermarkError>();
+    }
+
+    #[test]
+    fn synthesized_frames_get_the_label_then_the_mark() {
+        let (w, h) = (640u32, 360u32);
+        let p = Payload {
+            project_id: 5,
+            segment: 0,
+        };
+        let label = Label::new(w, h, &LabelOptions::default()).unwrap();
+        let mark = InvisibleMark::new(w, h, p);
+        let host = testutil::synthetic_frame(w, h, 2);
+        let mut expected = host.clone();
+        label.draw(&mut expected).unwrap();
+        mark.apply(&mut expected).unwrap();
+        let mut got = host.clone();
+        mark_synthesized_frame(&mut got, &label, &mark).unwrap();
+        assert_eq!(got, expected);
+        let ev = frame_evidence(&got, w, h).unwrap();
+        assert!(ev.score() > THRESHOLD && ev.payload() == Some(p));
+        // The label alone is no mark.
+        let mut labelled = host;
+        label.draw(&mut labelled).unwrap();
+        assert!(frame_evidence(&labelled, w, h).unwrap().score() < 4.0);
+        assert!(mark_synthesized_frame(&mut [0u8; 4], &label, &mark).is_err());
+    }
+}

@@ -1,0 +1,194 @@
+//! The export dialog: where to write, which renderer, the form of the watermark (never
+//! whether), and the consent statement without which an edit is not exported. Runs
+//! `engine::export::export` — the same function as `retake --render` — as a cancellable job
+//! with progress.
+
+use std::path::PathBuf;
+
+use crate::engine::compose::RendererKind;
+use crate::engine::export::{export, ExportRequest, ExportSummary, LabelScope, WatermarkOptions};
+use crate::engine::job::JobHandle;
+use crate::engine::watermark::{Corner, LabelOptions};
+
+use super::document::Document;
+
+/// The dialog's state, kept between openings.
+pub struct ExportDialog {
+    pub open: bool,
+    pub out: String,
+    pub consent: String,
+    pub renderer: RendererKind,
+    pub corner: Corner,
+    pub scope: LabelScope,
+    job: Option<JobHandle<Result<ExportSummary, String>>>,
+    pub last_result: Option<String>,
+}
+
+impl Default for ExportDialog {
+    fn default() -> Self {
+        Self {
+            open: false,
+            out: String::new(),
+            consent: String::new(),
+            renderer: RendererKind::Transfer,
+            corner: Corner::BottomRight,
+            scope: LabelScope::Synthesized,
+            job: None,
+            last_result: None,
+        }
+    }
+}
+
+const CORNERS: [(Corner, &str); 4] = [
+    (Corner::TopLeft, "top left"),
+    (Corner::TopRight, "top right"),
+    (Corner::BottomLeft, "bottom left"),
+    (Corner::BottomRight, "bottom right"),
+];
+
+impl ExportDialog {
+    /// Open the dialog, proposing `NAME-edited.mp4` beside the project.
+    pub fn show_for(&mut self, doc: &Document) {
+        if self.out.is_empty() {
+            let dir = doc.project.dir();
+            let stem = dir
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "export".into());
+            let parent = dir.parent().map(PathBuf::from).unwrap_or_default();
+            self.out = parent
+                .join(format!("{stem}-edited.mp4"))
+                .display()
+                .to_string();
+        }
+        self.open = true;
+    }
+
+    pub fn is_running(&self) -> bool {
+        self.job.is_some()
+    }
+
+    /// Collect a finished job; returns a status line when one finished.
+    pub fn poll(&mut self) -> Option<String> {
+        if !self.job.as_ref().is_some_and(JobHandle::is_finished) {
+            return None;
+        }
+        let line = match self.job.take()?.join() {
+            Some(Ok(s)) => format!(
+                "exported {} ({} frames, {} synthesized and watermarked) in {:.1} s",
+                s.out.display(),
+                s.frames,
+                s.synthesized_frames,
+                s.timings.total_s
+            ),
+            Some(Err(e)) => format!("export failed: {e}"),
+            None => "export stopped unexpectedly".into(),
+        };
+        self.last_result = Some(line.clone());
+        Some(line)
+    }
+
+    /// Whether the Export button may start: a path, and consent when there are edits.
+    pub fn ready(&self, edited: bool) -> Result<(), &'static str> {
+        if self.out.trim().is_empty() {
+            return Err("choose where to write the video");
+        }
+        if edited && self.consent.trim().is_empty() {
+            return Err("an edit is exported only with a consent statement");
+        }
+        Ok(())
+    }
+
+    /// Start the export of `doc` (the caller checked [`ready`](Self::ready)).
+    pub fn start(&mut self, doc: &Document, repaint: egui::Context) {
+        let req = ExportRequest {
+            project: doc.project.dir().to_path_buf(),
+            edited_text: doc.text(),
+            out: PathBuf::from(self.out.trim()),
+            renderer: self.renderer,
+            consent: Some(self.consent.trim().to_owned()).filter(|c| !c.is_empty()),
+            watermark: WatermarkOptions {
+                label: LabelOptions {
+                    corner: self.corner,
+                    ..LabelOptions::default()
+                },
+                scope: self.scope,
+            },
+        };
+        self.job = Some(crate::engine::job::spawn(
+            move |jc| export(&req, jc).map_err(|e| e.to_string()),
+            move || repaint.request_repaint(),
+        ));
+    }
+
+    pub fn ui(&mut self, ctx: &egui::Context, doc: &Document) {
+        if !self.open {
+            return;
+        }
+        let edited = doc.is_edited();
+        let mut open = self.open;
+        egui::Window::new("Export video")
+            .open(&mut open)
+            .collapsible(false)
+            .resizable(false)
+            .show(ctx, |ui| {
+                ui.horizontal(|ui| {
+                    ui.label("Write to");
+                    ui.add(egui::TextEdit::singleline(&mut self.out).desired_width(360.0));
+                });
+                ui.horizontal(|ui| {
+                    ui.label("Renderer");
+                    for (k, name) in [
+                        (RendererKind::Transfer, "transfer (photoreal)"),
+                        (RendererKind::Composite, "composite (model)"),
+                    ] {
+                        ui.radio_value(&mut self.renderer, k, name);
+                    }
+                });
+                ui.separator();
+                ui.label("Watermark: every edited frame carries a visible \"AI-edited\" label and an invisible mark; the file is tagged as synthetic and gets a provenance record.");
+                ui.horizontal(|ui| {
+                    ui.label("Label corner");
+                    for (c, name) in CORNERS {
+                        ui.radio_value(&mut self.corner, c, name);
+                    }
+                });
+                ui.horizontal(|ui| {
+                    ui.label("Label on");
+                    ui.radio_value(&mut self.scope, LabelScope::Synthesized, "edited frames");
+                    ui.radio_value(&mut self.scope, LabelScope::WholeVideo, "the whole video");
+                });
+                ui.separator();
+                ui.label("Consent: who is shown, and that they agreed to this synthetic edit.");
+                ui.add(
+                    egui::TextEdit::multiline(&mut self.consent)
+                        .desired_rows(2)
+                        .desired_width(420.0)
+                        .hint_text("e.g. I am the person shown and I made this edit."),
+                );
+                ui.separator();
+                if let Some(job) = &self.job {
+                    let p = job.progress();
+                    ui.add(egui::ProgressBar::new(p.fraction).text(p.stage));
+                    if ui.button("Cancel export").clicked() {
+                        job.cancel();
+                    }
+                } else {
+                    let ready = self.ready(edited);
+                    ui.horizontal(|ui| {
+                        let button = ui.add_enabled(ready.is_ok(), egui::Button::new("Export"));
+                        if let Err(why) = ready {
+                            ui.label(why);
+                        }
+                        if button.clicked() {
+                            self.start(doc, ctx.clone());
+                        }
+                    });
+                }
+                if let Some(r) = &self.last_result {
+                    ui.label(r);
+                }
+            });
+        self.open = open;
+    }
+}
