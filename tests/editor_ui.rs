@@ -120,8 +120,8 @@ fn click_delete_undo_through_the_ui() {
         .regions
         .iter()
         .any(|r| r.kind == retake::timeline::plan::RegionKind::Retimed));
-    // The transcript panel says what the editor cannot show yet.
-    harness.get_by_label_contains("live preview of re-rendered frames is not in the");
+    // The transcript panel says the viewer plays the edited output.
+    harness.get_by_label_contains("The viewer plays the edited output");
     // Ctrl+E opens the export dialog; without a consent statement the edit is not exported.
     harness.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::E);
     harness.run_steps(3);
@@ -132,6 +132,46 @@ fn click_delete_undo_through_the_ui() {
     harness.run_steps(2);
 
     // Ctrl+Z restores the words.
+    harness.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    harness.run_steps(2);
+    assert_eq!(texts(harness.state().as_ref().unwrap()), original);
+
+    // A new word: the plan has a synthesized region, and the viewer shows a preview frame of
+    // it with the lower face re-rendered (transfer), within a few seconds.
+    let started = std::time::Instant::now();
+    let at = {
+        let app = harness.state_mut().as_mut().unwrap();
+        let doc = app.doc.as_mut().unwrap();
+        let at = doc.words().iter().position(|w| w.text == "first").unwrap();
+        doc.insert_text(at, "very").unwrap();
+        at
+    };
+    let mut sought = false;
+    for _ in 0..300 {
+        harness.run_steps(1);
+        let app = harness.state_mut().as_mut().unwrap();
+        if !sought && app.edit_plan().is_some() {
+            app.seek_word(at);
+            sought = true;
+        }
+        if app.preview_frames_rendered > 0 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let app = harness.state().as_ref().unwrap();
+    let plan = app.edit_plan().expect("a plan of the insertion");
+    assert!(plan
+        .regions
+        .iter()
+        .any(|r| r.kind == retake::timeline::plan::RegionKind::Synthesized));
+    let shown = app.preview_shown.expect("a preview frame");
+    assert!(shown.2, "the preview frame was re-rendered: {shown:?}");
+    eprintln!(
+        "edit → first re-rendered preview frame: {:.0} ms (transfer render {:.0} ms; includes plan and search, debug build)",
+        started.elapsed().as_secs_f64() * 1000.0,
+        shown.3
+    );
     harness.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
     harness.run_steps(2);
     assert_eq!(texts(harness.state().as_ref().unwrap()), original);

@@ -10,6 +10,7 @@ mod document;
 mod export_ui;
 mod media_worker;
 mod open_ui;
+mod preview_worker;
 mod tracks_ui;
 mod transcript_ui;
 mod viewer_ui;
@@ -72,6 +73,17 @@ pub struct RetakeApp {
     /// Words cut with Ctrl+X, waiting for Ctrl+V (a move).
     clipboard: Option<std::ops::Range<usize>>,
     frames: Option<FrameSource>,
+    preview: Option<preview_worker::PreviewWorker>,
+    /// The last preview request sent (revision, output frame).
+    preview_requested: Option<(u64, u32)>,
+    /// The preview shown: revision, output frame, re-rendered or not, milliseconds it took.
+    pub preview_shown: Option<(u64, u32, bool, f64)>,
+    /// Preview frames with a re-rendered lower face shown so far.
+    pub preview_frames_rendered: u32,
+    /// Revision the finished plan is for.
+    plan_done_for: Option<u64>,
+    /// Whether the document differs from the original, by revision.
+    edited_cache: (u64, bool),
     frame_texture: Option<egui::TextureHandle>,
     shown_frame: Option<u32>,
     waveform_rx: Option<std::sync::mpsc::Receiver<Result<Waveform, String>>>,
@@ -110,6 +122,12 @@ impl RetakeApp {
             selection: 0..0,
             clipboard: None,
             frames: None,
+            preview: None,
+            preview_requested: None,
+            preview_shown: None,
+            preview_frames_rendered: 0,
+            plan_done_for: None,
+            edited_cache: (u64::MAX, false),
             frame_texture: None,
             shown_frame: None,
             waveform_rx: None,
@@ -163,6 +181,16 @@ impl RetakeApp {
         self.plan = None;
         self.plan_job = None;
         self.plan_revision = None;
+        self.plan_done_for = None;
+        self.preview_requested = None;
+        self.preview_shown = None;
+        self.edited_cache = (u64::MAX, false);
+        self.preview = Some(preview_worker::PreviewWorker::spawn(
+            doc.project.dir().to_path_buf(),
+            doc.project.source_path().to_path_buf(),
+            crate::engine::compose::RendererKind::Transfer,
+            self.ctx.clone(),
+        ));
         self.fillers = None;
         self.doc = Some(doc);
     }
@@ -172,9 +200,61 @@ impl RetakeApp {
     }
 
     pub fn duration_s(&self) -> f64 {
+        if let Some(plan) = self.edit_plan() {
+            return plan.duration_s;
+        }
         self.doc
             .as_ref()
             .map_or(0.0, |d| d.project.meta.media.video_duration_s)
+    }
+
+    /// Whether the document differs from the project's original words.
+    fn is_edited(&mut self) -> bool {
+        let Some(doc) = &self.doc else { return false };
+        if self.edited_cache.0 != doc.revision() {
+            self.edited_cache = (doc.revision(), doc.is_edited());
+        }
+        self.edited_cache.1
+    }
+
+    /// The plan of the current edit, when the document is edited and the plan is for the
+    /// current revision: the viewer then shows the edited output, not the source.
+    pub fn edit_plan(&self) -> Option<&crate::timeline::plan::Plan> {
+        let doc = self.doc.as_ref()?;
+        let current = self.edited_cache.0 == doc.revision() && self.edited_cache.1;
+        (current && self.plan_done_for == Some(doc.revision()))
+            .then_some(self.plan.as_ref())
+            .flatten()
+    }
+
+    /// Seek to word `i` of the edited transcript: its place in the edited output when there
+    /// is a plan, else its source time.
+    pub fn seek_word(&mut self, i: usize) {
+        let Some(doc) = &self.doc else { return };
+        let start = doc.words().get(i).and_then(|w| w.start).map(|s| s.0);
+        if let Some(plan) = self.edit_plan() {
+            if let Some(r) = plan
+                .regions
+                .iter()
+                .find(|r| r.words[0] <= i && i < r.words[1])
+            {
+                let t = match start {
+                    Some(s) if r.kind != crate::timeline::plan::RegionKind::Synthesized => {
+                        let span = (r.source_end_s - r.source_start_s).max(1e-6);
+                        r.start_s + (s - r.source_start_s) / span * (r.end_s - r.start_s)
+                    }
+                    _ => {
+                        let n = (r.words[1] - r.words[0]).max(1) as f64;
+                        r.start_s + (i - r.words[0]) as f64 / n * (r.end_s - r.start_s)
+                    }
+                };
+                self.seek(t.clamp(r.start_s, r.end_s));
+                return;
+            }
+        }
+        if let Some(s) = start {
+            self.seek(s);
+        }
     }
 
     pub fn seek(&mut self, t: f64) {
@@ -188,6 +268,61 @@ impl RetakeApp {
             .as_ref()
             .map_or(0, |d| d.project.meta.media.frames.saturating_sub(1));
         f.clamp(0, i64::from(last)) as u32
+    }
+
+    fn set_texture(&mut self, image: egui::ColorImage) {
+        match &mut self.frame_texture {
+            Some(t) => t.set(image, egui::TextureOptions::LINEAR),
+            None => {
+                self.frame_texture = Some(self.ctx.load_texture(
+                    "video-frame",
+                    image,
+                    egui::TextureOptions::LINEAR,
+                ))
+            }
+        }
+    }
+
+    /// The edited output under the playhead: ask the preview worker for it (re-rendered in
+    /// edited regions), show what it finished.
+    fn tick_preview(&mut self) {
+        let (Some(plan), Some(worker), Some(rev)) =
+            (self.edit_plan(), self.preview.as_ref(), self.plan_done_for)
+        else {
+            return;
+        };
+        let k = ((self.transport.time_s * plan.fps).floor().max(0.0) as usize)
+            .min(plan.frames.len().saturating_sub(1));
+        if let Some(f) = plan.frames.get(k) {
+            let want = (rev, k as u32);
+            if self.preview_requested != Some(want) {
+                let edited = f
+                    .region
+                    .and_then(|r| plan.regions.iter().find(|x| x.id == r))
+                    .is_some_and(|r| r.kind != crate::timeline::plan::RegionKind::Copy);
+                worker.request(preview_worker::PreviewRequest {
+                    revision: rev,
+                    frame: k as u32,
+                    background: f.background.0,
+                    expression: f.expression.clone(),
+                    edited,
+                });
+                self.preview_requested = Some(want);
+            }
+        }
+        if let Some(result) = worker.latest() {
+            match result {
+                Ok(p) => {
+                    self.shown_frame = Some(p.frame);
+                    self.preview_shown = Some((p.revision, p.frame, p.rendered, p.ms));
+                    if p.rendered {
+                        self.preview_frames_rendered += 1;
+                    }
+                    self.set_texture(p.image);
+                }
+                Err(e) => self.status = e,
+            }
+        }
     }
 
     /// Everything per frame: time, background results, autosave, then the panels.
@@ -298,8 +433,11 @@ impl RetakeApp {
                 self.waveform_rx = None;
             }
         }
-        let wanted = self.current_frame();
-        if let Some(frames) = &self.frames {
+        self.is_edited();
+        if self.edit_plan().is_some() {
+            self.tick_preview();
+        } else if let Some(frames) = &self.frames {
+            let wanted = self.current_frame();
             if self.shown_frame != Some(wanted) {
                 frames.request(wanted);
             }
@@ -307,16 +445,8 @@ impl RetakeApp {
                 match result {
                     Ok(f) => {
                         self.shown_frame = Some(f.index);
-                        match &mut self.frame_texture {
-                            Some(t) => t.set(f.image, egui::TextureOptions::LINEAR),
-                            None => {
-                                self.frame_texture = Some(self.ctx.load_texture(
-                                    "video-frame",
-                                    f.image,
-                                    egui::TextureOptions::LINEAR,
-                                ))
-                            }
-                        }
+                        self.preview_shown = None;
+                        self.set_texture(f.image);
                     }
                     Err(e) => self.status = e,
                 }
@@ -340,7 +470,10 @@ impl RetakeApp {
             if job.is_finished() {
                 if let Some(job) = self.plan_job.take() {
                     match job.join() {
-                        Some(Ok(plan)) => self.plan = Some(plan),
+                        Some(Ok(plan)) => {
+                            self.plan = Some(plan);
+                            self.plan_done_for = self.plan_revision;
+                        }
                         Some(Err(e)) => {
                             self.plan = None;
                             self.status = format!("plan: {e}");

@@ -60,18 +60,15 @@ pub fn transcript_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
             app.selection = app.selection.start.min(i)..app.selection.end.max(i + 1);
         } else {
             app.selection = i..i + 1;
-            if let Some(s) = words[i].start {
-                app.seek(s.0);
-            }
+            app.seek_word(i);
         }
     }
     ui.separator();
     if edited {
         ui.colored_label(
             egui::Color32::from_rgb(230, 160, 60),
-            "Edited. Export (Ctrl+E) re-renders the edited frames with a watermark. The viewer \
-             still shows source frames: the live preview of re-rendered frames is not in the \
-             editor yet (issue #9).",
+            "Edited. The viewer plays the edited output, with the lower face re-rendered \
+             (transfer) in edited regions; Export (Ctrl+E) renders it with the watermark.",
         );
     }
     let revision = app.doc.as_ref().map_or(0, |d| d.revision());

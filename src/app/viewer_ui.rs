@@ -33,6 +33,17 @@ pub fn viewer_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
             timecode(app.duration_s(), fps),
             app.shown_frame().map_or("–".into(), |f| f.to_string())
         ));
+        match app.preview_shown {
+            Some((_, _, true, ms)) => {
+                ui.label(format!(
+                    "edited output · re-rendered (transfer, {ms:.0} ms)"
+                ));
+            }
+            Some((_, _, false, _)) => {
+                ui.label("edited output");
+            }
+            None => {}
+        }
         if app.transport.rate.abs() > 1.0 {
             ui.label(format!("{:+.0}×", app.transport.rate));
         }

@@ -95,6 +95,35 @@ fn crop_rect(rig: &FaceRig, i: u32, w: u32, h: u32) -> Option<[u32; 4]> {
     rig::bounds(lower, 0.05, w, h)
 }
 
+/// Donor frame `i` decoded with `reader` and cropped around its lower face; `None` when the
+/// frame has no usable face.
+pub fn crop_frame(
+    reader: &mut VideoReader,
+    conv: &mut RgbaConverter,
+    rig: &FaceRig,
+    i: u32,
+) -> Result<Option<DonorCrop>, MediaError> {
+    let (w, h) = (reader.info().width, reader.info().height);
+    let Some([x0, y0, x1, y1]) = crop_rect(rig, i, w, h) else {
+        return Ok(None);
+    };
+    let frame = reader.frame_at(i)?;
+    let img = conv.convert(&frame, u32::MAX)?;
+    let (cw, ch) = (x1 - x0, y1 - y0);
+    let mut rgba = Vec::with_capacity((cw * ch * 4) as usize);
+    for y in y0..y1 {
+        let start = ((y * img.width + x0) * 4) as usize;
+        rgba.extend_from_slice(&img.pixels[start..start + (cw * 4) as usize]);
+    }
+    Ok(Some(DonorCrop {
+        index: i,
+        origin: [x0, y0],
+        width: cw,
+        height: ch,
+        rgba,
+    }))
+}
+
 /// Decode the `needed` frames of `video` (in file order, one pass) and crop each.
 pub fn collect_crops(
     video: &Path,
@@ -103,7 +132,6 @@ pub fn collect_crops(
     ctx: &JobContext,
 ) -> Result<HashMap<u32, DonorCrop>, MediaError> {
     let mut reader = VideoReader::open(video)?;
-    let (w, h) = (reader.info().width, reader.info().height);
     let mut conv = RgbaConverter::default();
     let mut out = HashMap::new();
     let total = needed.len().max(1);
@@ -111,27 +139,9 @@ pub fn collect_crops(
         if ctx.cancel_token().is_cancelled() {
             break;
         }
-        let Some([x0, y0, x1, y1]) = crop_rect(rig, i, w, h) else {
-            continue;
-        };
-        let frame = reader.frame_at(i)?;
-        let img = conv.convert(&frame, u32::MAX)?;
-        let (cw, ch) = (x1 - x0, y1 - y0);
-        let mut rgba = Vec::with_capacity((cw * ch * 4) as usize);
-        for y in y0..y1 {
-            let start = ((y * img.width + x0) * 4) as usize;
-            rgba.extend_from_slice(&img.pixels[start..start + (cw * 4) as usize]);
+        if let Some(crop) = crop_frame(&mut reader, &mut conv, rig, i)? {
+            out.insert(i, crop);
         }
-        out.insert(
-            i,
-            DonorCrop {
-                index: i,
-                origin: [x0, y0],
-                width: cw,
-                height: ch,
-                rgba,
-            },
-        );
         ctx.report(k as f32 / total as f32, "decoding donor frames");
     }
     Ok(out)

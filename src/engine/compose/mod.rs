@@ -19,7 +19,7 @@ mod rig;
 
 use std::path::Path;
 
-pub use donor::{collect_crops, DonorCrop, DonorIndex, DonorPolicy};
+pub use donor::{collect_crops, crop_frame, DonorCrop, DonorIndex, DonorPolicy};
 pub use rig::{FaceTopology, Posed, OUTER_LIPS};
 
 use crate::engine::face::{FaceError, FaceParams, Lighting, Pose, LIGHTING_FILE, MODEL_FILE};
