@@ -147,6 +147,7 @@ fn click_delete_undo_through_the_ui() {
         at
     };
     let mut sought = false;
+    let mut first_preview = None;
     for _ in 0..300 {
         harness.run_steps(1);
         let app = harness.state_mut().as_mut().unwrap();
@@ -154,7 +155,10 @@ fn click_delete_undo_through_the_ui() {
             app.seek_word(at);
             sought = true;
         }
-        if app.preview_frames_rendered > 0 {
+        if app.preview_frames_rendered > 0 && first_preview.is_none() {
+            first_preview = Some((started.elapsed().as_secs_f64() * 1000.0, app.preview_shown));
+        }
+        if app.preview_transfer_frames > 0 {
             break;
         }
         std::thread::sleep(std::time::Duration::from_millis(20));
@@ -166,9 +170,16 @@ fn click_delete_undo_through_the_ui() {
         .iter()
         .any(|r| r.kind == retake::timeline::plan::RegionKind::Synthesized));
     let shown = app.preview_shown.expect("a preview frame");
-    assert!(shown.2, "the preview frame was re-rendered: {shown:?}");
+    assert_eq!(
+        shown.2,
+        Some(retake::engine::compose::RendererKind::Transfer),
+        "the photoreal preview frame replaced the composite: {shown:?}"
+    );
+    let (first_ms, first) = first_preview.expect("a re-rendered preview frame");
     eprintln!(
-        "edit → first re-rendered preview frame: {:.0} ms (transfer render {:.0} ms; includes plan and search, debug build)",
+        "edit → first re-rendered preview frame ({:?}): {first_ms:.0} ms after the edit (worker: {:.0} ms from request); transfer frame after {:.0} ms (worker {:.0} ms); debug build, includes plan and search",
+        first.and_then(|f| f.2),
+        first.map_or(0.0, |f| f.3),
         started.elapsed().as_secs_f64() * 1000.0,
         shown.3
     );

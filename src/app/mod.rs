@@ -76,10 +76,12 @@ pub struct RetakeApp {
     preview: Option<preview_worker::PreviewWorker>,
     /// The last preview request sent (revision, output frame).
     preview_requested: Option<(u64, u32)>,
-    /// The preview shown: revision, output frame, re-rendered or not, milliseconds it took.
-    pub preview_shown: Option<(u64, u32, bool, f64)>,
-    /// Preview frames with a re-rendered lower face shown so far.
+    /// The preview shown: revision, output frame, the renderer of its lower face (`None`:
+    /// background only), milliseconds from request to image.
+    pub preview_shown: Option<(u64, u32, Option<crate::engine::compose::RendererKind>, f64)>,
+    /// Preview frames with a re-rendered lower face shown so far, by renderer.
     pub preview_frames_rendered: u32,
+    pub preview_transfer_frames: u32,
     /// Revision the finished plan is for.
     plan_done_for: Option<u64>,
     /// Whether the document differs from the original, by revision.
@@ -126,6 +128,7 @@ impl RetakeApp {
             preview_requested: None,
             preview_shown: None,
             preview_frames_rendered: 0,
+            preview_transfer_frames: 0,
             plan_done_for: None,
             edited_cache: (u64::MAX, false),
             frame_texture: None,
@@ -188,7 +191,6 @@ impl RetakeApp {
         self.preview = Some(preview_worker::PreviewWorker::spawn(
             doc.project.dir().to_path_buf(),
             doc.project.source_path().to_path_buf(),
-            crate::engine::compose::RendererKind::Transfer,
             self.ctx.clone(),
         ));
         self.fillers = None;
@@ -271,6 +273,7 @@ impl RetakeApp {
     }
 
     fn set_texture(&mut self, image: egui::ColorImage) {
+        self.ctx.request_repaint();
         match &mut self.frame_texture {
             Some(t) => t.set(image, egui::TextureOptions::LINEAR),
             None => {
@@ -314,9 +317,14 @@ impl RetakeApp {
             match result {
                 Ok(p) => {
                     self.shown_frame = Some(p.frame);
-                    self.preview_shown = Some((p.revision, p.frame, p.rendered, p.ms));
-                    if p.rendered {
-                        self.preview_frames_rendered += 1;
+                    self.preview_shown = Some((p.revision, p.frame, p.renderer, p.ms));
+                    match p.renderer {
+                        Some(crate::engine::compose::RendererKind::Transfer) => {
+                            self.preview_frames_rendered += 1;
+                            self.preview_transfer_frames += 1;
+                        }
+                        Some(_) => self.preview_frames_rendered += 1,
+                        None => {}
                     }
                     self.set_texture(p.image);
                 }
@@ -471,6 +479,9 @@ impl RetakeApp {
                 if let Some(job) = self.plan_job.take() {
                     match job.join() {
                         Some(Ok(plan)) => {
+                            if let Some(worker) = &self.preview {
+                                worker.prefetch(edited_frames(&plan));
+                            }
                             self.plan = Some(plan);
                             self.plan_done_for = self.plan_revision;
                         }
@@ -790,4 +801,17 @@ impl eframe::App for RetakeApp {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         self.ui_main(ui);
     }
+}
+
+/// (background, expression) of every frame in an edited region of `plan`.
+fn edited_frames(plan: &crate::timeline::plan::Plan) -> Vec<(u32, Vec<f32>)> {
+    plan.frames
+        .iter()
+        .filter(|f| {
+            f.region
+                .and_then(|r| plan.regions.iter().find(|x| x.id == r))
+                .is_some_and(|r| r.kind != crate::timeline::plan::RegionKind::Copy)
+        })
+        .map(|f| (f.background.0, f.expression.clone()))
+        .collect()
 }

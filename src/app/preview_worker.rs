@@ -1,19 +1,23 @@
 //! Live preview of an edit: a worker thread that renders the planned output frame under the
-//! playhead with the GPU renderers (`engine::compose`, on its own headless device) — the
-//! lower face re-rendered for edited frames, the retimed background elsewhere. The newest
-//! request wins; results come back over a channel, so the UI thread never waits.
+//! playhead on its own headless GPU device (`engine::compose`). An edited frame is shown
+//! first as the `composite` (no donor needed: background decode + GPU, fast), then replaced
+//! by the photoreal `transfer` frame once its donor is decoded. While idle the worker decodes
+//! the donors of the whole edited region in file order, so scrubbing through it is quick.
+//! The newest request wins; results come back over a channel; the UI thread never waits.
 //!
-//! Preview frames are shown in the editor only; they carry no watermark because they never
-//! leave the program (export watermarks every synthesized frame).
+//! Preview frames are shown in the editor only and never leave the program, so they carry no
+//! watermark (every exported synthesized frame does).
 
+use std::collections::{BTreeSet, HashMap, VecDeque};
 use std::path::PathBuf;
-use std::sync::mpsc::{channel, Receiver, Sender};
+use std::sync::mpsc::{channel, Receiver, Sender, TryRecvError};
 use std::time::Instant;
 
 use crate::engine::compose::{
-    crop_frame, DonorIndex, DonorPolicy, FaceRig, FrameComposer, FrameRequest, RendererKind,
+    crop_frame, DonorCrop, DonorIndex, DonorPolicy, FaceRig, FrameComposer, FrameRequest,
+    RendererKind,
 };
-use crate::engine::media::{RgbaConverter, VideoReader};
+use crate::engine::media::{RgbaConverter, RgbaImage, VideoReader};
 use crate::gpu::GpuContext;
 
 /// One output frame to preview.
@@ -31,145 +35,259 @@ pub struct PreviewRequest {
     pub edited: bool,
 }
 
+enum Msg {
+    Frame(PreviewRequest),
+    /// Edited frames of a new plan: (background, expression) — their donors are decoded
+    /// while the worker is idle.
+    Prefetch(Vec<(u32, Vec<f32>)>),
+}
+
 pub struct PreviewFrame {
     pub revision: u64,
     pub frame: u32,
     pub image: egui::ColorImage,
-    /// Whether the lower face was re-rendered (false: background only).
-    pub rendered: bool,
-    /// From taking the request to the finished image, milliseconds.
+    /// Which renderer made the lower face (`None`: the background as it is).
+    pub renderer: Option<RendererKind>,
+    /// From taking the request to this image, milliseconds.
     pub ms: f64,
 }
 
 pub struct PreviewWorker {
-    requests: Sender<PreviewRequest>,
+    requests: Sender<Msg>,
     frames: Receiver<Result<PreviewFrame, String>>,
 }
 
+const BACKGROUNDS_KEPT: usize = 8;
+const DONORS_KEPT: usize = 400;
+
 struct State {
     rig: Option<FaceRig>,
-    composer: Option<FrameComposer>,
+    composite: Option<FrameComposer>,
+    transfer: Option<FrameComposer>,
     donors: Option<DonorIndex>,
     bg: VideoReader,
     donor_reader: VideoReader,
     conv: RgbaConverter,
-    renderer: RendererKind,
+    backgrounds: VecDeque<(u32, RgbaImage)>,
+    crops: HashMap<u32, DonorCrop>,
+    prefetch: BTreeSet<u32>,
 }
 
 impl State {
-    fn open(
-        project: &std::path::Path,
-        video: &std::path::Path,
-        renderer: RendererKind,
-    ) -> Result<Self, String> {
+    fn open(project: &std::path::Path, video: &std::path::Path) -> Result<Self, String> {
         let bg = VideoReader::open(video).map_err(|e| e.to_string())?;
         let donor_reader = VideoReader::open(video).map_err(|e| e.to_string())?;
         let (w, h) = (bg.info().width, bg.info().height);
         let rig = FaceRig::load(project).ok();
-        let composer = match &rig {
+        let (composite, transfer) = match &rig {
             Some(_) => {
                 let gpu = GpuContext::headless().map_err(|e| e.to_string())?;
-                Some(FrameComposer::new(&gpu, renderer, w, h).map_err(|e| e.to_string())?)
+                let make = |k| FrameComposer::new(&gpu, k, w, h).map_err(|e| e.to_string());
+                (
+                    Some(make(RendererKind::Composite)?),
+                    Some(make(RendererKind::Transfer)?),
+                )
             }
-            None => None,
+            None => (None, None),
         };
         let donors = rig.as_ref().map(DonorIndex::new);
         Ok(Self {
             rig,
-            composer,
+            composite,
+            transfer,
             donors,
             bg,
             donor_reader,
             conv: RgbaConverter::default(),
-            renderer,
+            backgrounds: VecDeque::new(),
+            crops: HashMap::new(),
+            prefetch: BTreeSet::new(),
         })
     }
 
-    fn render(&mut self, req: &PreviewRequest) -> Result<PreviewFrame, String> {
-        let t0 = Instant::now();
-        let frame = self
-            .bg
-            .frame_at(req.background)
-            .map_err(|e| e.to_string())?;
-        let bg = self
+    fn background(&mut self, i: u32) -> Result<usize, String> {
+        if let Some(k) = self.backgrounds.iter().position(|(j, _)| *j == i) {
+            return Ok(k);
+        }
+        let frame = self.bg.frame_at(i).map_err(|e| e.to_string())?;
+        let img = self
             .conv
             .convert(&frame, u32::MAX)
             .map_err(|e| e.to_string())?;
-        let mut out: Option<Vec<u8>> = None;
-        if let (true, false, Some(rig), Some(composer)) = (
-            req.edited,
-            req.expression.is_empty(),
-            self.rig.as_ref(),
-            self.composer.as_mut(),
-        ) {
-            let donor = match (self.renderer, &self.donors) {
-                (RendererKind::Transfer, Some(index)) => index
-                    .choose(
-                        rig,
-                        &req.expression,
-                        req.background,
-                        &DonorPolicy::default(),
-                    )
-                    .map(|d| crop_frame(&mut self.donor_reader, &mut self.conv, rig, d))
-                    .transpose()
-                    .map_err(|e| e.to_string())?
-                    .flatten(),
-                _ => None,
-            };
+        if self.backgrounds.len() >= BACKGROUNDS_KEPT {
+            self.backgrounds.pop_front();
+        }
+        self.backgrounds.push_back((i, img));
+        Ok(self.backgrounds.len() - 1)
+    }
+
+    fn donor_of(&self, req: &PreviewRequest) -> Option<u32> {
+        let (rig, index) = (self.rig.as_ref()?, self.donors.as_ref()?);
+        index.choose(
+            rig,
+            &req.expression,
+            req.background,
+            &DonorPolicy::default(),
+        )
+    }
+
+    fn decode_donor(&mut self, d: u32) -> Result<(), String> {
+        if self.crops.contains_key(&d) {
+            return Ok(());
+        }
+        let Some(rig) = self.rig.as_ref() else {
+            return Ok(());
+        };
+        if let Some(c) =
+            crop_frame(&mut self.donor_reader, &mut self.conv, rig, d).map_err(|e| e.to_string())?
+        {
+            if self.crops.len() >= DONORS_KEPT {
+                let drop = self.crops.keys().next().copied();
+                drop.and_then(|k| self.crops.remove(&k));
+            }
+            self.crops.insert(d, c);
+        }
+        Ok(())
+    }
+
+    /// The frame with `kind` (`None`: background only).
+    fn render(
+        &mut self,
+        req: &PreviewRequest,
+        kind: Option<RendererKind>,
+        t0: Instant,
+    ) -> Result<PreviewFrame, String> {
+        let slot = self.background(req.background)?;
+        let donor = match kind {
+            Some(RendererKind::Transfer) => match self.donor_of(req) {
+                Some(d) => {
+                    self.decode_donor(d)?;
+                    self.crops.get(&d)
+                }
+                None => None,
+            },
+            _ => None,
+        };
+        let (_, bg) = &self.backgrounds[slot];
+        let composer = match kind {
+            Some(RendererKind::Composite) => self.composite.as_mut(),
+            Some(RendererKind::Transfer) => self.transfer.as_mut(),
+            _ => None,
+        };
+        let mut out = None;
+        if let (Some(rig), Some(composer)) = (self.rig.as_ref(), composer) {
             let r = FrameRequest {
                 background: req.background,
                 background_rgba: &bg.pixels,
                 expression: &req.expression,
-                donor: donor.as_ref(),
+                donor,
             };
             out = composer
                 .render(rig, &r)
                 .map_err(|e| e.to_string())?
                 .map(<[u8]>::to_vec);
         }
-        let rendered = out.is_some();
-        let pixels = out.unwrap_or(bg.pixels);
+        let renderer = out.is_some().then_some(kind).flatten();
         let image = egui::ColorImage::from_rgba_unmultiplied(
             [bg.width as usize, bg.height as usize],
-            &pixels,
+            out.as_deref().unwrap_or(&bg.pixels),
         );
         Ok(PreviewFrame {
             revision: req.revision,
             frame: req.frame,
             image,
-            rendered,
+            renderer,
             ms: t0.elapsed().as_secs_f64() * 1000.0,
         })
+    }
+
+    fn prefetch(&mut self, frames: Vec<(u32, Vec<f32>)>) {
+        let (Some(rig), Some(index)) = (self.rig.as_ref(), self.donors.as_ref()) else {
+            return;
+        };
+        self.prefetch = frames
+            .iter()
+            .filter(|(_, e)| !e.is_empty())
+            .filter_map(|(bg, e)| index.choose(rig, e, *bg, &DonorPolicy::default()))
+            .filter(|d| !self.crops.contains_key(d))
+            .collect();
     }
 }
 
 impl PreviewWorker {
-    /// A worker for the project at `project` (its source `video`), rendering with `renderer`.
-    pub fn spawn(
-        project: PathBuf,
-        video: PathBuf,
-        renderer: RendererKind,
-        repaint: egui::Context,
-    ) -> Self {
-        let (req_tx, req_rx) = channel::<PreviewRequest>();
+    /// A worker for the project at `project` (its source `video`).
+    pub fn spawn(project: PathBuf, video: PathBuf, repaint: egui::Context) -> Self {
+        let (req_tx, req_rx) = channel::<Msg>();
         let (out_tx, out_rx) = channel();
         std::thread::spawn(move || {
-            let mut state = match State::open(&project, &video, renderer) {
+            let mut state = match State::open(&project, &video) {
                 Ok(s) => s,
                 Err(e) => {
                     let _ = out_tx.send(Err(format!("preview: {e}")));
                     return;
                 }
             };
-            while let Ok(mut req) = req_rx.recv() {
-                while let Ok(newer) = req_rx.try_recv() {
-                    req = newer;
+            let send = |r: Result<PreviewFrame, String>| {
+                let ok = out_tx.send(r).is_ok();
+                repaint.request_repaint();
+                ok
+            };
+            let mut pending: Option<PreviewRequest> = None;
+            loop {
+                // Take every waiting message; keep the newest frame request.
+                let mut frame = pending.take();
+                let first = if frame.is_some() || !state.prefetch.is_empty() {
+                    match req_rx.try_recv() {
+                        Ok(m) => Some(m),
+                        Err(TryRecvError::Empty) => None,
+                        Err(TryRecvError::Disconnected) => return,
+                    }
+                } else {
+                    match req_rx.recv() {
+                        Ok(m) => Some(m),
+                        Err(_) => return,
+                    }
+                };
+                for m in first.into_iter().chain(req_rx.try_iter()) {
+                    match m {
+                        Msg::Frame(r) => frame = Some(r),
+                        Msg::Prefetch(f) => state.prefetch(f),
+                    }
                 }
-                let result = state.render(&req);
-                if out_tx.send(result).is_err() {
+                let Some(req) = frame else {
+                    // Idle: decode one more donor of the edited region.
+                    if let Some(d) = state.prefetch.pop_first() {
+                        if let Err(e) = state.decode_donor(d) {
+                            if !send(Err(format!("preview: {e}"))) {
+                                return;
+                            }
+                        }
+                    }
+                    continue;
+                };
+                let t0 = Instant::now();
+                if !req.edited || req.expression.is_empty() {
+                    if !send(state.render(&req, None, t0)) {
+                        return;
+                    }
+                    continue;
+                }
+                if !send(state.render(&req, Some(RendererKind::Composite), t0)) {
                     return;
                 }
-                repaint.request_repaint();
+                // The photoreal frame replaces it, unless the user has moved on.
+                for m in req_rx.try_iter() {
+                    match m {
+                        Msg::Frame(r) => pending = Some(r),
+                        Msg::Prefetch(f) => state.prefetch(f),
+                    }
+                }
+                if pending.is_some() {
+                    continue;
+                }
+                if !send(state.render(&req, Some(RendererKind::Transfer), t0)) {
+                    return;
+                }
             }
         });
         Self {
@@ -179,7 +297,12 @@ impl PreviewWorker {
     }
 
     pub fn request(&self, req: PreviewRequest) {
-        let _ = self.requests.send(req);
+        let _ = self.requests.send(Msg::Frame(req));
+    }
+
+    /// Decode the donors of these edited frames while idle.
+    pub fn prefetch(&self, frames: Vec<(u32, Vec<f32>)>) {
+        let _ = self.requests.send(Msg::Prefetch(frames));
     }
 
     /// The newest finished preview since the last call, if any.

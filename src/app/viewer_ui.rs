@@ -34,12 +34,13 @@ pub fn viewer_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
             app.shown_frame().map_or("–".into(), |f| f.to_string())
         ));
         match app.preview_shown {
-            Some((_, _, true, ms)) => {
+            Some((_, _, Some(kind), ms)) => {
                 ui.label(format!(
-                    "edited output · re-rendered (transfer, {ms:.0} ms)"
+                    "edited output · lower face re-rendered ({}, {ms:.0} ms)",
+                    kind.name()
                 ));
             }
-            Some((_, _, false, _)) => {
+            Some((_, _, None, _)) => {
                 ui.label("edited output");
             }
             None => {}
