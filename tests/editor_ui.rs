@@ -211,6 +211,51 @@ fn click_delete_undo_through_the_ui() {
         "the waveform track was computed"
     );
 
+    // The UI stays responsive while an export job runs: frame times of the UI thread.
+    {
+        let app = harness.state_mut().as_mut().unwrap();
+        let doc = app.doc.as_mut().unwrap();
+        let at = doc
+            .words()
+            .iter()
+            .position(|w| w.text == "Shanghai")
+            .unwrap();
+        doc.delete(at..at + 2).unwrap();
+        app.export.out = dir.path().join("ui-export.mp4").display().to_string();
+        app.export.consent = "test: the speaker of clip-a, internal test only".into();
+        let ctx = egui::Context::default();
+        app.export.start(app.doc.as_ref().unwrap(), ctx);
+    }
+    let mut frame_ms = Vec::new();
+    while harness.state().as_ref().unwrap().export.is_running() {
+        let t = std::time::Instant::now();
+        harness.run_steps(1);
+        frame_ms.push(t.elapsed().as_secs_f64() * 1000.0);
+        std::thread::sleep(std::time::Duration::from_millis(16));
+        if harness.state_mut().as_mut().unwrap().export.poll_done() {
+            break;
+        }
+    }
+    frame_ms.sort_by(f64::total_cmp);
+    let pct = |p: f64| frame_ms[((frame_ms.len() - 1) as f64 * p) as usize];
+    eprintln!(
+        "UI frame time during export ({} frames): p50 {:.1} ms, p95 {:.1} ms, max {:.1} ms (logic and layout, no painting)",
+        frame_ms.len(),
+        pct(0.5),
+        pct(0.95),
+        pct(1.0)
+    );
+    let result = harness
+        .state()
+        .as_ref()
+        .unwrap()
+        .export
+        .last_result
+        .clone()
+        .unwrap_or_default();
+    assert!(result.contains("verify: watermark found"), "{result}");
+    assert!(pct(0.95) < 100.0, "the UI thread waited on the export");
+
     if let Some(path) = std::env::var_os("RETAKE_UI_SHOT") {
         // Show an edit in the screenshot: delete "speed train".
         let app = harness.state_mut().as_mut().unwrap();

@@ -1,11 +1,13 @@
 //! The export dialog: where to write, which renderer, the form of the watermark (never
 //! whether), and the consent statement without which an edit is not exported. Runs
 //! `engine::export::export` — the same function as `retake --render` — as a cancellable job
-//! with progress.
+//! with progress, then checks the written file with `retake verify`'s function and shows the
+//! result.
 
 use std::path::PathBuf;
 
 use crate::engine::compose::RendererKind;
+use crate::engine::export::verify::verify;
 use crate::engine::export::{export, ExportRequest, ExportSummary, LabelScope, WatermarkOptions};
 use crate::engine::job::JobHandle;
 use crate::engine::watermark::{Corner, LabelOptions};
@@ -20,7 +22,7 @@ pub struct ExportDialog {
     pub renderer: RendererKind,
     pub corner: Corner,
     pub scope: LabelScope,
-    job: Option<JobHandle<Result<ExportSummary, String>>>,
+    job: Option<JobHandle<Result<(ExportSummary, String), String>>>,
     pub last_result: Option<String>,
 }
 
@@ -74,8 +76,8 @@ impl ExportDialog {
             return None;
         }
         let line = match self.job.take()?.join() {
-            Some(Ok(s)) => format!(
-                "exported {} ({} frames, {} synthesized and watermarked) in {:.1} s",
+            Some(Ok((s, verified))) => format!(
+                "exported {} ({} frames, {} synthesized and watermarked) in {:.1} s; {verified}",
                 s.out.display(),
                 s.frames,
                 s.synthesized_frames,
@@ -86,6 +88,11 @@ impl ExportDialog {
         };
         self.last_result = Some(line.clone());
         Some(line)
+    }
+
+    /// Collect a finished job into `last_result`; true when one finished (tests, the app).
+    pub fn poll_done(&mut self) -> bool {
+        self.poll().is_some()
     }
 
     /// Whether the Export button may start: a path, and consent when there are edits.
@@ -116,7 +123,29 @@ impl ExportDialog {
             },
         };
         self.job = Some(crate::engine::job::spawn(
-            move |jc| export(&req, jc).map_err(|e| e.to_string()),
+            move |jc| {
+                let summary = export(&req, &jc.sub(0.0, 0.85)).map_err(|e| e.to_string())?;
+                // Check the file as a viewer would: `retake verify` on what was written.
+                let verified = match verify(&summary.out, &jc.sub(0.85, 1.0)) {
+                    Ok(v) if v.watermarked => {
+                        let ranges: Vec<String> = v
+                            .synthetic_ranges
+                            .iter()
+                            .map(|r| format!("{:.2}–{:.2} s", r[0], r[1]))
+                            .collect();
+                        format!("verify: watermark found, synthesized {}", ranges.join(", "))
+                    }
+                    Ok(_) if summary.synthesized_frames == 0 => {
+                        "verify: no synthesized frames, no watermark".into()
+                    }
+                    Ok(v) => format!(
+                        "verify: WATERMARK NOT FOUND (score {:.1} < {:.1}) — please report this",
+                        v.max_score, v.threshold
+                    ),
+                    Err(e) => format!("verify failed: {e}"),
+                };
+                Ok((summary, verified))
+            },
             move || repaint.request_repaint(),
         ));
     }

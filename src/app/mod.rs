@@ -8,6 +8,7 @@
 mod commands;
 mod document;
 mod export_ui;
+mod keymap;
 mod media_worker;
 mod open_ui;
 mod preview_worker;
@@ -46,6 +47,11 @@ pub fn run(open: Option<PathBuf>) -> Result<(), AppError> {
         options,
         Box::new(move |cc| {
             let mut app = RetakeApp::new(cc.egui_ctx.clone());
+            let (keys, problems) = keymap::Keymap::load();
+            app.keymap = keys;
+            if !problems.is_empty() {
+                app.status = problems.join("; ");
+            }
             if let Some(path) = open {
                 app.open_path(&path);
             }
@@ -58,7 +64,7 @@ pub fn run(open: Option<PathBuf>) -> Result<(), AppError> {
 /// Playback state of the viewer.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Transport {
-    /// Playhead in source seconds.
+    /// Playhead in seconds: of the source, or of the edited output when there is an edit.
     pub time_s: f64,
     /// 0 = paused; 1 = normal speed forward; negative = backward (J/K/L shuttle).
     pub rate: f64,
@@ -96,6 +102,7 @@ pub struct RetakeApp {
     fillers: Option<(u64, Vec<crate::transcript::FillerCandidate>)>,
     open: open_ui::OpenState,
     pub export: export_ui::ExportDialog,
+    pub keymap: keymap::Keymap,
     palette_open: bool,
     /// The window was asked to close with unsaved edits; the dialog is showing.
     confirm_close: bool,
@@ -140,6 +147,7 @@ impl RetakeApp {
             fillers: None,
             open: open_ui::OpenState::default(),
             export: export_ui::ExportDialog::default(),
+            keymap: keymap::Keymap::default(),
             palette_open: false,
             confirm_close: false,
             plan: None,
@@ -538,13 +546,15 @@ impl RetakeApp {
         // first: Shift+→ must not be taken by →.
         let mut ordered: Vec<Command> = Command::ALL.to_vec();
         ordered.sort_by_key(|c| {
-            std::cmp::Reverse(c.shortcut().map_or(0, |s| {
+            std::cmp::Reverse(self.keymap.shortcut(*c).map_or(0, |s| {
                 let m = s.modifiers;
                 u8::from(m.shift) + u8::from(m.alt) + u8::from(m.command || m.ctrl)
             }))
         });
         for c in ordered {
-            let Some(s) = c.shortcut() else { continue };
+            let Some(s) = self.keymap.shortcut(c) else {
+                continue;
+            };
             if typing && s.modifiers.is_none() {
                 continue;
             }
@@ -722,8 +732,9 @@ impl RetakeApp {
             ] {
                 ui.menu_button(title, |ui| {
                     for &c in cmds {
-                        let shortcut = c
-                            .shortcut()
+                        let shortcut = self
+                            .keymap
+                            .shortcut(c)
                             .map(|s| ui.ctx().format_shortcut(&s))
                             .unwrap_or_default();
                         if ui
@@ -781,11 +792,13 @@ impl RetakeApp {
                             chosen = Some(c);
                         }
                         ui.label(
-                            c.shortcut()
+                            self.keymap
+                                .shortcut(c)
                                 .map(|s| ui.ctx().format_shortcut(&s))
                                 .unwrap_or_default(),
                         );
                         ui.label(c.doc());
+                        ui.weak(keymap::command_id(c));
                         ui.end_row();
                     }
                 });
