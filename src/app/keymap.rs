@@ -36,9 +36,9 @@ pub fn parse_shortcut(s: &str) -> Result<KeyboardShortcut, String> {
     let mut m = Modifiers::NONE;
     for p in mods {
         match p.to_ascii_lowercase().as_str() {
-            "ctrl" | "cmd" | "command" => m = m | Modifiers::COMMAND,
-            "shift" => m = m | Modifiers::SHIFT,
-            "alt" => m = m | Modifiers::ALT,
+            "ctrl" | "cmd" | "command" => m |= Modifiers::COMMAND,
+            "shift" => m |= Modifiers::SHIFT,
+            "alt" => m |= Modifiers::ALT,
             other => {
                 return Err(format!(
                     "`{s}`: unknown modifier `{other}` (Ctrl, Shift, Alt)"
