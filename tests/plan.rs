@@ -213,13 +213,12 @@ proptest! {
     }
 }
 
-/// Issue #7 acceptance 2, as a benchmark (it reports, it does not gate CI): the 99th
-/// percentile of frame-to-frame expression change at seams vs within untouched footage, on
-/// clip-a with its fitted face, over single- and double-word deletions.
-/// `cargo test --test plan -- --ignored --nocapture seam`
+/// Issue #7 acceptance 2: the 99th percentile of frame-to-frame expression change at seams
+/// is at most the 99th percentile within untouched footage, on clip-a with its fitted face,
+/// over single- and double-word deletions (both reported:
+/// `cargo test --test plan -- --nocapture seam`).
 #[test]
-#[ignore = "benchmark: reports seam smoothness"]
-fn bench_seam_smoothness_on_real_expressions() {
+fn seams_are_no_rougher_than_the_clips_own_motion() {
     let Some(p) = clip_a() else { return };
     let face = retake::engine::blend::ProjectFaceParams::load(p.dir())
         .unwrap()
@@ -272,4 +271,5 @@ fn bench_seam_smoothness_on_real_expressions() {
         within.len()
     );
     assert!(!seams.is_empty());
+    assert!(a <= b, "seams p99 {a:.4} > untouched p99 {b:.4}");
 }

@@ -111,15 +111,39 @@ pub(super) fn frames(
     let last = clip.frames.saturating_sub(1);
     let n = frame_count(lay.total, clip.sample_rate, fps);
     let map = time_map(lay, rate);
-    let h = env.options.seam_s / 2.0;
-    // Seams: output times where the map jumps by more than half a source frame.
-    let seams: Vec<(f64, usize)> = map
+    let dims = params.map_or(0, |p| p.dims());
+    let out_dt = fps.den as f64 / fps.num.max(1) as f64;
+    let natural = params.and_then(|p| natural_steps(p, clip.frames));
+    // Seams: output times where the map jumps by more than half a source frame, each with
+    // the half-length of its cross-fade: at least `seam_s / 2`, longer when the expressions on
+    // the two sides differ by more than natural motion could cover in that time, so no step
+    // of the fade is larger than the clip's own large steps (sec. 3.4's blending, sized).
+    let mut scratch = (vec![0f32; dims], vec![0f32; dims]);
+    let seams: Vec<(f64, usize, f64)> = map
         .windows(2)
         .enumerate()
         .filter(|(_, w)| (w[0].src1() - w[1].src0).abs() > 0.5 / src_fps)
-        .map(|(i, w)| (w[0].out1, i))
+        .map(|(i, w)| {
+            let b = w[0].out1;
+            let mut h = env.options.seam_s / 2.0;
+            if let (Some(pr), Some((median, p99)), true) = (params, natural, h > 0.0) {
+                let (l, r) = (&mut scratch.0, &mut scratch.1);
+                let both = expression_at(pr, map[i].at(b).max(0.0), src_fps, clip.frames, l)
+                    .and_then(|_| {
+                        expression_at(pr, map[i + 1].at(b).max(0.0), src_fps, clip.frames, r)
+                    });
+                if both.is_ok() {
+                    let jump = distance(l, r);
+                    // Half the gap between a typical and a large natural step: the fade plus the
+                    // motion on both sides stays below the large steps.
+                    let room = ((p99 - median) / 2.0).max(1e-6);
+                    let steps = (jump / room).ceil().min(MAX_SEAM_S / out_dt);
+                    h = h.max(steps * out_dt / 2.0);
+                }
+            }
+            (b, i, h)
+        })
         .collect();
-    let dims = params.map_or(0, |p| p.dims());
     let nearest = |s: f64| FrameIndex(((s * src_fps).round().max(0.0) as u32).min(last));
     let mut out = Vec::with_capacity(n);
     let mut piece = 0usize;
@@ -158,9 +182,9 @@ pub(super) fn frames(
         let bg = nearest(bsrc / rate);
         let seam = seams
             .iter()
-            .filter(|(b, _)| (t - b).abs() < h)
+            .filter(|(b, _, h)| (t - b).abs() < *h)
             .min_by(|a, b| (t - a.0).abs().total_cmp(&(t - b.0).abs()));
-        let seam_weight = seam.map_or(0.0, |(b, _)| (1.0 - (t - b).abs() / h) as f32);
+        let seam_weight = seam.map_or(0.0, |(b, _, h)| (1.0 - (t - b).abs() / h) as f32);
         let mut expression = Vec::new();
         if let Some(pr) = params {
             if pr.expression(bg.0).is_none() {
@@ -169,7 +193,7 @@ pub(super) fn frames(
             expression = vec![0f32; dims];
             let res = match seam {
                 None => expression_at(pr, src_t, src_fps, clip.frames, &mut expression),
-                Some(&(b, i)) => {
+                Some(&(b, i, h)) => {
                     let w = ((t - (b - h)) / (2.0 * h)).clamp(0.0, 1.0) as f32;
                     let left = map[i].at(t).max(0.0);
                     let right = map[i + 1].at(t).max(0.0);
@@ -197,6 +221,31 @@ pub(super) fn frames(
         return Err(no_face(pr, f, clip.frames, src_fps));
     }
     Ok(out)
+}
+
+/// Longest expression cross-fade at a seam, seconds.
+const MAX_SEAM_S: f64 = 0.4;
+
+fn distance(a: &[f32], b: &[f32]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| f64::from(x - y).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// Median and 99th percentile of the frame-to-frame change of δ over the source's
+/// consecutive tracked frames (`None` with fewer than 10 such steps).
+fn natural_steps(params: &dyn FrameParams, frames: u32) -> Option<(f64, f64)> {
+    let mut steps: Vec<f64> = (1..frames)
+        .filter_map(|i| Some(distance(params.expression(i - 1)?, params.expression(i)?)))
+        .collect();
+    if steps.len() < 10 {
+        return None;
+    }
+    steps.sort_by(f64::total_cmp);
+    let at = |q: f64| steps[((steps.len() - 1) as f64 * q) as usize];
+    Some((at(0.5), at(0.99)))
 }
 
 /// The error naming the run of faceless frames around `f`.
