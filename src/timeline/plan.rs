@@ -156,6 +156,9 @@ pub struct Plan {
     pub regions: Vec<Region>,
     pub frames: Vec<PlanFrame>,
     pub audio: Vec<AudioPiece>,
+    /// Output time `[start_s, end_s]` of every target (edited transcript) word.
+    #[serde(default)]
+    pub word_times: Vec<[f64; 2]>,
 }
 
 /// A broken plan invariant.
@@ -322,6 +325,7 @@ mod tests {
                 background_continuous: true,
                 matches: Vec::new(),
             }],
+            word_times: Vec::new(),
             frames: vec![
                 PlanFrame {
                     background: FrameIndex(0),

@@ -143,6 +143,11 @@ pub(super) fn assemble(
                 .collect(),
         })
         .collect::<Vec<_>>();
+    let word_times = lay
+        .word_out
+        .iter()
+        .map(|r| [r.start as f64 / rate as f64, r.end as f64 / rate as f64])
+        .collect();
     let mut regions = regions;
     if let Some(last) = regions.last_mut() {
         last.end_s = audio_samples as f64 / rate as f64;
@@ -160,6 +165,7 @@ pub(super) fn assemble(
         regions,
         frames,
         audio: pieces,
+        word_times,
     }
 }
 

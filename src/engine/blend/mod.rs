@@ -97,6 +97,9 @@ pub struct PlanOptions {
     /// How far a cut may move into speech when words have no pause between them, seconds.
     pub cut_slack_s: f64,
     pub search: SearchParams,
+    /// Source time ranges `[start_s, end_s]` whose phones new words may not use (a bad take,
+    /// or a held-out sentence when measuring).
+    pub exclude_from_corpus: Vec<[f64; 2]>,
 }
 
 impl Default for PlanOptions {
@@ -108,6 +111,7 @@ impl Default for PlanOptions {
             audio_fade_s: 0.010,
             cut_slack_s: 0.010,
             search: SearchParams::default(),
+            exclude_from_corpus: Vec::new(),
         }
     }
 }
@@ -204,7 +208,7 @@ impl<'a> Planner<'a> {
         if clip.frames == 0 {
             return Err(PlanError::NoFrames);
         }
-        let phones = searchable_phones(&clip, params);
+        let phones = searchable_phones(&clip, params, &options.exclude_from_corpus);
         let (searcher, model) = if phones.is_empty() {
             (None, DurationModel::typical())
         } else {
@@ -284,6 +288,17 @@ impl<'a> Planner<'a> {
     pub fn plan_words(&self, edited: &[Word], ctx: &JobContext) -> Result<Plan, PlanError> {
         ctx.report(0.0, "diff");
         let tx = crate::transcript::diff(&self.clip.words, edited);
+        self.plan_transaction(&tx, edited, ctx)
+    }
+
+    /// The plan of an explicit transaction `tx` whose target is `edited` (e.g. source words
+    /// re-spoken as new words, for leave-one-out measurements).
+    pub fn plan_transaction(
+        &self,
+        tx: &crate::transcript::Transaction,
+        edited: &[Word],
+        ctx: &JobContext,
+    ) -> Result<Plan, PlanError> {
         let env = layout::Env {
             clip: &self.clip,
             mono: &self.mono,
@@ -293,7 +308,7 @@ impl<'a> Planner<'a> {
             options: &self.options,
         };
         ctx.report(0.1, "layout and search");
-        let lay = layout::layout(&env, &tx, edited, ctx)?;
+        let lay = layout::layout(&env, tx, edited, ctx)?;
         ctx.check_cancelled()?;
         ctx.report(0.6, "regions");
         let regs = regions::regions(&env, &lay, edited);
@@ -321,8 +336,17 @@ pub fn plan(
 
 /// The clip's phones for searching: phones over frames without a face become `sp`, which
 /// the search never matches to speech, so new words are never made of faceless frames.
-fn searchable_phones(clip: &SourceClip, params: Option<&dyn FrameParams>) -> Vec<CorpusPhone> {
+fn searchable_phones(
+    clip: &SourceClip,
+    params: Option<&dyn FrameParams>,
+    exclude: &[[f64; 2]],
+) -> Vec<CorpusPhone> {
     let mut phones = clip.phones.clone();
+    for p in &mut phones {
+        if exclude.iter().any(|r| p.start < r[1] && p.end > r[0]) {
+            p.label = "sp".into();
+        }
+    }
     let Some(params) = params else {
         return phones;
     };
