@@ -109,3 +109,36 @@ pub fn spawn_waveform(
     });
     rx
 }
+
+/// The source's audio at its own rate and channels (interleaved), for playback and for
+/// rendering the edited output's audio.
+pub struct SourceAudio {
+    pub samples: std::sync::Arc<Vec<f32>>,
+    pub rate: u32,
+    pub channels: u16,
+}
+
+pub fn spawn_source_audio(
+    video: PathBuf,
+    rate: u32,
+    channels: u16,
+    repaint: egui::Context,
+) -> Receiver<Result<SourceAudio, String>> {
+    let (tx, rx) = channel();
+    std::thread::spawn(move || {
+        let result = (|| {
+            let reader = AudioReader::open(&video, Some(rate), Some(channels))
+                .map_err(|e| e.to_string())?
+                .ok_or_else(|| format!("{}: no audio", video.display()))?;
+            let audio = reader.read_all().map_err(|e| e.to_string())?;
+            Ok(SourceAudio {
+                samples: std::sync::Arc::new(audio.data),
+                rate: audio.sample_rate,
+                channels: audio.channels,
+            })
+        })();
+        let _ = tx.send(result);
+        repaint.request_repaint();
+    });
+    rx
+}

@@ -5,6 +5,7 @@
 //! Must not compute anything the engine can (no decoding, no alignment here) and must not be
 //! needed by the engine: the dependency points one way.
 
+mod audio_out;
 mod commands;
 mod document;
 mod export_ui;
@@ -95,6 +96,14 @@ pub struct RetakeApp {
     frame_texture: Option<egui::TextureHandle>,
     shown_frame: Option<u32>,
     waveform_rx: Option<std::sync::mpsc::Receiver<Result<Waveform, String>>>,
+    /// Sound: the output device and what it plays.
+    pub audio: audio_out::AudioOut,
+    source_audio: Option<media_worker::SourceAudio>,
+    source_audio_rx: Option<std::sync::mpsc::Receiver<Result<media_worker::SourceAudio, String>>>,
+    /// The edited output's audio for the plan of this revision, once rendered.
+    edit_audio_rx: Option<(u64, std::sync::mpsc::Receiver<Vec<f32>>)>,
+    /// Which clip the player holds: `None` the source, `Some(rev)` the edit of `rev`.
+    audio_clip: Option<Option<u64>>,
     pub waveform: Option<Waveform>,
     pub tracks_zoom: f64,
     pub insert_text: String,
@@ -141,6 +150,11 @@ impl RetakeApp {
             frame_texture: None,
             shown_frame: None,
             waveform_rx: None,
+            audio: audio_out::AudioOut::open(),
+            source_audio: None,
+            source_audio_rx: None,
+            edit_audio_rx: None,
+            audio_clip: None,
             waveform: None,
             tracks_zoom: 1.0,
             insert_text: String::new(),
@@ -181,7 +195,17 @@ impl RetakeApp {
             format!("Opened {}", doc.project.dir().display())
         };
         self.frames = Some(FrameSource::spawn(source.clone(), self.ctx.clone()));
-        self.waveform_rx = Some(media_worker::spawn_waveform(source, self.ctx.clone()));
+        self.waveform_rx = Some(media_worker::spawn_waveform(
+            source.clone(),
+            self.ctx.clone(),
+        ));
+        self.source_audio = None;
+        self.audio_clip = None;
+        self.edit_audio_rx = None;
+        self.audio.pause();
+        self.source_audio_rx = doc.project.meta.media.audio.as_ref().map(|a| {
+            media_worker::spawn_source_audio(source, a.sample_rate, a.channels, self.ctx.clone())
+        });
         self.waveform = None;
         self.shown_frame = None;
         self.transport = Transport {
@@ -290,6 +314,67 @@ impl RetakeApp {
                     image,
                     egui::TextureOptions::LINEAR,
                 ))
+            }
+        }
+    }
+
+    /// Keep the player on the right clip (source, or the edit's audio once rendered) and in
+    /// step with the transport; while playing at normal speed the audio is the clock.
+    fn tick_audio(&mut self) {
+        if let Some(rx) = &self.source_audio_rx {
+            if let Ok(r) = rx.try_recv() {
+                match r {
+                    Ok(a) => self.source_audio = Some(a),
+                    Err(e) => self.status = format!("audio: {e}"),
+                }
+                self.source_audio_rx = None;
+            }
+        }
+        let Some(src) = &self.source_audio else {
+            return;
+        };
+        let want: Option<u64> = self.edit_plan().and(self.plan_done_for);
+        // Render the edit's audio off the UI thread when a new plan arrives.
+        if let (Some(rev), Some(plan)) = (want, self.edit_plan()) {
+            if self.edit_audio_rx.as_ref().is_none_or(|(r, _)| *r != rev)
+                && self.audio_clip != Some(Some(rev))
+            {
+                let (tx, rx) = std::sync::mpsc::channel();
+                let (plan, samples) = (plan.clone(), std::sync::Arc::clone(&src.samples));
+                let repaint = self.ctx.clone();
+                std::thread::spawn(move || {
+                    let _ = tx.send(crate::engine::voice::render(&plan, &samples));
+                    repaint.request_repaint();
+                });
+                self.edit_audio_rx = Some((rev, rx));
+            }
+        }
+        if let Some((rev, rx)) = &self.edit_audio_rx {
+            if let Ok(samples) = rx.try_recv() {
+                if want == Some(*rev) {
+                    self.audio
+                        .set_clip(std::sync::Arc::new(samples), src.rate, src.channels);
+                    self.audio_clip = Some(Some(*rev));
+                }
+                self.edit_audio_rx = None;
+            }
+        }
+        if want.is_none() && self.audio_clip != Some(None) {
+            self.audio
+                .set_clip(std::sync::Arc::clone(&src.samples), src.rate, src.channels);
+            self.audio_clip = Some(None);
+        }
+        let normal = self.transport.rate == 1.0;
+        if normal && !self.audio.is_playing() {
+            self.audio.play_from(self.transport.time_s);
+        } else if !normal && self.audio.is_playing() {
+            self.audio.pause();
+        } else if let Some(t) = self.audio.position_s() {
+            // Follow the audio clock; a seek moves the audio instead.
+            if (t - self.transport.time_s).abs() > 0.15 {
+                self.audio.play_from(self.transport.time_s);
+            } else {
+                self.transport.time_s = t;
             }
         }
     }
@@ -450,6 +535,7 @@ impl RetakeApp {
             }
         }
         self.is_edited();
+        self.tick_audio();
         if self.edit_plan().is_some() {
             self.tick_preview();
         } else if let Some(frames) = &self.frames {

@@ -48,8 +48,7 @@ pub fn viewer_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
         if app.transport.rate.abs() > 1.0 {
             ui.label(format!("{:+.0}×", app.transport.rate));
         }
-        // Honest about what is missing: no audio output yet.
-        ui.weak("(silent playback: audio output is not implemented yet)");
+        ui.weak(&app.audio.status);
     });
 }
 
