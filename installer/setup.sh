@@ -17,7 +17,7 @@ apt_packages=(
   pkg-config clang libclang-dev cmake
   libavcodec-dev libavformat-dev libavutil-dev libswscale-dev libswresample-dev
   libavfilter-dev libavdevice-dev ffmpeg
-  mesa-vulkan-drivers xvfb
+  mesa-vulkan-drivers xvfb xdotool
   espeak-ng libespeak-ng-dev
   festival festvox-kallpc16k
   libasound2-dev

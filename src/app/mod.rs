@@ -563,6 +563,11 @@ impl RetakeApp {
                 }
             }
         }
+        // egui repaints only on events: wake up for the next autosave while edits are unsaved,
+        // so an idle window still writes its crash-recovery copy.
+        if self.doc.as_ref().is_some_and(Document::is_dirty) {
+            self.ctx.request_repaint_after(AUTOSAVE_EVERY);
+        }
     }
 
     /// Re-plan the edit in a background job, ~50 ms after the last change; a newer change
