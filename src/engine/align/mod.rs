@@ -3,7 +3,8 @@
 //!
 //! How: the display words become spoken words (numbers and abbreviations expanded by
 //! `transcript`); words PocketSphinx's dictionary lacks are added with retake's G2P (CMUdict,
-//! else espeak-ng) with stress removed. Pass 1 aligns words over the whole recording; the
+//! else espeak-ng) with stress removed. Pass 1 aligns words over the whole recording, scoring
+//! the acoustic model on every third frame only (it just finds the pauses); the
 //! recording is then cut at the silences pass 1 found into pieces of about
 //! [`PIECE_TARGET_S`], and every piece is aligned again — words, then phones
 //! (`ps_set_alignment`) — in parallel with rayon. A piece that fails is retried with wider
@@ -31,6 +32,9 @@ use sphinx::{RawSegment, Sphinx, FRAME_RATE};
 
 /// Pieces of the second pass aim at this length (seconds of audio).
 pub const PIECE_TARGET_S: f64 = 20.0;
+/// Pass 1 scores the acoustic model on every `PASS1_DS`-th frame only: it just finds pauses
+/// to cut at (pass 2 aligns every frame).
+const PASS1_DS: i64 = 3;
 /// Audio kept on each side of a piece's words so their edges are not clipped.
 const PIECE_MARGIN_S: f64 = 0.15;
 
@@ -89,7 +93,7 @@ pub fn align(
     let text = join_tokens(&flat);
     let mut pass1 = None;
     for beams in [Beams::DEFAULT, Beams::WIDE] {
-        let mut first = Sphinx::for_alignment(model, beams)?;
+        let mut first = Sphinx::for_coarse_alignment(model, beams, PASS1_DS)?;
         add_words(&mut first, &additions)?;
         match first.align(&text, &pcm) {
             Ok(segs) => {

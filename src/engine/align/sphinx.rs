@@ -116,7 +116,7 @@ fn path_cstring(p: &Path) -> Result<CString, AlignError> {
 }
 
 impl Sphinx {
-    fn new(model: &ModelPaths, beams: Beams, mode: Mode) -> Result<Self, AlignError> {
+    fn new(model: &ModelPaths, beams: Beams, mode: Mode, ds: i64) -> Result<Self, AlignError> {
         unsafe {
             err_set_loglevel(ERR_FATAL);
             let config = ps_config_init(ptr::null());
@@ -142,6 +142,8 @@ impl Sphinx {
             set_str("dict", Some(&dict))?;
             let key = cstring("samprate")?;
             ps_config_set_int(config, key.as_ptr(), 16_000);
+            let key = cstring("ds")?;
+            ps_config_set_int(config, key.as_ptr(), ds.max(1));
             match mode {
                 Mode::Align => {
                     set_str("lm", None)?;
@@ -166,12 +168,22 @@ impl Sphinx {
     }
 
     pub fn for_alignment(model: &ModelPaths, beams: Beams) -> Result<Self, AlignError> {
-        Self::new(model, beams, Mode::Align)
+        Self::new(model, beams, Mode::Align, 1)
+    }
+
+    /// Alignment that scores the acoustic model only every `ds`-th frame (the others reuse
+    /// it): about `ds` times less GMM work, coarser boundaries — enough to find pauses.
+    pub fn for_coarse_alignment(
+        model: &ModelPaths,
+        beams: Beams,
+        ds: i64,
+    ) -> Result<Self, AlignError> {
+        Self::new(model, beams, Mode::Align, ds)
     }
 
     /// Word recognition with the en-us language model (the transcript draft).
     pub fn for_recognition(model: &ModelPaths) -> Result<Self, AlignError> {
-        Self::new(model, Beams::WIDE, Mode::Recognize)
+        Self::new(model, Beams::WIDE, Mode::Recognize, 1)
     }
 
     /// Whether the decoder's dictionary knows `word` (lowercase).
