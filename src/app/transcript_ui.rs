@@ -15,6 +15,8 @@ pub fn transcript_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
             .zip(doc.original_words())
             .any(|(a, b)| a != b);
     let t = app.transport.time_s;
+    // Playing-word times: in the edited output when there is a plan of the edit.
+    let out_times: Option<Vec<[f64; 2]>> = app.edit_plan().map(|p| p.word_times.clone());
     ui.heading("Transcript");
     ui.horizontal(|ui| {
         ui.label("Insert before selection:");
@@ -38,8 +40,12 @@ pub fn transcript_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
             ui.horizontal_wrapped(|ui| {
                 ui.spacing_mut().item_spacing.x = 4.0;
                 for (i, w) in words.iter().enumerate() {
-                    let playing =
-                        matches!((w.start, w.end), (Some(s), Some(e)) if s.0 <= t && t < e.0);
+                    let playing = match out_times.as_ref().and_then(|o| o.get(i)) {
+                        Some(o) => o[0] <= t && t < o[1],
+                        None => {
+                            matches!((w.start, w.end), (Some(s), Some(e)) if s.0 <= t && t < e.0)
+                        }
+                    };
                     let mut text = egui::RichText::new(&w.text);
                     if !w.is_timed() {
                         text = text.italics().color(egui::Color32::from_rgb(230, 160, 60));

@@ -4,7 +4,7 @@
 //! How: the display words become spoken words (numbers and abbreviations expanded by
 //! `transcript`); words PocketSphinx's dictionary lacks are added with retake's G2P (CMUdict,
 //! else espeak-ng) with stress removed. Pass 1 aligns words over the whole recording, scoring
-//! the acoustic model on every third frame only (it just finds the pauses); the
+//! the acoustic model on every fourth frame only (it just finds the pauses); the
 //! recording is then cut at the silences pass 1 found into pieces of about
 //! [`PIECE_TARGET_S`], and every piece is aligned again — words, then phones
 //! (`ps_set_alignment`) — in parallel with rayon. A piece that fails is retried with wider
@@ -34,7 +34,7 @@ use sphinx::{RawSegment, Sphinx, FRAME_RATE};
 pub const PIECE_TARGET_S: f64 = 20.0;
 /// Pass 1 scores the acoustic model on every `PASS1_DS`-th frame only: it just finds pauses
 /// to cut at (pass 2 aligns every frame).
-const PASS1_DS: i64 = 3;
+const PASS1_DS: i64 = 4;
 /// Audio kept on each side of a piece's words so their edges are not clipped.
 const PIECE_MARGIN_S: f64 = 0.15;
 

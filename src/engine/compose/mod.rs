@@ -71,10 +71,9 @@ pub enum ComposeError {
     )]
     NoFace { dir: std::path::PathBuf },
     #[error(
-        "{}: the project has no lighting fit (face/{LIGHTING_FILE}); re-run `retake annotate` — the composite renderer shades the mesh with it",
-        dir.display()
+        "the project has no lighting fit (face/{LIGHTING_FILE}); re-run `retake annotate` — the composite renderer shades the mesh with it"
     )]
-    NoLighting { dir: std::path::PathBuf },
+    NoLighting,
     #[error(
         "the neural renderer needs a trained model (issue #10, `model_training/`), and this build has none; use --renderer transfer or composite"
     )]
@@ -251,9 +250,7 @@ impl FrameComposer {
             rig::mask_geometry(&rig.topology, &target, background.as_ref(), &pose);
         let g = match self.kind {
             RendererKind::Composite => {
-                let lighting = rig.lighting.as_ref().ok_or(ComposeError::NoLighting {
-                    dir: "this project".into(),
-                })?;
+                let lighting = rig.lighting.as_ref().ok_or(ComposeError::NoLighting)?;
                 let Some(gamma) = rig.gamma(req.background) else {
                     return Ok(None);
                 };

@@ -205,11 +205,9 @@ impl MarkedWriter {
     pub fn mark(&self, rgba: &mut [u8], segment: usize) -> Result<(), WatermarkError> {
         match self.marks.get(segment) {
             Some(mark) => mark_synthesized_frame(rgba, &self.label, mark),
-            None => Err(WatermarkError::SizeMismatch {
-                got: segment,
-                expected: self.marks.len(),
-                width: 0,
-                height: 0,
+            None => Err(WatermarkError::NoSuchSegment {
+                segment,
+                segments: self.marks.len(),
             }),
         }
     }

@@ -66,6 +66,8 @@ pub enum WatermarkError {
     },
     #[error("frame size {width}x{height} is too large")]
     TooLarge { width: u32, height: u32 },
+    #[error("segment {segment} has no mark (the export has {segments} synthesized segments)")]
+    NoSuchSegment { segment: usize, segments: usize },
     #[error("label font could not be loaded: {0}")]
     Font(String),
     #[error("label of {label_width}x{label_height} px does not fit a {width}x{height} frame")]
