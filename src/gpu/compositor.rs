@@ -139,6 +139,47 @@ fn pipeline(device: &wgpu::Device, spec: PipelineSpec<'_>) -> wgpu::RenderPipeli
     })
 }
 
+/// A render pass drawing into `view` alone (no depth), loading or clearing it first.
+fn color_pass<'e>(
+    enc: &'e mut wgpu::CommandEncoder,
+    label: &str,
+    view: &'e wgpu::TextureView,
+    load: wgpu::LoadOp<wgpu::Color>,
+) -> wgpu::RenderPass<'e> {
+    enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+        label: Some(label),
+        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+            view,
+            depth_slice: None,
+            resolve_target: None,
+            ops: wgpu::Operations {
+                load,
+                store: wgpu::StoreOp::Store,
+            },
+        })],
+        depth_stencil_attachment: None,
+        timestamp_writes: None,
+        occlusion_query_set: None,
+        multiview_mask: None,
+    })
+}
+
+/// Draw indexed `buffers` with `pipeline` and bind group 0.
+fn draw(
+    pass: &mut wgpu::RenderPass<'_>,
+    pipeline: &wgpu::RenderPipeline,
+    group: &wgpu::BindGroup,
+    buffers: &Option<(wgpu::Buffer, wgpu::Buffer, u32)>,
+) {
+    if let Some((vb, ib, n)) = buffers {
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, group, &[]);
+        pass.set_vertex_buffer(0, vb.slice(..));
+        pass.set_index_buffer(ib.slice(..), wgpu::IndexFormat::Uint32);
+        pass.draw_indexed(0..*n, 0, 0..1);
+    }
+}
+
 /// Bytes per row of a read-back buffer: a multiple of 256, as wgpu requires.
 fn padded_row(bytes: u32) -> u32 {
     bytes.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT
@@ -389,6 +430,26 @@ impl Compositor {
         (vb, ib, idx.len() as u32)
     }
 
+    /// Bind group of `mask_blend.wgsl`: the blend uniform and the face layer `view`.
+    fn blend_group(&self, view: &wgpu::TextureView) -> wgpu::BindGroup {
+        self.ctx
+            .device
+            .create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("blend"),
+                layout: &self.blend_layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: self.blend_uniform.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: wgpu::BindingResource::TextureView(view),
+                    },
+                ],
+            })
+    }
+
     fn write_blend_uniform(&self, fill: [f32; 4]) {
         let u = [
             self.width as f32,
@@ -480,20 +541,7 @@ impl Compositor {
                 },
             ],
         });
-        let blend_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("blend"),
-            layout: &self.blend_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: self.blend_uniform.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(&layer_view),
-                },
-            ],
-        });
+        let blend_group = self.blend_group(&layer_view);
         let mesh = self.mesh_buffers(face);
         let mask = self.mask_buffers(face.mask_vertices, face.mask_triangles);
         let mut enc = device.create_command_encoder(&Default::default());
@@ -522,43 +570,18 @@ impl Compositor {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            if let Some((vb, ib, n)) = &mesh {
-                pass.set_pipeline(if transfer {
-                    &self.transfer
-                } else {
-                    &self.shaded
-                });
-                pass.set_bind_group(0, &face_group, &[]);
-                pass.set_vertex_buffer(0, vb.slice(..));
-                pass.set_index_buffer(ib.slice(..), wgpu::IndexFormat::Uint32);
-                pass.draw_indexed(0..*n, 0, 0..1);
-            }
+            let pipeline = if transfer {
+                &self.transfer
+            } else {
+                &self.shaded
+            };
+            draw(&mut pass, pipeline, &face_group, &mesh);
         }
         {
             let target_view = target.create_view(&Default::default());
-            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("lower-face blend"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &target_view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Load,
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: None,
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            if let Some((vb, ib, n)) = &mask {
-                pass.set_pipeline(&self.blend);
-                pass.set_bind_group(0, &blend_group, &[]);
-                pass.set_vertex_buffer(0, vb.slice(..));
-                pass.set_index_buffer(ib.slice(..), wgpu::IndexFormat::Uint32);
-                pass.draw_indexed(0..*n, 0, 0..1);
-            }
+            let load = wgpu::LoadOp::Load;
+            let mut pass = color_pass(&mut enc, "lower-face blend", &target_view, load);
+            draw(&mut pass, &self.blend, &blend_group, &mask);
         }
         let result = self.read_back(enc, &target, 4);
         self.pool.give(target);
@@ -589,47 +612,14 @@ impl Compositor {
         );
         self.write_blend_uniform(face.fill);
         let dummy_view = dummy.create_view(&Default::default());
-        let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("mask"),
-            layout: &self.blend_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: self.blend_uniform.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(&dummy_view),
-                },
-            ],
-        });
+        let group = self.blend_group(&dummy_view);
         let mask = self.mask_buffers(face.mask_vertices, face.mask_triangles);
         let mut enc = device.create_command_encoder(&Default::default());
         {
             let view = target.create_view(&Default::default());
-            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("mask"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: None,
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            if let Some((vb, ib, n)) = &mask {
-                pass.set_pipeline(&self.mask);
-                pass.set_bind_group(0, &group, &[]);
-                pass.set_vertex_buffer(0, vb.slice(..));
-                pass.set_index_buffer(ib.slice(..), wgpu::IndexFormat::Uint32);
-                pass.draw_indexed(0..*n, 0, 0..1);
-            }
+            let clear = wgpu::LoadOp::Clear(wgpu::Color::BLACK);
+            let mut pass = color_pass(&mut enc, "mask", &view, clear);
+            draw(&mut pass, &self.mask, &group, &mask);
         }
         let result = self.read_back(enc, &target, 1);
         self.pool.give(target);
