@@ -85,6 +85,7 @@ pub fn render_cmd(
     transcript: PathBuf,
     out: PathBuf,
     export: &super::ExportArgs,
+    json: bool,
 ) -> Result<()> {
     let ctx = stderr_context("render");
     let req = RenderRequest {
@@ -125,7 +126,7 @@ pub fn render_cmd(
                 s.timings.encode_s,
                 s.timings.total_s,
             );
-            if std::env::var_os("RETAKE_RENDER_JSON").is_some() {
+            if json {
                 println!("{}", serde_json::to_string_pretty(&s)?);
             }
         }

@@ -44,6 +44,9 @@ struct RenderArgs {
     /// Output MP4 (written atomically; never the source video).
     #[arg(long, value_name = "OUT.mp4", requires = "render")]
     out: Option<PathBuf>,
+    /// Print what was written (frames, synthesized ranges, stage timings) as JSON on stdout.
+    #[arg(long = "json", requires = "render")]
+    render_json: bool,
     #[command(flatten)]
     export: ExportArgs,
 }
@@ -309,8 +312,9 @@ pub fn run() -> ExitCode {
                 project: Some(project),
                 transcript: Some(transcript),
                 out: Some(out),
+                render_json,
                 export,
-            } => export_cmds::render_cmd(project, transcript, out, &export),
+            } => export_cmds::render_cmd(project, transcript, out, &export, render_json),
             // No arguments: the editor.
             _ => retake::app::run(None).map_err(Into::into),
         },
