@@ -136,8 +136,14 @@ fn click_delete_undo_through_the_ui() {
     harness.run_steps(2);
     assert_eq!(texts(harness.state().as_ref().unwrap()), original);
 
-    // A new word: the plan has a synthesized region, and the viewer shows a preview frame of
-    // it with the lower face re-rendered (transfer), within a few seconds.
+    // A new word where the user is: click "first" (the playhead rests there), then type
+    // "very" before it. The plan has a synthesized region, and the viewer shows a preview
+    // frame of it with the lower face re-rendered, first composite, then transfer.
+    harness.get_all_by_label("first").next().unwrap().click();
+    for _ in 0..20 {
+        harness.run_steps(1);
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
     let started = std::time::Instant::now();
     let at = {
         let app = harness.state_mut().as_mut().unwrap();

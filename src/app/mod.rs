@@ -81,6 +81,8 @@ pub struct RetakeApp {
     clipboard: Option<std::ops::Range<usize>>,
     frames: Option<FrameSource>,
     preview: Option<preview_worker::PreviewWorker>,
+    /// The source frame the preview worker was last asked to decode ahead.
+    warmed: Option<u32>,
     /// The last preview request sent (revision, output frame).
     preview_requested: Option<(u64, u32)>,
     /// The preview shown: revision, output frame, the renderer of its lower face (`None`:
@@ -91,6 +93,11 @@ pub struct RetakeApp {
     pub preview_transfer_frames: u32,
     /// Revision the finished plan is for.
     plan_done_for: Option<u64>,
+    /// A planner kept for the open document (source audio decoded once), built in the
+    /// background; plan jobs use it once it exists.
+    planner: Option<std::sync::Arc<crate::engine::blend::Planner<'static>>>,
+    planner_rx:
+        Option<std::sync::mpsc::Receiver<Result<crate::engine::blend::Planner<'static>, String>>>,
     /// Whether the document differs from the original, by revision.
     edited_cache: (u64, bool),
     frame_texture: Option<egui::TextureHandle>,
@@ -141,11 +148,14 @@ impl RetakeApp {
             clipboard: None,
             frames: None,
             preview: None,
+            warmed: None,
             preview_requested: None,
             preview_shown: None,
             preview_frames_rendered: 0,
             preview_transfer_frames: 0,
             plan_done_for: None,
+            planner: None,
+            planner_rx: None,
             edited_cache: (u64::MAX, false),
             frame_texture: None,
             shown_frame: None,
@@ -217,6 +227,31 @@ impl RetakeApp {
         self.plan_job = None;
         self.plan_revision = None;
         self.plan_done_for = None;
+        self.planner = None;
+        self.planner_rx = Some({
+            let (tx, rx) = std::sync::mpsc::channel();
+            let project = doc.project.clone();
+            let repaint = self.ctx.clone();
+            std::thread::spawn(move || {
+                let result = (|| {
+                    let face = crate::engine::blend::ProjectFaceParams::load(project.dir())
+                        .map_err(|e| e.to_string())?
+                        .map(|f| {
+                            std::sync::Arc::new(f)
+                                as std::sync::Arc<dyn crate::engine::blend::FrameParams + Send>
+                        });
+                    crate::engine::blend::Planner::open_owned(
+                        &project,
+                        face,
+                        crate::engine::blend::PlanOptions::default(),
+                    )
+                    .map_err(|e| e.to_string())
+                })();
+                let _ = tx.send(result);
+                repaint.request_repaint();
+            });
+            rx
+        });
         self.preview_requested = None;
         self.preview_shown = None;
         self.edited_cache = (u64::MAX, false);
@@ -543,6 +578,12 @@ impl RetakeApp {
             if self.shown_frame != Some(wanted) {
                 frames.request(wanted);
             }
+            if self.transport.rate == 0.0 && self.warmed != Some(wanted) {
+                if let Some(worker) = &self.preview {
+                    worker.warm(wanted);
+                }
+                self.warmed = Some(wanted);
+            }
             if let Some(result) = frames.latest() {
                 match result {
                     Ok(f) => {
@@ -573,6 +614,15 @@ impl RetakeApp {
     /// Re-plan the edit in a background job, ~50 ms after the last change; a newer change
     /// drops (and so cancels) the older job.
     fn update_plan(&mut self, now: Instant) {
+        if let Some(rx) = &self.planner_rx {
+            if let Ok(r) = rx.try_recv() {
+                match r {
+                    Ok(p) => self.planner = Some(std::sync::Arc::new(p)),
+                    Err(e) => self.status = format!("planner: {e}"),
+                }
+                self.planner_rx = None;
+            }
+        }
         if let Some(job) = &self.plan_job {
             if job.is_finished() {
                 if let Some(job) = self.plan_job.take() {
@@ -609,8 +659,12 @@ impl RetakeApp {
         let project = doc.project.clone();
         let text = doc.text();
         let repaint = self.ctx.clone();
+        let planner = self.planner.clone();
         self.plan_job = Some(crate::engine::job::spawn(
             move |jc| {
+                if let Some(planner) = planner {
+                    return planner.plan(&text, jc).map_err(|e| e.to_string());
+                }
                 let face = crate::engine::blend::ProjectFaceParams::load(project.dir())
                     .map_err(|e| e.to_string())?;
                 let params = face

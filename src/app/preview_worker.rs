@@ -40,6 +40,9 @@ enum Msg {
     /// Edited frames of a new plan: (background, expression) — their donors are decoded
     /// while the worker is idle.
     Prefetch(Vec<(u32, Vec<f32>)>),
+    /// The source frame under a paused playhead: decode it while idle, so an edit made there
+    /// previews without a cold seek into the video.
+    Warm(u32),
 }
 
 pub struct PreviewFrame {
@@ -53,8 +56,20 @@ pub struct PreviewFrame {
 }
 
 pub struct PreviewWorker {
-    requests: Sender<Msg>,
+    requests: Option<Sender<Msg>>,
     frames: Receiver<Result<PreviewFrame, String>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Drop for PreviewWorker {
+    /// Close the channel and wait for the worker: its GPU device must be gone before the
+    /// process exits (Mesa's exit handlers crash under a thread still using it).
+    fn drop(&mut self) {
+        self.requests = None;
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
 }
 
 const BACKGROUNDS_KEPT: usize = 8;
@@ -219,7 +234,7 @@ impl PreviewWorker {
     pub fn spawn(project: PathBuf, video: PathBuf, repaint: egui::Context) -> Self {
         let (req_tx, req_rx) = channel::<Msg>();
         let (out_tx, out_rx) = channel();
-        std::thread::spawn(move || {
+        let thread = std::thread::spawn(move || {
             let mut state = match State::open(&project, &video) {
                 Ok(s) => s,
                 Err(e) => {
@@ -233,10 +248,12 @@ impl PreviewWorker {
                 ok
             };
             let mut pending: Option<PreviewRequest> = None;
+            let mut warm: Option<u32> = None;
             loop {
                 // Take every waiting message; keep the newest frame request.
                 let mut frame = pending.take();
-                let first = if frame.is_some() || !state.prefetch.is_empty() {
+                let busy = !state.prefetch.is_empty() || warm.is_some();
+                let first = if frame.is_some() || busy {
                     match req_rx.try_recv() {
                         Ok(m) => Some(m),
                         Err(TryRecvError::Empty) => None,
@@ -252,11 +269,18 @@ impl PreviewWorker {
                     match m {
                         Msg::Frame(r) => frame = Some(r),
                         Msg::Prefetch(f) => state.prefetch(f),
+                        Msg::Warm(i) => warm = Some(i),
                     }
                 }
                 let Some(req) = frame else {
-                    // Idle: decode one more donor of the edited region.
-                    if let Some(d) = state.prefetch.pop_first() {
+                    // Idle: the frame under the playhead first, then the region's donors.
+                    if let Some(i) = warm.take() {
+                        if let Err(e) = state.background(i) {
+                            if !send(Err(format!("preview: {e}"))) {
+                                return;
+                            }
+                        }
+                    } else if let Some(d) = state.prefetch.pop_first() {
                         if let Err(e) = state.decode_donor(d) {
                             if !send(Err(format!("preview: {e}"))) {
                                 return;
@@ -280,6 +304,7 @@ impl PreviewWorker {
                     match m {
                         Msg::Frame(r) => pending = Some(r),
                         Msg::Prefetch(f) => state.prefetch(f),
+                        Msg::Warm(i) => warm = Some(i),
                     }
                 }
                 if pending.is_some() {
@@ -291,18 +316,30 @@ impl PreviewWorker {
             }
         });
         Self {
-            requests: req_tx,
+            requests: Some(req_tx),
             frames: out_rx,
+            thread: Some(thread),
+        }
+    }
+
+    fn send(&self, m: Msg) {
+        if let Some(tx) = &self.requests {
+            let _ = tx.send(m);
         }
     }
 
     pub fn request(&self, req: PreviewRequest) {
-        let _ = self.requests.send(Msg::Frame(req));
+        self.send(Msg::Frame(req));
+    }
+
+    /// Decode source frame `i` while idle (the playhead rests there).
+    pub fn warm(&self, i: u32) {
+        self.send(Msg::Warm(i));
     }
 
     /// Decode the donors of these edited frames while idle.
     pub fn prefetch(&self, frames: Vec<(u32, Vec<f32>)>) {
-        let _ = self.requests.send(Msg::Prefetch(frames));
+        self.send(Msg::Prefetch(frames));
     }
 
     /// The newest finished preview since the last call, if any.

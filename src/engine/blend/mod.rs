@@ -190,6 +190,8 @@ pub struct SourceClip {
 pub struct Planner<'a> {
     clip: SourceClip,
     params: Option<&'a dyn FrameParams>,
+    /// Parameters the planner owns (a planner kept across edits, e.g. by the editor).
+    shared: Option<Arc<dyn FrameParams + Send>>,
     pronounce: Box<dyn Pronounce + 'a>,
     searcher: Option<Searcher>,
     model: DurationModel,
@@ -205,10 +207,22 @@ impl<'a> Planner<'a> {
         pronounce: Box<dyn Pronounce + 'a>,
         options: PlanOptions,
     ) -> Result<Self, PlanError> {
+        Self::build(clip, params, params, pronounce, options)
+    }
+
+    /// `new`, with the parameters that decide the searchable corpus given apart from the
+    /// ones kept (so an owning planner can pass its own).
+    fn build(
+        clip: SourceClip,
+        params: Option<&'a dyn FrameParams>,
+        corpus_params: Option<&dyn FrameParams>,
+        pronounce: Box<dyn Pronounce + 'a>,
+        options: PlanOptions,
+    ) -> Result<Self, PlanError> {
         if clip.frames == 0 {
             return Err(PlanError::NoFrames);
         }
-        let phones = searchable_phones(&clip, params, &options.exclude_from_corpus);
+        let phones = searchable_phones(&clip, corpus_params, &options.exclude_from_corpus);
         let (searcher, model) = if phones.is_empty() {
             (None, DurationModel::typical())
         } else {
@@ -220,6 +234,7 @@ impl<'a> Planner<'a> {
         Ok(Self {
             clip,
             params,
+            shared: None,
             pronounce,
             searcher,
             model,
@@ -235,43 +250,28 @@ impl<'a> Planner<'a> {
         params: Option<&'a dyn FrameParams>,
         options: PlanOptions,
     ) -> Result<Self, PlanError> {
-        let media = &project.meta.media;
-        let path = project.source_path();
-        let (rate, channels) = media
-            .audio
-            .as_ref()
-            .map_or((48_000, 1), |a| (a.sample_rate, a.channels.max(1)));
-        let audio = match AudioReader::open(path, Some(rate), Some(channels))? {
-            Some(r) => r.read_all()?.data,
-            None => Vec::new(),
-        };
-        let words = project.transcript.words.clone();
-        let phones = match &project.transcript.alignment {
-            Some(a) => a
-                .phones
-                .iter()
-                .map(|p| CorpusPhone {
-                    label: p.label.clone(),
-                    start: p.start,
-                    end: p.end,
-                })
-                .collect(),
-            None => crate::engine::search::corpus::phones_of_words(&words),
-        };
-        let clip = SourceClip {
-            words,
-            phones,
-            fps: media.fps_rational,
-            frames: media.frames,
-            sample_rate: rate,
-            channels,
-            audio,
-            name: path.display().to_string(),
-        };
+        let clip = source_clip(project)?;
         let pronounce = Box::new(DictPronouncer {
             espeak: EspeakNg::default(),
         });
         Self::new(clip, params, pronounce, options)
+    }
+
+    /// A planner that owns its face parameters, to keep across edits (the editor re-plans
+    /// after every change without re-reading the source's audio).
+    pub fn open_owned(
+        project: &Project,
+        params: Option<Arc<dyn FrameParams + Send>>,
+        options: PlanOptions,
+    ) -> Result<Planner<'static>, PlanError> {
+        let clip = source_clip(project)?;
+        let pronounce = Box::new(DictPronouncer {
+            espeak: EspeakNg::default(),
+        });
+        let corpus_params = params.as_deref().map(|p| p as &dyn FrameParams);
+        let mut planner = Planner::build(clip, None, corpus_params, pronounce, options)?;
+        planner.shared = params;
+        Ok(planner)
     }
 
     pub fn clip(&self) -> &SourceClip {
@@ -314,14 +314,55 @@ impl<'a> Planner<'a> {
         let regs = regions::regions(&env, &lay, edited);
         ctx.report(0.7, "frames");
         let fps = self.options.fps.unwrap_or(self.clip.fps);
-        let frames = frames::frames(&env, &lay, &regs, fps, self.params)?;
+        let params = self
+            .params
+            .or(self.shared.as_deref().map(|p| p as &dyn FrameParams));
+        let frames = frames::frames(&env, &lay, &regs, fps, params)?;
         ctx.report(0.9, "audio");
-        let plan = audio::assemble(&env, lay, regs, frames, fps, self.params);
+        let plan = audio::assemble(&env, lay, regs, frames, fps, params);
         plan.check()
             .map_err(|e| PlanError::Internal(e.to_string()))?;
         ctx.report(1.0, "done");
         Ok(plan)
     }
+}
+
+/// A project's source for planning: aligned words and phones, audio at the source rate.
+fn source_clip(project: &Project) -> Result<SourceClip, PlanError> {
+    let media = &project.meta.media;
+    let path = project.source_path();
+    let (rate, channels) = media
+        .audio
+        .as_ref()
+        .map_or((48_000, 1), |a| (a.sample_rate, a.channels.max(1)));
+    let audio = match AudioReader::open(path, Some(rate), Some(channels))? {
+        Some(r) => r.read_all()?.data,
+        None => Vec::new(),
+    };
+    let words = project.transcript.words.clone();
+    let phones = match &project.transcript.alignment {
+        Some(a) => a
+            .phones
+            .iter()
+            .map(|p| CorpusPhone {
+                label: p.label.clone(),
+                start: p.start,
+                end: p.end,
+            })
+            .collect(),
+        None => crate::engine::search::corpus::phones_of_words(&words),
+    };
+    let clip = SourceClip {
+        words,
+        phones,
+        fps: media.fps_rational,
+        frames: media.frames,
+        sample_rate: rate,
+        channels,
+        audio,
+        name: path.display().to_string(),
+    };
+    Ok(clip)
 }
 
 /// The plan of `edited_text` against `project` (reads the source audio).
