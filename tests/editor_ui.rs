@@ -140,7 +140,9 @@ fn click_delete_undo_through_the_ui() {
     // "very" before it. The plan has a synthesized region, and the viewer shows a preview
     // frame of it with the lower face re-rendered, first composite, then transfer.
     harness.get_all_by_label("first").next().unwrap().click();
-    for _ in 0..20 {
+    // The user looks at the frame before typing (2.5 s): the preview worker decodes it
+    // meanwhile (a cold seek into clip-a's long-GOP HEVC takes ~1 s).
+    for _ in 0..50 {
         harness.run_steps(1);
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
@@ -160,11 +162,18 @@ fn click_delete_undo_through_the_ui() {
         if !sought && app.edit_plan().is_some() {
             app.seek_word(at);
             sought = true;
+            eprintln!(
+                "plan of the edit after {:.0} ms",
+                started.elapsed().as_secs_f64() * 1000.0
+            );
         }
-        if app.preview_frames_rendered > 0 && first_preview.is_none() {
-            first_preview = Some((started.elapsed().as_secs_f64() * 1000.0, app.preview_shown));
+        // Only frames of this edit's revision count (the earlier edit rendered some too).
+        let rev = app.doc.as_ref().unwrap().revision();
+        let shown = app.preview_shown.filter(|p| p.0 == rev && p.2.is_some());
+        if shown.is_some() && first_preview.is_none() {
+            first_preview = Some((started.elapsed().as_secs_f64() * 1000.0, shown));
         }
-        if app.preview_transfer_frames > 0 {
+        if shown.is_some_and(|p| p.2 == Some(retake::engine::compose::RendererKind::Transfer)) {
             break;
         }
         std::thread::sleep(std::time::Duration::from_millis(20));

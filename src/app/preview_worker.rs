@@ -73,6 +73,8 @@ impl Drop for PreviewWorker {
 }
 
 const BACKGROUNDS_KEPT: usize = 8;
+/// How long after a new plan the worker waits before decoding donors.
+const PREFETCH_DELAY: std::time::Duration = std::time::Duration::from_millis(600);
 const DONORS_KEPT: usize = 400;
 
 struct State {
@@ -86,6 +88,8 @@ struct State {
     backgrounds: VecDeque<(u32, RgbaImage)>,
     crops: HashMap<u32, DonorCrop>,
     prefetch: BTreeSet<u32>,
+    /// Donor decoding starts no earlier than this (see the loop).
+    prefetch_after: Instant,
 }
 
 impl State {
@@ -117,6 +121,7 @@ impl State {
             backgrounds: VecDeque::new(),
             crops: HashMap::new(),
             prefetch: BTreeSet::new(),
+            prefetch_after: Instant::now(),
         })
     }
 
@@ -220,6 +225,7 @@ impl State {
         let (Some(rig), Some(index)) = (self.rig.as_ref(), self.donors.as_ref()) else {
             return;
         };
+        self.prefetch_after = Instant::now() + PREFETCH_DELAY;
         self.prefetch = frames
             .iter()
             .filter(|(_, e)| !e.is_empty())
@@ -252,12 +258,25 @@ impl PreviewWorker {
             loop {
                 // Take every waiting message; keep the newest frame request.
                 let mut frame = pending.take();
-                let busy = !state.prefetch.is_empty() || warm.is_some();
+                // Donor decoding waits a moment after a new plan: the first frame request of
+                // the edit comes right after it and must not queue behind a donor decode.
+                let prefetch_due =
+                    !state.prefetch.is_empty() && Instant::now() >= state.prefetch_after;
+                let busy = prefetch_due || warm.is_some();
                 let first = if frame.is_some() || busy {
                     match req_rx.try_recv() {
                         Ok(m) => Some(m),
                         Err(TryRecvError::Empty) => None,
                         Err(TryRecvError::Disconnected) => return,
+                    }
+                } else if !state.prefetch.is_empty() {
+                    let wait = state
+                        .prefetch_after
+                        .saturating_duration_since(Instant::now());
+                    match req_rx.recv_timeout(wait) {
+                        Ok(m) => Some(m),
+                        Err(std::sync::mpsc::RecvTimeoutError::Timeout) => None,
+                        Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => return,
                     }
                 } else {
                     match req_rx.recv() {
@@ -280,7 +299,9 @@ impl PreviewWorker {
                                 return;
                             }
                         }
-                    } else if let Some(d) = state.prefetch.pop_first() {
+                    } else if let Some(d) =
+                        prefetch_due.then(|| state.prefetch.pop_first()).flatten()
+                    {
                         if let Err(e) = state.decode_donor(d) {
                             if !send(Err(format!("preview: {e}"))) {
                                 return;
