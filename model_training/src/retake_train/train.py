@@ -1,0 +1,308 @@
+"""The training loop (Sec. 3.5.1): recurrent generator, spatial + temporal discriminators.
+
+Each iteration runs the 3-step unroll once, updates D_s and D_t on that batch (outputs
+detached), then updates G on the same batch against the just-updated discriminators. Under
+``torchrun`` (WORLD_SIZE > 1) every network is wrapped in DistributedDataParallel and only rank
+0 logs, validates, checkpoints and exports.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import os
+import random
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+import torch.distributed as dist
+from torch import Tensor, nn
+from torch.nn.parallel import DistributedDataParallel as DDP
+from torch.utils.data import DataLoader, DistributedSampler, RandomSampler
+
+from .checkpoint import Checkpoint, CheckpointError, load_checkpoint, save_checkpoint
+from .config import HISTORY, PRESETS, RunConfig, TrainConfig, check_crop
+from .data import TrainingData, TrainingSetError, load_training_data, mouth_weight, to_unit
+from .export import export_model
+from .io_util import emit, log
+from .losses import Unroll, discriminator_loss, generator_adversarial, reconstruction_loss
+from .models import Generator, count_parameters, spatial_discriminator, temporal_discriminator
+
+CHECKPOINT_NAME = "checkpoint.pt"
+
+
+@dataclass(frozen=True)
+class TrainRequest:
+    """What the ``train`` command was asked to do."""
+
+    data: Path
+    out: Path
+    preset: str = "cpu-small"
+    minutes: float | None = None
+    steps: int | None = None
+    resume: bool = False
+    device: str = "auto"
+    overrides: dict[str, Any] = dataclasses.field(default_factory=dict)
+    """TrainConfig fields to override (batch_size, log_every, ...)."""
+
+
+@dataclass
+class _Dist:
+    rank: int
+    world: int
+    local_rank: int
+
+    @property
+    def main(self) -> bool:
+        return self.rank == 0
+
+
+def _init_distributed(device_arg: str) -> tuple[_Dist, torch.device]:
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    rank = int(os.environ.get("RANK", "0"))
+    local_rank = int(os.environ.get("LOCAL_RANK", "0"))
+    if device_arg not in ("auto", "cpu", "cuda"):
+        raise ValueError(f"--device {device_arg!r}: expected auto, cpu or cuda")
+    use_cuda = device_arg == "cuda" or (device_arg == "auto" and torch.cuda.is_available())
+    if use_cuda and not torch.cuda.is_available():
+        raise ValueError("--device cuda: no CUDA device is available")
+    device = torch.device(f"cuda:{local_rank}" if use_cuda else "cpu")
+    if use_cuda:
+        torch.cuda.set_device(device)
+    if world > 1 and not dist.is_initialized():
+        dist.init_process_group(backend="nccl" if use_cuda else "gloo")
+    local_world = int(os.environ.get("LOCAL_WORLD_SIZE", str(world)))
+    torch.set_num_threads(max(1, (os.cpu_count() or 1) // (local_world if not use_cuda else 1)))
+    return _Dist(rank, world, local_rank), device
+
+
+def _run_config(req: TrainRequest, crop_size: int, base: RunConfig | None) -> RunConfig:
+    if req.preset not in PRESETS:
+        raise ValueError(f"unknown preset {req.preset!r} (expected one of {', '.join(PRESETS)})")
+    preset = PRESETS[req.preset]
+    train = base.train if base is not None else preset.train
+    changes: dict[str, Any] = dict(req.overrides)
+    if req.minutes is not None or req.steps is not None:
+        changes["minutes"], changes["steps"] = req.minutes, req.steps
+    train = dataclasses.replace(train, **changes)
+    if train.minutes is None and train.steps is None:
+        raise ValueError("give --minutes or --steps (the preset sets neither)")
+    model = base.model if base is not None else preset.model
+    return RunConfig(preset=req.preset, crop_size=crop_size, history=HISTORY, model=model, train=train)
+
+
+def _set_requires_grad(modules: list[nn.Module], flag: bool) -> None:
+    for m in modules:
+        for p in m.parameters():
+            p.requires_grad_(flag)
+
+
+def _progress(tc: TrainConfig, step: int, elapsed: float) -> float:
+    parts = []
+    if tc.minutes is not None:
+        parts.append(elapsed / max(tc.minutes * 60.0, 1e-9))
+    if tc.steps is not None:
+        parts.append(step / max(tc.steps, 1))
+    return min(1.0, max(parts))
+
+
+def _scalar(t: Tensor) -> float:
+    return float(t.detach())
+
+
+def _to_device(batch: list[Tensor], device: torch.device) -> tuple[Tensor, Tensor, Tensor]:
+    r, f, m = (t.to(device, non_blocking=True) for t in batch)
+    return to_unit(r), to_unit(f), mouth_weight(m)
+
+
+@torch.no_grad()
+def validate(generator: nn.Module, data: TrainingData, batch_size: int,
+             device: torch.device) -> dict[str, float] | None:
+    """L1 on the held-out windows at the last unrolled step (the one with full history, as at
+    inference), in [-1,1] units: ``l1`` over all pixels, ``l1_mouth`` weighted by m/255."""
+    if len(data.validation) == 0:
+        return None
+    was_training = generator.training
+    generator.eval()
+    unroll = Unroll(generator)
+    total = mouth_err = mouth_w = 0.0
+    count = 0
+    for batch in DataLoader(data.validation, batch_size=batch_size, shuffle=False):
+        r, f, m = (t.to(device) for t in batch)
+        r, f = to_unit(r), to_unit(f)
+        err = (unroll(r)[:, -1] - f[:, -1]).abs()
+        mw = m[:, -1].float() / 255.0
+        total += float(err.sum())
+        count += err.numel()
+        mouth_err += float((err * mw).sum())
+        mouth_w += float(mw.sum()) * 3
+    generator.train(was_training)
+    return {"l1": total / count, "l1_mouth": mouth_err / mouth_w if mouth_w > 0 else 0.0}
+
+
+def _identity_baseline(data: TrainingData) -> float | None:
+    """L1 of r_t against f_t on the validation windows: what doing nothing scores."""
+    if len(data.validation) == 0:
+        return None
+    err = [(to_unit(r[-1]) - to_unit(f[-1])).abs().mean() for r, f, _ in data.validation]
+    return float(torch.stack(err).mean())
+
+
+def train(req: TrainRequest) -> dict[str, Any]:
+    """Run (or resume) one training run; returns the ``done`` event's fields."""
+    dd, device = _init_distributed(req.device)
+    try:
+        return _train(req, dd, device)
+    finally:
+        if dd.world > 1 and dist.is_initialized():
+            dist.destroy_process_group()
+
+
+def _train(req: TrainRequest, dd: _Dist, device: torch.device) -> dict[str, Any]:
+    out = Path(req.out)
+    ckpt_path = out / CHECKPOINT_NAME
+    resumed: Checkpoint | None = None
+    if req.resume:
+        if not ckpt_path.is_file():
+            raise CheckpointError(f"{ckpt_path}: --resume given but there is no checkpoint")
+        resumed = load_checkpoint(ckpt_path)
+        if resumed.config.preset != req.preset:
+            raise CheckpointError(
+                f"{ckpt_path}: checkpoint is preset {resumed.config.preset!r}, not {req.preset!r}"
+            )
+    preset_train = PRESETS[req.preset].train if req.preset in PRESETS else TrainConfig()
+    unroll_len = preset_train.unroll
+    data = load_training_data(req.data, unroll_len, int(req.overrides.get(
+        "augment_shift", resumed.config.train.augment_shift if resumed else preset_train.augment_shift)))
+    manifest = data.manifest
+    if manifest.history != HISTORY:
+        raise TrainingSetError(f"{manifest.path}: history is {manifest.history}, expected {HISTORY}")
+    cfg = _run_config(req, manifest.crop_size, resumed.config if resumed else None)
+    check_crop(manifest.crop_size, cfg.model, str(manifest.path))
+    tc = cfg.train
+    if resumed is not None:
+        if resumed.config.crop_size != manifest.crop_size:
+            raise CheckpointError(
+                f"{ckpt_path}: trained at crop {resumed.config.crop_size}, "
+                f"{manifest.path} has crop {manifest.crop_size}")
+        if resumed.training_set.get("source_sha256") != manifest.source_sha256:
+            raise CheckpointError(f"{ckpt_path}: trained on another source video than {manifest.path}")
+
+    random.seed(tc.seed + dd.rank)
+    torch.manual_seed(tc.seed + dd.rank)
+    g = Generator(cfg.model).to(device)
+    d_s = spatial_discriminator(cfg.model).to(device)
+    d_t = temporal_discriminator(cfg.model).to(device)
+    opt_g = torch.optim.Adam(g.parameters(), lr=tc.lr_g, betas=tc.betas)
+    opt_d = torch.optim.Adam(itertools.chain(d_s.parameters(), d_t.parameters()),
+                             lr=tc.lr_d, betas=tc.betas)
+    step, elapsed0 = 0, 0.0
+    if resumed is not None:
+        g.load_state_dict(resumed.generator)
+        for net, state in ((d_s, resumed.d_s), (d_t, resumed.d_t)):
+            if state is not None:
+                net.load_state_dict(state)
+        for opt, state in ((opt_g, resumed.opt_g), (opt_d, resumed.opt_d)):
+            if state is not None:
+                opt.load_state_dict(state)
+        step, elapsed0 = resumed.step, resumed.elapsed_s
+
+    unroll: nn.Module = Unroll(g, tc.detach_history)
+    d_s_run: nn.Module = d_s
+    d_t_run: nn.Module = d_t
+    if dd.world > 1:
+        ids = [device.index] if device.type == "cuda" else None
+        unroll, d_s_run, d_t_run = (DDP(m, device_ids=ids) for m in (unroll, d_s, d_t))
+        sampler: Any = DistributedSampler(data.train, num_replicas=dd.world, rank=dd.rank,
+                                          shuffle=True, seed=tc.seed)
+    else:
+        sampler = RandomSampler(data.train, generator=torch.Generator().manual_seed(tc.seed + step))
+    batch_size = max(1, min(tc.batch_size, len(data.train) // dd.world))
+    loader = DataLoader(data.train, batch_size=batch_size, sampler=sampler, drop_last=True,
+                        pin_memory=device.type == "cuda")
+
+    parameters = count_parameters(g)
+    training_set = manifest.training_set_info()
+    if dd.main:
+        emit("start", preset=cfg.preset, parameters=parameters,
+             frames=training_set["frames_trained"], crop_size=cfg.crop_size, device=device.type)
+        log(f"{len(data.train)} train windows, {len(data.validation)} validation windows, "
+            f"D_s {count_parameters(d_s)} + D_t {count_parameters(d_t)} parameters, "
+            f"world size {dd.world}, {torch.get_num_threads()} threads"
+            + (f", resuming at step {step}" if resumed else ""))
+        baseline = _identity_baseline(data)
+        if baseline is not None:
+            log(f"validation L1 of the composite itself (identity baseline): {baseline:.4f}")
+
+    def save(at_step: int, elapsed: float) -> None:
+        save_checkpoint(ckpt_path, Checkpoint(
+            config=cfg, step=at_step, elapsed_s=elapsed, training_set=training_set,
+            generator=g.state_dict(), d_s=d_s.state_dict(), d_t=d_t.state_dict(),
+            opt_g=opt_g.state_dict(), opt_d=opt_d.state_dict()))
+        emit("checkpoint", step=at_step, path=str(ckpt_path))
+
+    def should_stop(at_step: int, elapsed: float) -> bool:
+        stop = _progress(tc, at_step, elapsed) >= 1.0
+        if dd.world > 1:  # rank 0's clock decides for everyone
+            flag = torch.tensor([1 if stop else 0], device=device)
+            dist.broadcast(flag, 0)
+            stop = bool(flag.item())
+        return stop
+
+    t0 = time.monotonic()
+    epoch = 0
+    elapsed = elapsed0
+    last_saved = step if resumed else -1
+    while not should_stop(step, elapsed):
+        if isinstance(sampler, DistributedSampler):
+            sampler.set_epoch(epoch)
+        epoch += 1
+        for batch in loader:
+            r, f, w = _to_device(batch, device)
+            o = unroll(r)
+            _set_requires_grad([d_s, d_t], True)
+            loss_d, _, _ = discriminator_loss(d_s_run, d_t_run, r, f, o, tc.gan_mode)
+            opt_d.zero_grad(set_to_none=True)
+            loss_d.backward()
+            opt_d.step()
+            _set_requires_grad([d_s, d_t], False)  # the G step reaches D unwrapped, no grads
+            loss_l1 = reconstruction_loss(o, f, w)
+            loss_s, loss_t = generator_adversarial(d_s, d_t, r, o, tc.gan_mode)
+            loss_g = loss_l1 + tc.lambda_s * loss_s + tc.lambda_t * loss_t
+            opt_g.zero_grad(set_to_none=True)
+            loss_g.backward()
+            opt_g.step()
+            step += 1
+            elapsed = elapsed0 + (time.monotonic() - t0)
+            if dd.main and step % tc.log_every == 0:
+                emit("step", step=step, elapsed_s=round(elapsed, 3),
+                     progress=round(_progress(tc, step, elapsed), 5), loss_g=_scalar(loss_g),
+                     loss_l1=_scalar(loss_l1), loss_s=_scalar(loss_s), loss_t=_scalar(loss_t),
+                     loss_d=_scalar(loss_d))
+            if dd.main and step % tc.validate_every == 0:
+                val = validate(g, data, batch_size, device)
+                if val is not None:
+                    emit("validation", step=step, **val)
+            if dd.main and step % tc.checkpoint_every == 0:
+                save(step, elapsed)
+                last_saved = step
+            if should_stop(step, elapsed):
+                break
+    _set_requires_grad([d_s, d_t], True)
+    result: dict[str, Any] = {"steps": step}
+    if dd.main:
+        if last_saved != step:
+            save(step, elapsed)
+        run_s = time.monotonic() - t0
+        done_here = step - (resumed.step if resumed else 0)
+        if done_here:
+            log(f"{done_here} steps in {run_s:.1f} s ({run_s / done_here:.3f} s/step)")
+        onnx_path, json_path = export_model(g, cfg, training_set, step, out)
+        result.update(onnx=str(onnx_path), sidecar=str(json_path))
+        emit("done", **result)
+    if dd.world > 1:
+        dist.barrier()
+    return result
