@@ -141,12 +141,12 @@ PRESETS: dict[str, Preset] = {
         name="gpu-full",
         crop_size=256,
         model=ModelConfig(
-            base_channels=96, depth=6, max_channels=512, blocks_per_level=2,
+            base_channels=64, depth=6, max_channels=512, blocks_per_level=3,
             d_base_channels=64, d_layers=3, d_max_channels=512,
         ),
         train=TrainConfig(batch_size=8, augment_shift=8, log_every=50, checkpoint_every=2000,
                           validate_every=1000, minutes=None, steps=100_000),
-        description="paper scale (~75 M generator parameters), crop 256, one or more GPUs",
+        description="paper scale (78 M generator parameters; the paper: 75 M), crop 256, one or more GPUs",
     ),
 }
 

@@ -54,16 +54,19 @@ class _Down(nn.Module):
 
 
 class _Up(nn.Module):
+    """Reduce channels with a 1x1 conv at the low resolution (cheap), upsample (nearest, no
+    checkerboard), concatenate the skip, merge with 3x3 convs."""
+
     def __init__(self, cin: int, cskip: int, cfg: ModelConfig) -> None:
         super().__init__()
-        self.reduce = _conv_block(cin, cskip, cfg.norm)
+        self.reduce = _conv_block(cin, cskip, cfg.norm, k=1)
         merge = [_conv_block(2 * cskip, cskip, cfg.norm)]
         merge += [_conv_block(cskip, cskip, cfg.norm) for _ in range(cfg.blocks_per_level - 1)]
         self.merge = nn.Sequential(*merge)
 
     def forward(self, x: Tensor, skip: Tensor) -> Tensor:
-        x = nn.functional.interpolate(x, scale_factor=2.0, mode="nearest")
         x = self.reduce(x)
+        x = nn.functional.interpolate(x, scale_factor=2.0, mode="nearest")
         return self.merge(torch.cat([x, skip], dim=1))
 
 

@@ -76,6 +76,7 @@ def _init_distributed(device_arg: str) -> tuple[_Dist, torch.device]:
         dist.init_process_group(backend="nccl" if use_cuda else "gloo")
     local_world = int(os.environ.get("LOCAL_WORLD_SIZE", str(world)))
     torch.set_num_threads(max(1, (os.cpu_count() or 1) // (local_world if not use_cuda else 1)))
+    torch.set_flush_denormal(True)  # tiny activations early in training are slow on x86 CPUs
     return _Dist(rank, world, local_rank), device
 
 
