@@ -6,10 +6,16 @@ SHELL := /bin/bash
 export RETAKE_MEDIA ?= $(abspath ../shared/media)
 CARGO ?= cargo
 
-.PHONY: setup build run test lint unit bench fmt clean
+.PHONY: setup train-env build run test lint unit bench fmt clean
 
 setup:
 	@bash installer/setup.sh
+
+# The neural renderer's training environment (PyTorch, ~5 GB, outside the repo so clean
+# clones reuse it): only for `retake train` and the tests, never needed to run the editor.
+TRAIN_PYTHON = $(shell bash installer/train_venv.sh | tail -n 1)
+train-env:
+	@bash installer/train_venv.sh >/dev/null
 
 build: setup
 	$(CARGO) build --release
@@ -22,8 +28,9 @@ lint: setup
 	$(CARGO) fmt --check
 	$(CARGO) clippy --all-targets -- -D warnings
 
-unit: setup
+unit: setup train-env
 	$(CARGO) test
+	cd model_training && "$(TRAIN_PYTHON)" -m pytest -q tests
 
 test: lint unit
 

@@ -10,6 +10,7 @@ pub enum Command {
     Open,
     Save,
     Export,
+    TrainRenderer,
     Undo,
     Redo,
     DeleteSelection,
@@ -32,10 +33,11 @@ pub enum Command {
 }
 
 impl Command {
-    pub const ALL: [Command; 22] = [
+    pub const ALL: [Command; 23] = [
         Command::Open,
         Command::Save,
         Command::Export,
+        Command::TrainRenderer,
         Command::Undo,
         Command::Redo,
         Command::DeleteSelection,
@@ -62,6 +64,7 @@ impl Command {
             Command::Open => "Open…",
             Command::Save => "Save",
             Command::Export => "Export video…",
+            Command::TrainRenderer => "Train neural renderer",
             Command::Undo => "Undo",
             Command::Redo => "Redo",
             Command::DeleteSelection => "Delete selected words",
@@ -89,6 +92,9 @@ impl Command {
             Command::Open => "Open a project folder (.retake) or a video to annotate",
             Command::Save => "Save the edited transcript into the project",
             Command::Export => "Render the edit to an MP4 (watermarked; asks for consent)",
+            Command::TrainRenderer => {
+                "Train this project's neural renderer (cpu-small preset, 15 minutes, in the background)"
+            }
             Command::Undo => "Undo the last edit (one typing burst is one step)",
             Command::Redo => "Redo the last undone edit",
             Command::DeleteSelection => "Remove the selected words; the video follows",
@@ -131,6 +137,7 @@ impl Command {
             Command::CutSelection => cmd(Key::X),
             Command::PasteMove => cmd(Key::V),
             Command::RemoveAllFillers => None,
+            Command::TrainRenderer => None,
             Command::PlayPause => plain(Key::Space),
             Command::ShuttleBack => plain(Key::J),
             Command::ShuttleStop => plain(Key::K),
@@ -163,8 +170,8 @@ mod tests {
         }
         assert_eq!(
             Command::ALL.len(),
-            seen.len() + 1,
-            "only RemoveAllFillers has no default"
+            seen.len() + 2,
+            "only RemoveAllFillers and TrainRenderer have no default"
         );
     }
 }

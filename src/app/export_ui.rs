@@ -20,6 +20,8 @@ pub struct ExportDialog {
     pub out: String,
     pub consent: String,
     pub renderer: RendererKind,
+    /// The project has a trained neural renderer.
+    pub neural_available: bool,
     pub corner: Corner,
     pub scope: LabelScope,
     job: Option<JobHandle<Result<(ExportSummary, String), String>>>,
@@ -33,6 +35,7 @@ impl Default for ExportDialog {
             out: String::new(),
             consent: String::new(),
             renderer: RendererKind::Transfer,
+            neural_available: false,
             corner: Corner::BottomRight,
             scope: LabelScope::Synthesized,
             job: None,
@@ -62,6 +65,13 @@ impl ExportDialog {
                 .join(format!("{stem}-edited.mp4"))
                 .display()
                 .to_string();
+        }
+        let had = self.neural_available;
+        self.neural_available = crate::engine::neural::has_trained_model(doc.project.dir());
+        if self.neural_available && !had {
+            self.renderer = RendererKind::Neural;
+        } else if !self.neural_available && self.renderer == RendererKind::Neural {
+            self.renderer = RendererKind::Transfer;
         }
         self.open = true;
     }
@@ -167,6 +177,9 @@ impl ExportDialog {
                 });
                 ui.horizontal(|ui| {
                     ui.label("Renderer");
+                    if self.neural_available {
+                        ui.radio_value(&mut self.renderer, RendererKind::Neural, "neural (trained)");
+                    }
                     for (k, name) in [
                         (RendererKind::Transfer, "transfer (photoreal)"),
                         (RendererKind::Composite, "composite (model)"),

@@ -14,6 +14,7 @@ mod media_worker;
 mod open_ui;
 mod preview_worker;
 mod tracks_ui;
+mod train_ui;
 mod transcript_ui;
 mod viewer_ui;
 
@@ -118,6 +119,8 @@ pub struct RetakeApp {
     fillers: Option<(u64, Vec<crate::transcript::FillerCandidate>)>,
     open: open_ui::OpenState,
     pub export: export_ui::ExportDialog,
+    /// Training of the neural renderer, when running.
+    pub train: train_ui::TrainJob,
     pub keymap: keymap::Keymap,
     palette_open: bool,
     /// The window was asked to close with unsaved edits; the dialog is showing.
@@ -171,6 +174,7 @@ impl RetakeApp {
             fillers: None,
             open: open_ui::OpenState::default(),
             export: export_ui::ExportDialog::default(),
+            train: train_ui::TrainJob::default(),
             keymap: keymap::Keymap::default(),
             palette_open: false,
             confirm_close: false,
@@ -470,6 +474,7 @@ impl RetakeApp {
             ui.horizontal(|ui| {
                 ui.label(&self.status);
                 self.open.progress_ui(ui);
+                self.train.progress_ui(ui);
             });
         });
         if self.doc.is_none() {
@@ -559,6 +564,18 @@ impl RetakeApp {
         }
         if let Some(doc) = self.open.poll(&mut self.status) {
             self.set_document(doc);
+        }
+        if let Some((line, installed)) = self.train.poll() {
+            self.status = line;
+            if let (true, Some(d)) = (installed, &self.doc) {
+                // A new worker loads the model; the old one is joined on drop.
+                self.preview = Some(preview_worker::PreviewWorker::spawn(
+                    d.project.dir().to_path_buf(),
+                    d.project.source_path().to_path_buf(),
+                    self.ctx.clone(),
+                ));
+                self.preview_requested = None;
+            }
         }
         if let Some(rx) = &self.waveform_rx {
             if let Ok(result) = rx.try_recv() {
@@ -731,6 +748,15 @@ impl RetakeApp {
                     Ok(())
                 }
                 None => Err("open a project to export it".into()),
+            },
+            Command::TrainRenderer => match &self.doc {
+                Some(d) => {
+                    let dir = d.project.dir().to_path_buf();
+                    self.train.start(dir, self.ctx.clone()).map(|_| {
+                        self.status = "training the neural renderer (cpu-small, 15 min)…".into();
+                    })
+                }
+                None => Err("open a project to train its renderer".into()),
             },
             Command::Undo => self.with_doc(|d| d.undo().map(|_| ()).map_err(|e| e.to_string())),
             Command::Redo => self.with_doc(|d| d.redo().map(|_| ()).map_err(|e| e.to_string())),

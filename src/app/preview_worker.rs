@@ -3,6 +3,9 @@
 //! first as the `composite` (no donor needed: background decode + GPU, fast), then replaced
 //! by the photoreal `transfer` frame once its donor is decoded. While idle the worker decodes
 //! the donors of the whole edited region in file order, so scrubbing through it is quick.
+//! When the project has a trained neural renderer (`retake train`), its frame then replaces
+//! the transfer frame (marked `neural` in the viewer); consecutive frames keep its recurrent
+//! history, a jump starts it afresh as at a region start.
 //! The newest request wins; results come back over a channel; the UI thread never waits.
 //!
 //! Preview frames are shown in the editor only and never leave the program, so they carry no
@@ -81,6 +84,9 @@ struct State {
     rig: Option<FaceRig>,
     composite: Option<FrameComposer>,
     transfer: Option<FrameComposer>,
+    neural: Option<FrameComposer>,
+    /// (revision, output frame) of the last neural frame: the next one continues its history.
+    neural_last: Option<(u64, u32)>,
     donors: Option<DonorIndex>,
     bg: VideoReader,
     donor_reader: VideoReader,
@@ -93,27 +99,56 @@ struct State {
 }
 
 impl State {
-    fn open(project: &std::path::Path, video: &std::path::Path) -> Result<Self, String> {
+    /// The worker's state, and why the neural renderer is off when the project has a model
+    /// that cannot be used.
+    fn open(
+        project: &std::path::Path,
+        video: &std::path::Path,
+    ) -> Result<(Self, Option<String>), String> {
         let bg = VideoReader::open(video).map_err(|e| e.to_string())?;
         let donor_reader = VideoReader::open(video).map_err(|e| e.to_string())?;
         let (w, h) = (bg.info().width, bg.info().height);
         let rig = FaceRig::load(project).ok();
-        let (composite, transfer) = match &rig {
+        let mut neural_note = None;
+        let (composite, transfer, neural) = match &rig {
             Some(_) => {
                 let gpu = GpuContext::headless().map_err(|e| e.to_string())?;
                 let make = |k| FrameComposer::new(&gpu, k, w, h).map_err(|e| e.to_string());
+                let neural = if crate::engine::neural::has_trained_model(project) {
+                    let loaded = crate::engine::project::Project::open(project)
+                        .map_err(|e| e.to_string())
+                        .and_then(|p| {
+                            crate::engine::neural::load_for_project(project, &p.meta.source.sha256)
+                                .map_err(|e| e.to_string())
+                        })
+                        .and_then(|m| {
+                            FrameComposer::with_neural(&gpu, m, w, h).map_err(|e| e.to_string())
+                        });
+                    match loaded {
+                        Ok(c) => Some(c),
+                        Err(e) => {
+                            neural_note = Some(format!("neural preview off: {e}"));
+                            None
+                        }
+                    }
+                } else {
+                    None
+                };
                 (
                     Some(make(RendererKind::Composite)?),
                     Some(make(RendererKind::Transfer)?),
+                    neural,
                 )
             }
-            None => (None, None),
+            None => (None, None, None),
         };
         let donors = rig.as_ref().map(DonorIndex::new);
-        Ok(Self {
+        let state = Self {
             rig,
             composite,
             transfer,
+            neural,
+            neural_last: None,
             donors,
             bg,
             donor_reader,
@@ -122,7 +157,8 @@ impl State {
             crops: HashMap::new(),
             prefetch: BTreeSet::new(),
             prefetch_after: Instant::now(),
-        })
+        };
+        Ok((state, neural_note))
     }
 
     fn background(&mut self, i: u32) -> Result<usize, String> {
@@ -189,10 +225,18 @@ impl State {
             _ => None,
         };
         let (_, bg) = &self.backgrounds[slot];
+        if kind == Some(RendererKind::Neural) {
+            let follows = self.neural_last == Some((req.revision, req.frame.wrapping_sub(1)));
+            if let (false, Some(n)) = (follows, self.neural.as_mut()) {
+                n.reset_history();
+            }
+            self.neural_last = Some((req.revision, req.frame));
+        }
         let composer = match kind {
             Some(RendererKind::Composite) => self.composite.as_mut(),
             Some(RendererKind::Transfer) => self.transfer.as_mut(),
-            _ => None,
+            Some(RendererKind::Neural) => self.neural.as_mut(),
+            None => None,
         };
         let mut out = None;
         if let (Some(rig), Some(composer)) = (self.rig.as_ref(), composer) {
@@ -242,7 +286,12 @@ impl PreviewWorker {
         let (out_tx, out_rx) = channel();
         let thread = std::thread::spawn(move || {
             let mut state = match State::open(&project, &video) {
-                Ok(s) => s,
+                Ok((s, note)) => {
+                    if let Some(n) = note {
+                        let _ = out_tx.send(Err(n));
+                    }
+                    s
+                }
                 Err(e) => {
                     let _ = out_tx.send(Err(format!("preview: {e}")));
                     return;
@@ -332,6 +381,22 @@ impl PreviewWorker {
                     continue;
                 }
                 if !send(state.render(&req, Some(RendererKind::Transfer), t0)) {
+                    return;
+                }
+                if state.neural.is_none() {
+                    continue;
+                }
+                for m in req_rx.try_iter() {
+                    match m {
+                        Msg::Frame(r) => pending = Some(r),
+                        Msg::Prefetch(f) => state.prefetch(f),
+                        Msg::Warm(i) => warm = Some(i),
+                    }
+                }
+                if pending.is_some() {
+                    continue;
+                }
+                if !send(state.render(&req, Some(RendererKind::Neural), t0)) {
                     return;
                 }
             }

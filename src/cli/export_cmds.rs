@@ -88,11 +88,14 @@ pub fn render_cmd(
     json: bool,
 ) -> Result<()> {
     let ctx = stderr_context("render");
+    let renderer = export
+        .renderer
+        .unwrap_or_else(|| retake::engine::export::default_renderer(&project));
     let req = RenderRequest {
         project,
         transcript,
         out,
-        renderer: export.renderer,
+        renderer,
         consent: export.consent.clone(),
         watermark: watermark_options(export)?,
     };
@@ -182,6 +185,7 @@ pub fn reenact_cmd(args: ReenactArgs) -> Result<()> {
         renderer: args.renderer,
         frames: args.frames.as_deref().map(parse_range).transpose()?,
         train_frames: args.train_frames.as_deref().map(parse_range).transpose()?,
+        neural: Some((args.project.clone(), project.meta.source.sha256.clone())),
     };
     let (w, h) = (project.meta.media.width, project.meta.media.height);
     let png_dir = args.png_dir.clone();
@@ -226,7 +230,7 @@ pub fn reenact_cmd(args: ReenactArgs) -> Result<()> {
         &gpu,
         &opts,
         &ctx,
-        |i, rgba, _| {
+        |i, rgba, _, _| {
             if let Some(d) = &png_dir {
                 if i.is_multiple_of(30) {
                     save_png(

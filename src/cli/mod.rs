@@ -7,6 +7,7 @@
 mod analysis;
 mod commands;
 mod export_cmds;
+mod neural_cmds;
 mod progress;
 
 use clap::{Args, Parser, Subcommand};
@@ -54,10 +55,11 @@ struct RenderArgs {
 /// How an edit is rendered and labelled (the watermark itself is always applied).
 #[derive(Args, Debug, Clone)]
 pub struct ExportArgs {
-    /// Renderer of edited frames: transfer (photoreal, before training), composite (the
-    /// conditioning image) or neural (needs a trained model).
-    #[arg(long, default_value = "transfer")]
-    pub renderer: retake::engine::compose::RendererKind,
+    /// Renderer of edited frames: neural (the project's trained renderer; the default when
+    /// there is one), transfer (photoreal without training; the default otherwise) or
+    /// composite (the conditioning image).
+    #[arg(long)]
+    pub renderer: Option<retake::engine::compose::RendererKind>,
     /// Who is shown and that they agreed to this synthetic edit (required for edits;
     /// recorded in the provenance file).
     #[arg(long, value_name = "STATEMENT")]
@@ -222,6 +224,62 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Write the neural renderer's training set: per frame the composite, the real frame,
+    /// the mouth weight mask and the blend mask, cropped, with a manifest (the last 20 % of
+    /// the clip is marked held out).
+    ExportTrainingSet {
+        project: PathBuf,
+        dir: PathBuf,
+        /// Source frames START..END (default: all).
+        #[arg(long, value_name = "A..B")]
+        frames: Option<String>,
+        /// Crop side in pixels (the model's input size).
+        #[arg(long, default_value_t = 128)]
+        crop: u32,
+        /// Fraction of the clip, at its end, never used for training.
+        #[arg(long, default_value_t = 0.2)]
+        held_out: f64,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Train the project's neural renderer (model_training/, Python) and install it in
+    /// PROJECT/renderer/; exports then use it.
+    Train {
+        project: PathBuf,
+        /// cpu-small (2 CPU cores, ~15 min), gpu-full (paper scale) or tiny (tests).
+        #[arg(long, default_value = "cpu-small")]
+        preset: String,
+        /// Wall-clock budget in minutes (default 15 unless --steps is given).
+        #[arg(long)]
+        minutes: Option<f64>,
+        /// Train this many steps instead.
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Continue from the last checkpoint.
+        #[arg(long)]
+        resume: bool,
+        /// Source frames START..END for the training set (default: all).
+        #[arg(long, value_name = "A..B")]
+        frames: Option<String>,
+        /// auto, cpu or cuda.
+        #[arg(long, default_value = "auto")]
+        device: String,
+        #[arg(long)]
+        json: bool,
+    },
+    /// Self-reenactment of the held-out tail with every available renderer: RMSE, PSNR,
+    /// SSIM, lip-aperture error, ms/frame, and a side-by-side strip.
+    Eval {
+        project: PathBuf,
+        /// Report folder (default PROJECT/cache/eval).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Evaluate at most this many held-out frames.
+        #[arg(long)]
+        max_frames: Option<u32>,
+        #[arg(long)]
+        json: bool,
+    },
     /// Whether a video was made by retake and which time ranges are synthesized — from the
     /// invisible mark in the pixels, with MP4 tags and provenance reported when present.
     Verify {
@@ -296,8 +354,10 @@ pub fn run() -> ExitCode {
             export,
             json,
         }) => export_cmds::reenact_cmd(export_cmds::ReenactArgs {
+            renderer: export
+                .renderer
+                .unwrap_or_else(|| retake::engine::export::default_renderer(&project)),
             project,
-            renderer: export.renderer,
             frames,
             train_frames,
             png_dir,
@@ -306,6 +366,46 @@ pub fn run() -> ExitCode {
             json,
         }),
         Some(Command::Verify { file, json }) => export_cmds::verify_cmd(&file, json),
+        Some(Command::ExportTrainingSet {
+            project,
+            dir,
+            frames,
+            crop,
+            held_out,
+            json,
+        }) => neural_cmds::export_training_set_cmd(
+            &project,
+            &dir,
+            frames.as_deref(),
+            crop,
+            held_out,
+            json,
+        ),
+        Some(Command::Train {
+            project,
+            preset,
+            minutes,
+            steps,
+            resume,
+            frames,
+            device,
+            json,
+        }) => neural_cmds::train_cmd(neural_cmds::TrainArgs {
+            project,
+            preset,
+            minutes,
+            steps,
+            resume,
+            frames,
+            device,
+            json,
+        }),
+        Some(Command::Eval {
+            project,
+            out,
+            max_frames,
+            json,
+        }) => neural_cmds::eval_cmd(&project, out, max_frames, json),
         None => match cli.render {
             RenderArgs {
                 render: true,

@@ -321,6 +321,16 @@ impl Compositor {
         (self.width, self.height)
     }
 
+    /// Frame width in pixels.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Frame height in pixels.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
     pub fn adapter(&self) -> &str {
         &self.ctx.adapter
     }

@@ -9,8 +9,10 @@
 //!   frame whose expression best matches the planned one) warped through the mesh onto the
 //!   target pose, relit by the ratio of the two frames' SH shading, feathered into the
 //!   background.
-//! * `neural` — the trained renderer of issue #10; refused with a clear error until a model
-//!   exists.
+//! * `neural` — the trained generator (`engine::neural`) turning the `composite` image into a
+//!   photoreal frame: the composite is cropped around the lower face, run through the
+//!   network (recurrently, with its own last two outputs) and pasted back through the
+//!   feathered mask. Needs a trained model ([`FrameComposer::with_neural`]).
 //!
 //! Must not encode, watermark or know about the CLI; export and reenact do that.
 
@@ -23,6 +25,7 @@ pub use donor::{collect_crops, crop_frame, DonorCrop, DonorIndex, DonorPolicy};
 pub use rig::{FaceTopology, Posed, OUTER_LIPS};
 
 use crate::engine::face::{FaceError, FaceParams, Lighting, Pose, LIGHTING_FILE, MODEL_FILE};
+use crate::engine::neural::{CropBox, NeuralModel, NeuralStage};
 use crate::gpu::{Compositor, FaceDraw, FaceShading, GpuContext, GpuError, ShDraw};
 
 /// Which renderer makes the lower face.
@@ -75,9 +78,11 @@ pub enum ComposeError {
     )]
     NoLighting,
     #[error(
-        "the neural renderer needs a trained model (issue #10, `model_training/`), and this build has none; use --renderer transfer or composite"
+        "the neural renderer needs the project's trained model (`retake train`); use --renderer transfer or composite until one exists"
     )]
     NeuralUnavailable,
+    #[error(transparent)]
+    Neural(#[from] crate::engine::neural::NeuralError),
 }
 
 /// Pixel box `[x0, y0, x1, y1]` around `pts` grown by `margin` × its size, in the frame.
@@ -170,6 +175,7 @@ impl FaceRig {
 pub struct FrameComposer {
     kind: RendererKind,
     compositor: Compositor,
+    neural: Option<NeuralStage>,
 }
 
 /// One frame to render.
@@ -196,7 +202,36 @@ impl FrameComposer {
         Ok(Self {
             kind,
             compositor: Compositor::new(ctx, width, height)?,
+            neural: None,
         })
+    }
+
+    /// The `neural` renderer with a loaded, checked model.
+    pub fn with_neural(
+        ctx: &GpuContext,
+        model: NeuralModel,
+        width: u32,
+        height: u32,
+    ) -> Result<Self, ComposeError> {
+        Ok(Self {
+            kind: RendererKind::Neural,
+            compositor: Compositor::new(ctx, width, height)?,
+            neural: Some(NeuralStage::new(model)),
+        })
+    }
+
+    /// Mean milliseconds per generator step (ONNX Runtime only) of the neural renderer.
+    pub fn model_ms(&self) -> Option<f64> {
+        let n = self.neural.as_ref()?;
+        (n.steps > 0).then(|| 1000.0 * n.infer_s / n.steps as f64)
+    }
+
+    /// Start a new run of frames: the neural renderer forgets its history (call at every
+    /// region start and after a frame that was not rendered).
+    pub fn reset_history(&mut self) {
+        if let Some(n) = self.neural.as_mut() {
+            n.reset();
+        }
     }
 
     pub fn kind(&self) -> RendererKind {
@@ -216,12 +251,34 @@ impl FrameComposer {
         req: &FrameRequest<'_>,
     ) -> Result<Option<&[u8]>, ComposeError> {
         let Some(geometry) = self.geometry(rig, req)? else {
+            self.reset_history();
             return Ok(None);
         };
         let draw = geometry.draw(req);
-        Ok(Some(
-            self.compositor.composite(req.background_rgba, &draw)?.data,
-        ))
+        let Some(stage) = self.neural.as_mut() else {
+            return Ok(Some(
+                self.compositor.composite(req.background_rgba, &draw)?.data,
+            ));
+        };
+        let Some(crop) = CropBox::of_frame(rig, req.background) else {
+            stage.reset();
+            return Ok(None);
+        };
+        let (w, h) = (self.compositor.width(), self.compositor.height());
+        let composite = self
+            .compositor
+            .composite(req.background_rgba, &draw)?
+            .data
+            .to_vec();
+        let mask = self.compositor.mask(&draw)?.data.to_vec();
+        Ok(Some(stage.render(
+            &composite,
+            req.background_rgba,
+            &mask,
+            w,
+            h,
+            &crop,
+        )?))
     }
 
     /// The mask of a frame (one byte per pixel), as the renderer uses it.
@@ -249,7 +306,7 @@ impl FrameComposer {
         let (mask_vertices, mask_triangles) =
             rig::mask_geometry(&rig.topology, &target, background.as_ref(), &pose);
         let g = match self.kind {
-            RendererKind::Composite => {
+            RendererKind::Composite | RendererKind::Neural => {
                 let lighting = rig.lighting.as_ref().ok_or(ComposeError::NoLighting)?;
                 let Some(gamma) = rig.gamma(req.background) else {
                     return Ok(None);
@@ -288,7 +345,6 @@ impl FrameComposer {
                     shading: Shading::Transfer,
                 }
             }
-            RendererKind::Neural => return Err(ComposeError::NeuralUnavailable),
         };
         Ok(Some(g))
     }

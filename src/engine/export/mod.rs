@@ -155,6 +155,16 @@ pub fn edited_segments(plan: &Plan) -> Vec<(usize, usize)> {
     out
 }
 
+/// The renderer an export uses unless told otherwise: the project's trained neural
+/// renderer when it has one, else `transfer`.
+pub fn default_renderer(project_dir: &Path) -> RendererKind {
+    if crate::engine::neural::has_trained_model(project_dir) {
+        RendererKind::Neural
+    } else {
+        RendererKind::Transfer
+    }
+}
+
 /// Plan, render, watermark and encode `req`.
 pub fn export(req: &ExportRequest, ctx: &JobContext) -> Result<ExportSummary, ExportError> {
     let t_start = Instant::now();
@@ -232,9 +242,15 @@ pub fn export(req: &ExportRequest, ctx: &JobContext) -> Result<ExportSummary, Ex
         true => None,
         false => Some(GpuContext::headless()?),
     };
-    let mut composer = match &gpu {
-        Some(g) => Some(FrameComposer::new(g, req.renderer, w, h)?),
-        None => None,
+    let mut composer = match (&gpu, req.renderer) {
+        (Some(g), RendererKind::Neural) => {
+            let model =
+                crate::engine::neural::load_for_project(project.dir(), &project.meta.source.sha256)
+                    .map_err(ComposeError::from)?;
+            Some(FrameComposer::with_neural(g, model, w, h)?)
+        }
+        (Some(g), kind) => Some(FrameComposer::new(g, kind, w, h)?),
+        (None, _) => None,
     };
     let audio = crate::engine::voice::render(&plan, &planner.clip().audio);
     let mut out = MarkedWriter::create(
@@ -257,6 +273,9 @@ pub fn export(req: &ExportRequest, ctx: &JobContext) -> Result<ExportSummary, Ex
         let bg = frames.frame(f.background.0)?;
         match (in_segment[k], rig, composer.as_mut()) {
             (Some(segment), Some(rig), Some(composer)) => {
+                if k == 0 || in_segment[k - 1] != Some(segment) {
+                    composer.reset_history();
+                }
                 let rgba = frames.rgba(f.background.0)?;
                 let t = Instant::now();
                 let req_frame = FrameRequest {

@@ -17,13 +17,16 @@ use crate::engine::media::{MediaError, RgbaConverter, VideoReader};
 use crate::gpu::GpuContext;
 
 /// What to reenact.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct ReenactOptions {
     pub renderer: RendererKind,
     /// Source frames to render (default: all).
     pub frames: Option<Range<u32>>,
     /// Donors only from these frames (default: any frame ≥ 1 s away).
     pub train_frames: Option<Range<u32>>,
+    /// Where the neural renderer's model is: the project folder and its source's SHA-256
+    /// (required for `neural`).
+    pub neural: Option<(std::path::PathBuf, String)>,
 }
 
 /// Errors of reenactment and export.
@@ -53,8 +56,11 @@ pub struct ReenactReport {
     pub rmse_full: f64,
     /// RMSE in the mouth box (outer lips, grown by a quarter).
     pub rmse_mouth: f64,
-    /// Mean render time per frame (GPU composite and read-back), milliseconds.
+    /// Mean render time per frame (GPU composite and read-back, and the generator for
+    /// `neural`), milliseconds.
     pub render_ms: f64,
+    /// Of that, the generator alone (ONNX Runtime), for `neural`.
+    pub model_ms: Option<f64>,
 }
 
 #[derive(Default)]
@@ -82,14 +88,14 @@ impl Sums {
 
 /// Render `opts.frames` of the clip behind `rig` from their own parameters; `sink` gets each
 /// output frame (the rendered one, or the source where it could not be rendered) in order,
-/// with whether it was rendered.
+/// with the real frame and whether it was rendered.
 pub fn reenact(
     video: &std::path::Path,
     rig: &FaceRig,
     gpu: &GpuContext,
     opts: &ReenactOptions,
     ctx: &JobContext,
-    mut sink: impl FnMut(u32, &[u8], bool) -> Result<(), ReenactError>,
+    mut sink: impl FnMut(u32, &[u8], &[u8], bool) -> Result<(), ReenactError>,
 ) -> Result<ReenactReport, ReenactError> {
     let mut reader = VideoReader::open(video)?;
     let info = reader.info().clone();
@@ -125,7 +131,14 @@ pub fn reenact(
         }
         crops = collect_crops(video, rig, &needed, ctx)?;
     }
-    let mut composer = FrameComposer::new(gpu, opts.renderer, w, h)?;
+    let mut composer = match (&opts.renderer, &opts.neural) {
+        (RendererKind::Neural, Some((dir, sha))) => {
+            let model =
+                crate::engine::neural::load_for_project(dir, sha).map_err(ComposeError::from)?;
+            FrameComposer::with_neural(gpu, model, w, h)?
+        }
+        _ => FrameComposer::new(gpu, opts.renderer, w, h)?,
+    };
     let mut report = ReenactReport {
         renderer: opts.renderer,
         adapter: composer.compositor_mut().adapter().to_owned(),
@@ -154,7 +167,8 @@ pub fn reenact(
         let donor = donors[(i - range.start) as usize].and_then(|d| crops.get(&d));
         let Some(expression) = expression else {
             report.frames_skipped += 1;
-            sink(i, &real.pixels, false)?;
+            composer.reset_history();
+            sink(i, &real.pixels, &real.pixels, false)?;
             continue;
         };
         let req = FrameRequest {
@@ -168,7 +182,7 @@ pub fn reenact(
         render_time += t0.elapsed().as_secs_f64();
         let Some(out) = rendered else {
             report.frames_skipped += 1;
-            sink(i, &real.pixels, false)?;
+            sink(i, &real.pixels, &real.pixels, false)?;
             continue;
         };
         let mask = composer.mask(rig, &req)?.unwrap_or_default();
@@ -189,7 +203,7 @@ pub fn reenact(
             }
         }
         report.frames_rendered += 1;
-        sink(i, &out, true)?;
+        sink(i, &out, &real.pixels, true)?;
         ctx.report(
             (i - range.start) as f32 / (range.end - range.start) as f32,
             "rendering",
@@ -199,5 +213,6 @@ pub fn reenact(
     report.rmse_full = full_s.rmse();
     report.rmse_mouth = mouth_s.rmse();
     report.render_ms = 1000.0 * render_time / f64::from(report.frames_rendered.max(1));
+    report.model_ms = composer.model_ms();
     Ok(report)
 }

@@ -61,8 +61,9 @@ impl FacePaths {
     }
 }
 
-/// The process's ONNX Runtime environment, created on first use from `dylib`.
-fn environment(dylib: &Path) -> Result<Environment, FaceError> {
+/// The process's ONNX Runtime environment (one per process, shared by every model: face
+/// tracking and the neural renderer), created on first use from `dylib`.
+pub fn ort_environment(dylib: &Path) -> Result<Environment, FaceError> {
     static ENV: OnceLock<Result<Environment, String>> = OnceLock::new();
     if !dylib.is_file() && ENV.get().is_none() {
         return Err(FaceError::RuntimeMissing {
@@ -177,7 +178,7 @@ impl FaceModels {
     /// Load the models from `paths`, initialising ONNX Runtime on first use. `threads` is
     /// ONNX Runtime's intra-op thread count per model (1 keeps a core free for decoding).
     pub fn load(paths: &FacePaths, threads: usize) -> Result<Self, FaceError> {
-        let env = environment(&paths.ort_dylib)?;
+        let env = ort_environment(&paths.ort_dylib)?;
         let detector = Model::load(
             &env,
             paths.models.join(DETECTOR_FILE),

@@ -1,0 +1,127 @@
+//! The neural face renderer of sec. 3.5 at run time, and the training set it learns from.
+//!
+//! * [`training_set`] — `retake export-training-set`: per frame the composite r_i made by the
+//!   same `gpu` code as at synthesis time, the real frame f_i, the mouth weight mask m_i and
+//!   the blend mask, all cropped by [`CropBox`], with a manifest (`model_training/CONTRACT.md`).
+//! * [`NeuralModel`] — the trained generator (`PROJECT/renderer/model.onnx` + `model.json`)
+//!   through ONNX Runtime, checked against the contract and the project's source video.
+//! * [`Recurrent`] — runs it over a region, feeding back its own last two outputs.
+//! * [`NeuralStage`] — one frame: composite crop → generator → pasted back through the
+//!   feathered mask (pixels outside the mask are never written).
+//!
+//! Training itself is Python (`model_training/`), started by `engine::train`.
+
+mod contract;
+mod crop;
+mod mouth;
+mod runner;
+pub mod training_set;
+
+use std::path::{Path, PathBuf};
+
+pub use contract::{Sidecar, TrainingSetInfo, HISTORY, INPUT_CHANNELS, SIDECAR_FORMAT};
+pub use crop::{paste, sample, CropBox};
+pub use mouth::mouth_mask;
+pub use runner::{to_planar, to_rgb8, NeuralModel, Recurrent};
+
+/// Folder of a project that holds its trained renderer.
+pub const RENDERER_DIR: &str = "renderer";
+/// The sidecar inside it.
+pub const SIDECAR_FILE: &str = "model.json";
+
+#[derive(Debug, thiserror::Error)]
+pub enum NeuralError {
+    #[error("{}: {detail}", path.display())]
+    Io { path: PathBuf, detail: String },
+    #[error("{}: this renderer does not fit: {detail}", path.display())]
+    Contract { path: PathBuf, detail: String },
+    #[error(
+        "{}: no trained neural renderer (renderer/{SIDECAR_FILE}); train one with `retake train {}` or use --renderer transfer",
+        dir.display(), dir.display()
+    )]
+    NotTrained { dir: PathBuf },
+    #[error("ONNX Runtime: {0}")]
+    Runtime(String),
+    #[error("{}: inference failed: {detail}", path.display())]
+    Inference { path: PathBuf, detail: String },
+}
+
+/// `PROJECT/renderer/model.json`.
+pub fn sidecar_path(project_dir: &Path) -> PathBuf {
+    project_dir.join(RENDERER_DIR).join(SIDECAR_FILE)
+}
+
+/// Whether the project has a trained renderer (not yet checked against the contract).
+pub fn has_trained_model(project_dir: &Path) -> bool {
+    sidecar_path(project_dir).is_file()
+}
+
+/// Load the project's trained renderer, checked against its source video.
+pub fn load_for_project(
+    project_dir: &Path,
+    source_sha256: &str,
+) -> Result<NeuralModel, NeuralError> {
+    let path = sidecar_path(project_dir);
+    if !path.is_file() {
+        return Err(NeuralError::NotTrained {
+            dir: project_dir.to_path_buf(),
+        });
+    }
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get());
+    NeuralModel::load(&path, source_sha256, threads)
+}
+
+/// The neural step of one frame, with its recurrent state.
+pub struct NeuralStage {
+    pub model: NeuralModel,
+    state: Recurrent,
+    output: Vec<u8>,
+    /// Masked pixels that fell outside the crop (kept as the composite), over all frames.
+    pub outside_crop: usize,
+    /// Seconds spent in the generator (ONNX Runtime) and how many steps ran.
+    pub infer_s: f64,
+    pub steps: u64,
+}
+
+impl NeuralStage {
+    pub fn new(model: NeuralModel) -> Self {
+        Self {
+            model,
+            state: Recurrent::default(),
+            output: Vec::new(),
+            outside_crop: 0,
+            infer_s: 0.0,
+            steps: 0,
+        }
+    }
+
+    /// Start a new region: no history.
+    pub fn reset(&mut self) {
+        self.state.reset();
+    }
+
+    /// The neural frame for one composite: `composite` (RGBA, `w × h`, the background outside
+    /// the mask) is cropped by `crop`, run through the generator, and pasted over
+    /// `background` through `mask`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn render(
+        &mut self,
+        composite: &[u8],
+        background: &[u8],
+        mask: &[u8],
+        w: u32,
+        h: u32,
+        crop: &CropBox,
+    ) -> Result<&[u8], NeuralError> {
+        let c = self.model.crop_size();
+        let input = sample(composite, w, h, 4, 3, crop, c);
+        let t0 = std::time::Instant::now();
+        let out = self.state.step(&mut self.model, &input)?;
+        self.infer_s += t0.elapsed().as_secs_f64();
+        self.steps += 1;
+        self.output.clear();
+        self.output.extend_from_slice(composite);
+        self.outside_crop += paste(&mut self.output, background, mask, w, h, &out, crop, c);
+        Ok(&self.output)
+    }
+}
