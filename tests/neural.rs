@@ -153,7 +153,7 @@ fn training_set_pairs_composites_with_real_frames_and_holds_out_the_tail() {
         );
         // The mouth weight is 1 (255) somewhere in the middle, 0 in a corner.
         assert_eq!(mouth[0], 0);
-        assert!(mouth.iter().any(|&v| v == 255));
+        assert!(mouth.contains(&255));
         let crop = &e["crop"];
         assert!(crop["size"].as_f64().unwrap() > 100.0, "{crop}");
     }

@@ -227,9 +227,9 @@ pub fn evaluate(
                     if let Some(t) = tile_of(&rig, i, out, w, h) {
                         tiles.insert((col, i), t);
                     }
-                    if !truth_tiles.contains_key(&i) {
+                    if let std::collections::hash_map::Entry::Vacant(slot) = truth_tiles.entry(i) {
                         if let Some(t) = tile_of(&rig, i, real, w, h) {
-                            truth_tiles.insert(i, t);
+                            slot.insert(t);
                         }
                     }
                 }

@@ -156,7 +156,7 @@ pub fn export_training_set(
     let project = Project::open(project_dir)?;
     let rig = FaceRig::load(project_dir)?;
     let c = opts.crop_size;
-    if !(16..=1024).contains(&c) || c % 16 != 0 {
+    if !(16..=1024).contains(&c) || !c.is_multiple_of(16) {
         return Err(TrainingSetError::Invalid {
             path: out_dir.to_path_buf(),
             detail: format!("crop size {c}: expected a multiple of 16 in 16..=1024"),
