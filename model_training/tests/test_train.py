@@ -58,7 +58,7 @@ def test_two_iterations_write_checkpoint_and_events(training_set: Path, tmp_path
 
     # resume: continues the step count and the weights
     before = {k: v.clone() for k, v in c.generator.items()}
-    rc = main(["train", "--data", str(training_set), "--out", str(run), "--preset", "tiny",
+    rc = main(["train", "--data", str(training_set), "--out", str(run),  # preset from checkpoint
                "--steps", "4", "--resume", "--device", "cpu"])
     assert rc == 0
     events = _events(capsys.readouterr().out)
@@ -68,7 +68,7 @@ def test_two_iterations_write_checkpoint_and_events(training_set: Path, tmp_path
     assert c2.step == 4 and c2.elapsed_s > c.elapsed_s
     assert any(not torch.equal(before[k], c2.generator[k]) for k in before)
     sidecar = json.loads((run / "model.json").read_text())
-    assert sidecar["steps"] == 4
+    assert sidecar["steps"] == 4 and sidecar["preset"] == "tiny"
 
 
 def test_crop_not_divisible_by_depth_is_an_error(tmp_path: Path,
@@ -114,3 +114,40 @@ def test_real_exported_set_trains(tmp_path: Path, capsys: pytest.CaptureFixture[
                str(tmp_path / "run"), "--preset", "tiny", "--steps", "2"])
     assert rc == 0
     assert _events(capsys.readouterr().out)[-1]["event"] == "done"
+
+
+def test_torchrun_two_processes_gloo(training_set: Path, tmp_path: Path) -> None:
+    """DDP on CPU (gloo): only rank 0 prints events and writes the checkpoint and model."""
+    torchrun = Path(sys.executable).with_name("torchrun")
+    if not torchrun.exists():
+        pytest.skip("torchrun not installed beside this python")
+    run = tmp_path / "run"
+    env = dict(os.environ, PYTHONPATH=str(SRC), OMP_NUM_THREADS="1")
+    p = subprocess.run([str(torchrun), "--standalone", "--nproc_per_node=2", "-m", "retake_train",
+                        "train", "--data", str(training_set), "--out", str(run), "--preset", "tiny",
+                        "--steps", "3", "--batch-size", "1", "--device", "cpu"],
+                       capture_output=True, text=True, env=env, timeout=180)
+    assert p.returncode == 0, p.stderr[-2000:]
+    events = _events(p.stdout)
+    kinds = [e["event"] for e in events]
+    assert kinds.count("start") == 1 and kinds.count("done") == 1
+    assert [e["step"] for e in events if e["event"] == "step"] == [1, 2, 3]
+    assert "world size 2" in p.stderr
+    assert load_checkpoint(run / "checkpoint.pt").step == 3
+    assert (run / "model.onnx").is_file() and (run / "model.json").is_file()
+
+
+def test_validation_of_the_initial_generator_equals_the_identity_baseline(
+        training_set: Path) -> None:
+    from retake_train.config import PRESETS
+    from retake_train.data import load_training_data
+    from retake_train.models import Generator
+    from retake_train.train import validate
+
+    data = load_training_data(training_set, 3)
+    base = validate(None, data, 2, torch.device("cpu"))
+    got = validate(Generator(PRESETS["tiny"].model), data, 2, torch.device("cpu"))
+    assert base is not None and got is not None
+    assert base["l1"] > 0.01 and base["l1_mouth"] > base["l1"]  # the composite is not the frame
+    assert got["l1"] == pytest.approx(base["l1"], abs=2e-3)  # residual head starts at identity
+    assert got["l1_mouth"] == pytest.approx(base["l1_mouth"], abs=2e-3)

@@ -30,7 +30,8 @@ def _parser() -> argparse.ArgumentParser:
     t = sub.add_parser("train", help="train a generator on an exported training set")
     t.add_argument("--data", required=True, type=Path, help="folder with manifest.json")
     t.add_argument("--out", required=True, type=Path, help="run folder (checkpoint, model)")
-    t.add_argument("--preset", default="cpu-small", choices=sorted(PRESETS))
+    t.add_argument("--preset", choices=sorted(PRESETS),
+                   help="default: cpu-small, or the checkpoint's with --resume")
     budget = t.add_mutually_exclusive_group()
     budget.add_argument("--minutes", type=float, help="total wall-clock budget (over resumes)")
     budget.add_argument("--steps", type=int, help="total number of iterations (over resumes)")

@@ -40,7 +40,8 @@ class TrainRequest:
 
     data: Path
     out: Path
-    preset: str = "cpu-small"
+    preset: str | None = None
+    """None: the checkpoint's preset with --resume, else cpu-small."""
     minutes: float | None = None
     steps: int | None = None
     resume: bool = False
@@ -81,6 +82,7 @@ def _init_distributed(device_arg: str) -> tuple[_Dist, torch.device]:
 
 
 def _run_config(req: TrainRequest, crop_size: int, base: RunConfig | None) -> RunConfig:
+    assert req.preset is not None
     if req.preset not in PRESETS:
         raise ValueError(f"unknown preset {req.preset!r} (expected one of {', '.join(PRESETS)})")
     preset = PRESETS[req.preset]
@@ -120,36 +122,31 @@ def _to_device(batch: list[Tensor], device: torch.device) -> tuple[Tensor, Tenso
 
 
 @torch.no_grad()
-def validate(generator: nn.Module, data: TrainingData, batch_size: int,
+def validate(generator: nn.Module | None, data: TrainingData, batch_size: int,
              device: torch.device) -> dict[str, float] | None:
     """L1 on the held-out windows at the last unrolled step (the one with full history, as at
-    inference), in [-1,1] units: ``l1`` over all pixels, ``l1_mouth`` weighted by m/255."""
+    inference), in [-1,1] units: ``l1`` over all pixels, ``l1_mouth`` weighted by m/255.
+
+    ``generator=None`` scores r_t itself (the identity baseline)."""
     if len(data.validation) == 0:
         return None
-    was_training = generator.training
-    generator.eval()
-    unroll = Unroll(generator)
+    was_training = generator.training if generator is not None else False
+    unroll = Unroll(generator.eval()) if generator is not None else None
     total = mouth_err = mouth_w = 0.0
     count = 0
     for batch in DataLoader(data.validation, batch_size=batch_size, shuffle=False):
         r, f, m = (t.to(device) for t in batch)
         r, f = to_unit(r), to_unit(f)
-        err = (unroll(r)[:, -1] - f[:, -1]).abs()
+        pred = unroll(r)[:, -1] if unroll is not None else r[:, -1]
+        err = (pred - f[:, -1]).abs()
         mw = m[:, -1].float() / 255.0
         total += float(err.sum())
         count += err.numel()
         mouth_err += float((err * mw).sum())
         mouth_w += float(mw.sum()) * 3
-    generator.train(was_training)
+    if generator is not None:
+        generator.train(was_training)
     return {"l1": total / count, "l1_mouth": mouth_err / mouth_w if mouth_w > 0 else 0.0}
-
-
-def _identity_baseline(data: TrainingData) -> float | None:
-    """L1 of r_t against f_t on the validation windows: what doing nothing scores."""
-    if len(data.validation) == 0:
-        return None
-    err = [(to_unit(r[-1]) - to_unit(f[-1])).abs().mean() for r, f, _ in data.validation]
-    return float(torch.stack(err).mean())
 
 
 def train(req: TrainRequest) -> dict[str, Any]:
@@ -164,17 +161,23 @@ def train(req: TrainRequest) -> dict[str, Any]:
 
 def _train(req: TrainRequest, dd: _Dist, device: torch.device) -> dict[str, Any]:
     out = Path(req.out)
+    if req.preset is None and not req.resume:
+        req = dataclasses.replace(req, preset="cpu-small")
     ckpt_path = out / CHECKPOINT_NAME
     resumed: Checkpoint | None = None
     if req.resume:
         if not ckpt_path.is_file():
             raise CheckpointError(f"{ckpt_path}: --resume given but there is no checkpoint")
         resumed = load_checkpoint(ckpt_path)
+        if req.preset is None:
+            req = dataclasses.replace(req, preset=resumed.config.preset)
         if resumed.config.preset != req.preset:
             raise CheckpointError(
                 f"{ckpt_path}: checkpoint is preset {resumed.config.preset!r}, not {req.preset!r}"
             )
-    preset_train = PRESETS[req.preset].train if req.preset in PRESETS else TrainConfig()
+    if req.preset not in PRESETS:
+        raise ValueError(f"unknown preset {req.preset!r} (expected one of {', '.join(PRESETS)})")
+    preset_train = PRESETS[req.preset].train
     unroll_len = preset_train.unroll
     data = load_training_data(req.data, unroll_len, int(req.overrides.get(
         "augment_shift", resumed.config.train.augment_shift if resumed else preset_train.augment_shift)))
@@ -234,9 +237,10 @@ def _train(req: TrainRequest, dd: _Dist, device: torch.device) -> dict[str, Any]
             f"D_s {count_parameters(d_s)} + D_t {count_parameters(d_t)} parameters, "
             f"world size {dd.world}, {torch.get_num_threads()} threads"
             + (f", resuming at step {step}" if resumed else ""))
-        baseline = _identity_baseline(data)
+        baseline = validate(None, data, batch_size, device)
         if baseline is not None:
-            log(f"validation L1 of the composite itself (identity baseline): {baseline:.4f}")
+            log(f"identity baseline (r_t scored as the output): validation l1 "
+                f"{baseline['l1']:.4f}, l1_mouth {baseline['l1_mouth']:.4f}")
 
     def save(at_step: int, elapsed: float) -> None:
         save_checkpoint(ckpt_path, Checkpoint(
@@ -295,6 +299,10 @@ def _train(req: TrainRequest, dd: _Dist, device: torch.device) -> dict[str, Any]
     _set_requires_grad([d_s, d_t], True)
     result: dict[str, Any] = {"steps": step}
     if dd.main:
+        if step % tc.validate_every != 0:
+            val = validate(g, data, batch_size, device)
+            if val is not None:
+                emit("validation", step=step, **val)
         if last_saved != step:
             save(step, elapsed)
         run_s = time.monotonic() - t0
