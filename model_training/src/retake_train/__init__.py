@@ -5,4 +5,11 @@ and temporal PatchGAN discriminators, and exports it to ONNX with a sidecar. The
 the engine is fixed by ``model_training/CONTRACT.md``.
 """
 
+import os as _os
+
+# OpenMP threads that spin at barriers are 3-10x slower when another process (a build, the
+# editor) shares the cores; passive waiting costs little when the machine is idle. Must be set
+# before torch is imported; an explicit setting in the environment wins.
+_os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 __version__ = "0.1.0"

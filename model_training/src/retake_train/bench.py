@@ -10,13 +10,17 @@ from typing import Any
 import numpy as np
 
 
-def bench_onnx(path: Path, threads: int = 2, runs: int = 50, warmup: int = 5) -> dict[str, Any]:
-    """Median / min / mean ms per frame of ``path`` with ``threads`` intra-op threads."""
+def bench_onnx(path: Path, threads: int = 2, runs: int = 50, warmup: int = 5,
+               spin: bool = True) -> dict[str, Any]:
+    """Median / min / mean ms per frame of ``path`` with ``threads`` intra-op threads
+    (``spin=False``: ONNX Runtime's threads sleep instead of spinning between ops)."""
     import onnxruntime as ort
 
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = threads
     opts.inter_op_num_threads = 1
+    if not spin:
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
     sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
     inp = sess.get_inputs()[0]
     shape = [int(d) for d in inp.shape]
@@ -28,6 +32,6 @@ def bench_onnx(path: Path, threads: int = 2, runs: int = 50, warmup: int = 5) ->
         t = time.perf_counter()
         sess.run(None, {inp.name: x})
         times.append((time.perf_counter() - t) * 1000.0)
-    return {"model": str(path), "input_shape": shape, "threads": threads, "runs": runs,
+    return {"model": str(path), "input_shape": shape, "threads": threads, "spin": spin, "runs": runs,
             "ms_median": round(statistics.median(times), 3), "ms_min": round(min(times), 3),
             "ms_mean": round(statistics.fmean(times), 3)}

@@ -60,6 +60,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("model", type=Path)
     b.add_argument("--threads", type=int, default=2)
     b.add_argument("--runs", type=int, default=50)
+    b.add_argument("--no-spin", action="store_true", help="ORT threads sleep between ops")
     return p
 
 
@@ -141,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
 
             if not a.model.is_file():
                 raise FileNotFoundError(f"{a.model}: no such model")
-            print(json.dumps(bench_onnx(a.model, a.threads, a.runs)))
+            print(json.dumps(bench_onnx(a.model, a.threads, a.runs, spin=not a.no_spin)))
             return 0
     except _EXPECTED as e:
         return _fail(str(e), json_event=a.command == "train")
