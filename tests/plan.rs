@@ -413,3 +413,179 @@ fn leave_one_out_mouth_opening_follows_the_real_one() {
         );
     }
 }
+
+/// The piece that plays a take: the take's index, its first sample, the piece.
+fn take_piece(
+    plan: &retake::timeline::plan::Plan,
+) -> (usize, u64, &retake::timeline::plan::AudioPiece) {
+    plan.audio
+        .iter()
+        .find_map(|p| match p.source {
+            AudioSource::Take { take, start } => Some((take as usize, start, p)),
+            _ => None,
+        })
+        .expect("a piece that plays the take")
+}
+
+/// Output samples inside a take piece (away from its fades) are the take's samples × gain,
+/// and the new words' output span is the take's span of them (± 1 frame).
+fn check_take_plan(
+    p: &Project,
+    plan: &retake::timeline::plan::Plan,
+    new_words: std::ops::Range<usize>,
+    take_span_s: f64,
+) {
+    plan.check().unwrap();
+    let planner_audio = {
+        let planner = Planner::open(p, None, PlanOptions::default()).unwrap();
+        planner.clip().audio.clone()
+    };
+    let out = voice::render(plan, &planner_audio);
+    let (take, start, piece) = take_piece(plan);
+    let ch = plan.channels as usize;
+    let samples = &plan.takes[take].samples;
+    assert!(plan.takes[take].frames > 0);
+    let from = piece.fade_in as u64 + 1;
+    let to = piece.len.saturating_sub(piece.fade_out as u64 + 1);
+    assert!(to > from + 1000, "a long enough piece");
+    let mut worst = 0f32;
+    for k in from..to {
+        for c in 0..ch {
+            let o = out[((piece.out_start + k) as usize) * ch + c];
+            let t = samples[((start + k) as usize) * ch + c] * piece.gain;
+            worst = worst.max((o - t).abs());
+        }
+    }
+    assert!(worst < 1e-5, "output differs from the take by {worst}");
+    let w = &plan.word_times;
+    let span = w[new_words.end - 1][1] - w[new_words.start][0];
+    assert!(
+        (span - take_span_s).abs() <= 1.0 / plan.fps + 1e-6,
+        "new words last {span:.3} s in the output, {take_span_s:.3} s in the take"
+    );
+    assert!(plan
+        .regions
+        .iter()
+        .any(|r| r.kind == RegionKind::Synthesized && !r.matches.is_empty()));
+}
+
+#[test]
+fn tts_voice_speaks_new_words_and_the_video_follows_it() {
+    let Some(p) = clip_a() else { return };
+    let mut words = texts(p);
+    let at = words.iter().position(|w| w == "Shanghai").unwrap();
+    words.insert(at, "beautiful".into());
+    let options = PlanOptions {
+        voice: retake::engine::blend::VoiceChoice::Tts { voice: "en".into() },
+        ..PlanOptions::default()
+    };
+    let planner = Planner::open(p, None, options).unwrap();
+    let plan = planner
+        .plan(&words.join(" "), &JobContext::silent())
+        .unwrap();
+    assert!(plan.voice.contains("espeak-ng"), "{}", plan.voice);
+    assert_eq!(plan.takes.len(), 1);
+    // The same utterance aligned on its own gives the span the video must follow.
+    let t = voice::take::tts_take(
+        "beautiful",
+        "en",
+        plan.sample_rate,
+        plan.channels,
+        &JobContext::silent(),
+    )
+    .unwrap();
+    let span = t.words[0][1] - t.words[0][0];
+    check_take_plan(p, &plan, at..at + 1, span);
+}
+
+#[test]
+fn recorded_take_is_aligned_and_played_as_recorded() {
+    let Some(p) = clip_a() else { return };
+    // The take: the speaker's own "for both of us" cut out of the source into a WAV.
+    let w = &p.transcript.words;
+    let i = w.iter().position(|x| x.text == "both").unwrap();
+    let (t0, t1) = (
+        w[i - 1].start.unwrap().0 - 0.15,
+        w[i + 2].end.unwrap().0 + 0.15,
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let wav = dir.path().join("take.wav");
+    let o = std::process::Command::new("ffmpeg")
+        .args([
+            "-v",
+            "error",
+            "-y",
+            "-ss",
+            &format!("{t0:.3}"),
+            "-to",
+            &format!("{t1:.3}"),
+            "-i",
+        ])
+        .arg(p.source_path())
+        .args(["-vn", "-c:a", "pcm_s16le"])
+        .arg(&wav)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut words = texts(p);
+    let at = words.iter().position(|x| x == "Shanghai").unwrap() + 1;
+    for (k, x) in ["for", "both", "of", "us"].iter().enumerate() {
+        words.insert(at + k, x.to_string());
+    }
+    let options = PlanOptions {
+        voice: retake::engine::blend::VoiceChoice::Recorded { path: wav.clone() },
+        ..PlanOptions::default()
+    };
+    let planner = Planner::open(p, None, options).unwrap();
+    let plan = planner
+        .plan(&words.join(" "), &JobContext::silent())
+        .unwrap();
+    assert!(plan.voice.contains("take.wav"), "{}", plan.voice);
+    let t = voice::take::recorded_take(
+        &wav,
+        "for both of us",
+        plan.sample_rate,
+        plan.channels,
+        &JobContext::silent(),
+    )
+    .unwrap();
+    let span = t.words[3][1] - t.words[0][0];
+    // The take's words are the source's: the aligner finds them about where they were cut.
+    let src_span = w[i + 2].end.unwrap().0 - w[i - 1].start.unwrap().0;
+    assert!(
+        (span - src_span).abs() < 0.12,
+        "take {span:.3} s vs source {src_span:.3} s"
+    );
+    check_take_plan(p, &plan, at..at + 4, span);
+
+    // A recording that is not speech is refused with a message naming the file.
+    let silent = dir.path().join("silent.wav");
+    let o = std::process::Command::new("ffmpeg")
+        .args([
+            "-v",
+            "error",
+            "-y",
+            "-f",
+            "lavfi",
+            "-i",
+            "anullsrc=r=16000:cl=mono",
+            "-t",
+            "1",
+        ])
+        .arg(&silent)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let options = PlanOptions {
+        voice: retake::engine::blend::VoiceChoice::Recorded {
+            path: silent.clone(),
+        },
+        ..PlanOptions::default()
+    };
+    let e = Planner::open(p, None, options)
+        .unwrap()
+        .plan(&words.join(" "), &JobContext::silent())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("silent.wav"), "{e}");
+}

@@ -22,6 +22,9 @@ pub struct ExportDialog {
     pub renderer: RendererKind,
     /// The project has a trained neural renderer.
     pub neural_available: bool,
+    /// Voice of new words: 0 own, 1 espeak-ng TTS, 2 the recording at `take_path`.
+    pub voice: usize,
+    pub take_path: String,
     pub corner: Corner,
     pub scope: LabelScope,
     job: Option<JobHandle<Result<(ExportSummary, String), String>>>,
@@ -36,6 +39,8 @@ impl Default for ExportDialog {
             consent: String::new(),
             renderer: RendererKind::Transfer,
             neural_available: false,
+            voice: 0,
+            take_path: String::new(),
             corner: Corner::BottomRight,
             scope: LabelScope::Synthesized,
             job: None,
@@ -123,6 +128,15 @@ impl ExportDialog {
             edited_text: doc.text(),
             out: PathBuf::from(self.out.trim()),
             renderer: self.renderer,
+            voice: match self.voice {
+                1 => crate::engine::blend::VoiceChoice::Tts {
+                    voice: doc.project.meta.language.clone(),
+                },
+                2 => crate::engine::blend::VoiceChoice::Recorded {
+                    path: PathBuf::from(self.take_path.trim()),
+                },
+                _ => crate::engine::blend::VoiceChoice::Own,
+            },
             consent: Some(self.consent.trim().to_owned()).filter(|c| !c.is_empty()),
             watermark: WatermarkOptions {
                 label: LabelOptions {
@@ -186,6 +200,18 @@ impl ExportDialog {
                     ] {
                         ui.radio_value(&mut self.renderer, k, name);
                     }
+                });
+                ui.horizontal(|ui| {
+                    ui.label("New words spoken by");
+                    ui.radio_value(&mut self.voice, 0, "own voice");
+                    ui.radio_value(&mut self.voice, 1, "espeak-ng TTS");
+                    ui.radio_value(&mut self.voice, 2, "recorded take:");
+                    ui.add_enabled(
+                        self.voice == 2,
+                        egui::TextEdit::singleline(&mut self.take_path)
+                            .hint_text("take.wav")
+                            .desired_width(200.0),
+                    );
                 });
                 ui.separator();
                 ui.label("Watermark: every edited frame carries a visible \"AI-edited\" label and an invisible mark; the file is tagged as synthetic and gets a provenance record.");

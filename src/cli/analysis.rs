@@ -157,14 +157,19 @@ pub fn track(video: &Path, json_out: Option<&Path>, max_frames: Option<u32>) -> 
     Ok(())
 }
 
-pub fn plan(project: &Path, transcript: &Path, json: bool) -> Result<()> {
+pub fn plan(project: &Path, transcript: &Path, voice: &str, json: bool) -> Result<()> {
     let p = Project::open(project)?;
     let text = retake::engine::render::read_transcript_text(transcript)?;
     let face = retake::engine::blend::ProjectFaceParams::load(project)?;
     let params = face
         .as_ref()
         .map(|f| f as &dyn retake::engine::blend::FrameParams);
-    let plan = retake::engine::blend::plan(&p, &text, params, &stderr_context("plan"))?;
+    let options = retake::engine::blend::PlanOptions {
+        voice: retake::engine::blend::VoiceChoice::parse(voice, &p.meta.language),
+        ..Default::default()
+    };
+    let plan = retake::engine::blend::Planner::open(&p, params, options)?
+        .plan(&text, &stderr_context("plan"))?;
     if json {
         println!("{}", serde_json::to_string_pretty(&plan)?);
     } else {
@@ -174,13 +179,14 @@ pub fn plan(project: &Path, transcript: &Path, json: bool) -> Result<()> {
             .filter(|r| r.kind != retake::timeline::plan::RegionKind::Copy)
             .count();
         println!(
-            "{} frames at {:.3} fps ({:.3} s), {} audio samples at {} Hz, {} regions ({edited} edited), expressions {}",
+            "{} frames at {:.3} fps ({:.3} s), {} audio samples at {} Hz, {} regions ({edited} edited), new words: {}, expressions {}",
             plan.frames.len(),
             plan.fps,
             plan.duration_s,
             plan.audio_samples,
             plan.sample_rate,
             plan.regions.len(),
+            plan.voice,
             if plan.expressions_available { "from the face track" } else { "not available (no face parameters yet)" }
         );
     }

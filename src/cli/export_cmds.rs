@@ -91,7 +91,11 @@ pub fn render_cmd(
     let renderer = export
         .renderer
         .unwrap_or_else(|| retake::engine::export::default_renderer(&project));
+    let language = retake::engine::project::Project::open(&project)
+        .map(|p| p.meta.language)
+        .unwrap_or_else(|_| "en".into());
     let req = RenderRequest {
+        voice: retake::engine::blend::VoiceChoice::parse(&export.voice, &language),
         project,
         transcript,
         out,

@@ -60,6 +60,10 @@ pub struct ExportArgs {
     /// composite (the conditioning image).
     #[arg(long)]
     pub renderer: Option<retake::engine::compose::RendererKind>,
+    /// Who speaks new words: own (the speaker's phones, default), tts (espeak-ng in the
+    /// project's language, or tts:VOICE) or a recording of the new words (FILE.wav).
+    #[arg(long, default_value = "own", value_name = "own|tts|FILE.wav")]
+    pub voice: String,
     /// Who is shown and that they agreed to this synthetic edit (required for edits;
     /// recorded in the provenance file).
     #[arg(long, value_name = "STATEMENT")]
@@ -151,6 +155,9 @@ enum Command {
         /// The edited transcript (plain text).
         #[arg(long, value_name = "EDITED.txt")]
         transcript: PathBuf,
+        /// Who speaks new words: own, tts[:VOICE] or a recording (FILE.wav).
+        #[arg(long, default_value = "own", value_name = "own|tts|FILE.wav")]
+        voice: String,
         #[arg(long)]
         json: bool,
     },
@@ -317,8 +324,9 @@ pub fn run() -> ExitCode {
         Some(Command::Plan {
             project,
             transcript,
+            voice,
             json,
-        }) => analysis::plan(&project, &transcript, json),
+        }) => analysis::plan(&project, &transcript, &voice, json),
         Some(Command::Open { path }) => retake::app::run(Some(path)).map_err(Into::into),
         Some(Command::Search {
             project,

@@ -38,6 +38,8 @@ pub struct RenderRequest {
     pub transcript: PathBuf,
     pub out: PathBuf,
     pub renderer: crate::engine::compose::RendererKind,
+    /// Who speaks new words.
+    pub voice: crate::engine::blend::VoiceChoice,
     /// Required when the transcript is edited.
     pub consent: Option<String>,
     pub watermark: crate::engine::export::WatermarkOptions,
@@ -82,6 +84,7 @@ pub fn render(req: &RenderRequest, ctx: &JobContext) -> Result<RenderOutcome, Re
             edited_text: text,
             out: req.out.clone(),
             renderer: req.renderer,
+            voice: req.voice.clone(),
             consent: req.consent.clone(),
             watermark: req.watermark.clone(),
         },

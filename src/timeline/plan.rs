@@ -113,8 +113,24 @@ pub enum AudioSource {
     Source { start: u64 },
     /// The speaker's own phones, stretched, in order, joined with `join` -sample cross-fades.
     OwnVoice { units: Vec<VoiceUnit>, join: u32 },
+    /// Samples of `plan.takes[take]` (a TTS utterance or a recorded take of the new words)
+    /// from sample frame `start` on.
+    Take { take: u32, start: u64 },
     /// Silence (e.g. padding to a whole frame).
     Silence,
+}
+
+/// Audio of new words from outside the corpus: a TTS utterance or a recorded take, at the
+/// plan's rate and channel count.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ExternalAudio {
+    /// Where it came from (e.g. `espeak-ng (en)` or the recording's path).
+    pub label: String,
+    /// Length in sample frames.
+    pub frames: u64,
+    /// Interleaved samples (held in memory for rendering; not serialized).
+    #[serde(skip)]
+    pub samples: std::sync::Arc<Vec<f32>>,
 }
 
 /// One piece of the output audio.
@@ -159,6 +175,12 @@ pub struct Plan {
     /// Output time `[start_s, end_s]` of every target (edited transcript) word.
     #[serde(default)]
     pub word_times: Vec<[f64; 2]>,
+    /// Which voice speaks the new words (`own voice`, `espeak-ng TTS (en)`, a take's path).
+    #[serde(default)]
+    pub voice: String,
+    /// The external audio `AudioSource::Take` pieces read.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub takes: Vec<ExternalAudio>,
 }
 
 /// A broken plan invariant.
@@ -326,6 +348,8 @@ mod tests {
                 matches: Vec::new(),
             }],
             word_times: Vec::new(),
+            voice: String::new(),
+            takes: Vec::new(),
             frames: vec![
                 PlanFrame {
                     background: FrameIndex(0),

@@ -84,7 +84,22 @@ pub(super) fn assemble(
     for s in &lay.spans {
         let source = match &s.kind {
             SpanKind::Source { src_start } => AudioSource::Source { start: *src_start },
-            SpanKind::Voice { phones, matches } => {
+            SpanKind::Voice {
+                phones,
+                matches,
+                take: Some((take, start)),
+            } => {
+                matches_by_out.push((s.out_start, matched(phones, matches, s.out_start, rate)));
+                AudioSource::Take {
+                    take: *take,
+                    start: *start,
+                }
+            }
+            SpanKind::Voice {
+                phones,
+                matches,
+                take: None,
+            } => {
                 matches_by_out.push((s.out_start, matched(phones, matches, s.out_start, rate)));
                 let units = units(phones);
                 if units.is_empty() {
@@ -105,6 +120,16 @@ pub(super) fn assemble(
                     .map(|u| u.source_start..u.source_start + u.source_len())
                     .collect();
                 voice::loudness_gain(env.mono, &around, &own)
+            }
+            AudioSource::Take { take, start } => {
+                let around = surroundings(&lay, s.out_start, s.out_end(), rate as u64);
+                match env.voice.iter().find(|v| v.take == *take) {
+                    Some(v) => {
+                        let mono = voice::mono(&v.data.audio, v.data.channels);
+                        voice::loudness_gain_from(env.mono, &around, &mono, *start..*start + s.len)
+                    }
+                    None => 1.0,
+                }
             }
             _ => 1.0,
         };
@@ -166,7 +191,27 @@ pub(super) fn assemble(
         frames,
         audio: pieces,
         word_times,
+        voice: env.options.voice.describe(),
+        takes: plan_takes(env),
     }
+}
+
+/// The distinct takes of the plan, in index order.
+fn plan_takes(env: &Env<'_>) -> Vec<crate::timeline::plan::ExternalAudio> {
+    let n = env
+        .voice
+        .iter()
+        .map(|v| v.take as usize + 1)
+        .max()
+        .unwrap_or(0);
+    (0..n)
+        .filter_map(|i| env.voice.iter().find(|v| v.take as usize == i))
+        .map(|v| crate::timeline::plan::ExternalAudio {
+            label: v.data.label.clone(),
+            frames: v.data.frames(),
+            samples: std::sync::Arc::clone(&v.data.audio),
+        })
+        .collect()
 }
 
 /// The search segments of a voice span as plan data.

@@ -22,6 +22,18 @@ pub(super) struct Env<'a> {
     pub searcher: Option<&'a Searcher>,
     pub model: &'a DurationModel,
     pub options: &'a PlanOptions,
+    /// Per insertion (in order), the take that speaks it, when the voice is not the own
+    /// voice.
+    pub voice: &'a [VoiceSlice],
+}
+
+/// The words of one insertion in a prepared take.
+#[derive(Debug, Clone)]
+pub(super) struct VoiceSlice {
+    /// Index into the plan's `takes`.
+    pub take: u32,
+    pub data: std::sync::Arc<voice::take::Take>,
+    pub words: Range<usize>,
 }
 
 /// One query phone of new words.
@@ -51,6 +63,8 @@ pub(super) enum SpanKind {
     Voice {
         phones: Vec<VoicePhone>,
         matches: Vec<SpanMatch>,
+        /// Take index and first sample frame, when a take speaks them (else own voice).
+        take: Option<(u32, u64)>,
     },
 }
 
@@ -107,6 +121,7 @@ pub(super) fn layout(
     let mut at = 0u64;
     push_source(&mut spans, &mut at, 0, cuts[0]);
     let mut target = 0usize;
+    let mut insertion = 0usize;
     for piece in tx.pieces() {
         ctx.check_cancelled()?;
         match piece {
@@ -129,9 +144,11 @@ pub(super) fn layout(
                     words,
                     insert_at,
                     at,
+                    env.voice.get(insertion),
                     &mut word_out,
                     ctx,
                 )?;
+                insertion += 1;
                 origin.extend(std::iter::repeat_n(Origin::New, words.len()));
                 if span.len > 0 {
                     at += span.len;
@@ -227,10 +244,13 @@ fn new_words(
     words: &[Word],
     at_s: f64,
     out_start: u64,
+    take: Option<&VoiceSlice>,
     word_out: &mut Vec<Range<u64>>,
     ctx: &JobContext,
 ) -> Result<Span, PlanError> {
-    let rate = env.clip.sample_rate as f64;
+    if let Some(slice) = take {
+        return take_words(env, words, at_s, out_start, slice, word_out, ctx);
+    }
     let mut labels: Vec<String> = Vec::new();
     let mut word_phones = Vec::with_capacity(words.len());
     for (k, w) in words.iter().enumerate() {
@@ -260,16 +280,47 @@ fn new_words(
             kind: SpanKind::Voice {
                 phones: Vec::new(),
                 matches: Vec::new(),
+                take: None,
             },
         });
     }
     if env.clip.audio.is_empty() {
         return Err(PlanError::NoAudio(env.clip.name.clone()));
     }
+    if env.searcher.is_none() {
+        return Err(PlanError::NoCorpus { words: text() });
+    }
+    let (phones, matches, bounds) = searched(env, &labels, None, at_s, ctx)?;
+    for r in word_phones {
+        word_out.push(out_start + bounds[r.start]..out_start + bounds[r.end]);
+    }
+    Ok(Span {
+        out_start,
+        len: bounds[labels.len()],
+        kind: SpanKind::Voice {
+            phones,
+            matches,
+            take: None,
+        },
+    })
+}
+
+/// Query phones with their lengths (from `durations`, else the speaker's duration model)
+/// matched by the viseme search: the phones, the search segments, and the cumulative phone
+/// bounds in samples.
+fn searched(
+    env: &Env<'_>,
+    labels: &[String],
+    durations: Option<&[f64]>,
+    at_s: f64,
+    ctx: &JobContext,
+) -> Result<(Vec<VoicePhone>, Vec<SpanMatch>, Vec<u64>), PlanError> {
+    let rate = env.clip.sample_rate as f64;
+    let text = || labels.join(" ");
     let searcher = env
         .searcher
         .ok_or_else(|| PlanError::NoCorpus { words: text() })?;
-    let query = Query::from_labels(&labels, None, env.model, Some(at_s))?;
+    let query = Query::from_labels(labels, durations, env.model, Some(at_s))?;
     let result = searcher.search(&query, ctx)?;
     // Phone lengths by cumulative rounding, so the span is exactly the rounded sum.
     let mut bounds = Vec::with_capacity(labels.len() + 1);
@@ -312,12 +363,82 @@ fn new_words(
             corpus_labels: seg.corpus_labels.clone(),
         });
     }
-    for r in word_phones {
-        word_out.push(out_start + bounds[r.start]..out_start + bounds[r.end]);
+    Ok((phones, matches, bounds))
+}
+
+/// New words spoken by a take: its phones and their lengths (the video follows the heard
+/// audio phone by phone), searched for visemes like own-voice words.
+fn take_words(
+    env: &Env<'_>,
+    words: &[Word],
+    at_s: f64,
+    out_start: u64,
+    slice: &VoiceSlice,
+    word_out: &mut Vec<Range<u64>>,
+    ctx: &JobContext,
+) -> Result<Span, PlanError> {
+    let rate = env.clip.sample_rate as f64;
+    let t = &slice.data;
+    let (Some(first), Some(last)) = (
+        t.words.get(slice.words.start),
+        t.words.get(slice.words.end.saturating_sub(1)),
+    ) else {
+        return Err(PlanError::Internal(format!(
+            "{}: has no words {:?} for \"{}\"",
+            t.label,
+            slice.words,
+            words
+                .iter()
+                .map(|w| w.text.as_str())
+                .collect::<Vec<_>>()
+                .join(" ")
+        )));
+    };
+    let (from, to) = (first[0], last[1]);
+    // Speech phones of these words, each lasting until the next one starts (pauses inside
+    // belong to the phone before them).
+    let speech: Vec<&crate::engine::align::AlignedPhone> = t
+        .phones
+        .iter()
+        .filter(|p| p.label != "sp" && p.end > from && p.start < to)
+        .collect();
+    if speech.is_empty() {
+        return Err(PlanError::Internal(format!(
+            "{}: no phones between {from:.2} and {to:.2} s",
+            t.label
+        )));
     }
+    let mut labels = Vec::with_capacity(speech.len());
+    let mut durations = Vec::with_capacity(speech.len());
+    let mut word_of = Vec::with_capacity(speech.len());
+    for (j, p) in speech.iter().enumerate() {
+        let start = if j == 0 { from } else { p.start.max(from) };
+        let end = speech.get(j + 1).map_or(to, |n| n.start.min(to));
+        labels.push(p.label.clone());
+        durations.push((end - start).max(1e-3));
+        word_of.push(p.word.unwrap_or(slice.words.start));
+    }
+    let (phones, matches, bounds) = searched(env, &labels, Some(&durations), at_s, ctx)?;
+    for k in 0..words.len() {
+        let w = slice.words.start + k;
+        let first = word_of.iter().position(|&x| x == w);
+        let end = word_of.iter().rposition(|&x| x == w).map(|i| i + 1);
+        match (first, end) {
+            (Some(a), Some(b)) => word_out.push(out_start + bounds[a]..out_start + bounds[b]),
+            _ => {
+                let at = word_out.last().map_or(out_start, |r| r.end);
+                word_out.push(at..at);
+            }
+        }
+    }
+    let start_sample = (from * rate).round().max(0.0) as u64;
     Ok(Span {
         out_start,
         len: bounds[labels.len()],
-        kind: SpanKind::Voice { phones, matches },
+        kind: SpanKind::Voice {
+            phones,
+            matches,
+            take: Some((slice.take, start_sample)),
+        },
     })
 }

@@ -44,6 +44,7 @@ use crate::engine::project::Project;
 use crate::engine::search::{
     Corpus, CorpusPhone, DurationModel, SearchError, SearchParams, Searcher,
 };
+pub use crate::engine::voice::take::VoiceChoice;
 use crate::timeline::plan::Plan;
 use crate::timeline::{Rational, Word};
 use crate::transcript::G2p;
@@ -100,6 +101,9 @@ pub struct PlanOptions {
     /// Source time ranges `[start_s, end_s]` whose phones new words may not use (a bad take,
     /// or a held-out sentence when measuring).
     pub exclude_from_corpus: Vec<[f64; 2]>,
+    /// Who speaks new words: the speaker's own phones, espeak-ng, or a recorded take (the
+    /// video then follows that audio phone by phone).
+    pub voice: VoiceChoice,
 }
 
 impl Default for PlanOptions {
@@ -112,6 +116,7 @@ impl Default for PlanOptions {
             cut_slack_s: 0.010,
             search: SearchParams::default(),
             exclude_from_corpus: Vec::new(),
+            voice: VoiceChoice::Own,
         }
     }
 }
@@ -138,6 +143,8 @@ pub enum PlanError {
     Search(#[from] SearchError),
     #[error(transparent)]
     Media(#[from] MediaError),
+    #[error(transparent)]
+    Voice(#[from] crate::engine::voice::take::TakeError),
     #[error("planning cancelled")]
     Cancelled,
     #[error("internal planning error: {0}")]
@@ -299,6 +306,7 @@ impl<'a> Planner<'a> {
         edited: &[Word],
         ctx: &JobContext,
     ) -> Result<Plan, PlanError> {
+        let voice = self.voice_slices(tx, ctx)?;
         let env = layout::Env {
             clip: &self.clip,
             mono: &self.mono,
@@ -306,6 +314,7 @@ impl<'a> Planner<'a> {
             searcher: self.searcher.as_ref(),
             model: &self.model,
             options: &self.options,
+            voice: &voice,
         };
         ctx.report(0.1, "layout and search");
         let lay = layout::layout(&env, tx, edited, ctx)?;
@@ -324,6 +333,54 @@ impl<'a> Planner<'a> {
             .map_err(|e| PlanError::Internal(e.to_string()))?;
         ctx.report(1.0, "done");
         Ok(plan)
+    }
+}
+
+impl Planner<'_> {
+    /// The takes that speak each insertion of `tx` (none for the own voice).
+    fn voice_slices(
+        &self,
+        tx: &crate::transcript::Transaction,
+        ctx: &JobContext,
+    ) -> Result<Vec<layout::VoiceSlice>, PlanError> {
+        if self.options.voice == VoiceChoice::Own {
+            return Ok(Vec::new());
+        }
+        let groups: Vec<Vec<String>> = tx
+            .pieces()
+            .iter()
+            .filter_map(|p| match p {
+                crate::transcript::Piece::New { words } => {
+                    Some(words.iter().map(|w| w.text.clone()).collect())
+                }
+                _ => None,
+            })
+            .collect();
+        let prepared = crate::engine::voice::take::prepare(
+            &self.options.voice,
+            &groups,
+            self.clip.sample_rate,
+            self.clip.channels,
+            ctx,
+        )?;
+        let mut distinct: Vec<Arc<crate::engine::voice::take::Take>> = Vec::new();
+        Ok(prepared
+            .into_iter()
+            .map(|(data, words)| {
+                let take = match distinct.iter().position(|d| Arc::ptr_eq(d, &data)) {
+                    Some(i) => i,
+                    None => {
+                        distinct.push(Arc::clone(&data));
+                        distinct.len() - 1
+                    }
+                };
+                layout::VoiceSlice {
+                    take: take as u32,
+                    data,
+                    words,
+                }
+            })
+            .collect())
     }
 }
 

@@ -77,6 +77,8 @@ pub struct ExportRequest {
     pub edited_text: String,
     pub out: PathBuf,
     pub renderer: RendererKind,
+    /// Who speaks new words.
+    pub voice: crate::engine::blend::VoiceChoice,
     /// Who is shown and that they agreed; required when the export contains edits.
     pub consent: Option<String>,
     pub watermark: WatermarkOptions,
@@ -194,7 +196,11 @@ pub fn export(req: &ExportRequest, ctx: &JobContext) -> Result<ExportSummary, Ex
         .as_ref()
         .map(|t| t as &dyn crate::engine::blend::FrameParams);
     ctx.report(0.02, "planning");
-    let planner = Planner::open(&project, params, PlanOptions::default())?;
+    let options = PlanOptions {
+        voice: req.voice.clone(),
+        ..PlanOptions::default()
+    };
+    let planner = Planner::open(&project, params, options)?;
     let plan = planner.plan(&req.edited_text, &ctx.sub(0.02, 0.08))?;
     timings.plan_s = t_start.elapsed().as_secs_f64();
     let segments = edited_segments(&plan);

@@ -32,6 +32,8 @@ pub struct Provenance {
     /// Output time ranges that are synthesized (re-rendered or retimed), seconds.
     pub synthetic_ranges: Vec<[f64; 2]>,
     pub renderer: RendererKind,
+    /// Who speaks the new words: own voice, espeak-ng TTS, or a recorded take.
+    pub voice: String,
     pub watermark: WatermarkInfo,
     pub consent: String,
 }
@@ -154,6 +156,7 @@ impl Provenance {
             },
             synthetic_ranges: i.synthetic_ranges.to_vec(),
             renderer: i.renderer,
+            voice: i.plan.voice.clone(),
             watermark: WatermarkInfo {
                 visible_label: label.text.clone(),
                 label_corner: corner_name(label.corner),

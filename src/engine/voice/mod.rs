@@ -4,9 +4,11 @@
 //! — plus the measurements planning needs: short-time energy (cuts at quiet points) and
 //! loudness (own voice matched to its surroundings).
 //!
-//! Not yet: espeak-ng TTS and recorded takes as voices (issue 7, options 2 and 3).
+//! Other voices (espeak-ng TTS, a recorded take) are prepared and aligned by [`take`]; their
+//! pieces play the take's samples.
 //! Must not decide the plan; reads audio only in [`render_project`].
 
+pub mod take;
 #[cfg(test)]
 mod tests;
 pub mod wsola;
@@ -124,6 +126,25 @@ pub fn loudness_gain(mono: &[f32], around: &[Range<u64>], own: &[Range<u64>]) ->
     }
 }
 
+/// Gain that brings speech of another recording (`other`, mono, range `own`) to the
+/// loudness of the speech in `around` (source ranges of `mono`); TTS and takes may be far
+/// off, so the limit is ±12 dB. 1 when either is silent.
+pub fn loudness_gain_from(
+    mono: &[f32],
+    around: &[Range<u64>],
+    other: &[f32],
+    own: Range<u64>,
+) -> f32 {
+    let block = 320.max(mono.len() / 100_000);
+    match (
+        speech_rms(mono, around, block),
+        speech_rms(other, &[own], block),
+    ) {
+        (Some(a), Some(o)) if o > 0.0 => (a / o).clamp(0.25, 4.0) as f32,
+        _ => 1.0,
+    }
+}
+
 /// Renders the plan's audio from the source audio (interleaved, at the plan's rate and
 /// channel count): `plan.audio_samples · plan.channels` interleaved samples.
 pub fn render(plan: &Plan, source: &[f32]) -> Vec<f32> {
@@ -131,7 +152,7 @@ pub fn render(plan: &Plan, source: &[f32]) -> Vec<f32> {
     let total = plan.audio_samples as usize;
     let mut out = vec![0f32; total * ch];
     for piece in &plan.audio {
-        let samples = render_piece(piece, source, ch, plan.sample_rate);
+        let samples = render_piece(piece, source, &plan.takes, ch, plan.sample_rate);
         let start = piece.out_start as i64 - piece.lead as i64;
         for (i, frame) in samples.chunks_exact(ch).enumerate() {
             let o = start + i as i64;
@@ -153,7 +174,13 @@ fn rise(i: usize, n: usize) -> f32 {
 }
 
 /// One piece over `out_start - lead .. out_start + len + tail`, with gain and fades.
-fn render_piece(p: &AudioPiece, source: &[f32], ch: usize, rate: u32) -> Vec<f32> {
+fn render_piece(
+    p: &AudioPiece,
+    source: &[f32],
+    takes: &[crate::timeline::plan::ExternalAudio],
+    ch: usize,
+    rate: u32,
+) -> Vec<f32> {
     let n = p.lead as usize + p.len as usize + p.tail as usize;
     let mut buf = match &p.source {
         AudioSource::Source { start } => {
@@ -174,6 +201,22 @@ fn render_piece(p: &AudioPiece, source: &[f32], ch: usize, rate: u32) -> Vec<f32
             let off = p.lead as usize * ch;
             for (d, s) in b[off..].iter_mut().zip(&voice) {
                 *d = *s;
+            }
+            b
+        }
+        AudioSource::Take { take, start } => {
+            let samples = takes
+                .get(*take as usize)
+                .map(|t| t.samples.as_slice())
+                .unwrap_or(&[]);
+            let first = *start as i64 - p.lead as i64;
+            let mut b = vec![0f32; n * ch];
+            for i in 0..n {
+                let s = first + i as i64;
+                if s >= 0 && ((s as usize + 1) * ch) <= samples.len() {
+                    let s = s as usize * ch;
+                    b[i * ch..(i + 1) * ch].copy_from_slice(&samples[s..s + ch]);
+                }
             }
             b
         }

@@ -85,6 +85,7 @@ fn own_voice_is_made_only_of_corpus_audio() {
                 }
                 voice_out.push(a.out_start as usize..(a.out_start + a.len) as usize);
             }
+            AudioSource::Take { .. } => panic!("own voice plays no take"),
             AudioSource::Silence => {}
         }
     }

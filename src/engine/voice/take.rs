@@ -1,0 +1,328 @@
+//! Voices for new words other than the speaker's own (issue 7, options 2 and 3): an
+//! espeak-ng TTS utterance, or a recorded take (a WAV of the new words). Either way the audio
+//! is force-aligned with the same aligner as the source (`engine::align`), so the new words'
+//! phones and their lengths come from the audio that will be heard, and the video is retimed
+//! to it phone by phone.
+//!
+//! Reads files and runs espeak-ng; the plan only sees the prepared [`Take`]s.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+use crate::engine::align::{align, AlignError, AlignedPhone, ModelPaths};
+use crate::engine::job::JobContext;
+use crate::engine::media::{AudioReader, MediaError};
+
+/// Which voice speaks new words.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum VoiceChoice {
+    /// The speaker's own phones from the corpus, stretched (the default).
+    #[default]
+    Own,
+    /// espeak-ng speaking the new words with `voice` (any language it has).
+    Tts { voice: String },
+    /// A recording of all new words, in order.
+    Recorded { path: PathBuf },
+}
+
+impl VoiceChoice {
+    /// `own`, `tts`, `tts:VOICE` or a path to a recording.
+    pub fn parse(s: &str, language: &str) -> Self {
+        match s {
+            "own" => Self::Own,
+            "tts" => Self::Tts {
+                voice: language.to_string(),
+            },
+            _ => match s.strip_prefix("tts:") {
+                Some(v) => Self::Tts {
+                    voice: v.to_string(),
+                },
+                None => Self::Recorded {
+                    path: PathBuf::from(s),
+                },
+            },
+        }
+    }
+
+    pub fn describe(&self) -> String {
+        match self {
+            Self::Own => "own voice".into(),
+            Self::Tts { voice } => format!("espeak-ng TTS ({voice})"),
+            Self::Recorded { path } => format!("recorded take {}", path.display()),
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum TakeError {
+    #[error(transparent)]
+    Media(#[from] MediaError),
+    #[error("{what}: aligning its audio to \"{text}\" failed: {source}")]
+    Align {
+        what: String,
+        text: String,
+        source: AlignError,
+    },
+    #[error("{}: has no audio stream (expected a recording of the new words)", path.display())]
+    NoAudio { path: PathBuf },
+    #[error("espeak-ng: {0}")]
+    Tts(String),
+    #[error("{what}: the words {words:?} could not be found in it (aligner gave no times); record them clearly, in order")]
+    Unaligned { what: String, words: Vec<String> },
+}
+
+/// Prepared audio of new words: samples at the plan's rate and channel count, and where each
+/// word and phone is (seconds into `audio`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Take {
+    /// Where it came from, for the plan and messages.
+    pub label: String,
+    /// Interleaved, at `rate` with `channels`.
+    pub audio: Arc<Vec<f32>>,
+    pub rate: u32,
+    pub channels: u16,
+    /// Per word: its time span in the take.
+    pub words: Vec<[f64; 2]>,
+    /// Phones (ARPABET without stress, and `sp`) with times and their word.
+    pub phones: Vec<AlignedPhone>,
+}
+
+impl Take {
+    pub fn frames(&self) -> u64 {
+        (self.audio.len() / usize::from(self.channels.max(1))) as u64
+    }
+}
+
+fn read(path: &Path, rate: u32, channels: u16) -> Result<(Vec<f32>, Vec<f32>), TakeError> {
+    let full = AudioReader::open(path, Some(rate), Some(channels))?
+        .ok_or_else(|| TakeError::NoAudio {
+            path: path.to_path_buf(),
+        })?
+        .read_all()?
+        .data;
+    let mono16 = AudioReader::open(path, Some(16_000), Some(1))?
+        .ok_or_else(|| TakeError::NoAudio {
+            path: path.to_path_buf(),
+        })?
+        .read_all()?
+        .data;
+    Ok((full, mono16))
+}
+
+fn aligned(
+    label: String,
+    text: &str,
+    audio: Vec<f32>,
+    mono16: &[f32],
+    rate: u32,
+    channels: u16,
+    ctx: &JobContext,
+) -> Result<Take, TakeError> {
+    let words = crate::transcript::words_from_text(text);
+    let model = ModelPaths::locate().map_err(|source| TakeError::Align {
+        what: label.clone(),
+        text: text.to_string(),
+        source,
+    })?;
+    let a = align(&words, mono16, &model, ctx).map_err(|source| TakeError::Align {
+        what: label.clone(),
+        text: text.to_string(),
+        source,
+    })?;
+    let missing: Vec<String> = a
+        .words
+        .iter()
+        .filter(|w| w.start.is_none() || w.end.is_none())
+        .map(|w| w.text.clone())
+        .collect();
+    if !missing.is_empty() || a.words.len() != words.len() {
+        return Err(TakeError::Unaligned {
+            what: label,
+            words: missing,
+        });
+    }
+    let spans = a
+        .words
+        .iter()
+        .map(|w| [w.start.unwrap_or(0.0), w.end.unwrap_or(0.0)])
+        .collect();
+    Ok(Take {
+        label,
+        audio: Arc::new(audio),
+        rate,
+        channels,
+        words: spans,
+        phones: a.phones,
+    })
+}
+
+/// A recording of `text` (all new words, in order), decoded to `rate`/`channels` and aligned.
+pub fn recorded_take(
+    path: &Path,
+    text: &str,
+    rate: u32,
+    channels: u16,
+    ctx: &JobContext,
+) -> Result<Take, TakeError> {
+    let (audio, mono16) = read(path, rate, channels)?;
+    aligned(
+        path.display().to_string(),
+        text,
+        audio,
+        &mono16,
+        rate,
+        channels,
+        ctx,
+    )
+}
+
+/// espeak-ng saying `text` with `voice`, at `rate`/`channels`, aligned.
+pub fn tts_take(
+    text: &str,
+    voice: &str,
+    rate: u32,
+    channels: u16,
+    ctx: &JobContext,
+) -> Result<Take, TakeError> {
+    let dir = std::env::temp_dir().join(format!("retake-tts-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|e| TakeError::Tts(e.to_string()))?;
+    let wav = dir.join(format!("{:016x}.wav", fxhash(text, voice)));
+    let out = Command::new("espeak-ng")
+        .args(["-v", voice, "-w"])
+        .arg(&wav)
+        .arg("--stdin")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .and_then(|mut child| {
+            use std::io::Write;
+            if let Some(mut stdin) = child.stdin.take() {
+                stdin.write_all(text.as_bytes())?;
+            }
+            child.wait_with_output()
+        })
+        .map_err(|e| {
+            TakeError::Tts(format!(
+                "could not run espeak-ng ({e}); install the espeak-ng package"
+            ))
+        })?;
+    if !out.status.success() || !wav.is_file() {
+        return Err(TakeError::Tts(format!(
+            "voice `{voice}`: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        )));
+    }
+    let read = read(&wav, rate, channels);
+    let _ = std::fs::remove_file(&wav);
+    let (audio, mono16) = read?;
+    aligned(
+        format!("espeak-ng ({voice})"),
+        text,
+        audio,
+        &mono16,
+        rate,
+        channels,
+        ctx,
+    )
+}
+
+fn fxhash(a: &str, b: &str) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    for byte in a.bytes().chain([0]).chain(b.bytes()) {
+        h ^= u64::from(byte);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+/// The takes of a plan's new-word groups (`groups[k]` = the words of the k-th insertion):
+/// TTS says each group on its own; a recording holds all groups in order. Returns, per
+/// group, the take and the range of its words in it.
+pub fn prepare(
+    choice: &VoiceChoice,
+    groups: &[Vec<String>],
+    rate: u32,
+    channels: u16,
+    ctx: &JobContext,
+) -> Result<Vec<(Arc<Take>, std::ops::Range<usize>)>, TakeError> {
+    match choice {
+        VoiceChoice::Own => Ok(Vec::new()),
+        VoiceChoice::Tts { voice } => groups
+            .iter()
+            .map(|g| {
+                let t = tts_take(&g.join(" "), voice, rate, channels, ctx)?;
+                let n = t.words.len();
+                Ok((Arc::new(t), 0..n))
+            })
+            .collect(),
+        VoiceChoice::Recorded { path } => {
+            if groups.is_empty() {
+                return Ok(Vec::new());
+            }
+            let all: Vec<String> = groups.iter().flatten().cloned().collect();
+            let take = Arc::new(recorded_take(path, &all.join(" "), rate, channels, ctx)?);
+            let mut at = 0;
+            Ok(groups
+                .iter()
+                .map(|g| {
+                    let r = at..at + g.len();
+                    at += g.len();
+                    (Arc::clone(&take), r)
+                })
+                .collect())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn voice_choices_parse() {
+        assert_eq!(VoiceChoice::parse("own", "en"), VoiceChoice::Own);
+        assert_eq!(
+            VoiceChoice::parse("tts", "de"),
+            VoiceChoice::Tts { voice: "de".into() }
+        );
+        assert_eq!(
+            VoiceChoice::parse("tts:en-us", "de"),
+            VoiceChoice::Tts {
+                voice: "en-us".into()
+            }
+        );
+        assert_eq!(
+            VoiceChoice::parse("new.wav", "en"),
+            VoiceChoice::Recorded {
+                path: "new.wav".into()
+            }
+        );
+    }
+
+    #[test]
+    fn tts_take_is_aligned_word_by_word() {
+        let t = tts_take(
+            "hello wonderful world",
+            "en",
+            44_100,
+            2,
+            &JobContext::silent(),
+        )
+        .expect("espeak-ng and the aligner");
+        assert_eq!(t.words.len(), 3);
+        assert_eq!((t.rate, t.channels), (44_100, 2));
+        let dur = t.frames() as f64 / 44_100.0;
+        assert!(dur > 0.8 && dur < 4.0, "{dur}");
+        for w in t.words.windows(2) {
+            assert!(w[0][1] <= w[1][0] + 1e-6 && w[0][0] < w[0][1]);
+        }
+        let speech: Vec<&AlignedPhone> = t.phones.iter().filter(|p| p.label != "sp").collect();
+        assert!(speech.len() >= 10, "{:?}", t.phones);
+        assert!(speech.iter().all(|p| p.end > p.start));
+    }
+}
