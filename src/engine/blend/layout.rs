@@ -305,6 +305,9 @@ fn new_words(
     })
 }
 
+/// Phones of new words, their search segments, and their cumulative bounds in samples.
+type Searched = (Vec<VoicePhone>, Vec<SpanMatch>, Vec<u64>);
+
 /// Query phones with their lengths (from `durations`, else the speaker's duration model)
 /// matched by the viseme search: the phones, the search segments, and the cumulative phone
 /// bounds in samples.
@@ -314,7 +317,7 @@ fn searched(
     durations: Option<&[f64]>,
     at_s: f64,
     ctx: &JobContext,
-) -> Result<(Vec<VoicePhone>, Vec<SpanMatch>, Vec<u64>), PlanError> {
+) -> Result<Searched, PlanError> {
     let rate = env.clip.sample_rate as f64;
     let text = || labels.join(" ");
     let searcher = env

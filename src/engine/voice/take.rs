@@ -240,6 +240,9 @@ fn fxhash(a: &str, b: &str) -> u64 {
     h
 }
 
+/// A take and the range of one insertion's words in it.
+pub type TakeWords = (Arc<Take>, std::ops::Range<usize>);
+
 /// The takes of a plan's new-word groups (`groups[k]` = the words of the k-th insertion):
 /// TTS says each group on its own; a recording holds all groups in order. Returns, per
 /// group, the take and the range of its words in it.
@@ -249,7 +252,7 @@ pub fn prepare(
     rate: u32,
     channels: u16,
     ctx: &JobContext,
-) -> Result<Vec<(Arc<Take>, std::ops::Range<usize>)>, TakeError> {
+) -> Result<Vec<TakeWords>, TakeError> {
     match choice {
         VoiceChoice::Own => Ok(Vec::new()),
         VoiceChoice::Tts { voice } => groups
