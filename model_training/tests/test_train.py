@@ -151,3 +151,16 @@ def test_validation_of_the_initial_generator_equals_the_identity_baseline(
     assert base["l1"] > 0.01 and base["l1_mouth"] > base["l1"]  # the composite is not the frame
     assert got["l1"] == pytest.approx(base["l1"], abs=2e-3)  # residual head starts at identity
     assert got["l1_mouth"] == pytest.approx(base["l1_mouth"], abs=2e-3)
+
+
+def test_history_other_than_2_is_refused(training_set: Path, tmp_path: Path,
+                                         capsys: pytest.CaptureFixture[str]) -> None:
+    path = training_set / "manifest.json"
+    raw = json.loads(path.read_text())
+    raw["history"] = 3
+    path.write_text(json.dumps(raw))
+    rc = main(["train", "--data", str(training_set), "--out", str(tmp_path / "run"),
+               "--preset", "tiny", "--steps", "1"])
+    assert rc == 1
+    msg = _events(capsys.readouterr().out)[-1]["message"]
+    assert "manifest.json: history is 3, expected 2" in msg

@@ -230,9 +230,11 @@ class TrainingData:
     validation: WindowDataset
 
 
-def load_training_data(directory: Path | str, unroll: int, augment_shift: int = 0) -> TrainingData:
-    """Load a training set; raise TrainingSetError when it has no training window."""
-    manifest = load_manifest(directory)
+def load_training_data(directory: Path | str, unroll: int, augment_shift: int = 0,
+                       manifest: Manifest | None = None) -> TrainingData:
+    """Load a training set (decoding every image); raise TrainingSetError when it has no
+    training window. ``manifest``: an already loaded manifest of ``directory``."""
+    manifest = manifest if manifest is not None else load_manifest(directory)
     train_windows = build_windows(manifest.frames, unroll, "train")
     if not train_windows:
         raise TrainingSetError(

@@ -25,7 +25,9 @@ from torch.utils.data import DataLoader, DistributedSampler, RandomSampler
 
 from .checkpoint import Checkpoint, CheckpointError, load_checkpoint, save_checkpoint
 from .config import HISTORY, PRESETS, RunConfig, TrainConfig, check_crop
-from .data import TrainingData, TrainingSetError, load_training_data, mouth_weight, to_unit
+from .data import (
+    TrainingData, TrainingSetError, load_manifest, load_training_data, mouth_weight, to_unit,
+)
 from .export import export_model
 from .io_util import emit, log
 from .losses import Unroll, discriminator_loss, generator_adversarial, reconstruction_loss
@@ -179,13 +181,12 @@ def _train(req: TrainRequest, dd: _Dist, device: torch.device) -> dict[str, Any]
         raise ValueError(f"unknown preset {req.preset!r} (expected one of {', '.join(PRESETS)})")
     preset_train = PRESETS[req.preset].train
     unroll_len = preset_train.unroll
-    data = load_training_data(req.data, unroll_len, int(req.overrides.get(
-        "augment_shift", resumed.config.train.augment_shift if resumed else preset_train.augment_shift)))
-    manifest = data.manifest
+    manifest = load_manifest(req.data)  # cheap checks before decoding every image
     if manifest.history != HISTORY:
         raise TrainingSetError(f"{manifest.path}: history is {manifest.history}, expected {HISTORY}")
     cfg = _run_config(req, manifest.crop_size, resumed.config if resumed else None)
     check_crop(manifest.crop_size, cfg.model, str(manifest.path))
+    data = load_training_data(req.data, unroll_len, cfg.train.augment_shift, manifest)
     tc = cfg.train
     if resumed is not None:
         if resumed.config.crop_size != manifest.crop_size:
