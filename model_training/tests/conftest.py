@@ -11,7 +11,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent / "src"))
 
-from synth import write_training_set  # noqa: E402
+from synth import write_training_set
 
 
 @pytest.fixture

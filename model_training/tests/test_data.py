@@ -9,7 +9,12 @@ import pytest
 import torch
 
 from retake_train.data import (
-    TrainingSetError, build_windows, load_manifest, load_training_data, mouth_weight, to_unit,
+    TrainingSetError,
+    build_windows,
+    load_manifest,
+    load_training_data,
+    mouth_weight,
+    to_unit,
 )
 
 

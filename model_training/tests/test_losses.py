@@ -7,10 +7,16 @@ import torch
 
 from retake_train.config import PRESETS
 from retake_train.losses import (
-    Unroll, difference_images, discriminator_loss, generator_adversarial, generator_input,
-    reconstruction_loss, spatial_d_input, temporal_d_input,
+    Unroll,
+    difference_images,
+    discriminator_loss,
+    generator_adversarial,
+    generator_input,
+    reconstruction_loss,
+    spatial_d_input,
+    temporal_d_input,
 )
-from retake_train.models import Generator, spatial_discriminator, temporal_discriminator
+from retake_train.models import spatial_discriminator, temporal_discriminator
 
 
 def _seq(b: int = 2, t: int = 3, c: int = 8) -> torch.Tensor:
@@ -22,7 +28,7 @@ def _seq(b: int = 2, t: int = 3, c: int = 8) -> torch.Tensor:
 def test_generator_input_slots_follow_eq6() -> None:
     r = _seq()
     outs = [torch.full((2, 3, 8, 8), -(k + 1.0)) for k in range(3)]
-    slot = lambda x, s: x[:, 3 * s : 3 * s + 3]  # noqa: E731
+    slot = lambda x, s: x[:, 3 * s : 3 * s + 3]
     c0 = generator_input(r, [], 0)
     assert c0.shape == (2, 15, 8, 8)
     assert torch.equal(slot(c0, 2), r[:, 0])  # r_t

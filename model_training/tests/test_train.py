@@ -90,7 +90,7 @@ def test_missing_manifest_exits_1_with_one_error_line(tmp_path: Path) -> None:
     p = subprocess.run([sys.executable, "-m", "retake_train", "train", "--data",
                         str(tmp_path / "nowhere"), "--out", str(tmp_path / "run"),
                         "--preset", "tiny", "--steps", "1"],
-                       capture_output=True, text=True, env=env, timeout=120)
+                       check=False, capture_output=True, text=True, env=env, timeout=120)
     assert p.returncode == 1
     events = _events(p.stdout)
     assert len(events) == 1 and events[0]["event"] == "error"
@@ -126,7 +126,7 @@ def test_torchrun_two_processes_gloo(training_set: Path, tmp_path: Path) -> None
     p = subprocess.run([str(torchrun), "--standalone", "--nproc_per_node=2", "-m", "retake_train",
                         "train", "--data", str(training_set), "--out", str(run), "--preset", "tiny",
                         "--steps", "3", "--batch-size", "1", "--device", "cpu"],
-                       capture_output=True, text=True, env=env, timeout=180)
+                       check=False, capture_output=True, text=True, env=env, timeout=180)
     assert p.returncode == 0, p.stderr[-2000:]
     events = _events(p.stdout)
     kinds = [e["event"] for e in events]

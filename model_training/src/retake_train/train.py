@@ -26,7 +26,12 @@ from torch.utils.data import DataLoader, DistributedSampler, RandomSampler
 from .checkpoint import Checkpoint, CheckpointError, load_checkpoint, save_checkpoint
 from .config import HISTORY, PRESETS, RunConfig, TrainConfig, check_crop
 from .data import (
-    TrainingData, TrainingSetError, load_manifest, load_training_data, mouth_weight, to_unit,
+    TrainingData,
+    TrainingSetError,
+    load_manifest,
+    load_training_data,
+    mouth_weight,
+    to_unit,
 )
 from .export import export_model
 from .io_util import emit, log
