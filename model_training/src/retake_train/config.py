@@ -135,7 +135,7 @@ PRESETS: dict[str, Preset] = {
         ),
         train=TrainConfig(batch_size=4, log_every=10, checkpoint_every=250,
                           validate_every=250, minutes=15.0, steps=None),
-        description="2 CPU cores, ~15 min at crop 128 (0.44 s/step idle); ~6 ms/frame in ONNX Runtime on 2 threads",
+        description="2 CPU cores, ~15 min at crop 128 (0.55 s/step idle); ~6 ms/frame in ONNX Runtime on 2 threads",
     ),
     "gpu-full": Preset(
         name="gpu-full",
