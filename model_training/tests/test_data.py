@@ -77,6 +77,17 @@ def test_no_training_window_is_an_error(tmp_path: Path) -> None:
         load_training_data(d, 3)
 
 
+def test_a_set_without_held_out_frames_loads_with_an_empty_validation(tmp_path: Path) -> None:
+    from synth import write_training_set
+
+    # `retake export-training-set --frames 0..8` of a long clip: nothing is held out.
+    d = write_training_set(tmp_path / "s", n=8, held_out_from=100, missing=())
+    data = load_training_data(d, 3)
+    assert len(data.train) == 6
+    assert len(data.validation) == 0
+    assert tuple(data.validation.windows.shape) == (0, 0)
+
+
 def test_image_size_is_checked(tmp_path: Path) -> None:
     from synth import write_training_set
 

@@ -164,3 +164,14 @@ def test_history_other_than_2_is_refused(training_set: Path, tmp_path: Path,
     assert rc == 1
     msg = _events(capsys.readouterr().out)[-1]["message"]
     assert "manifest.json: history is 3, expected 2" in msg
+
+
+def test_learning_rate_is_constant_then_decays_linearly() -> None:
+    from retake_train.config import TrainConfig
+    from retake_train.train import lr_scale
+
+    tc = TrainConfig(lr_final_fraction=0.1)
+    assert lr_scale(tc, 0.0) == 1.0 and lr_scale(tc, 0.5) == 1.0
+    assert abs(lr_scale(tc, 0.75) - 0.55) < 1e-9
+    assert abs(lr_scale(tc, 1.0) - 0.1) < 1e-9
+    assert lr_scale(TrainConfig(lr_decay="none"), 0.9) == 1.0

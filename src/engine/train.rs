@@ -217,7 +217,7 @@ pub fn train(
                     Some("step") => {
                         let p = v["progress"].as_f64().unwrap_or(0.0) as f32;
                         let msg = format!(
-                            "training: step {} , loss {:.3}",
+                            "training: step {}, L1 {:.3}",
                             v["step"].as_u64().unwrap_or(0),
                             v["loss_l1"].as_f64().unwrap_or(f64::NAN)
                         );

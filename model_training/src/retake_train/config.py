@@ -59,6 +59,10 @@ class TrainConfig:
     lambda_t: float = 0.01
     """Weight of the temporal adversarial loss L_t (Eq. 5)."""
     gan_mode: str = "bce"
+    # Learning rates stay constant for the first half of the budget, then fall linearly to
+    # this fraction of their start (pix2pix's schedule; "none" keeps them constant).
+    lr_decay: str = "linear-half"
+    lr_final_fraction: float = 0.05
     """"bce" (the paper's log-loss, as BCE-with-logits, non-saturating for G) or "lsgan"."""
     unroll: int = UNROLL
     detach_history: bool = False
@@ -133,7 +137,7 @@ PRESETS: dict[str, Preset] = {
             base_channels=16, depth=4, max_channels=128, blocks_per_level=1,
             d_base_channels=16, d_layers=3, d_max_channels=128,
         ),
-        train=TrainConfig(batch_size=4, log_every=10, checkpoint_every=250,
+        train=TrainConfig(lr_g=5e-4, batch_size=4, log_every=10, checkpoint_every=250,
                           validate_every=250, minutes=15.0, steps=None),
         description="2 CPU cores, ~15 min at crop 128 (0.55 s/step idle); ~6 ms/frame in ONNX Runtime on 2 threads",
     ),

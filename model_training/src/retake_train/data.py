@@ -180,7 +180,9 @@ class WindowDataset(torch.utils.data.Dataset):
 
     def __init__(self, store: FrameStore, windows: list[list[int]], augment_shift: int = 0) -> None:
         self.store = store
-        self.windows = torch.tensor(windows, dtype=torch.long).reshape(len(windows), -1)
+        # Shape [N, T] even when there is no window (e.g. a training set without held-out frames).
+        width = len(windows[0]) if windows else 0
+        self.windows = torch.tensor(windows, dtype=torch.long).reshape(len(windows), width)
         self.augment_shift = augment_shift
 
     def __len__(self) -> int:

@@ -119,6 +119,14 @@ def _progress(tc: TrainConfig, step: int, elapsed: float) -> float:
     return min(1.0, max(parts))
 
 
+def lr_scale(tc: TrainConfig, progress: float) -> float:
+    """Factor on the learning rates at ``progress`` in [0, 1] (see ``TrainConfig.lr_decay``)."""
+    if tc.lr_decay == "none" or progress <= 0.5:
+        return 1.0
+    t = min(1.0, (progress - 0.5) / 0.5)
+    return 1.0 - t * (1.0 - tc.lr_final_fraction)
+
+
 def _scalar(t: Tensor) -> float:
     return float(t.detach())
 
@@ -272,6 +280,10 @@ def _train(req: TrainRequest, dd: _Dist, device: torch.device) -> dict[str, Any]
             sampler.set_epoch(epoch)
         epoch += 1
         for batch in loader:
+            scale = lr_scale(tc, _progress(tc, step, elapsed))
+            for opt, lr in ((opt_g, tc.lr_g), (opt_d, tc.lr_d)):
+                for group in opt.param_groups:
+                    group["lr"] = lr * scale
             r, f, w = _to_device(batch, device)
             o = unroll(r)
             _set_requires_grad([d_s, d_t], True)

@@ -63,6 +63,10 @@ impl NeuralModel {
             .map_err(|e| load_err(e.to_string()))?
             .with_inter_threads(1)
             .map_err(|e| load_err(e.to_string()))?
+            // Spinning worker threads halve the speed when the cores are shared (decoding,
+            // the GPU emulation, the UI): measured 21 → 11 ms per 128² frame under load.
+            .with_intra_op_spinning(false)
+            .map_err(|e| load_err(e.to_string()))?
             .commit_from_file(&onnx)
             .map_err(|e| load_err(e.to_string()))?;
         sidecar.check_model(
