@@ -146,9 +146,13 @@ pub fn train(
     let project = Project::open(project_dir)?;
     let sha = project.meta.source.sha256.clone();
     let renderer = project_dir.join(RENDERER_DIR);
-    let set_dir = renderer.join(format!("training-set-{crop}"));
+    // One folder per crop and frame range, so a set is only reused for the same request.
+    let set_dir = renderer.join(match &opts.frames {
+        Some(r) => format!("training-set-{crop}-{}-{}", r.start, r.end),
+        None => format!("training-set-{crop}"),
+    });
     let set_ctx = ctx.sub(0.0, 0.1);
-    let train_frames = if opts.frames.is_none() && set_is_current(&set_dir, &sha, crop) {
+    let train_frames = if set_is_current(&set_dir, &sha, crop) {
         ctx.report(0.1, "training set up to date");
         None
     } else {

@@ -188,9 +188,13 @@ pub fn tts_take(
     channels: u16,
     ctx: &JobContext,
 ) -> Result<Take, TakeError> {
-    let dir = std::env::temp_dir().join(format!("retake-tts-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).map_err(|e| TakeError::Tts(e.to_string()))?;
-    let wav = dir.join(format!("{:016x}.wav", fxhash(text, voice)));
+    static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let wav = std::env::temp_dir().join(format!(
+        "retake-tts-{}-{call}-{:016x}.wav",
+        std::process::id(),
+        fxhash(text, voice)
+    ));
     let out = Command::new("espeak-ng")
         .args(["-v", voice, "-w"])
         .arg(&wav)
