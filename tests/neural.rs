@@ -227,6 +227,10 @@ fn train_tiny_then_render_neural_and_refuse_a_mismatching_model() {
     let bad = f.dir.join("bad-model");
     let sha = side["training_set"]["source_sha256"].as_str().unwrap();
     let o = std::process::Command::new(&python)
+        .env(
+            "PYTHONPATH",
+            retake::engine::train::trainer_source().expect("model_training/src"),
+        )
         .args([
             "-m",
             "retake_train",

@@ -237,9 +237,14 @@ pub fn reenact_cmd(args: ReenactArgs) -> Result<()> {
         |i, rgba, _, _| {
             if let Some(d) = &png_dir {
                 if i.is_multiple_of(30) {
+                    // Synthesized frames leave the program with the visible label.
+                    let mut labelled = rgba.to_vec();
+                    retake::engine::watermark::Label::new(w, h, &LabelOptions::default())
+                        .and_then(|l| l.draw(&mut labelled))
+                        .map_err(|e| ReenactError::Invalid(e.to_string()))?;
                     save_png(
                         &d.join(format!("{}-{i:05}.png", opts.renderer.name())),
-                        rgba,
+                        &labelled,
                         w,
                         h,
                     )

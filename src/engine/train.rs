@@ -104,6 +104,31 @@ pub fn trainer_python() -> PathBuf {
     venv.join("bin/python")
 }
 
+/// The trainer's sources (`model_training/src`, holding `retake_train`), put first on the
+/// child's `PYTHONPATH` so the trainer is the one of this build even when the shared venv was
+/// last set up from another checkout: `RETAKE_MODEL_TRAINING` (the `model_training` folder), else
+/// the first found beside the executable, its parents, the current folder, or the source tree
+/// this was built from.
+pub fn trainer_source() -> Option<PathBuf> {
+    let has = |d: &Path| d.join("src/retake_train/__init__.py").is_file();
+    if let Some(d) = std::env::var_os("RETAKE_MODEL_TRAINING").map(PathBuf::from) {
+        return has(&d).then(|| d.join("src"));
+    }
+    let mut roots: Vec<PathBuf> = Vec::new();
+    if let Ok(exe) = std::env::current_exe() {
+        roots.extend(exe.ancestors().skip(1).take(4).map(Path::to_path_buf));
+    }
+    if let Ok(cwd) = std::env::current_dir() {
+        roots.push(cwd);
+    }
+    roots.push(PathBuf::from(env!("CARGO_MANIFEST_DIR")));
+    roots
+        .into_iter()
+        .map(|r| r.join("model_training"))
+        .find(|d| has(d))
+        .map(|d| d.join("src"))
+}
+
 /// Crop size of a preset.
 pub fn preset_crop(preset: &str) -> Result<u32, TrainError> {
     PRESETS
@@ -169,6 +194,15 @@ pub fn train(
     let log = run_dir.join("train.log");
     let log_file = std::fs::File::create(&log).map_err(|e| io(&log, e))?;
     let mut cmd = Command::new(&python);
+    if let Some(src) = trainer_source() {
+        let mut paths = vec![src];
+        if let Some(old) = std::env::var_os("PYTHONPATH") {
+            paths.extend(std::env::split_paths(&old));
+        }
+        if let Ok(joined) = std::env::join_paths(paths) {
+            cmd.env("PYTHONPATH", joined);
+        }
+    }
     cmd.args(["-m", "retake_train", "train", "--data"])
         .arg(&set_dir)
         .arg("--out")

@@ -5,7 +5,7 @@
 //! the full frame (the paper's measure) and in the mouth box, PSNR, SSIM in the mouth box,
 //! and the lip-aperture error from landmarks re-tracked on the output. Writes `eval.json`,
 //! `eval.md` and a side-by-side strip (`eval-strip.png`: truth / composite / transfer /
-//! neural) into the report folder.
+//! neural, with the visible "AI-edited" label) into the report folder.
 
 mod metrics;
 mod strip;
@@ -37,6 +37,8 @@ pub enum EvalError {
     Reenact(#[from] ReenactError),
     #[error(transparent)]
     Gpu(#[from] GpuError),
+    #[error(transparent)]
+    Watermark(#[from] crate::engine::watermark::WatermarkError),
     #[error("{}: {detail}", path.display())]
     Io { path: PathBuf, detail: String },
 }
@@ -283,6 +285,13 @@ pub fn evaluate(
         }
         strip.text(&format!("frame {i}"), 6, 28 + row as u32 * TILE + 6, 16.0);
     }
+    // The strip shows synthesized faces: it carries the visible label like every export.
+    crate::engine::watermark::Label::new(
+        strip.width,
+        strip.height,
+        &crate::engine::watermark::LabelOptions::default(),
+    )?
+    .draw(&mut strip.rgba)?;
     let strip_path = opts.out_dir.join("eval-strip.png");
     write_png(&strip_path, &strip)?;
     let report_path = opts.out_dir.join("eval.json");
