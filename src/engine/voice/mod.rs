@@ -183,18 +183,7 @@ fn render_piece(
 ) -> Vec<f32> {
     let n = p.lead as usize + p.len as usize + p.tail as usize;
     let mut buf = match &p.source {
-        AudioSource::Source { start } => {
-            let first = *start as i64 - p.lead as i64;
-            let mut b = vec![0f32; n * ch];
-            for i in 0..n {
-                let s = first + i as i64;
-                if s >= 0 && ((s as usize + 1) * ch) <= source.len() {
-                    let s = s as usize * ch;
-                    b[i * ch..(i + 1) * ch].copy_from_slice(&source[s..s + ch]);
-                }
-            }
-            b
-        }
+        AudioSource::Source { start } => read_from(source, *start as i64 - p.lead as i64, n, ch),
         AudioSource::OwnVoice { units, join } => {
             let mut b = vec![0f32; n * ch];
             let voice = own_voice(units, *join as usize, source, ch, rate);
@@ -209,16 +198,7 @@ fn render_piece(
                 .get(*take as usize)
                 .map(|t| t.samples.as_slice())
                 .unwrap_or(&[]);
-            let first = *start as i64 - p.lead as i64;
-            let mut b = vec![0f32; n * ch];
-            for i in 0..n {
-                let s = first + i as i64;
-                if s >= 0 && ((s as usize + 1) * ch) <= samples.len() {
-                    let s = s as usize * ch;
-                    b[i * ch..(i + 1) * ch].copy_from_slice(&samples[s..s + ch]);
-                }
-            }
-            b
+            read_from(samples, *start as i64 - p.lead as i64, n, ch)
         }
         AudioSource::Silence => vec![0f32; n * ch],
     };
@@ -234,6 +214,20 @@ fn render_piece(
         frame.iter_mut().for_each(|s| *s *= g);
     }
     buf
+}
+
+/// `n` sample frames of interleaved `samples` (`ch` channels) from frame `first` on; frames
+/// outside it are silence.
+fn read_from(samples: &[f32], first: i64, n: usize, ch: usize) -> Vec<f32> {
+    let mut b = vec![0f32; n * ch];
+    for i in 0..n {
+        let s = first + i as i64;
+        if s >= 0 && ((s as usize + 1) * ch) <= samples.len() {
+            let s = s as usize * ch;
+            b[i * ch..(i + 1) * ch].copy_from_slice(&samples[s..s + ch]);
+        }
+    }
+    b
 }
 
 /// Own-voice units stretched to their phone lengths and joined with `join`-sample
