@@ -100,10 +100,12 @@ fn training_set_pairs_composites_with_real_frames_and_holds_out_the_tail() {
     let m: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(m["format"], "retake-training-set");
-    assert_eq!(m["version"], 1);
+    assert_eq!(m["version"], 2);
     assert_eq!(m["crop_size"], 64);
     assert_eq!(m["history"], 2);
     assert_eq!(m["held_out_from"], 480);
+    let gap = m["donor_min_gap"].as_u64().unwrap();
+    assert!(gap >= 25, "donors at least a second away, got {gap}");
     let frames = m["frames"].as_array().unwrap();
     assert!(frames.len() >= 18, "{} frames with a face", frames.len());
     let mut checked_outside = 0usize;
@@ -117,6 +119,10 @@ fn training_set_pairs_composites_with_real_frames_and_holds_out_the_tail() {
         );
         let (r, w, h, ct) = read_png(&out.join(e["composite"].as_str().unwrap()));
         assert_eq!((w, h, ct), (64, 64, png::ColorType::Rgb));
+        // The transfer input's donor is a training frame, never this frame or a neighbour.
+        let donor = e["donor"].as_u64().unwrap();
+        assert!(donor < 480 && donor.abs_diff(i) >= gap, "frame {i}: donor {donor}");
+        let (xt, ..) = read_png(&out.join(e["transfer"].as_str().unwrap()));
         let (t, ..) = read_png(&out.join(e["target"].as_str().unwrap()));
         let (a, _, _, act) = read_png(&out.join(e["mask"].as_str().unwrap()));
         let (mouth, ..) = read_png(&out.join(e["mouth"].as_str().unwrap()));
@@ -134,6 +140,7 @@ fn training_set_pairs_composites_with_real_frames_and_holds_out_the_tail() {
                         t[p * 3..p * 3 + 3],
                         "frame {i} px {x},{y}"
                     );
+                    assert_eq!(xt[p * 3..p * 3 + 3], t[p * 3..p * 3 + 3], "transfer {i}");
                     checked_outside += 1;
                 } else if a[p] == 255 {
                     inside += 1;

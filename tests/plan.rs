@@ -589,3 +589,39 @@ fn recorded_take_is_aligned_and_played_as_recorded() {
         .to_string();
     assert!(e.contains("silent.wav"), "{e}");
 }
+
+/// Benchmark (issue 9, keystroke → preview): planning a one-word insertion in clip-a with a
+/// planner opened once, as the editor keeps it. `cargo test --release --test plan --
+/// --ignored --nocapture plan_latency`.
+#[test]
+#[ignore]
+fn plan_latency_of_a_one_word_insertion() {
+    let Some(p) = clip_a() else { return };
+    let face = retake::engine::blend::ProjectFaceParams::load(p.dir())
+        .unwrap()
+        .expect("annotate stores face parameters");
+    let t = std::time::Instant::now();
+    let planner = Planner::open(p, Some(&face), PlanOptions::default()).unwrap();
+    let open_ms = t.elapsed().as_secs_f64() * 1000.0;
+    let text = texts(p).join(" ");
+    let edited = text.replacen("the first time", "the very first time", 1);
+    assert_ne!(edited, text);
+    let ctx = JobContext::silent();
+    let mut ms = Vec::new();
+    for _ in 0..15 {
+        let t = std::time::Instant::now();
+        let plan = planner.plan(&edited, &ctx).unwrap();
+        ms.push(t.elapsed().as_secs_f64() * 1000.0);
+        assert!(plan
+            .regions
+            .iter()
+            .any(|r| r.kind == RegionKind::Synthesized));
+    }
+    let first = ms[0];
+    ms.sort_by(f64::total_cmp);
+    eprintln!(
+        "plan of a one-word insertion in clip-a: open {open_ms:.1} ms, first {first:.1} ms, median {:.1} ms, min {:.1} ms",
+        ms[ms.len() / 2],
+        ms[0]
+    );
+}

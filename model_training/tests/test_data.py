@@ -31,8 +31,8 @@ def test_missing_manifest_names_the_file(tmp_path: Path) -> None:
 
 
 def test_wrong_version_is_refused(training_set: Path) -> None:
-    _edit(training_set, version=2)
-    with pytest.raises(TrainingSetError, match=r"manifest\.json: manifest version 2 is not supported"):
+    _edit(training_set, version=1)
+    with pytest.raises(TrainingSetError, match=r"manifest\.json: manifest version 1 is not supported"):
         load_manifest(training_set)
 
 
@@ -99,8 +99,9 @@ def test_image_size_is_checked(tmp_path: Path) -> None:
 
 def test_tensors_and_weights(training_set: Path) -> None:
     data = load_training_data(training_set, 3)
-    r, f, m = data.train[0]
+    r, x, f, m = data.train[0]
     assert r.shape == (3, 3, 32, 32) and f.shape == (3, 3, 32, 32) and m.shape == (3, 1, 32, 32)
+    assert x.shape == (3, 3, 32, 32)
     assert r.dtype == torch.uint8
     assert to_unit(torch.tensor([0, 255], dtype=torch.uint8)).tolist() == [-1.0, 1.0]
     w = mouth_weight(torch.tensor([0, 255, 51], dtype=torch.uint8))
@@ -108,9 +109,9 @@ def test_tensors_and_weights(training_set: Path) -> None:
     # the synthetic mouth is on in the fixture: the weight reaches 10 somewhere, 1 elsewhere
     wm = mouth_weight(m)
     assert float(wm.max()) == pytest.approx(10.0) and float(wm.min()) == pytest.approx(1.0)
-    # composite equals target away from the lower face
-    assert torch.equal(r[:, :, :4], f[:, :, :4])
-    assert not torch.equal(r, f)
+    # composite and transfer image equal the target away from the lower face
+    assert torch.equal(r[:, :, :4], f[:, :, :4]) and torch.equal(x[:, :, :4], f[:, :, :4])
+    assert not torch.equal(r, f) and not torch.equal(x, f) and not torch.equal(x, r)
 
 
 def test_augmentation_shifts_all_three_identically(training_set: Path) -> None:

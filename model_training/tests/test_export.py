@@ -20,7 +20,7 @@ SIDECAR_KEYS = {"format", "version", "onnx", "input_name", "output_name", "input
                 "output_shape", "crop_size", "history", "input_layout", "color_range",
                 "training_set", "config_hash", "preset", "parameters", "steps",
                 "torch_version", "opset"}
-TRAINING_SET = {"source_sha256": "cd" * 32, "crop_size": 0, "manifest_version": 1,
+TRAINING_SET = {"source_sha256": "cd" * 32, "crop_size": 0, "manifest_version": 2,
                 "frames_trained": 480, "held_out_from": 480}
 
 
@@ -43,7 +43,7 @@ def test_onnx_matches_pytorch(preset: str, tmp_path: Path) -> None:
     onnx_path, json_path = export_model(g, cfg, ts, 123, tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["model.json", "model.onnx"]
     c = cfg.crop_size
-    x = torch.rand(1, 15, c, c) * 2 - 1
+    x = torch.rand(1, 18, c, c) * 2 - 1
     x[:, 9:] = 0.0  # also the zero slots of the first frame of a region
     with torch.no_grad():
         want = g(x).numpy()
@@ -57,13 +57,13 @@ def test_onnx_matches_pytorch(preset: str, tmp_path: Path) -> None:
     meta = json.loads(json_path.read_text())
     assert set(meta) == SIDECAR_KEYS
     io = onnx_io(onnx_path)
-    assert io["input"] == (meta["input_name"], meta["input_shape"]) == ("input", [1, 15, c, c])
+    assert io["input"] == (meta["input_name"], meta["input_shape"]) == ("input", [1, 18, c, c])
     assert io["output"] == (meta["output_name"], meta["output_shape"]) == ("output", [1, 3, c, c])
     assert meta["crop_size"] == meta["training_set"]["crop_size"] == c
     assert meta["training_set"] == ts
     assert meta["history"] == 2 and meta["opset"] == 17 and meta["steps"] == 123
     assert meta["input_layout"] == ["composite_t-2", "composite_t-1", "composite_t",
-                                    "output_t-2", "output_t-1"]
+                                    "output_t-2", "output_t-1", "transfer_t"]
     assert meta["parameters"] == count_parameters(g)
     assert meta["config_hash"] == config_hash(cfg) and len(meta["config_hash"]) == 64
     assert meta["torch_version"] == torch.__version__.split("+")[0]
@@ -95,14 +95,14 @@ def test_make_test_model_with_mismatched_sidecar(tmp_path: Path,
                  "--source-sha256", "ef" * 32]) == 0
     capsys.readouterr()
     io = onnx_io(out / "model.onnx")
-    assert io["input"] == ("input", [1, 15, 64, 64]) and io["output"] == ("output", [1, 3, 64, 64])
+    assert io["input"] == ("input", [1, 18, 64, 64]) and io["output"] == ("output", [1, 3, 64, 64])
     meta = json.loads((out / "model.json").read_text())
     assert set(meta) == SIDECAR_KEYS
     assert meta["crop_size"] == 128 and meta["training_set"]["crop_size"] == 128
-    assert meta["input_shape"] == [1, 15, 128, 128] and meta["output_shape"] == [1, 3, 128, 128]
+    assert meta["input_shape"] == [1, 18, 128, 128] and meta["output_shape"] == [1, 3, 128, 128]
     assert meta["training_set"]["source_sha256"] == "ef" * 32
     sess = ort.InferenceSession(str(out / "model.onnx"), providers=["CPUExecutionProvider"])
-    y = sess.run(None, {"input": np.zeros((1, 15, 64, 64), np.float32)})[0]
+    y = sess.run(None, {"input": np.zeros((1, 18, 64, 64), np.float32)})[0]
     assert y.shape == (1, 3, 64, 64) and float(np.abs(y).max()) > 0  # random, not identity
 
     same = tmp_path / "same"
@@ -129,4 +129,4 @@ def test_bench_onnx(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     capsys.readouterr()
     assert main(["bench-onnx", str(tmp_path / "model.onnx"), "--runs", "3"]) == 0
     res = json.loads(capsys.readouterr().out)
-    assert res["input_shape"] == [1, 15, 32, 32] and res["ms_median"] > 0
+    assert res["input_shape"] == [1, 18, 32, 32] and res["ms_median"] > 0

@@ -27,19 +27,22 @@ def _seq(b: int = 2, t: int = 3, c: int = 8) -> torch.Tensor:
 
 def test_generator_input_slots_follow_eq6() -> None:
     r = _seq()
+    x = -_seq() - 100.0  # transfer images: distinct from every composite and output
     outs = [torch.full((2, 3, 8, 8), -(k + 1.0)) for k in range(3)]
-    slot = lambda x, s: x[:, 3 * s : 3 * s + 3]
-    c0 = generator_input(r, [], 0)
-    assert c0.shape == (2, 15, 8, 8)
+    slot = lambda v, s: v[:, 3 * s : 3 * s + 3]
+    c0 = generator_input(r, x, [], 0)
+    assert c0.shape == (2, 18, 8, 8)
     assert torch.equal(slot(c0, 2), r[:, 0])  # r_t
+    assert torch.equal(slot(c0, 5), x[:, 0])  # x_t
     for s in (0, 1, 3, 4):  # r_{t-2}, r_{t-1}, o_{t-2}, o_{t-1}: zeros
         assert float(slot(c0, s).abs().max()) == 0.0
-    c1 = generator_input(r, outs[:1], 1)
+    c1 = generator_input(r, x, outs[:1], 1)
     assert float(slot(c1, 0).abs().max()) == 0.0
     assert torch.equal(slot(c1, 1), r[:, 0]) and torch.equal(slot(c1, 2), r[:, 1])
     assert float(slot(c1, 3).abs().max()) == 0.0 and torch.equal(slot(c1, 4), outs[0])
-    c2 = generator_input(r, outs[:2], 2)
-    for s, want in enumerate([r[:, 0], r[:, 1], r[:, 2], outs[0], outs[1]]):
+    assert torch.equal(slot(c1, 5), x[:, 1])
+    c2 = generator_input(r, x, outs[:2], 2)
+    for s, want in enumerate([r[:, 0], r[:, 1], r[:, 2], outs[0], outs[1], x[:, 2]]):
         assert torch.equal(slot(c2, s), want)
 
 
@@ -47,26 +50,28 @@ def test_unroll_feeds_back_its_own_outputs() -> None:
     seen: list[torch.Tensor] = []
 
     class Probe(torch.nn.Module):
-        def forward(self, x: torch.Tensor) -> torch.Tensor:
-            seen.append(x.clone())
-            return x[:, 6:9] * 2  # "output" = 2 r_t
+        def forward(self, v: torch.Tensor) -> torch.Tensor:
+            seen.append(v.clone())
+            return v[:, 6:9] * 2 + v[:, 15:18]  # "output" = 2 r_t + x_t
 
     r = _seq()
-    o = Unroll(Probe())(r)
-    assert o.shape == r.shape and torch.equal(o, 2 * r)
-    assert torch.equal(seen[2][:, 9:12], 2 * r[:, 0]) and torch.equal(seen[2][:, 12:15], 2 * r[:, 1])
-    assert torch.equal(seen[1][:, 12:15], 2 * r[:, 0])
+    x = torch.full_like(r, 0.5)
+    o = Unroll(Probe())(r, x)
+    assert o.shape == r.shape and torch.equal(o, 2 * r + x)
+    assert torch.equal(seen[2][:, 9:12], 2 * r[:, 0] + x[:, 0])
+    assert torch.equal(seen[2][:, 12:15], 2 * r[:, 1] + x[:, 1])
+    assert torch.equal(seen[1][:, 12:15], 2 * r[:, 0] + x[:, 0])
     assert float(seen[1][:, 9:12].abs().max()) == 0.0
 
 
 def test_detach_history_cuts_the_gradient_through_time() -> None:
     class Chain(torch.nn.Module):
-        def forward(self, x: torch.Tensor) -> torch.Tensor:
-            return x[:, 6:9] + x[:, 12:15]  # o_t = r_t + o_{t-1}: o_2 = r_2 + r_1 + r_0
+        def forward(self, v: torch.Tensor) -> torch.Tensor:
+            return v[:, 6:9] + v[:, 12:15]  # o_t = r_t + o_{t-1}: o_2 = r_2 + r_1 + r_0
 
     for detach, want in ((False, 1.0), (True, 0.0)):
         r = torch.rand(1, 3, 3, 4, 4, requires_grad=True)
-        o = Unroll(Chain(), detach_history=detach)(r)
+        o = Unroll(Chain(), detach_history=detach)(r, torch.zeros_like(r))
         assert torch.allclose(o[:, 2], r[:, 0] + r[:, 1] + r[:, 2])
         o[:, 2].sum().backward()
         assert r.grad is not None

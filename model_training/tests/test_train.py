@@ -148,7 +148,7 @@ def test_validation_of_the_initial_generator_equals_the_identity_baseline(
     base = validate(None, data, 2, torch.device("cpu"))
     got = validate(Generator(PRESETS["tiny"].model), data, 2, torch.device("cpu"))
     assert base is not None and got is not None
-    assert base["l1"] > 0.01 and base["l1_mouth"] > base["l1"]  # the composite is not the frame
+    assert base["l1"] > 0.001 and base["l1_mouth"] > base["l1"]  # the transfer image is not the frame
     assert got["l1"] == pytest.approx(base["l1"], abs=2e-3)  # residual head starts at identity
     assert got["l1_mouth"] == pytest.approx(base["l1_mouth"], abs=2e-3)
 

@@ -215,7 +215,7 @@ impl State {
     ) -> Result<PreviewFrame, String> {
         let slot = self.background(req.background)?;
         let donor = match kind {
-            Some(RendererKind::Transfer) => match self.donor_of(req) {
+            Some(RendererKind::Transfer | RendererKind::Neural) => match self.donor_of(req) {
                 Some(d) => {
                     self.decode_donor(d)?;
                     self.crops.get(&d)

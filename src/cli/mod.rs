@@ -231,9 +231,9 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Write the neural renderer's training set: per frame the composite, the real frame,
-    /// the mouth weight mask and the blend mask, cropped, with a manifest (the last 20 % of
-    /// the clip is marked held out).
+    /// Write the neural renderer's training set: per frame the composite, the transfer image,
+    /// the real frame, the mouth weight mask and the blend mask, cropped, with a manifest (the
+    /// last 20 % of the clip is marked held out).
     ExportTrainingSet {
         project: PathBuf,
         dir: PathBuf,

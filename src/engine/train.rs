@@ -13,7 +13,7 @@ use serde::Serialize;
 
 use crate::engine::job::JobContext;
 use crate::engine::neural::training_set::{
-    export_training_set, TrainingSetError, TrainingSetOptions, MANIFEST_FILE,
+    export_training_set, TrainingSetError, TrainingSetOptions, MANIFEST_FILE, MANIFEST_VERSION,
 };
 use crate::engine::neural::{self, NeuralError, RENDERER_DIR, SIDECAR_FILE};
 use crate::engine::project::{Project, ProjectError};
@@ -145,7 +145,8 @@ fn io(path: &Path, e: impl std::fmt::Display) -> TrainError {
     }
 }
 
-/// Whether the training set at `dir` was made for this source and crop (then it is reused).
+/// Whether the training set at `dir` was made for this source and crop by this version of
+/// the exporter (then it is reused).
 fn set_is_current(dir: &Path, sha256: &str, crop: u32) -> bool {
     let Ok(text) = std::fs::read_to_string(dir.join(MANIFEST_FILE)) else {
         return false;
@@ -153,7 +154,9 @@ fn set_is_current(dir: &Path, sha256: &str, crop: u32) -> bool {
     let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
         return false;
     };
-    v["source_sha256"].as_str() == Some(sha256) && v["crop_size"].as_u64() == Some(u64::from(crop))
+    v["source_sha256"].as_str() == Some(sha256)
+        && v["crop_size"].as_u64() == Some(u64::from(crop))
+        && v["version"].as_u64() == Some(u64::from(MANIFEST_VERSION))
 }
 
 /// Train the project's neural renderer and install it.

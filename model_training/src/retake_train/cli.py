@@ -17,7 +17,7 @@ import torch
 
 from .checkpoint import CheckpointError
 from .config import HISTORY, PRESETS, RunConfig, config_hash, presets_json
-from .data import TrainingSetError
+from .data import MANIFEST_VERSION, TrainingSetError
 from .io_util import atomic_write_json, emit
 
 _EXPECTED = (TrainingSetError, CheckpointError, ValueError, FileNotFoundError)
@@ -111,7 +111,7 @@ def _cmd_make_test_model(a: argparse.Namespace) -> int:
     claimed = a.sidecar_crop if a.sidecar_crop is not None else a.crop
     export_onnx(g, a.crop, a.out / "model.onnx")
     meta = sidecar(crop_size=claimed, training_set={
-        "source_sha256": a.source_sha256, "crop_size": claimed, "manifest_version": 1,
+        "source_sha256": a.source_sha256, "crop_size": claimed, "manifest_version": MANIFEST_VERSION,
         "frames_trained": 0, "held_out_from": 0}, config_hash_hex=config_hash(cfg),
         preset="tiny", parameters=count_parameters(g), steps=0)
     atomic_write_json(a.out / "model.json", meta)

@@ -37,7 +37,7 @@ class ModelConfig:
     norm: str = "instance"
     """Generator normalisation: "instance", "batch" or "none"."""
     residual: bool = True
-    """Output = tanh(head + atanh(r_t)) (identity on r_t at initialisation) instead of tanh(head)."""
+    """Output = tanh(head + atanh(x_t)) (identity on the transfer image at initialisation) instead of tanh(head)."""
     d_base_channels: int = 32
     d_layers: int = 3
     """Stride-2 layers of each PatchGAN discriminator (3 = pix2pix's 70x70 patches)."""

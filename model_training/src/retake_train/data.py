@@ -19,7 +19,7 @@ from PIL import Image
 from torch import Tensor
 
 MANIFEST_FORMAT = "retake-training-set"
-MANIFEST_VERSION = 1
+MANIFEST_VERSION = 2
 SPLITS = ("train", "held_out")
 
 
@@ -34,6 +34,7 @@ class FrameEntry:
     index: int
     split: str
     composite: Path
+    transfer: Path
     target: Path
     mouth: Path
     mask: Path
@@ -118,7 +119,7 @@ def load_manifest(directory: Path | str) -> Manifest:
         if index in seen:
             raise TrainingSetError(f"{fw}: frame index {index} appears twice")
         seen.add(index)
-        files = {key: root / _field(fr, key, str, fw) for key in ("composite", "target", "mouth", "mask")}
+        files = {key: root / _field(fr, key, str, fw) for key in ("composite", "transfer", "target", "mouth", "mask")}
         frames.append(FrameEntry(index=index, split=split, **files))
     frames.sort(key=lambda f: f.index)
     return Manifest(
@@ -161,22 +162,25 @@ def _load_png(path: Path, mode: str, crop: int, manifest: Path) -> np.ndarray:
 
 
 class FrameStore:
-    """All frames of a manifest decoded to uint8 tensors: composite/target [N,3,C,C], mouth [N,1,C,C]."""
+    """All frames of a manifest decoded to uint8 tensors: composite/transfer/target [N,3,C,C],
+    mouth [N,1,C,C]."""
 
     def __init__(self, manifest: Manifest) -> None:
         c = manifest.crop_size
         n = len(manifest.frames)
         self.composite = torch.empty((n, 3, c, c), dtype=torch.uint8)
+        self.transfer = torch.empty((n, 3, c, c), dtype=torch.uint8)
         self.target = torch.empty((n, 3, c, c), dtype=torch.uint8)
         self.mouth = torch.empty((n, 1, c, c), dtype=torch.uint8)
         for k, fr in enumerate(manifest.frames):
-            for dst, p, mode in ((self.composite, fr.composite, "RGB"), (self.target, fr.target, "RGB"),
-                                 (self.mouth, fr.mouth, "L")):
+            for dst, p, mode in ((self.composite, fr.composite, "RGB"),
+                                 (self.transfer, fr.transfer, "RGB"),
+                                 (self.target, fr.target, "RGB"), (self.mouth, fr.mouth, "L")):
                 dst[k] = torch.from_numpy(_load_png(p, mode, c, manifest.path)).permute(2, 0, 1)
 
 
 class WindowDataset(torch.utils.data.Dataset):
-    """Training / validation windows as uint8 tensors r, f [T,3,C,C] and m [T,1,C,C]."""
+    """Training / validation windows as uint8 tensors r, x, f [T,3,C,C] and m [T,1,C,C]."""
 
     def __init__(self, store: FrameStore, windows: list[list[int]], augment_shift: int = 0) -> None:
         self.store = store
@@ -188,18 +192,19 @@ class WindowDataset(torch.utils.data.Dataset):
     def __len__(self) -> int:
         return len(self.windows)
 
-    def __getitem__(self, i: int) -> tuple[Tensor, Tensor, Tensor]:
+    def __getitem__(self, i: int) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         idx = self.windows[i]
-        r, f, m = self.store.composite[idx], self.store.target[idx], self.store.mouth[idx]
+        s = self.store
+        r, x, f, m = s.composite[idx], s.transfer[idx], s.target[idx], s.mouth[idx]
         if self.augment_shift > 0:
-            r, f, m = random_shift((r, f, m), self.augment_shift)
-        return r, f, m
+            r, x, f, m = random_shift((r, x, f, m), self.augment_shift)
+        return r, x, f, m
 
 
 def random_shift(tensors: tuple[Tensor, ...], max_shift: int) -> tuple[Tensor, ...]:
     """Translate every tensor [..., C, C] by the same random (dx, dy), replicating the border.
 
-    Composite, target and mouth of a window get the identical transform, so they stay aligned.
+    Every image of a window gets the identical transform, so they stay aligned.
     """
     dx, dy = random.randint(-max_shift, max_shift), random.randint(-max_shift, max_shift)
     if dx == 0 and dy == 0:

@@ -23,8 +23,9 @@ OPSET = 17
 INPUT_NAME = "input"
 OUTPUT_NAME = "output"
 SIDECAR_FORMAT = "retake-neural-renderer"
-SIDECAR_VERSION = 1
-INPUT_LAYOUT = ["composite_t-2", "composite_t-1", "composite_t", "output_t-2", "output_t-1"]
+SIDECAR_VERSION = 2
+INPUT_LAYOUT = ["composite_t-2", "composite_t-1", "composite_t", "output_t-2", "output_t-1",
+                "transfer_t"]
 
 
 def export_onnx(generator: torch.nn.Module, crop_size: int, path: Path) -> None:

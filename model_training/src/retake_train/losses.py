@@ -1,6 +1,7 @@
 """The recurrent unroll (Eq. 6), the discriminator inputs (Eq. 7-9) and the losses (Eq. 5).
 
-Shapes: a batch of windows is ``r, f: [B, T, 3, C, C]`` in [-1, 1] and ``w: [B, T, 1, C, C]``
+Shapes: a batch of windows is ``r, x, f: [B, T, 3, C, C]`` in [-1, 1] (composite, transfer
+image, target) and ``w: [B, T, 1, C, C]``
 (the mouth weight), with ``T = L + 1 = 3`` steps; step ``l`` renders frame ``i - L + l``.
 
 Adversarial losses use the paper's log-loss as BCE-with-logits, the generator side in its
@@ -16,21 +17,24 @@ from torch import Tensor, nn
 from .config import HISTORY
 
 
-def generator_input(r: Tensor, outputs: list[Tensor], step: int, history: int = HISTORY) -> Tensor:
-    """The 15-channel input c_{i,l} of step ``step`` (CONTRACT §2 layout, Eq. 6).
+def generator_input(r: Tensor, x: Tensor, outputs: list[Tensor], step: int,
+                    history: int = HISTORY) -> Tensor:
+    """The 18-channel input c_{i,l} of step ``step`` (CONTRACT §2 layout, Eq. 6 plus x_t).
 
     Slots ``r_{t-k}`` for ``k = history..0`` hold ``r[:, step - k]`` when ``step - k >= 0``,
     zeros otherwise; slots ``o_{t-k}`` for ``k = history..1`` hold ``outputs[step - k]`` when it
-    exists, zeros otherwise. Future composites never appear.
+    exists, zeros otherwise; the last slot holds the current transfer image ``x[:, step]``.
+    Future composites never appear.
     """
     zeros = torch.zeros_like(r[:, 0])
     slots = [r[:, step - k] if step - k >= 0 else zeros for k in range(history, -1, -1)]
     slots += [outputs[step - k] if step - k >= 0 else zeros for k in range(history, 0, -1)]
+    slots.append(x[:, step])
     return torch.cat(slots, dim=1)
 
 
 class Unroll(nn.Module):
-    """Runs the shared generator over the T steps of a window: [B,T,3,C,C] -> [B,T,3,C,C].
+    """Runs the shared generator over the T steps of a window: r, x [B,T,3,C,C] -> [B,T,3,C,C].
 
     One module (one forward call) so that DistributedDataParallel sees a single forward per
     backward. With ``detach_history`` the fed-back outputs carry no gradient.
@@ -41,11 +45,11 @@ class Unroll(nn.Module):
         self.generator = generator
         self.detach_history = detach_history
 
-    def forward(self, r: Tensor) -> Tensor:
+    def forward(self, r: Tensor, x: Tensor) -> Tensor:
         outputs: list[Tensor] = []
         for step in range(r.shape[1]):
             fed = [o.detach() for o in outputs] if self.detach_history else outputs
-            outputs.append(self.generator(generator_input(r, fed, step)))
+            outputs.append(self.generator(generator_input(r, x, fed, step)))
         return torch.stack(outputs, dim=1)
 
 

@@ -1,7 +1,9 @@
 """Generator (U-Net) and the spatial / temporal PatchGAN discriminators (Sec. 3.5).
 
-The generator maps the 15-channel input of CONTRACT §2 (r_{t-2}, r_{t-1}, r_t, o_{t-2},
-o_{t-1}) to a 3-channel frame in [-1, 1]. It uses only ONNX-friendly ops: Conv, LeakyReLU,
+The generator maps the 18-channel input of CONTRACT §2 (r_{t-2}, r_{t-1}, r_t, o_{t-2},
+o_{t-1}, x_t) to a 3-channel frame in [-1, 1]; with ``residual`` it starts as the identity on
+the transfer image x_t (a donor's real lower face on the target geometry) and learns what to
+correct. It uses only ONNX-friendly ops: Conv, LeakyReLU,
 InstanceNormalization / BatchNormalization, nearest Resize, Concat, Tanh, Log, Div, Clip.
 """
 
@@ -12,9 +14,10 @@ from torch import Tensor, nn
 
 from .config import HISTORY, ModelConfig
 
-IN_CHANNELS = 3 * (HISTORY + 1) + 3 * HISTORY  # 15
+IN_CHANNELS = 3 * (HISTORY + 1) + 3 * HISTORY + 3  # 18
 OUT_CHANNELS = 3
 R_T = slice(3 * HISTORY, 3 * HISTORY + 3)  # channels 6..8: the current composite r_t
+X_T = slice(IN_CHANNELS - 3, IN_CHANNELS)  # channels 15..17: the current transfer image x_t
 _ATANH_CLAMP = 0.999  # atanh(±1) is infinite; 0.999 still rounds to 0/255 after tanh
 
 
@@ -71,7 +74,7 @@ class _Up(nn.Module):
 
 
 class Generator(nn.Module):
-    """U-Net encoder-decoder with skip connections: [B,15,C,C] -> [B,3,C,C] in [-1,1]."""
+    """U-Net encoder-decoder with skip connections: [B,18,C,C] -> [B,3,C,C] in [-1,1]."""
 
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()
@@ -84,7 +87,8 @@ class Generator(nn.Module):
         self.ups = nn.ModuleList(_Up(ch[i + 1], ch[i], cfg) for i in reversed(range(cfg.depth)))
         self.head = nn.Conv2d(ch[0], OUT_CHANNELS, 3, 1, 1)
         if cfg.residual:
-            # Start as the identity on r_t: outside the lower-face mask r_t equals the target.
+            # Start as the identity on x_t: outside the lower-face mask x_t equals the target,
+            # inside it is the donor's real mouth (the `transfer` renderer).
             nn.init.zeros_(self.head.weight)
             nn.init.zeros_(self.head.bias)
 
@@ -97,9 +101,9 @@ class Generator(nn.Module):
             y = up(y, skips.pop())
         y = self.head(y)
         if self.cfg.residual:
-            r_t = x[:, R_T].clamp(-_ATANH_CLAMP, _ATANH_CLAMP)
-            # atanh(r) written with Log: the TorchScript ONNX exporter has no aten::atanh.
-            y = y + 0.5 * torch.log((1.0 + r_t) / (1.0 - r_t))
+            x_t = x[:, X_T].clamp(-_ATANH_CLAMP, _ATANH_CLAMP)
+            # atanh(x) written with Log: the TorchScript ONNX exporter has no aten::atanh.
+            y = y + 0.5 * torch.log((1.0 + x_t) / (1.0 - x_t))
         return torch.tanh(y)
 
 

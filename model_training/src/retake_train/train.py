@@ -131,9 +131,10 @@ def _scalar(t: Tensor) -> float:
     return float(t.detach())
 
 
-def _to_device(batch: list[Tensor], device: torch.device) -> tuple[Tensor, Tensor, Tensor]:
-    r, f, m = (t.to(device, non_blocking=True) for t in batch)
-    return to_unit(r), to_unit(f), mouth_weight(m)
+def _to_device(batch: list[Tensor],
+               device: torch.device) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    r, x, f, m = (t.to(device, non_blocking=True) for t in batch)
+    return to_unit(r), to_unit(x), to_unit(f), mouth_weight(m)
 
 
 @torch.no_grad()
@@ -142,7 +143,8 @@ def validate(generator: nn.Module | None, data: TrainingData, batch_size: int,
     """L1 on the held-out windows at the last unrolled step (the one with full history, as at
     inference), in [-1,1] units: ``l1`` over all pixels, ``l1_mouth`` weighted by m/255.
 
-    ``generator=None`` scores r_t itself (the identity baseline)."""
+    ``generator=None`` scores the transfer image x_t itself (the identity baseline the
+    generator starts from)."""
     if len(data.validation) == 0:
         return None
     was_training = generator.training if generator is not None else False
@@ -150,9 +152,9 @@ def validate(generator: nn.Module | None, data: TrainingData, batch_size: int,
     total = mouth_err = mouth_w = 0.0
     count = 0
     for batch in DataLoader(data.validation, batch_size=batch_size, shuffle=False):
-        r, f, m = (t.to(device) for t in batch)
-        r, f = to_unit(r), to_unit(f)
-        pred = unroll(r)[:, -1] if unroll is not None else r[:, -1]
+        r, x, f, m = (t.to(device) for t in batch)
+        r, x, f = to_unit(r), to_unit(x), to_unit(f)
+        pred = unroll(r, x)[:, -1] if unroll is not None else x[:, -1]
         err = (pred - f[:, -1]).abs()
         mw = m[:, -1].float() / 255.0
         total += float(err.sum())
@@ -253,7 +255,7 @@ def _train(req: TrainRequest, dd: _Dist, device: torch.device) -> dict[str, Any]
             + (f", resuming at step {step}" if resumed else ""))
         baseline = validate(None, data, batch_size, device)
         if baseline is not None:
-            log(f"identity baseline (r_t scored as the output): validation l1 "
+            log(f"identity baseline (x_t, the transfer image, scored as the output): validation l1 "
                 f"{baseline['l1']:.4f}, l1_mouth {baseline['l1_mouth']:.4f}")
 
     def save(at_step: int, elapsed: float) -> None:
@@ -284,8 +286,8 @@ def _train(req: TrainRequest, dd: _Dist, device: torch.device) -> dict[str, Any]
             for opt, lr in ((opt_g, tc.lr_g), (opt_d, tc.lr_d)):
                 for group in opt.param_groups:
                     group["lr"] = lr * scale
-            r, f, w = _to_device(batch, device)
-            o = unroll(r)
+            r, x, f, w = _to_device(batch, device)
+            o = unroll(r, x)
             _set_requires_grad([d_s, d_t], True)
             loss_d, _, _ = discriminator_loss(d_s_run, d_t_run, r, f, o, tc.gan_mode)
             opt_d.zero_grad(set_to_none=True)

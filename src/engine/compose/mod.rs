@@ -9,10 +9,11 @@
 //!   frame whose expression best matches the planned one) warped through the mesh onto the
 //!   target pose, relit by the ratio of the two frames' SH shading, feathered into the
 //!   background.
-//! * `neural` — the trained generator (`engine::neural`) turning the `composite` image into a
-//!   photoreal frame: the composite is cropped around the lower face, run through the
-//!   network (recurrently, with its own last two outputs) and pasted back through the
-//!   feathered mask. Needs a trained model ([`FrameComposer::with_neural`]).
+//! * `neural` — the trained generator (`engine::neural`) turning the `composite` image and
+//!   the `transfer` image of the same frame into a photoreal frame: both are cropped around
+//!   the lower face, run through the network (recurrently, with its own last two outputs)
+//!   and the result pasted back through the feathered mask. Needs a trained model
+//!   ([`FrameComposer::with_neural`]) and a donor, like `transfer`.
 //!
 //! Must not encode, watermark or know about the CLI; export and reenact do that.
 
@@ -25,7 +26,7 @@ pub use donor::{collect_crops, crop_frame, DonorCrop, DonorIndex, DonorPolicy};
 pub use rig::{FaceTopology, Posed, OUTER_LIPS};
 
 use crate::engine::face::{FaceError, FaceParams, Lighting, Pose, LIGHTING_FILE, MODEL_FILE};
-use crate::engine::neural::{CropBox, NeuralModel, NeuralStage};
+use crate::engine::neural::{CropBox, NeuralInputs, NeuralModel, NeuralStage};
 use crate::gpu::{Compositor, FaceDraw, FaceShading, GpuContext, GpuError, ShDraw};
 
 /// Which renderer makes the lower face.
@@ -185,7 +186,7 @@ pub struct FrameRequest<'a> {
     pub background_rgba: &'a [u8],
     /// Planned expression δ.
     pub expression: &'a [f32],
-    /// Donor frame's crop (transfer only).
+    /// Donor frame's crop (transfer, and neural: its transfer image is an input).
     pub donor: Option<&'a DonorCrop>,
 }
 
@@ -250,18 +251,23 @@ impl FrameComposer {
         rig: &FaceRig,
         req: &FrameRequest<'_>,
     ) -> Result<Option<&[u8]>, ComposeError> {
-        let Some(geometry) = self.geometry(rig, req)? else {
+        let Some(geometry) = self.geometry(rig, req, self.kind)? else {
             self.reset_history();
             return Ok(None);
         };
         let draw = geometry.draw(req);
-        let Some(stage) = self.neural.as_mut() else {
+        if self.neural.is_none() {
             return Ok(Some(
                 self.compositor.composite(req.background_rgba, &draw)?.data,
             ));
-        };
-        let Some(crop) = CropBox::of_frame(rig, req.background) else {
-            stage.reset();
+        }
+        // The neural renderer's inputs: the shaded composite r_t and the transfer image x_t
+        // (the donor's real lower face on the target geometry), both cropped by one box.
+        let transfer_geometry = self.geometry(rig, req, RendererKind::Transfer)?;
+        let (Some(crop), Some(transfer_geometry)) =
+            (CropBox::of_frame(rig, req.background), transfer_geometry)
+        else {
+            self.reset_history();
             return Ok(None);
         };
         let (w, h) = (self.compositor.width(), self.compositor.height());
@@ -271,14 +277,21 @@ impl FrameComposer {
             .data
             .to_vec();
         let mask = self.compositor.mask(&draw)?.data.to_vec();
-        Ok(Some(stage.render(
-            &composite,
-            req.background_rgba,
-            &mask,
-            w,
-            h,
-            &crop,
-        )?))
+        let transfer = self
+            .compositor
+            .composite(req.background_rgba, &transfer_geometry.draw(req))?
+            .data
+            .to_vec();
+        let Some(stage) = self.neural.as_mut() else {
+            return Ok(None);
+        };
+        let inputs = NeuralInputs {
+            composite: &composite,
+            transfer: &transfer,
+            background: req.background_rgba,
+            mask: &mask,
+        };
+        Ok(Some(stage.render(&inputs, w, h, &crop)?))
     }
 
     /// The mask of a frame (one byte per pixel), as the renderer uses it.
@@ -287,7 +300,7 @@ impl FrameComposer {
         rig: &FaceRig,
         req: &FrameRequest<'_>,
     ) -> Result<Option<Vec<u8>>, ComposeError> {
-        let Some(geometry) = self.geometry(rig, req)? else {
+        let Some(geometry) = self.geometry(rig, req, self.kind)? else {
             return Ok(None);
         };
         let draw = geometry.draw(req);
@@ -298,6 +311,7 @@ impl FrameComposer {
         &self,
         rig: &FaceRig,
         req: &FrameRequest<'_>,
+        kind: RendererKind,
     ) -> Result<Option<Geometry>, ComposeError> {
         let Some((pose, target)) = rig.target(req.background, req.expression) else {
             return Ok(None);
@@ -305,7 +319,7 @@ impl FrameComposer {
         let background = rig.observed(req.background);
         let (mask_vertices, mask_triangles) =
             rig::mask_geometry(&rig.topology, &target, background.as_ref(), &pose);
-        let g = match self.kind {
+        let g = match kind {
             RendererKind::Composite | RendererKind::Neural => {
                 let lighting = rig.lighting.as_ref().ok_or(ComposeError::NoLighting)?;
                 let Some(gamma) = rig.gamma(req.background) else {

@@ -222,11 +222,13 @@ pub fn export(req: &ExportRequest, ctx: &JobContext) -> Result<ExportSummary, Ex
     let media = &project.meta.media;
     let (w, h) = (media.width, media.height);
 
-    // Donors for transfer: one per edited frame, decoded once in file order.
+    // Donors for transfer (and neural, whose input includes the transfer image): one per
+    // edited frame, decoded once in file order.
     let t = Instant::now();
     let mut donor_of = vec![None; plan.frames.len()];
     let mut crops = Default::default();
-    if let (Some(rig), RendererKind::Transfer) = (rig, req.renderer) {
+    let wants_donors = matches!(req.renderer, RendererKind::Transfer | RendererKind::Neural);
+    if let (Some(rig), true) = (rig, wants_donors) {
         let index = DonorIndex::new(rig);
         let mut needed = BTreeSet::new();
         for &(a, b) in &segments {

@@ -118,7 +118,8 @@ pub fn reenact(
     let index = DonorIndex::new(rig);
     let mut donors = vec![None; (range.end - range.start) as usize];
     let mut crops = Default::default();
-    if opts.renderer == RendererKind::Transfer {
+    // The neural renderer takes the transfer image as an input: it needs the same donors.
+    if matches!(opts.renderer, RendererKind::Transfer | RendererKind::Neural) {
         ctx.report(0.0, "choosing donors");
         let mut needed = BTreeSet::new();
         for i in range.clone() {

@@ -9,11 +9,22 @@ use serde::{Deserialize, Serialize};
 use super::NeuralError;
 
 pub const SIDECAR_FORMAT: &str = "retake-neural-renderer";
-pub const SIDECAR_VERSION: u32 = 1;
+pub const SIDECAR_VERSION: u32 = 2;
 /// Steps of history the engine feeds back (L of Eq. 6).
 pub const HISTORY: usize = 2;
-/// Input channels: `HISTORY + 1` composites and `HISTORY` previous outputs, RGB each.
-pub const INPUT_CHANNELS: usize = 3 * (2 * HISTORY + 1);
+/// Input channels: `HISTORY + 1` composites, `HISTORY` previous outputs and the current
+/// transfer image, RGB each.
+pub const INPUT_CHANNELS: usize = 3 * (2 * HISTORY + 2);
+
+/// What each group of three input channels holds, in order (the sidecar's `input_layout`).
+pub const INPUT_LAYOUT: [&str; 6] = [
+    "composite_t-2",
+    "composite_t-1",
+    "composite_t",
+    "output_t-2",
+    "output_t-1",
+    "transfer_t",
+];
 
 /// What the training set the model learnt from was.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -102,6 +113,12 @@ impl Sidecar {
                 self.input_shape, self.output_shape, self.crop_size
             ));
         }
+        if self.input_layout != INPUT_LAYOUT {
+            return Err(format!(
+                "input layout {:?}, expected {INPUT_LAYOUT:?}",
+                self.input_layout
+            ));
+        }
         if self.color_range != [-1.0, 1.0] {
             return Err(format!(
                 "colour range {:?}, expected [-1, 1]",
@@ -179,20 +196,20 @@ mod tests {
         let c64 = i64::from(c);
         Sidecar {
             format: SIDECAR_FORMAT.into(),
-            version: 1,
+            version: SIDECAR_VERSION,
             onnx: "model.onnx".into(),
             input_name: "input".into(),
             output_name: "output".into(),
-            input_shape: vec![1, 15, c64, c64],
+            input_shape: vec![1, 18, c64, c64],
             output_shape: vec![1, 3, c64, c64],
             crop_size: c,
             history: 2,
-            input_layout: vec![],
+            input_layout: INPUT_LAYOUT.map(String::from).to_vec(),
             color_range: [-1.0, 1.0],
             training_set: TrainingSetInfo {
                 source_sha256: "ab".repeat(32),
                 crop_size: c,
-                manifest_version: 1,
+                manifest_version: SIDECAR_VERSION,
                 frames_trained: 10,
                 held_out_from: 10,
             },
@@ -209,11 +226,11 @@ mod tests {
         assert!(s.check_shapes().is_ok());
         let p = Path::new("model.json");
         let io = |c: i64, n: i64| vec![("x".to_string(), vec![1, n, c, c])];
-        let inputs = vec![("input".to_string(), vec![1, 15, 128, 128])];
+        let inputs = vec![("input".to_string(), vec![1, 18, 128, 128])];
         let outputs = vec![("output".to_string(), vec![1, 3, 128, 128])];
         assert!(s.check_model(p, &inputs, &outputs).is_ok());
         assert!(
-            s.check_model(p, &io(128, 15), &outputs).is_err(),
+            s.check_model(p, &io(128, 18), &outputs).is_err(),
             "wrong name"
         );
         assert!(s.check_source(p, &"AB".repeat(32)).is_ok());
@@ -224,7 +241,7 @@ mod tests {
     fn another_crop_size_is_refused() {
         let s = sidecar(128);
         let p = Path::new("model.json");
-        let inputs = vec![("input".to_string(), vec![1, 15, 64, 64])];
+        let inputs = vec![("input".to_string(), vec![1, 18, 64, 64])];
         let outputs = vec![("output".to_string(), vec![1, 3, 64, 64])];
         let e = s.check_model(p, &inputs, &outputs).unwrap_err().to_string();
         assert!(e.contains("model.json") && e.contains("crop size"), "{e}");
@@ -232,10 +249,13 @@ mod tests {
         t.training_set.crop_size = 96;
         assert!(t.check_shapes().unwrap_err().contains("96"));
         let mut u = sidecar(128);
-        u.input_shape = vec![1, 15, 64, 64];
+        u.input_shape = vec![1, 18, 64, 64];
         assert!(u.check_shapes().is_err());
         let mut v = sidecar(128);
         v.history = 3;
         assert!(v.check_shapes().is_err());
+        let mut old = sidecar(128);
+        old.input_layout.pop();
+        assert!(old.check_shapes().unwrap_err().contains("input layout"));
     }
 }

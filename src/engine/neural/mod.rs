@@ -1,13 +1,14 @@
 //! The neural face renderer of sec. 3.5 at run time, and the training set it learns from.
 //!
-//! * [`training_set`] — `retake export-training-set`: per frame the composite r_i made by the
-//!   same `gpu` code as at synthesis time, the real frame f_i, the mouth weight mask m_i and
-//!   the blend mask, all cropped by [`CropBox`], with a manifest (`model_training/CONTRACT.md`).
+//! * [`training_set`] — `retake export-training-set`: per frame the composite r_i and the
+//!   transfer image x_t made by the same `gpu` code as at synthesis time, the real frame f_i,
+//!   the mouth weight mask m_i and the blend mask, all cropped by [`CropBox`], with a
+//!   manifest (`model_training/CONTRACT.md`).
 //! * [`NeuralModel`] — the trained generator (`PROJECT/renderer/model.onnx` + `model.json`)
 //!   through ONNX Runtime, checked against the contract and the project's source video.
 //! * [`Recurrent`] — runs it over a region, feeding back its own last two outputs.
-//! * [`NeuralStage`] — one frame: composite crop → generator → pasted back through the
-//!   feathered mask (pixels outside the mask are never written).
+//! * [`NeuralStage`] — one frame: composite and transfer crops → generator → pasted back
+//!   through the feathered mask (pixels outside the mask are never written).
 //!
 //! Training itself is Python (`model_training/`), started by `engine::train`.
 
@@ -19,7 +20,9 @@ pub mod training_set;
 
 use std::path::{Path, PathBuf};
 
-pub use contract::{Sidecar, TrainingSetInfo, HISTORY, INPUT_CHANNELS, SIDECAR_FORMAT};
+pub use contract::{
+    Sidecar, TrainingSetInfo, HISTORY, INPUT_CHANNELS, INPUT_LAYOUT, SIDECAR_FORMAT,
+};
 pub use crop::{paste, sample, CropBox};
 pub use mouth::mouth_mask;
 pub use runner::{to_planar, to_rgb8, NeuralModel, Recurrent};
@@ -71,6 +74,16 @@ pub fn load_for_project(
     NeuralModel::load(&path, source_sha256, threads)
 }
 
+/// One frame's full-size images for the neural step (RGBA8 except `mask`, one byte per pixel).
+pub struct NeuralInputs<'a> {
+    /// r_t: the shaded face model inside the mask (the `composite` renderer's frame).
+    pub composite: &'a [u8],
+    /// x_t: the donor's real lower face on the same geometry (the `transfer` renderer's frame).
+    pub transfer: &'a [u8],
+    pub background: &'a [u8],
+    pub mask: &'a [u8],
+}
+
 /// The neural step of one frame, with its recurrent state.
 pub struct NeuralStage {
     pub model: NeuralModel,
@@ -100,28 +113,35 @@ impl NeuralStage {
         self.state.reset();
     }
 
-    /// The neural frame for one composite: `composite` (RGBA, `w × h`, the background outside
-    /// the mask) is cropped by `crop`, run through the generator, and pasted over
-    /// `background` through `mask`.
-    #[allow(clippy::too_many_arguments)]
+    /// The neural frame for one set of inputs (RGBA, `w × h`, the background outside the
+    /// mask): composite and transfer image are cropped by `crop`, run through the generator,
+    /// and the output is pasted over the background through the mask.
     pub fn render(
         &mut self,
-        composite: &[u8],
-        background: &[u8],
-        mask: &[u8],
+        inputs: &NeuralInputs<'_>,
         w: u32,
         h: u32,
         crop: &CropBox,
     ) -> Result<&[u8], NeuralError> {
         let c = self.model.crop_size();
-        let input = sample(composite, w, h, 4, 3, crop, c);
+        let composite = sample(inputs.composite, w, h, 4, 3, crop, c);
+        let transfer = sample(inputs.transfer, w, h, 4, 3, crop, c);
         let t0 = std::time::Instant::now();
-        let out = self.state.step(&mut self.model, &input)?;
+        let out = self.state.step(&mut self.model, &composite, &transfer)?;
         self.infer_s += t0.elapsed().as_secs_f64();
         self.steps += 1;
         self.output.clear();
-        self.output.extend_from_slice(composite);
-        self.outside_crop += paste(&mut self.output, background, mask, w, h, &out, crop, c);
+        self.output.extend_from_slice(inputs.composite);
+        self.outside_crop += paste(
+            &mut self.output,
+            inputs.background,
+            inputs.mask,
+            w,
+            h,
+            &out,
+            crop,
+            c,
+        );
         Ok(&self.output)
     }
 }

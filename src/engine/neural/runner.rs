@@ -1,7 +1,7 @@
 //! Running the trained generator with ONNX Runtime (loaded dynamically, the process's one
-//! environment), recurrently: each step sees the last `HISTORY + 1` composites and its own
-//! last `HISTORY` outputs, zeros for steps before the start of a region — the same inputs
-//! as in training (Eq. 6).
+//! environment), recurrently: each step sees the last `HISTORY + 1` composites, its own
+//! last `HISTORY` outputs (zeros for steps before the start of a region — Eq. 6) and the
+//! current transfer image — the same inputs as in training.
 
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -89,7 +89,7 @@ impl NeuralModel {
         self.sidecar.crop_size
     }
 
-    /// One forward pass: `[1, 15, C, C]` in, `[1, 3, C, C]` out, values in [-1, 1].
+    /// One forward pass: `[1, 18, C, C]` in, `[1, 3, C, C]` out, values in [-1, 1].
     pub fn run(&mut self, input: &[f32]) -> Result<Vec<f32>, NeuralError> {
         let c = self.crop_size() as usize;
         let infer = |detail: String| NeuralError::Inference {
@@ -159,11 +159,11 @@ impl Recurrent {
         self.outputs.clear();
     }
 
-    /// The generator input for composite `current` (planar): slots aligned to the current
-    /// step, zeros where there is no history yet.
-    pub fn input(&self, current: &[f32]) -> Vec<f32> {
+    /// The generator input for composite `current` and transfer image `transfer` (planar):
+    /// slots aligned to the current step, zeros where there is no history yet.
+    pub fn input(&self, current: &[f32], transfer: &[f32]) -> Vec<f32> {
         let plane = current.len();
-        let mut input = vec![0.0; plane * (2 * HISTORY + 1)];
+        let mut input = vec![0.0; plane * (2 * HISTORY + 2)];
         let past = self.composites.len().min(HISTORY);
         for (k, r) in self.composites.iter().rev().take(past).enumerate() {
             let slot = HISTORY - 1 - k;
@@ -174,18 +174,22 @@ impl Recurrent {
             let slot = HISTORY + 1 + (HISTORY - 1 - k);
             input[slot * plane..(slot + 1) * plane].copy_from_slice(o);
         }
+        let x = 2 * HISTORY + 1;
+        input[x * plane..(x + 1) * plane].copy_from_slice(transfer);
         input
     }
 
-    /// Run one step on the composite crop (RGB8, `c × c`); the output crop, RGB8.
+    /// Run one step on the composite and transfer crops (RGB8, `c × c`); the output crop,
+    /// RGB8.
     pub fn step(
         &mut self,
         model: &mut NeuralModel,
         composite_rgb: &[u8],
+        transfer_rgb: &[u8],
     ) -> Result<Vec<u8>, NeuralError> {
         let c = model.crop_size() as usize;
         let current = to_planar(composite_rgb, c);
-        let input = self.input(&current);
+        let input = self.input(&current, &to_planar(transfer_rgb, c));
         let out = model.run(&input)?;
         let rgb = to_rgb8(&out, c);
         self.composites.push_back(current);
@@ -216,16 +220,21 @@ mod tests {
         let plane = 3 * 2 * 2;
         let mut r = Recurrent::default();
         let cur = |v: f32| vec![v; plane];
-        let first = r.input(&cur(0.5));
-        // Only r_t (slot 2) is set at the first step.
-        for slot in 0..5 {
-            let want = if slot == 2 { 0.5 } else { 0.0 };
+        let x = cur(0.9);
+        let first = r.input(&cur(0.5), &x);
+        // Only r_t (slot 2) and the transfer image x_t (slot 5) are set at the first step.
+        for slot in 0..6 {
+            let want = match slot {
+                2 => 0.5,
+                5 => 0.9,
+                _ => 0.0,
+            };
             assert!(first[slot * plane..(slot + 1) * plane]
                 .iter()
-                .all(|&x| x == want));
+                .all(|&v| v == want));
         }
         r.push(cur(0.5), cur(-0.1));
-        let second = r.input(&cur(0.6));
+        let second = r.input(&cur(0.6), &x);
         let at = |v: &[f32], s: usize| v[s * plane];
         assert_eq!(
             [at(&second, 0), at(&second, 1), at(&second, 2)],
@@ -234,15 +243,17 @@ mod tests {
         assert_eq!([at(&second, 3), at(&second, 4)], [0.0, -0.1]);
         r.push(cur(0.6), cur(-0.2));
         r.push(cur(0.7), cur(-0.3));
-        let later = r.input(&cur(0.8));
+        let later = r.input(&cur(0.8), &cur(0.25));
         // History is capped at two; the oldest step fell out.
         assert_eq!(
             [at(&later, 0), at(&later, 1), at(&later, 2)],
             [0.6, 0.7, 0.8]
         );
         assert_eq!([at(&later, 3), at(&later, 4)], [-0.2, -0.3]);
+        assert_eq!(at(&later, 5), 0.25);
+        assert_eq!(later.len(), 6 * plane);
         r.reset();
-        assert!(r.input(&cur(0.1))[..2 * plane].iter().all(|&x| x == 0.0));
+        assert!(r.input(&cur(0.1), &x)[..2 * plane].iter().all(|&v| v == 0.0));
     }
 
     #[test]

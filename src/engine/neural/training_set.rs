@@ -1,12 +1,16 @@
 //! `retake export-training-set`: the paired corpus T = {(f_i, r_i)} of sec. 3.5.1 written
 //! from the engine itself, so training and synthesis see the same inputs by construction:
 //! r_i is made by `compose::FrameComposer` (the `composite` renderer, the frame's own
-//! tracked parameters) exactly as at synthesis time, and every image is cropped by
+//! tracked parameters) exactly as at synthesis time, and so is the second input x_i (the
+//! `transfer` renderer: a donor frame's real lower face on the same geometry; the donor is
+//! a training frame at least a second away, the rule `reenact` and `eval` use, so the
+//! network never sees the answer in its input). Every image is cropped by
 //! [`CropBox::of_frame`]. Layout and fields: `model_training/CONTRACT.md` §1.
 //!
 //! The last part of the clip (default 20 %) is held out: marked `held_out` in the manifest,
 //! never a training frame.
 
+use std::collections::BTreeSet;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
@@ -14,7 +18,8 @@ use serde::Serialize;
 
 use super::{mouth_mask, sample, CropBox, HISTORY};
 use crate::engine::compose::{
-    ComposeError, FaceRig, FrameComposer, FrameRequest, RendererKind, OUTER_LIPS,
+    collect_crops, ComposeError, DonorIndex, DonorPolicy, FaceRig, FrameComposer, FrameRequest,
+    RendererKind, OUTER_LIPS,
 };
 use crate::engine::job::JobContext;
 use crate::engine::media::{MediaError, RgbaConverter, VideoReader};
@@ -22,7 +27,7 @@ use crate::engine::project::{Project, ProjectError};
 use crate::gpu::{GpuContext, GpuError};
 
 pub const MANIFEST_FORMAT: &str = "retake-training-set";
-pub const MANIFEST_VERSION: u32 = 1;
+pub const MANIFEST_VERSION: u32 = 2;
 pub const MANIFEST_FILE: &str = "manifest.json";
 /// Default fraction of the clip (its end) never used for training.
 pub const DEFAULT_HELD_OUT: f64 = 0.2;
@@ -71,6 +76,9 @@ pub struct FrameEntry {
     pub index: u32,
     pub split: &'static str,
     pub composite: String,
+    pub transfer: String,
+    /// The donor frame of `transfer`.
+    pub donor: u32,
     pub target: String,
     pub mouth: String,
     pub mask: String,
@@ -89,6 +97,8 @@ pub struct Manifest {
     pub crop_size: u32,
     pub history: usize,
     pub held_out_from: u32,
+    /// Transfer donors are training frames at least this many frames away.
+    pub donor_min_gap: u32,
     pub frames: Vec<FrameEntry>,
 }
 
@@ -182,8 +192,27 @@ pub fn export_training_set(
         });
     }
     let held_from = held_out_from(info.frames, opts.held_out);
+    // Transfer donors: training frames only, at least a second away (as in `reenact`).
+    let policy = DonorPolicy {
+        min_gap_frames: info.fps.round().max(1.0) as u32,
+        allowed: Some((0..held_from).collect()),
+    };
+    let index = DonorIndex::new(&rig);
+    let donor_of: Vec<Option<u32>> = range
+        .clone()
+        .map(|i| {
+            let fit = rig.params.smoothed.get(i as usize).filter(|f| f.usable)?;
+            index.choose(&rig, &fit.expression, i, &policy)
+        })
+        .collect();
+    let needed: BTreeSet<u32> = donor_of.iter().flatten().copied().collect();
+    let crops = collect_crops(project.source_path(), &rig, &needed, &ctx.sub(0.0, 0.2))?;
+    if ctx.cancel_token().is_cancelled() {
+        return Err(TrainingSetError::Cancelled);
+    }
     let gpu = GpuContext::headless()?;
     let mut composer = FrameComposer::new(&gpu, RendererKind::Composite, w, h)?;
+    let mut transferer = FrameComposer::new(&gpu, RendererKind::Transfer, w, h)?;
     let mut conv = RgbaConverter::default();
     let mut entries = Vec::new();
     let mut skipped = 0u32;
@@ -192,12 +221,13 @@ pub fn export_training_set(
         if ctx.cancel_token().is_cancelled() {
             return Err(TrainingSetError::Cancelled);
         }
-        ctx.report((i - range.start) as f32 / total, "rendering composites");
+        ctx.report(0.2 + 0.8 * (i - range.start) as f32 / total, "rendering composites");
         let frame = reader.frame_at(i)?;
         let real = conv.convert(&frame, u32::MAX)?;
         let fit = rig.params.smoothed.get(i as usize).filter(|f| f.usable);
-        let (Some(fit), Some(crop), Some(observed)) =
-            (fit, CropBox::of_frame(&rig, i), rig.observed(i))
+        let donor = donor_of[(i - range.start) as usize].and_then(|d| crops.get(&d));
+        let (Some(fit), Some(crop), Some(observed), Some(donor)) =
+            (fit, CropBox::of_frame(&rig, i), rig.observed(i), donor)
         else {
             skipped += 1;
             continue;
@@ -206,9 +236,13 @@ pub fn export_training_set(
             background: i,
             background_rgba: &real.pixels,
             expression: &fit.expression,
-            donor: None,
+            donor: Some(donor),
         };
         let Some(composite) = composer.render(&rig, &req)?.map(<[u8]>::to_vec) else {
+            skipped += 1;
+            continue;
+        };
+        let Some(transfer) = transferer.render(&rig, &req)?.map(<[u8]>::to_vec) else {
             skipped += 1;
             continue;
         };
@@ -223,7 +257,7 @@ pub fn export_training_set(
             .map(|p| [p[0], p[1]])
             .collect();
         let stem = format!("{i:06}");
-        let names = ["r", "f", "m", "a"].map(|k| format!("frames/{stem}_{k}.png"));
+        let names = ["r", "f", "m", "a", "t"].map(|k| format!("frames/{stem}_{k}.png"));
         png(
             &out_dir.join(&names[0]),
             &sample(&composite, w, h, 4, 3, &crop, c),
@@ -248,11 +282,19 @@ pub fn export_training_set(
             c,
             png::ColorType::Grayscale,
         )?;
-        let [composite_name, target, mouth, mask_name] = names;
+        png(
+            &out_dir.join(&names[4]),
+            &sample(&transfer, w, h, 4, 3, &crop, c),
+            c,
+            png::ColorType::Rgb,
+        )?;
+        let [composite_name, target, mouth, mask_name, transfer_name] = names;
         entries.push(FrameEntry {
             index: i,
             split: if i >= held_from { "held_out" } else { "train" },
             composite: composite_name,
+            transfer: transfer_name,
+            donor: donor.index,
             target,
             mouth,
             mask: mask_name,
@@ -269,6 +311,7 @@ pub fn export_training_set(
         crop_size: c,
         history: HISTORY,
         held_out_from: held_from,
+        donor_min_gap: policy.min_gap_frames,
         frames: entries,
     };
     let path = out_dir.join(MANIFEST_FILE);
