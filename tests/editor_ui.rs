@@ -101,10 +101,11 @@ fn click_delete_undo_through_the_ui() {
         .as_ref()
         .unwrap()
         .is_dirty());
-    // The plan of the edit is computed in a background job: one retimed region.
+    // The plan of the edit is computed in a background job: one retimed region. (Only the
+    // plan of this revision counts: one of the unedited text may finish first.)
     for _ in 0..50 {
         harness.run_steps(1);
-        if harness.state().as_ref().unwrap().plan.is_some() {
+        if harness.state().as_ref().unwrap().edit_plan().is_some() {
             break;
         }
         std::thread::sleep(std::time::Duration::from_millis(100));
@@ -113,8 +114,8 @@ fn click_delete_undo_through_the_ui() {
         .state()
         .as_ref()
         .unwrap()
-        .plan
-        .clone()
+        .edit_plan()
+        .cloned()
         .expect("a plan of the edit");
     assert!(plan
         .regions
@@ -156,7 +157,7 @@ fn click_delete_undo_through_the_ui() {
     };
     let mut sought = false;
     let mut first_preview = None;
-    for _ in 0..300 {
+    for _ in 0..1200 {
         harness.run_steps(1);
         let app = harness.state_mut().as_mut().unwrap();
         if !sought && app.edit_plan().is_some() {
@@ -176,7 +177,7 @@ fn click_delete_undo_through_the_ui() {
         if shown.is_some_and(|p| p.2 == Some(retake::engine::compose::RendererKind::Transfer)) {
             break;
         }
-        std::thread::sleep(std::time::Duration::from_millis(20));
+        std::thread::sleep(std::time::Duration::from_millis(5));
     }
     let app = harness.state().as_ref().unwrap();
     let plan = app.edit_plan().expect("a plan of the insertion");
@@ -192,11 +193,12 @@ fn click_delete_undo_through_the_ui() {
     );
     let (first_ms, first) = first_preview.expect("a re-rendered preview frame");
     eprintln!(
-        "edit → first re-rendered preview frame ({:?}): {first_ms:.0} ms after the edit (worker: {:.0} ms from request); transfer frame after {:.0} ms (worker {:.0} ms); debug build, includes plan and search",
+        "edit → first re-rendered preview frame ({:?}): {first_ms:.0} ms after the edit (worker: {:.0} ms from request); transfer frame after {:.0} ms (worker {:.0} ms); {} build, includes the 50 ms debounce, plan and search",
         first.and_then(|f| f.2),
         first.map_or(0.0, |f| f.3),
         started.elapsed().as_secs_f64() * 1000.0,
-        shown.3
+        shown.3,
+        if cfg!(debug_assertions) { "debug" } else { "release" }
     );
     harness.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
     harness.run_steps(2);

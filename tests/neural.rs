@@ -121,7 +121,10 @@ fn training_set_pairs_composites_with_real_frames_and_holds_out_the_tail() {
         assert_eq!((w, h, ct), (64, 64, png::ColorType::Rgb));
         // The transfer input's donor is a training frame, never this frame or a neighbour.
         let donor = e["donor"].as_u64().unwrap();
-        assert!(donor < 480 && donor.abs_diff(i) >= gap, "frame {i}: donor {donor}");
+        assert!(
+            donor < 480 && donor.abs_diff(i) >= gap,
+            "frame {i}: donor {donor}"
+        );
         let (xt, ..) = read_png(&out.join(e["transfer"].as_str().unwrap()));
         let (t, ..) = read_png(&out.join(e["target"].as_str().unwrap()));
         let (a, _, _, act) = read_png(&out.join(e["mask"].as_str().unwrap()));

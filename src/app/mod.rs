@@ -428,9 +428,18 @@ impl RetakeApp {
         };
         let k = ((self.transport.time_s * plan.fps).floor().max(0.0) as usize)
             .min(plan.frames.len().saturating_sub(1));
+        let (mut warmed, mut requested) = (self.warmed, self.preview_requested);
         if let Some(f) = plan.frames.get(k) {
+            let bg = f.background.0;
+            // Paused: decode the source around this frame's background, for the next edit
+            // (sent before the frame request: a warm message drops older requests).
+            if self.transport.rate == 0.0 && self.warmed != Some(bg) {
+                worker.warm(bg);
+                warmed = Some(bg);
+                requested = None;
+            }
             let want = (rev, k as u32);
-            if self.preview_requested != Some(want) {
+            if requested != Some(want) {
                 let edited = f
                     .region
                     .and_then(|r| plan.regions.iter().find(|x| x.id == r))
@@ -442,9 +451,11 @@ impl RetakeApp {
                     expression: f.expression.clone(),
                     edited,
                 });
-                self.preview_requested = Some(want);
+                requested = Some(want);
             }
         }
+        self.warmed = warmed;
+        self.preview_requested = requested;
         if let Some(result) = worker.latest() {
             match result {
                 Ok(p) => {

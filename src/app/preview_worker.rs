@@ -6,6 +6,8 @@
 //! When the project has a trained neural renderer (`retake train`), its frame then replaces
 //! the transfer frame (marked `neural` in the viewer); consecutive frames keep its recurrent
 //! history, a jump starts it afresh as at a region start.
+//! While the playhead rests, the worker decodes the source frames around it (±0.6 s), so
+//! the first preview of an edit made there needs no seek into the video.
 //! The newest request wins; results come back over a channel; the UI thread never waits.
 //!
 //! Preview frames are shown in the editor only and never leave the program, so they carry no
@@ -43,8 +45,9 @@ enum Msg {
     /// Edited frames of a new plan: (background, expression) — their donors are decoded
     /// while the worker is idle.
     Prefetch(Vec<(u32, Vec<f32>)>),
-    /// The source frame under a paused playhead: decode it while idle, so an edit made there
-    /// previews without a cold seek into the video.
+    /// The source frame under a paused playhead: decode the frames around it while idle
+    /// ([`warm_window`]), so an edit made there previews without a cold seek into the video
+    /// (the retimed background of an edit is a source frame near the playhead).
     Warm(u32),
 }
 
@@ -75,7 +78,21 @@ impl Drop for PreviewWorker {
     }
 }
 
+/// Decoded backgrounds kept besides the warm window.
 const BACKGROUNDS_KEPT: usize = 8;
+/// Seconds of source decoded on each side of a paused playhead.
+const WARM_SPAN_S: f64 = 0.6;
+/// Memory the warm window may take (RGBA frames); bounds the window for large videos.
+const WARM_BUDGET_BYTES: usize = 256 << 20;
+
+/// The source frames decoded around a paused playhead at `i`: `WARM_SPAN_S` on each side,
+/// fewer when that many frames of `frame_bytes` would exceed `WARM_BUDGET_BYTES`.
+fn warm_window(i: u32, fps: f64, frames: u32, frame_bytes: usize) -> std::ops::Range<u32> {
+    let by_time = (WARM_SPAN_S * fps.max(1.0)).ceil() as usize;
+    let by_memory = (WARM_BUDGET_BYTES / frame_bytes.max(1)).saturating_sub(1) / 2;
+    let half = by_time.min(by_memory) as u32;
+    i.saturating_sub(half)..i.saturating_add(half + 1).min(frames)
+}
 /// How long after a new plan the worker waits before decoding donors.
 const PREFETCH_DELAY: std::time::Duration = std::time::Duration::from_millis(600);
 const DONORS_KEPT: usize = 400;
@@ -92,6 +109,9 @@ struct State {
     donor_reader: VideoReader,
     conv: RgbaConverter,
     backgrounds: VecDeque<(u32, RgbaImage)>,
+    backgrounds_kept: usize,
+    /// Source frames still to decode around the paused playhead, in file order.
+    warm: VecDeque<u32>,
     crops: HashMap<u32, DonorCrop>,
     prefetch: BTreeSet<u32>,
     /// Donor decoding starts no earlier than this (see the loop).
@@ -154,6 +174,8 @@ impl State {
             donor_reader,
             conv: RgbaConverter::default(),
             backgrounds: VecDeque::new(),
+            backgrounds_kept: BACKGROUNDS_KEPT,
+            warm: VecDeque::new(),
             crops: HashMap::new(),
             prefetch: BTreeSet::new(),
             prefetch_after: Instant::now(),
@@ -170,11 +192,34 @@ impl State {
             .conv
             .convert(&frame, u32::MAX)
             .map_err(|e| e.to_string())?;
-        if self.backgrounds.len() >= BACKGROUNDS_KEPT {
+        if self.backgrounds.len() >= self.backgrounds_kept {
             self.backgrounds.pop_front();
         }
         self.backgrounds.push_back((i, img));
         Ok(self.backgrounds.len() - 1)
+    }
+
+    /// Queue the frames around `i` that are not decoded yet (forward, so one seek serves all).
+    fn warm_around(&mut self, i: u32) {
+        let info = self.bg.info();
+        let bytes = (info.width as usize) * (info.height as usize) * 4;
+        let window = warm_window(i, info.fps, info.frames, bytes);
+        self.backgrounds_kept = BACKGROUNDS_KEPT + window.len();
+        let cached: BTreeSet<u32> = self.backgrounds.iter().map(|(j, _)| *j).collect();
+        self.warm = window.filter(|j| !cached.contains(j)).collect();
+    }
+
+    /// A message that arrived: a frame request goes to `frame` (the newest wins); the
+    /// playhead resting somewhere new makes an older, not yet rendered request stale.
+    fn absorb(&mut self, m: Msg, frame: &mut Option<PreviewRequest>) {
+        match m {
+            Msg::Frame(r) => *frame = Some(r),
+            Msg::Prefetch(f) => self.prefetch(f),
+            Msg::Warm(i) => {
+                *frame = None;
+                self.warm_around(i);
+            }
+        }
     }
 
     fn donor_of(&self, req: &PreviewRequest) -> Option<u32> {
@@ -303,7 +348,6 @@ impl PreviewWorker {
                 ok
             };
             let mut pending: Option<PreviewRequest> = None;
-            let mut warm: Option<u32> = None;
             loop {
                 // Take every waiting message; keep the newest frame request.
                 let mut frame = pending.take();
@@ -311,7 +355,7 @@ impl PreviewWorker {
                 // the edit comes right after it and must not queue behind a donor decode.
                 let prefetch_due =
                     !state.prefetch.is_empty() && Instant::now() >= state.prefetch_after;
-                let busy = prefetch_due || warm.is_some();
+                let busy = prefetch_due || !state.warm.is_empty();
                 let first = if frame.is_some() || busy {
                     match req_rx.try_recv() {
                         Ok(m) => Some(m),
@@ -334,15 +378,11 @@ impl PreviewWorker {
                     }
                 };
                 for m in first.into_iter().chain(req_rx.try_iter()) {
-                    match m {
-                        Msg::Frame(r) => frame = Some(r),
-                        Msg::Prefetch(f) => state.prefetch(f),
-                        Msg::Warm(i) => warm = Some(i),
-                    }
+                    state.absorb(m, &mut frame);
                 }
                 let Some(req) = frame else {
-                    // Idle: the frame under the playhead first, then the region's donors.
-                    if let Some(i) = warm.take() {
+                    // Idle: the frames around the playhead first, then the region's donors.
+                    if let Some(i) = state.warm.pop_front() {
                         if let Err(e) = state.background(i) {
                             if !send(Err(format!("preview: {e}"))) {
                                 return;
@@ -371,11 +411,7 @@ impl PreviewWorker {
                 }
                 // The photoreal frame replaces it, unless the user has moved on.
                 for m in req_rx.try_iter() {
-                    match m {
-                        Msg::Frame(r) => pending = Some(r),
-                        Msg::Prefetch(f) => state.prefetch(f),
-                        Msg::Warm(i) => warm = Some(i),
-                    }
+                    state.absorb(m, &mut pending);
                 }
                 if pending.is_some() {
                     continue;
@@ -387,11 +423,7 @@ impl PreviewWorker {
                     continue;
                 }
                 for m in req_rx.try_iter() {
-                    match m {
-                        Msg::Frame(r) => pending = Some(r),
-                        Msg::Prefetch(f) => state.prefetch(f),
-                        Msg::Warm(i) => warm = Some(i),
-                    }
+                    state.absorb(m, &mut pending);
                 }
                 if pending.is_some() {
                     continue;
@@ -431,5 +463,23 @@ impl PreviewWorker {
     /// The newest finished preview since the last call, if any.
     pub fn latest(&self) -> Option<Result<PreviewFrame, String>> {
         self.frames.try_iter().last()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_warm_window_spans_the_playhead_within_the_clip_and_the_memory_budget() {
+        // 0.6 s at 30 fps on each side.
+        assert_eq!(warm_window(100, 30.0, 600, 1000), 82..119);
+        // Clamped at the clip's ends.
+        assert_eq!(warm_window(3, 30.0, 600, 1000), 0..22);
+        assert_eq!(warm_window(595, 30.0, 600, 1000), 577..600);
+        // A 4K RGBA frame is 33 MB: at most 256 MB, so 3 on each side.
+        let w = warm_window(100, 30.0, 600, 3840 * 2160 * 4);
+        assert_eq!(w, 97..104);
+        assert!(w.len() * 3840 * 2160 * 4 <= WARM_BUDGET_BYTES);
     }
 }

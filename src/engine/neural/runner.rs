@@ -253,7 +253,9 @@ mod tests {
         assert_eq!(at(&later, 5), 0.25);
         assert_eq!(later.len(), 6 * plane);
         r.reset();
-        assert!(r.input(&cur(0.1), &x)[..2 * plane].iter().all(|&v| v == 0.0));
+        assert!(r.input(&cur(0.1), &x)[..2 * plane]
+            .iter()
+            .all(|&v| v == 0.0));
     }
 
     #[test]

@@ -221,7 +221,10 @@ pub fn export_training_set(
         if ctx.cancel_token().is_cancelled() {
             return Err(TrainingSetError::Cancelled);
         }
-        ctx.report(0.2 + 0.8 * (i - range.start) as f32 / total, "rendering composites");
+        ctx.report(
+            0.2 + 0.8 * (i - range.start) as f32 / total,
+            "rendering composites",
+        );
         let frame = reader.frame_at(i)?;
         let real = conv.convert(&frame, u32::MAX)?;
         let fit = rig.params.smoothed.get(i as usize).filter(|f| f.usable);
