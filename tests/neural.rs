@@ -3,7 +3,9 @@
 //! in `train`), training through `retake train` (the `tiny` preset, a few steps: the real
 //! trainer in model_training/), the installed model run by ONNX Runtime recurrently through
 //! `--renderer neural` (pixels outside the mask untouched), the contract check refusing a
-//! model exported with another crop size, and `retake eval`'s JSON and strip.
+//! model exported with another crop size, and `retake eval`'s JSON and strip. Also the
+//! preview proxy: a composer at half the source size draws the face where a 2×2-averaged
+//! full-size render has it.
 //!
 //! Needs the training venv (`installer/train_venv.sh`, run by `make test`); when
 //! RETAKE_MEDIA is set (CI) a missing venv fails the test, otherwise it is skipped.
@@ -318,4 +320,81 @@ fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
             std::fs::copy(e.path(), dst).unwrap();
         }
     }
+}
+
+fn half_size(rgba: &[u8], w: u32, h: u32) -> Vec<u8> {
+    let (hw, hh) = (w / 2, h / 2);
+    let mut out = Vec::with_capacity((hw * hh * 4) as usize);
+    for y in 0..hh {
+        for x in 0..hw {
+            for k in 0..4 {
+                let at = |dx: u32, dy: u32| {
+                    u32::from(rgba[(((2 * y + dy) * w + 2 * x + dx) * 4 + k) as usize])
+                };
+                out.push(((at(0, 0) + at(1, 0) + at(0, 1) + at(1, 1) + 2) / 4) as u8);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn a_half_size_preview_proxy_draws_the_face_where_the_full_render_has_it() {
+    use retake::engine::compose::{FaceRig, FrameComposer, FrameRequest, RendererKind};
+    let Some(f) = fixture() else { return };
+    let rig = FaceRig::load(&f.project).unwrap();
+    let mut reader =
+        retake::engine::media::VideoReader::open(&common::clip("clip-a.mp4").unwrap()).unwrap();
+    let (w, h) = (reader.info().width, reader.info().height);
+    let i = 300;
+    let frame = reader.frame_at(i).unwrap();
+    let full_bg = retake::engine::media::RgbaConverter::default()
+        .convert(&frame, u32::MAX)
+        .unwrap();
+    let half_bg = half_size(&full_bg.pixels, w, h);
+    let expression = rig.params.smoothed[i as usize].expression.clone();
+    let gpu = retake::gpu::GpuContext::headless().unwrap();
+    let render = |composer: &mut FrameComposer, bg: &[u8]| {
+        let req = FrameRequest {
+            background: i,
+            background_rgba: bg,
+            expression: &expression,
+            donor: None,
+        };
+        composer.render(&rig, &req).unwrap().unwrap().to_vec()
+    };
+    let mut full = FrameComposer::new(&gpu, RendererKind::Composite, w, h).unwrap();
+    let reference = half_size(&render(&mut full, &full_bg.pixels), w, h);
+    let (hw, hh) = (w / 2, h / 2);
+    let scale = [hw as f32 / w as f32, hh as f32 / h as f32];
+    let mut proxy = FrameComposer::new(&gpu, RendererKind::Composite, hw, hh)
+        .unwrap()
+        .with_scale(scale);
+    let mut unscaled = FrameComposer::new(&gpu, RendererKind::Composite, hw, hh).unwrap();
+    let diff = |a: &[u8]| {
+        let changed = reference
+            .iter()
+            .zip(&half_bg)
+            .zip(a)
+            .filter(|((r, b), _)| r.abs_diff(**b) > 8)
+            .map(|((r, _), x)| f64::from(r.abs_diff(*x)))
+            .collect::<Vec<_>>();
+        (
+            changed.len(),
+            changed.iter().sum::<f64>() / changed.len().max(1) as f64,
+        )
+    };
+    let (n, good) = diff(&render(&mut proxy, &half_bg));
+    let (_, bad) = diff(&render(&mut unscaled, &half_bg));
+    eprintln!(
+        "{n} channel values differ from the background; mean abs diff: proxy {good:.2}, without the scale {bad:.2}"
+    );
+    assert!(
+        n > 1_000,
+        "the face changes {n} channel values of the half frame"
+    );
+    assert!(
+        good < 12.0 && bad > 2.0 * good,
+        "mean abs difference where the face is drawn: proxy {good:.1}, without the scale {bad:.1}"
+    );
 }

@@ -7,7 +7,8 @@
 //! the transfer frame (marked `neural` in the viewer); consecutive frames keep its recurrent
 //! history, a jump starts it afresh as at a region start.
 //! While the playhead rests, the worker decodes the source frames around it (±0.6 s), so
-//! the first preview of an edit made there needs no seek into the video.
+//! the first preview of an edit made there needs no seek into the video. Preview frames are
+//! a proxy at most `PROXY_MAX_SIDE` pixels on their longer side (exports render at full size).
 //! The newest request wins; results come back over a channel; the UI thread never waits.
 //!
 //! Preview frames are shown in the editor only and never leave the program, so they carry no
@@ -22,7 +23,7 @@ use crate::engine::compose::{
     crop_frame, DonorCrop, DonorIndex, DonorPolicy, FaceRig, FrameComposer, FrameRequest,
     RendererKind,
 };
-use crate::engine::media::{RgbaConverter, RgbaImage, VideoReader};
+use crate::engine::media::{scaled_size, RgbaConverter, RgbaImage, VideoReader};
 use crate::gpu::GpuContext;
 
 /// One output frame to preview.
@@ -78,6 +79,10 @@ impl Drop for PreviewWorker {
     }
 }
 
+/// Preview frames are rendered at most this tall or wide (a proxy: the viewer scales the
+/// image to fit anyway; a quarter of the pixels of a 1080×1920 source to decode, upload,
+/// render, read back and show).
+const PROXY_MAX_SIDE: u32 = 960;
 /// Decoded backgrounds kept besides the warm window.
 const BACKGROUNDS_KEPT: usize = 8;
 /// Seconds of source decoded on each side of a paused playhead.
@@ -107,7 +112,10 @@ struct State {
     donors: Option<DonorIndex>,
     bg: VideoReader,
     donor_reader: VideoReader,
+    /// Backgrounds, at the proxy size.
     conv: RgbaConverter,
+    /// Donor crops, at the source size.
+    donor_conv: RgbaConverter,
     backgrounds: VecDeque<(u32, RgbaImage)>,
     backgrounds_kept: usize,
     /// Source frames still to decode around the paused playhead, in file order.
@@ -128,12 +136,18 @@ impl State {
         let bg = VideoReader::open(video).map_err(|e| e.to_string())?;
         let donor_reader = VideoReader::open(video).map_err(|e| e.to_string())?;
         let (w, h) = (bg.info().width, bg.info().height);
+        let (pw, ph) = scaled_size(w, h, PROXY_MAX_SIDE);
+        let scale = [pw as f32 / w as f32, ph as f32 / h as f32];
         let rig = FaceRig::load(project).ok();
         let mut neural_note = None;
         let (composite, transfer, neural) = match &rig {
             Some(_) => {
                 let gpu = GpuContext::headless().map_err(|e| e.to_string())?;
-                let make = |k| FrameComposer::new(&gpu, k, w, h).map_err(|e| e.to_string());
+                let make = |k| {
+                    FrameComposer::new(&gpu, k, pw, ph)
+                        .map(|c| c.with_scale(scale))
+                        .map_err(|e| e.to_string())
+                };
                 let neural = if crate::engine::neural::has_trained_model(project) {
                     let loaded = crate::engine::project::Project::open(project)
                         .map_err(|e| e.to_string())
@@ -142,7 +156,9 @@ impl State {
                                 .map_err(|e| e.to_string())
                         })
                         .and_then(|m| {
-                            FrameComposer::with_neural(&gpu, m, w, h).map_err(|e| e.to_string())
+                            FrameComposer::with_neural(&gpu, m, pw, ph)
+                                .map(|c| c.with_scale(scale))
+                                .map_err(|e| e.to_string())
                         });
                     match loaded {
                         Ok(c) => Some(c),
@@ -173,6 +189,7 @@ impl State {
             bg,
             donor_reader,
             conv: RgbaConverter::default(),
+            donor_conv: RgbaConverter::default(),
             backgrounds: VecDeque::new(),
             backgrounds_kept: BACKGROUNDS_KEPT,
             warm: VecDeque::new(),
@@ -190,7 +207,7 @@ impl State {
         let frame = self.bg.frame_at(i).map_err(|e| e.to_string())?;
         let img = self
             .conv
-            .convert(&frame, u32::MAX)
+            .convert(&frame, PROXY_MAX_SIDE)
             .map_err(|e| e.to_string())?;
         if self.backgrounds.len() >= self.backgrounds_kept {
             self.backgrounds.pop_front();
@@ -202,7 +219,8 @@ impl State {
     /// Queue the frames around `i` that are not decoded yet (forward, so one seek serves all).
     fn warm_around(&mut self, i: u32) {
         let info = self.bg.info();
-        let bytes = (info.width as usize) * (info.height as usize) * 4;
+        let (pw, ph) = scaled_size(info.width, info.height, PROXY_MAX_SIDE);
+        let bytes = (pw as usize) * (ph as usize) * 4;
         let window = warm_window(i, info.fps, info.frames, bytes);
         self.backgrounds_kept = BACKGROUNDS_KEPT + window.len();
         let cached: BTreeSet<u32> = self.backgrounds.iter().map(|(j, _)| *j).collect();
@@ -239,8 +257,8 @@ impl State {
         let Some(rig) = self.rig.as_ref() else {
             return Ok(());
         };
-        if let Some(c) =
-            crop_frame(&mut self.donor_reader, &mut self.conv, rig, d).map_err(|e| e.to_string())?
+        if let Some(c) = crop_frame(&mut self.donor_reader, &mut self.donor_conv, rig, d)
+            .map_err(|e| e.to_string())?
         {
             if self.crops.len() >= DONORS_KEPT {
                 let drop = self.crops.keys().next().copied();

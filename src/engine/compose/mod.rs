@@ -177,6 +177,8 @@ pub struct FrameComposer {
     kind: RendererKind,
     compositor: Compositor,
     neural: Option<NeuralStage>,
+    /// Output size over source size, per axis (1 unless a preview proxy).
+    scale: [f32; 2],
 }
 
 /// One frame to render.
@@ -204,7 +206,16 @@ impl FrameComposer {
             kind,
             compositor: Compositor::new(ctx, width, height)?,
             neural: None,
+            scale: [1.0, 1.0],
         })
+    }
+
+    /// Render a smaller frame than the source (a preview proxy): this composer's size is
+    /// `scale` × the source's, per axis; the face geometry, tracked in source pixels, is
+    /// mapped onto it, and backgrounds must have the composer's size.
+    pub fn with_scale(mut self, scale: [f32; 2]) -> Self {
+        self.scale = scale;
+        self
     }
 
     /// The `neural` renderer with a loaded, checked model.
@@ -218,6 +229,7 @@ impl FrameComposer {
             kind: RendererKind::Neural,
             compositor: Compositor::new(ctx, width, height)?,
             neural: Some(NeuralStage::new(model)),
+            scale: [1.0, 1.0],
         })
     }
 
@@ -264,9 +276,8 @@ impl FrameComposer {
         // The neural renderer's inputs: the shaded composite r_t and the transfer image x_t
         // (the donor's real lower face on the target geometry), both cropped by one box.
         let transfer_geometry = self.geometry(rig, req, RendererKind::Transfer)?;
-        let (Some(crop), Some(transfer_geometry)) =
-            (CropBox::of_frame(rig, req.background), transfer_geometry)
-        else {
+        let crop = CropBox::of_frame(rig, req.background).map(|c| c.scaled(self.scale));
+        let (Some(crop), Some(transfer_geometry)) = (crop, transfer_geometry) else {
             self.reset_history();
             return Ok(None);
         };
@@ -360,7 +371,7 @@ impl FrameComposer {
                 }
             }
         };
-        Ok(Some(g))
+        Ok(Some(g.scaled(self.scale)))
     }
 }
 
@@ -378,6 +389,24 @@ struct Geometry {
 }
 
 impl Geometry {
+    /// Source pixel positions mapped onto a frame `scale` × the source's size (pixel centres
+    /// at `i + 0.5` scale with the frame's edges).
+    fn scaled(mut self, scale: [f32; 2]) -> Self {
+        if scale == [1.0, 1.0] {
+            return self;
+        }
+        let map = |p: &mut [f32], k: usize| p[k] = (p[k] + 0.5) * scale[k] - 0.5;
+        for v in &mut self.vertices {
+            map(&mut v.pos, 0);
+            map(&mut v.pos, 1);
+        }
+        for v in &mut self.mask_vertices {
+            map(&mut v.pos, 0);
+            map(&mut v.pos, 1);
+        }
+        self
+    }
+
     fn draw<'a>(&'a self, req: &FrameRequest<'a>) -> FaceDraw<'a> {
         let (shading, fill) = match (&self.shading, req.donor) {
             (Shading::Shaded(sh), _) => (FaceShading::Shaded(*sh), [0.0, 0.0, 0.0, 1.0]),

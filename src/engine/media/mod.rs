@@ -18,7 +18,7 @@ pub use encode::{AudioSettings, Mp4Writer, VideoSettings};
 pub use error::MediaError;
 pub use index::FrameTable;
 pub use probe::{container_tags, probe, AudioInfo, MediaInfo};
-pub use rgba::{frame_from_rgba, RgbaConverter, RgbaImage};
+pub use rgba::{frame_from_rgba, scaled_size, RgbaConverter, RgbaImage};
 pub use video::VideoReader;
 
 /// Re-exported so callers can name frames without depending on ffmpeg-next themselves.

@@ -13,6 +13,16 @@ pub struct RgbaImage {
     pub pixels: Vec<u8>,
 }
 
+/// The size [`RgbaConverter::convert`] gives a `w × h` frame for `max_side`: scaled down
+/// (never up) so that its longer side is at most `max_side`.
+pub fn scaled_size(w: u32, h: u32, max_side: u32) -> (u32, u32) {
+    let scale = (max_side as f32 / w.max(h).max(1) as f32).min(1.0);
+    (
+        ((w as f32 * scale) as u32).max(1),
+        ((h as f32 * scale) as u32).max(1),
+    )
+}
+
 /// Converts frames of one size and format; rebuilds its scaler when they change.
 #[derive(Default)]
 pub struct RgbaConverter {
@@ -37,11 +47,7 @@ impl RgbaConverter {
             detail: e.to_string(),
         };
         if self.scaler.as_ref().is_none_or(|(_, k)| *k != key) {
-            let scale = (max_side as f32 / w.max(h).max(1) as f32).min(1.0);
-            let (ow, oh) = (
-                ((w as f32 * scale) as u32).max(1),
-                ((h as f32 * scale) as u32).max(1),
-            );
+            let (ow, oh) = scaled_size(w, h, max_side);
             let ctx = ff::software::scaling::Context::get(
                 frame.format(),
                 w,

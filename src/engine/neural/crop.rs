@@ -64,6 +64,17 @@ impl CropBox {
         [self.x0 + (u + 0.5) * s - 0.5, self.y0 + (v + 0.5) * s - 0.5]
     }
 
+    /// The same box on a frame `scale` × the source's size (per axis; the box stays square,
+    /// sized by the horizontal scale).
+    pub fn scaled(&self, scale: [f32; 2]) -> Self {
+        let [sx, sy] = scale.map(f64::from);
+        Self {
+            x0: self.x0 * sx,
+            y0: self.y0 * sy,
+            size: self.size * sx,
+        }
+    }
+
     /// Crop position of source pixel `(x, y)`, in the same convention (the inverse).
     pub fn to_crop(&self, x: f64, y: f64, c: u32) -> [f64; 2] {
         let s = f64::from(c) / self.size;
