@@ -394,7 +394,7 @@ fn a_half_size_preview_proxy_draws_the_face_where_the_full_render_has_it() {
         "the face changes {n} channel values of the half frame"
     );
     assert!(
-        good < 12.0 && bad > 2.0 * good,
+        good < 8.0 && bad > 3.0 * good,
         "mean abs difference where the face is drawn: proxy {good:.1}, without the scale {bad:.1}"
     );
 }

@@ -389,13 +389,13 @@ struct Geometry {
 }
 
 impl Geometry {
-    /// Source pixel positions mapped onto a frame `scale` × the source's size (pixel centres
-    /// at `i + 0.5` scale with the frame's edges).
+    /// Source pixel positions mapped onto a frame `scale` × the source's size (positions
+    /// are in frame-edge coordinates, 0..width, as the shaders take them).
     fn scaled(mut self, scale: [f32; 2]) -> Self {
         if scale == [1.0, 1.0] {
             return self;
         }
-        let map = |p: &mut [f32], k: usize| p[k] = (p[k] + 0.5) * scale[k] - 0.5;
+        let map = |p: &mut [f32], k: usize| p[k] *= scale[k];
         for v in &mut self.vertices {
             map(&mut v.pos, 0);
             map(&mut v.pos, 1);
