@@ -57,6 +57,13 @@ fn clip_a() -> Option<&'static Project> {
     .as_ref()
 }
 
+/// The face parameters annotate stored for `p`.
+fn face_params(p: &Project) -> retake::engine::blend::ProjectFaceParams {
+    retake::engine::blend::ProjectFaceParams::load(p.dir())
+        .unwrap()
+        .expect("annotate stores face parameters")
+}
+
 fn texts(p: &Project) -> Vec<String> {
     p.transcript.words.iter().map(|w| w.text.clone()).collect()
 }
@@ -220,9 +227,7 @@ proptest! {
 #[test]
 fn seams_are_no_rougher_than_the_clips_own_motion() {
     let Some(p) = clip_a() else { return };
-    let face = retake::engine::blend::ProjectFaceParams::load(p.dir())
-        .unwrap()
-        .expect("annotate stores face parameters");
+    let face = face_params(p);
     let params: &dyn retake::engine::blend::FrameParams = &face;
     let planner = Planner::open(p, Some(params), PlanOptions::default()).unwrap();
     let ctx = JobContext::silent();
@@ -300,9 +305,7 @@ fn pearson(a: &[f64], b: &[f64]) -> f64 {
 /// phones removed from the corpus; r between planned and real mouth opening over it.
 fn leave_one_out(p: &Project) -> Vec<(String, usize, f64)> {
     use retake::transcript::{Piece, Transaction};
-    let face = retake::engine::blend::ProjectFaceParams::load(p.dir())
-        .unwrap()
-        .expect("annotate stores face parameters");
+    let face = face_params(p);
     let fitted = retake::engine::face::FaceParams::load(&p.dir().join("face")).unwrap();
     let model = &fitted.model;
     let words = &p.transcript.words;
@@ -597,9 +600,7 @@ fn recorded_take_is_aligned_and_played_as_recorded() {
 #[ignore]
 fn plan_latency_of_a_one_word_insertion() {
     let Some(p) = clip_a() else { return };
-    let face = retake::engine::blend::ProjectFaceParams::load(p.dir())
-        .unwrap()
-        .expect("annotate stores face parameters");
+    let face = face_params(p);
     let t = std::time::Instant::now();
     let planner = Planner::open(p, Some(&face), PlanOptions::default()).unwrap();
     let open_ms = t.elapsed().as_secs_f64() * 1000.0;

@@ -21,6 +21,17 @@ pub struct DonorPolicy {
     pub allowed: Option<BTreeSet<u32>>,
 }
 
+impl DonorPolicy {
+    /// Self-reenactment's no-leak rule (`reenact`, `eval`, the neural training set): donors
+    /// at least a second (`fps` frames) away, and only from `allowed` when given.
+    pub fn a_second_apart(fps: f64, allowed: Option<BTreeSet<u32>>) -> Self {
+        Self {
+            min_gap_frames: fps.round().max(1.0) as u32,
+            allowed,
+        }
+    }
+}
+
 /// A donor frame's pixels around its lower face.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DonorCrop {

@@ -110,11 +110,8 @@ pub fn reenact(
             info.frames
         )));
     }
-    let gap = info.fps.round().max(1.0) as u32;
-    let policy = DonorPolicy {
-        min_gap_frames: gap,
-        allowed: opts.train_frames.clone().map(|r| r.collect()),
-    };
+    let policy =
+        DonorPolicy::a_second_apart(info.fps, opts.train_frames.clone().map(|r| r.collect()));
     let index = DonorIndex::new(rig);
     let mut donors = vec![None; (range.end - range.start) as usize];
     let mut crops = Default::default();

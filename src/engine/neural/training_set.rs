@@ -193,10 +193,7 @@ pub fn export_training_set(
     }
     let held_from = held_out_from(info.frames, opts.held_out);
     // Transfer donors: training frames only, at least a second away (as in `reenact`).
-    let policy = DonorPolicy {
-        min_gap_frames: info.fps.round().max(1.0) as u32,
-        allowed: Some((0..held_from).collect()),
-    };
+    let policy = DonorPolicy::a_second_apart(info.fps, Some((0..held_from).collect()));
     let index = DonorIndex::new(&rig);
     let donor_of: Vec<Option<u32>> = range
         .clone()
