@@ -142,30 +142,50 @@ fn click_delete_undo_through_the_ui() {
     // frame of it with the lower face re-rendered, first composite, then transfer.
     harness.get_all_by_label("first").next().unwrap().click();
     // The user looks at the frame before typing (2.5 s): the preview worker decodes it
-    // meanwhile (a cold seek into clip-a's long-GOP HEVC takes ~1 s).
+    // meanwhile (a cold seek into clip-a's long-GOP HEVC takes ~1 s), then its donor
+    // palette (one pass through the file).
+    let looked = std::time::Instant::now();
     for _ in 0..50 {
         harness.run_steps(1);
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
+    for _ in 0..1200 {
+        if harness.state().as_ref().unwrap().preview_donors_ready() {
+            break;
+        }
+        harness.run_steps(1);
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    eprintln!(
+        "donor palette ready: {} after {:.1} s",
+        harness.state().as_ref().unwrap().preview_donors_ready(),
+        looked.elapsed().as_secs_f64()
+    );
     let started = std::time::Instant::now();
+    // What Enter in the insert field does (the keystroke that commits the new word).
     let at = {
         let app = harness.state_mut().as_mut().unwrap();
-        let doc = app.doc.as_mut().unwrap();
-        let at = doc.words().iter().position(|w| w.text == "first").unwrap();
-        doc.insert_text(at, "very").unwrap();
+        let at = texts(app).iter().position(|w| w == "first").unwrap();
+        assert_eq!(app.insert_words(at, "very"), Ok(1));
         at
     };
-    let mut sought = false;
+    let mut planned = false;
     let mut first_preview = None;
     for _ in 0..1200 {
         harness.run_steps(1);
         let app = harness.state_mut().as_mut().unwrap();
-        if !sought && app.edit_plan().is_some() {
-            app.seek_word(at);
-            sought = true;
+        if !planned && app.edit_plan().is_some() {
+            planned = true;
             eprintln!(
                 "plan of the edit after {:.0} ms",
                 started.elapsed().as_secs_f64() * 1000.0
+            );
+            // The playhead went to the new word, in the edited output's time.
+            let t = app.transport.time_s;
+            let word = app.edit_plan().unwrap().word_times[at];
+            assert!(
+                (word[0] - 1e-6..word[1]).contains(&t),
+                "playhead {t} s on the new word {word:?}"
             );
         }
         // Only frames of this edit's revision count (the earlier edit rendered some too).
@@ -193,7 +213,7 @@ fn click_delete_undo_through_the_ui() {
     );
     let (first_ms, first) = first_preview.expect("a re-rendered preview frame");
     eprintln!(
-        "edit → first re-rendered preview frame ({:?}): {first_ms:.0} ms after the edit (worker: {:.0} ms from request); transfer frame after {:.0} ms (worker {:.0} ms); {} build, includes the 50 ms debounce, plan and search",
+        "edit → first re-rendered preview frame ({:?}): {first_ms:.0} ms after the edit (worker: {:.0} ms from request); transfer frame after {:.0} ms (worker {:.0} ms); {} build, includes plan and search (a single edit after a quiet spell is planned at once)",
         first.and_then(|f| f.2),
         first.map_or(0.0, |f| f.3),
         started.elapsed().as_secs_f64() * 1000.0,

@@ -56,6 +56,25 @@ fn mask() -> Vec<MaskVertex> {
         .collect()
 }
 
+/// The quad, shaded by ambient light `ambient` (SH coefficient 0), with the mask and `fill`.
+fn shaded_quad<'a>(
+    verts: &'a [MeshVertex],
+    mask: &'a [MaskVertex],
+    ambient: [f32; 3],
+    fill: [f32; 4],
+) -> FaceDraw<'a> {
+    let mut sh = ShDraw::default();
+    sh.coeffs[0] = ambient;
+    FaceDraw {
+        vertices: verts,
+        triangles: &QUAD_TRIS,
+        shading: FaceShading::Shaded(sh),
+        mask_vertices: mask,
+        mask_triangles: &QUAD_TRIS,
+        fill,
+    }
+}
+
 fn px(img: &[u8], w: u32, x: u32, y: u32) -> [u8; 4] {
     let i = ((y * w + x) * 4) as usize;
     [img[i], img[i + 1], img[i + 2], img[i + 3]]
@@ -67,18 +86,9 @@ fn shaded_composite_replaces_only_the_mask() {
     let ctx = context();
     let mut comp = Compositor::new(&ctx, w, h).unwrap();
     let bg = background(w, h);
-    let verts = quad(false);
-    let m = mask();
-    let mut sh = ShDraw::default();
-    sh.coeffs[0] = [1.0, 1.0, 0.5]; // ambient: colour = albedo × (1, 1, 0.5)
-    let draw = FaceDraw {
-        vertices: &verts,
-        triangles: &QUAD_TRIS,
-        shading: FaceShading::Shaded(sh),
-        mask_vertices: &m,
-        mask_triangles: &QUAD_TRIS,
-        fill: [0.0, 0.0, 0.0, 1.0],
-    };
+    let (verts, m) = (quad(false), mask());
+    // ambient: colour = albedo × (1, 1, 0.5)
+    let draw = shaded_quad(&verts, &m, [1.0, 1.0, 0.5], [0.0, 0.0, 0.0, 1.0]);
     let out = comp.composite(&bg, &draw).unwrap().data.to_vec();
     let mask = comp.mask(&draw).unwrap().data.to_vec();
     let mut outside = 0;
@@ -108,6 +118,30 @@ fn shaded_composite_replaces_only_the_mask() {
     assert_eq!(&px(&out, w, 15, 25)[..3], &[0, 0, 0]);
     // In the mesh but outside the mask: background.
     assert_eq!(px(&out, w, 55, 65), px(&bg, w, 55, 65));
+}
+
+/// Priming (compiling the pipelines with a throwaway draw) allocates the frame-size
+/// textures and leaves nothing behind: the next frame is the same as an unprimed one's.
+#[test]
+fn a_primed_compositor_renders_the_same_frame_as_a_fresh_one() {
+    let (w, h) = (80, 100);
+    let ctx = context();
+    let bg = background(w, h);
+    let (verts, m) = (quad(false), mask());
+    let draw = shaded_quad(&verts, &m, [0.8, 0.6, 0.4], [0.2, 0.1, 0.0, 1.0]);
+    let mut fresh = Compositor::new(&ctx, w, h).unwrap();
+    let expected = fresh.composite(&bg, &draw).unwrap().data.to_vec();
+    let mut primed = Compositor::new(&ctx, w, h).unwrap();
+    assert_eq!(primed.pool_stats().created, 0);
+    primed.prime().unwrap();
+    let created = primed.pool_stats().created;
+    assert!(created >= 3, "frame-size textures allocated: {created}");
+    assert_eq!(primed.composite(&bg, &draw).unwrap().data, &expected[..]);
+    assert_eq!(
+        primed.pool_stats().created,
+        created,
+        "the frame after priming allocates nothing new"
+    );
 }
 
 #[test]

@@ -303,7 +303,7 @@ fn pearson(a: &[f64], b: &[f64]) -> f64 {
 
 /// Leave-one-out: every sentence planned from its own text as new words, with its own
 /// phones removed from the corpus; r between planned and real mouth opening over it.
-fn leave_one_out(p: &Project) -> Vec<(String, usize, f64)> {
+fn leave_one_out(p: &Project, warp: Warp) -> Vec<(String, usize, f64)> {
     use retake::transcript::{Piece, Transaction};
     let face = face_params(p);
     let fitted = retake::engine::face::FaceParams::load(&p.dir().join("face")).unwrap();
@@ -321,6 +321,13 @@ fn leave_one_out(p: &Project) -> Vec<(String, usize, f64)> {
             ..PlanOptions::default()
         };
         let planner = Planner::open(p, Some(&face), options).unwrap();
+        if out.is_empty() && warp == Warp::Phone {
+            // Estimated without the held-out sentence, like everything else.
+            eprintln!(
+                "visual lead estimated from the rest: {:.3} s",
+                planner.options.visual_lead_s.unwrap_or(0.0)
+            );
+        }
         let new: Vec<retake::timeline::Word> = words[s.clone()]
             .iter()
             .map(|w| retake::timeline::Word::untimed(w.text.clone()))
@@ -351,9 +358,23 @@ fn leave_one_out(p: &Project) -> Vec<(String, usize, f64)> {
                 continue;
             }
         };
-        // Word-level time warp: a real frame at fraction f of word j is compared with the
-        // planned frame at fraction f of the planned word j (the planned words take the
-        // duration model's lengths, not the real ones).
+        // The planned phones in output order: (label, [start_s, end_s]).
+        let mut planned_phones: Vec<(&str, [f64; 2])> = plan
+            .regions
+            .iter()
+            .flat_map(|r| &r.matches)
+            .flat_map(|m| {
+                m.query
+                    .iter()
+                    .map(String::as_str)
+                    .zip(m.query_out_s.iter().copied())
+            })
+            .collect();
+        planned_phones.sort_by(|a, b| a.1[0].total_cmp(&b.1[0]));
+        // Time warp, the planned phones take the duration model's lengths, not the real
+        // ones: a real frame at fraction u of phone k of word j is compared with the planned
+        // frame at fraction u of the planned phone k of word j (`Warp::Phone`), or at
+        // fraction u of the planned word j (`Warp::Word`, and where the phones differ).
         let opening = |f: &retake::timeline::plan::PlanFrame| {
             (!f.expression.is_empty()).then(|| f64::from(model.mouth_opening(&f.expression)))
         };
@@ -363,12 +384,32 @@ fn leave_one_out(p: &Project) -> Vec<(String, usize, f64)> {
             else {
                 continue;
             };
+            let mine: Vec<[f64; 2]> = planned_phones
+                .iter()
+                .filter(|p| (o[0]..o[1]).contains(&(0.5 * (p.1[0] + p.1[1]))))
+                .map(|p| p.1)
+                .collect();
+            // (real span, planned span) pairs to warp between.
+            let pieces: Vec<([f64; 2], [f64; 2])> =
+                if warp == Warp::Phone && mine.len() == w.phones.len() && !mine.is_empty() {
+                    w.phones
+                        .iter()
+                        .zip(&mine)
+                        .map(|(p, q)| ([p.start.0, p.end.0], *q))
+                        .collect()
+                } else {
+                    vec![([a.0, b.0], *o)]
+                };
             for i in (a.0 * fps).round() as usize..(b.0 * fps).round() as usize {
                 let Some(fit) = fitted.smoothed.get(i).filter(|f| f.usable) else {
                     continue;
                 };
-                let u = ((i as f64 / fps - a.0) / (b.0 - a.0).max(1e-6)).clamp(0.0, 1.0);
-                let k = ((o[0] + u * (o[1] - o[0])) * plan.fps).round() as usize;
+                let t = i as f64 / fps;
+                let Some((ra, pa)) = pieces.iter().find(|(r, _)| t < r[1]).or(pieces.last()) else {
+                    continue;
+                };
+                let u = ((t - ra[0]) / (ra[1] - ra[0]).max(1e-6)).clamp(0.0, 1.0);
+                let k = ((pa[0] + u * (pa[1] - pa[0])) * plan.fps).round() as usize;
                 if let Some(m) = plan.frames.get(k).and_then(opening) {
                     planned.push(m);
                     real.push(f64::from(model.mouth_opening(&fit.expression)));
@@ -384,15 +425,29 @@ fn leave_one_out(p: &Project) -> Vec<(String, usize, f64)> {
     out
 }
 
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Warp {
+    Word,
+    Phone,
+}
+
 /// Issue #7 acceptance 3, reported for every sentence of clip-a and clip-b:
-/// `cargo test --test plan -- --nocapture leave_one_out`. The acceptance asks r ≥ 0.6, which
-/// this planner does not reach on these 20–30 s corpora (measured: clip-a ≈ 0.43, clip-b ≈ 0.17,
-/// frame-weighted); the test guards against regressions to chance (r ≈ 0) and prints every r.
+/// `cargo test --release --test plan -- --nocapture leave_one_out`. The acceptance asks
+/// r ≥ 0.6, which this planner does not reach on these 20–30 s corpora (measured with the
+/// estimated visual lead: clip-a ≈ 0.52, clip-b ≈ 0.41 frame-weighted; without it 0.43 and
+/// 0.17); the test guards against losing the lead (floors above the no-lead numbers) and
+/// prints every r, with a word-level and a phone-level time warp.
 #[test]
 fn leave_one_out_mouth_opening_follows_the_real_one() {
     for (name, p) in [("clip-a", clip_a()), ("clip-b", clip_b())] {
         let Some(p) = p else { return };
-        let rs = leave_one_out(p);
+        let word = leave_one_out(p, Warp::Word);
+        let frames: usize = word.iter().map(|x| x.1).sum();
+        eprintln!(
+            "{name}: word-level warp: frame-weighted r {:.3}",
+            word.iter().map(|x| x.2 * x.1 as f64).sum::<f64>() / frames.max(1) as f64
+        );
+        let rs = leave_one_out(p, Warp::Phone);
         assert!(!rs.is_empty(), "{name}: no sentence could be planned");
         for (text, n, r) in &rs {
             eprintln!("{name}: r = {r:.3} over {n} frames: \"{text}\"");
@@ -409,7 +464,7 @@ fn leave_one_out_mouth_opening_follows_the_real_one() {
             rs.len(),
             rs.iter().filter(|x| x.2 >= 0.6).count()
         );
-        let floor = if name == "clip-a" { 0.3 } else { 0.1 };
+        let floor = if name == "clip-a" { 0.46 } else { 0.3 };
         assert!(
             weighted > floor,
             "{name}: planned mouth barely follows the real one (r {weighted:.3} ≤ {floor})"

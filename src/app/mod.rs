@@ -7,6 +7,7 @@
 
 mod audio_out;
 mod commands;
+mod debounce;
 mod document;
 mod export_ui;
 mod keymap;
@@ -29,6 +30,8 @@ use media_worker::{FrameSource, Waveform};
 
 /// Autosave unsaved edits this often (crash recovery).
 const AUTOSAVE_EVERY: Duration = Duration::from_secs(3);
+/// Changes closer together than this are one burst: planned once it pauses.
+const PLAN_DEBOUNCE: Duration = Duration::from_millis(50);
 
 #[derive(Debug, thiserror::Error)]
 pub enum AppError {
@@ -130,7 +133,11 @@ pub struct RetakeApp {
     plan_job: Option<crate::engine::job::JobHandle<Result<crate::timeline::plan::Plan, String>>>,
     /// Revision the plan (or the running plan job) is for, and when that revision appeared.
     plan_revision: Option<u64>,
-    revision_seen: (u64, Instant),
+    /// When the newest revision may be planned.
+    plan_debounce: debounce::Debounce,
+    /// Words just inserted (revision, first word): the playhead goes to them when the plan
+    /// of that revision arrives, so the viewer previews the new words.
+    follow_insert: Option<(u64, usize)>,
     /// The user chose to close (saved or discarded).
     closing: bool,
     pub status: String,
@@ -181,7 +188,8 @@ impl RetakeApp {
             plan: None,
             plan_job: None,
             plan_revision: None,
-            revision_seen: (0, Instant::now()),
+            plan_debounce: debounce::Debounce::new(PLAN_DEBOUNCE, Instant::now()),
+            follow_insert: None,
             closing: false,
             status: "Open a project (.retake) or a video to begin.".into(),
             last_tick: Instant::now(),
@@ -300,12 +308,27 @@ impl RetakeApp {
             .flatten()
     }
 
+    /// Insert `text` as new words before word `at` (what Enter in the transcript panel's
+    /// insert field does); the playhead goes to them once their plan arrives. Returns how
+    /// many words were inserted.
+    pub fn insert_words(&mut self, at: usize, text: &str) -> Result<usize, String> {
+        let doc = self.doc.as_mut().ok_or("open a project to edit it")?;
+        let n = doc.insert_text(at, text).map_err(|e| e.to_string())?;
+        self.follow_insert = Some((doc.revision(), at));
+        Ok(n)
+    }
+
     /// Seek to word `i` of the edited transcript: its place in the edited output when there
     /// is a plan, else its source time.
     pub fn seek_word(&mut self, i: usize) {
         let Some(doc) = &self.doc else { return };
         let start = doc.words().get(i).and_then(|w| w.start).map(|s| s.0);
         if let Some(plan) = self.edit_plan() {
+            // The plan knows when every word of the edit is said.
+            if let Some(&[t, _]) = plan.word_times.get(i) {
+                self.seek(t);
+                return;
+            }
             if let Some(r) = plan
                 .regions
                 .iter()
@@ -599,6 +622,9 @@ impl RetakeApp {
         }
         self.is_edited();
         self.tick_audio();
+        // The plan first: a plan that just arrived has its frame under the playhead
+        // requested in this same UI frame.
+        self.update_plan(now);
         if self.edit_plan().is_some() {
             self.tick_preview();
         } else if let Some(frames) = &self.frames {
@@ -623,7 +649,6 @@ impl RetakeApp {
                 }
             }
         }
-        self.update_plan(now);
         if now.duration_since(self.last_autosave) > AUTOSAVE_EVERY {
             self.last_autosave = now;
             if let Some(doc) = &self.doc {
@@ -639,8 +664,10 @@ impl RetakeApp {
         }
     }
 
-    /// Re-plan the edit in a background job, ~50 ms after the last change; a newer change
-    /// drops (and so cancels) the older job.
+    /// Re-plan the edit in a background job: at once for a change after a quiet spell (a
+    /// single keystroke, an Enter that commits new words), else once the changes have paused
+    /// for `PLAN_DEBOUNCE` (a burst: held Delete, repeated undo); a newer change drops (and
+    /// so cancels) the older job.
     fn update_plan(&mut self, now: Instant) {
         if let Some(rx) = &self.planner_rx {
             if let Ok(r) = rx.try_recv() {
@@ -661,6 +688,12 @@ impl RetakeApp {
                             }
                             self.plan = Some(plan);
                             self.plan_done_for = self.plan_revision;
+                            if let Some((rev, word)) = self.follow_insert {
+                                if Some(rev) == self.plan_done_for {
+                                    self.follow_insert = None;
+                                    self.seek_word(word);
+                                }
+                            }
                         }
                         Some(Err(e)) => {
                             self.plan = None;
@@ -673,13 +706,11 @@ impl RetakeApp {
         }
         let Some(doc) = &self.doc else { return };
         let rev = doc.revision();
-        if rev != self.revision_seen.0 {
-            self.revision_seen = (rev, now);
-        }
-        let settled = now.duration_since(self.revision_seen.1) >= Duration::from_millis(50);
-        if self.plan_revision == Some(rev) || !settled {
-            if !settled {
-                self.ctx.request_repaint_after(Duration::from_millis(50));
+        self.plan_debounce.observe(rev, now);
+        let due = self.plan_debounce.due(now);
+        if self.plan_revision == Some(rev) || !due {
+            if !due {
+                self.ctx.request_repaint_after(self.plan_debounce.spell());
             }
             return;
         }
@@ -702,6 +733,13 @@ impl RetakeApp {
             },
             move || repaint.request_repaint(),
         ));
+    }
+
+    /// Whether the preview worker has its donor palette (photoreal previews without a seek).
+    pub fn preview_donors_ready(&self) -> bool {
+        self.preview
+            .as_ref()
+            .is_some_and(preview_worker::PreviewWorker::donor_palette_ready)
     }
 
     pub fn frame_texture(&self) -> Option<&egui::TextureHandle> {

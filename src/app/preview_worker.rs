@@ -7,7 +7,11 @@
 //! the transfer frame (marked `neural` in the viewer); consecutive frames keep its recurrent
 //! history, a jump starts it afresh as at a region start.
 //! While the playhead rests, the worker decodes the source frames around it (±0.6 s), so
-//! the first preview of an edit made there needs no seek into the video. Preview frames are
+//! the first preview of an edit made there needs no seek into the video. After that, while
+//! idle, it decodes a donor palette in one pass through the file: the crops of evenly spaced
+//! usable frames (at most `PALETTE_MAX`, within `PALETTE_BUDGET_BYTES`). Once it is complete,
+//! preview donors come from the palette only, so a transfer preview needs no random access
+//! into the video (exports still choose among all frames). Preview frames are
 //! a proxy at most `PROXY_MAX_SIDE` pixels on their longer side (exports render at full size).
 //! The newest request wins; results come back over a channel; the UI thread never waits.
 //!
@@ -16,12 +20,14 @@
 
 use std::collections::{BTreeSet, HashMap, VecDeque};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{channel, Receiver, Sender, TryRecvError};
+use std::sync::Arc;
 use std::time::Instant;
 
 use crate::engine::compose::{
-    crop_frame, DonorCrop, DonorIndex, DonorPolicy, FaceRig, FrameComposer, FrameRequest,
-    RendererKind,
+    crop_bytes, crop_frame, DonorCrop, DonorIndex, DonorPolicy, FaceRig, FrameComposer,
+    FrameRequest, RendererKind,
 };
 use crate::engine::media::{scaled_size, RgbaConverter, RgbaImage, VideoReader};
 use crate::gpu::GpuContext;
@@ -66,6 +72,7 @@ pub struct PreviewWorker {
     requests: Option<Sender<Msg>>,
     frames: Receiver<Result<PreviewFrame, String>>,
     thread: Option<std::thread::JoinHandle<()>>,
+    palette_ready: Arc<AtomicBool>,
 }
 
 impl Drop for PreviewWorker {
@@ -98,6 +105,22 @@ fn warm_window(i: u32, fps: f64, frames: u32, frame_bytes: usize) -> std::ops::R
     let half = by_time.min(by_memory) as u32;
     i.saturating_sub(half)..i.saturating_add(half + 1).min(frames)
 }
+/// Most frames in the preview's donor palette.
+const PALETTE_MAX: usize = 240;
+/// Memory the donor palette may take (its crops are at the source's resolution).
+const PALETTE_BUDGET_BYTES: usize = 160 << 20;
+
+/// The palette's frames: evenly spaced among the `usable` ones (in file order), as many as
+/// `PALETTE_MAX` and the budget allow at `crop_bytes` each.
+fn palette_frames(usable: &[u32], crop_bytes: usize) -> Vec<u32> {
+    let k = PALETTE_MAX.min(PALETTE_BUDGET_BYTES / crop_bytes.max(1));
+    if k == 0 || usable.is_empty() {
+        return Vec::new();
+    }
+    let stride = usable.len().div_ceil(k);
+    usable.iter().step_by(stride).copied().collect()
+}
+
 /// How long after a new plan the worker waits before decoding donors.
 const PREFETCH_DELAY: std::time::Duration = std::time::Duration::from_millis(600);
 const DONORS_KEPT: usize = 400;
@@ -112,6 +135,12 @@ struct State {
     donors: Option<DonorIndex>,
     bg: VideoReader,
     donor_reader: VideoReader,
+    /// Reads the palette's frames forward, in one pass.
+    palette_reader: VideoReader,
+    /// Palette frames still to decode, in file order.
+    palette_todo: VecDeque<u32>,
+    /// Decoded palette crops (never evicted).
+    palette: HashMap<u32, DonorCrop>,
     /// Backgrounds, at the proxy size.
     conv: RgbaConverter,
     /// Donor crops, at the source size.
@@ -121,6 +150,10 @@ struct State {
     /// Source frames still to decode around the paused playhead, in file order.
     warm: VecDeque<u32>,
     crops: HashMap<u32, DonorCrop>,
+    /// Edited frames of the newest plan whose donors are still to be chosen (done when the
+    /// prefetch is due, not on arrival: choosing them for a whole region takes tens of ms,
+    /// and the first frame request of the edit comes right behind the plan).
+    prefetch_frames: Vec<(u32, Vec<f32>)>,
     prefetch: BTreeSet<u32>,
     /// Donor decoding starts no earlier than this (see the loop).
     prefetch_after: Instant,
@@ -135,6 +168,7 @@ impl State {
     ) -> Result<(Self, Option<String>), String> {
         let bg = VideoReader::open(video).map_err(|e| e.to_string())?;
         let donor_reader = VideoReader::open(video).map_err(|e| e.to_string())?;
+        let palette_reader = VideoReader::open(video).map_err(|e| e.to_string())?;
         let (w, h) = (bg.info().width, bg.info().height);
         let (pw, ph) = scaled_size(w, h, PROXY_MAX_SIDE);
         let scale = [pw as f32 / w as f32, ph as f32 / h as f32];
@@ -143,10 +177,13 @@ impl State {
         let (composite, transfer, neural) = match &rig {
             Some(_) => {
                 let gpu = GpuContext::headless().map_err(|e| e.to_string())?;
+                // Primed: the first preview of an edit must not wait for shader compilation.
                 let make = |k| {
-                    FrameComposer::new(&gpu, k, pw, ph)
+                    let mut c = FrameComposer::new(&gpu, k, pw, ph)
                         .map(|c| c.with_scale(scale))
-                        .map_err(|e| e.to_string())
+                        .map_err(|e| e.to_string())?;
+                    c.prime().map_err(|e| e.to_string())?;
+                    Ok::<_, String>(c)
                 };
                 let neural = if crate::engine::neural::has_trained_model(project) {
                     let loaded = crate::engine::project::Project::open(project)
@@ -156,9 +193,11 @@ impl State {
                                 .map_err(|e| e.to_string())
                         })
                         .and_then(|m| {
-                            FrameComposer::with_neural(&gpu, m, pw, ph)
+                            let mut c = FrameComposer::with_neural(&gpu, m, pw, ph)
                                 .map(|c| c.with_scale(scale))
-                                .map_err(|e| e.to_string())
+                                .map_err(|e| e.to_string())?;
+                            c.prime().map_err(|e| e.to_string())?;
+                            Ok(c)
                         });
                     match loaded {
                         Ok(c) => Some(c),
@@ -179,6 +218,24 @@ impl State {
             None => (None, None, None),
         };
         let donors = rig.as_ref().map(DonorIndex::new);
+        let palette_todo = rig
+            .as_ref()
+            .map(|rig| {
+                let usable: Vec<u32> = rig
+                    .params
+                    .fits
+                    .iter()
+                    .filter(|f| f.usable)
+                    .map(|f| f.index)
+                    .collect();
+                let bytes = usable
+                    .iter()
+                    .filter_map(|&i| crop_bytes(rig, i, w, h))
+                    .max()
+                    .unwrap_or(0);
+                palette_frames(&usable, bytes)
+            })
+            .unwrap_or_default();
         let state = Self {
             rig,
             composite,
@@ -188,12 +245,16 @@ impl State {
             donors,
             bg,
             donor_reader,
+            palette_reader,
+            palette_todo: palette_todo.into(),
+            palette: HashMap::new(),
             conv: RgbaConverter::default(),
             donor_conv: RgbaConverter::default(),
             backgrounds: VecDeque::new(),
             backgrounds_kept: BACKGROUNDS_KEPT,
             warm: VecDeque::new(),
             crops: HashMap::new(),
+            prefetch_frames: Vec::new(),
             prefetch: BTreeSet::new(),
             prefetch_after: Instant::now(),
         };
@@ -240,18 +301,41 @@ impl State {
         }
     }
 
+    /// Which frames may lend a preview its lower face: any, until the palette is complete;
+    /// then only the palette's (decoded, so no seek).
+    fn policy(&self) -> DonorPolicy {
+        DonorPolicy {
+            allowed: self
+                .palette_complete()
+                .then(|| self.palette.keys().copied().collect()),
+            ..DonorPolicy::default()
+        }
+    }
+
+    fn palette_complete(&self) -> bool {
+        self.palette_todo.is_empty() && !self.palette.is_empty()
+    }
+
     fn donor_of(&self, req: &PreviewRequest) -> Option<u32> {
         let (rig, index) = (self.rig.as_ref()?, self.donors.as_ref()?);
-        index.choose(
-            rig,
-            &req.expression,
-            req.background,
-            &DonorPolicy::default(),
-        )
+        index.choose(rig, &req.expression, req.background, &self.policy())
+    }
+
+    /// Decode the next palette frame (idle work).
+    fn extend_palette(&mut self) -> Result<(), String> {
+        let (Some(rig), Some(i)) = (self.rig.as_ref(), self.palette_todo.pop_front()) else {
+            return Ok(());
+        };
+        if let Some(c) = crop_frame(&mut self.palette_reader, &mut self.donor_conv, rig, i)
+            .map_err(|e| e.to_string())?
+        {
+            self.palette.insert(i, c);
+        }
+        Ok(())
     }
 
     fn decode_donor(&mut self, d: u32) -> Result<(), String> {
-        if self.crops.contains_key(&d) {
+        if self.crops.contains_key(&d) || self.palette.contains_key(&d) {
             return Ok(());
         }
         let Some(rig) = self.rig.as_ref() else {
@@ -281,7 +365,7 @@ impl State {
             Some(RendererKind::Transfer | RendererKind::Neural) => match self.donor_of(req) {
                 Some(d) => {
                     self.decode_donor(d)?;
-                    self.crops.get(&d)
+                    self.palette.get(&d).or_else(|| self.crops.get(&d))
                 }
                 None => None,
             },
@@ -315,7 +399,9 @@ impl State {
                 .map(<[u8]>::to_vec);
         }
         let renderer = out.is_some().then_some(kind).flatten();
-        let image = egui::ColorImage::from_rgba_unmultiplied(
+        // Video frames are opaque (alpha 255), so premultiplied is the same image, without
+        // a per-pixel conversion (~8 ms at the proxy size).
+        let image = egui::ColorImage::from_rgba_premultiplied(
             [bg.width as usize, bg.height as usize],
             out.as_deref().unwrap_or(&bg.pixels),
         );
@@ -328,16 +414,39 @@ impl State {
         })
     }
 
+    /// A new plan's edited frames: their donors are decoded from `PREFETCH_DELAY` on.
     fn prefetch(&mut self, frames: Vec<(u32, Vec<f32>)>) {
+        self.prefetch_after = Instant::now() + PREFETCH_DELAY;
+        self.prefetch.clear();
+        self.prefetch_frames = frames;
+    }
+
+    /// Whether donor decoding has work and may start now.
+    fn prefetch_due(&self) -> bool {
+        let waiting = !self.prefetch.is_empty() || !self.prefetch_frames.is_empty();
+        waiting && Instant::now() >= self.prefetch_after
+    }
+
+    /// The next donor to decode, choosing the donors of the plan's frames first if that is
+    /// still to do.
+    fn next_prefetch(&mut self) -> Option<u32> {
+        if !self.prefetch_frames.is_empty() {
+            let frames = std::mem::take(&mut self.prefetch_frames);
+            self.choose_prefetch(&frames);
+        }
+        self.prefetch.pop_first()
+    }
+
+    fn choose_prefetch(&mut self, frames: &[(u32, Vec<f32>)]) {
         let (Some(rig), Some(index)) = (self.rig.as_ref(), self.donors.as_ref()) else {
             return;
         };
-        self.prefetch_after = Instant::now() + PREFETCH_DELAY;
+        let policy = self.policy();
         self.prefetch = frames
             .iter()
             .filter(|(_, e)| !e.is_empty())
-            .filter_map(|(bg, e)| index.choose(rig, e, *bg, &DonorPolicy::default()))
-            .filter(|d| !self.crops.contains_key(d))
+            .filter_map(|(bg, e)| index.choose(rig, e, *bg, &policy))
+            .filter(|d| !self.crops.contains_key(d) && !self.palette.contains_key(d))
             .collect();
     }
 }
@@ -347,7 +456,10 @@ impl PreviewWorker {
     pub fn spawn(project: PathBuf, video: PathBuf, repaint: egui::Context) -> Self {
         let (req_tx, req_rx) = channel::<Msg>();
         let (out_tx, out_rx) = channel();
+        let palette_ready = Arc::new(AtomicBool::new(false));
+        let ready = Arc::clone(&palette_ready);
         let thread = std::thread::spawn(move || {
+            let palette_ready = ready;
             let mut state = match State::open(&project, &video) {
                 Ok((s, note)) => {
                     if let Some(n) = note {
@@ -371,16 +483,15 @@ impl PreviewWorker {
                 let mut frame = pending.take();
                 // Donor decoding waits a moment after a new plan: the first frame request of
                 // the edit comes right after it and must not queue behind a donor decode.
-                let prefetch_due =
-                    !state.prefetch.is_empty() && Instant::now() >= state.prefetch_after;
-                let busy = prefetch_due || !state.warm.is_empty();
+                let prefetch_due = state.prefetch_due();
+                let busy = prefetch_due || !state.warm.is_empty() || !state.palette_todo.is_empty();
                 let first = if frame.is_some() || busy {
                     match req_rx.try_recv() {
                         Ok(m) => Some(m),
                         Err(TryRecvError::Empty) => None,
                         Err(TryRecvError::Disconnected) => return,
                     }
-                } else if !state.prefetch.is_empty() {
+                } else if !state.prefetch.is_empty() || !state.prefetch_frames.is_empty() {
                     let wait = state
                         .prefetch_after
                         .saturating_duration_since(Instant::now());
@@ -399,20 +510,29 @@ impl PreviewWorker {
                     state.absorb(m, &mut frame);
                 }
                 let Some(req) = frame else {
-                    // Idle: the frames around the playhead first, then the region's donors.
+                    // Idle: the frames around the playhead first, then the region's donors,
+                    // then the donor palette.
                     if let Some(i) = state.warm.pop_front() {
                         if let Err(e) = state.background(i) {
                             if !send(Err(format!("preview: {e}"))) {
                                 return;
                             }
                         }
-                    } else if let Some(d) =
-                        prefetch_due.then(|| state.prefetch.pop_first()).flatten()
-                    {
+                    } else if let Some(d) = prefetch_due.then(|| state.next_prefetch()).flatten() {
                         if let Err(e) = state.decode_donor(d) {
                             if !send(Err(format!("preview: {e}"))) {
                                 return;
                             }
+                        }
+                    } else if !state.palette_todo.is_empty() {
+                        if let Err(e) = state.extend_palette() {
+                            state.palette_todo.clear();
+                            if !send(Err(format!("preview donor palette: {e}"))) {
+                                return;
+                            }
+                        }
+                        if state.palette_complete() {
+                            palette_ready.store(true, Ordering::Release);
                         }
                     }
                     continue;
@@ -455,6 +575,7 @@ impl PreviewWorker {
             requests: Some(req_tx),
             frames: out_rx,
             thread: Some(thread),
+            palette_ready,
         }
     }
 
@@ -478,6 +599,11 @@ impl PreviewWorker {
         self.send(Msg::Prefetch(frames));
     }
 
+    /// Whether the donor palette is decoded (transfer previews then need no seek).
+    pub fn donor_palette_ready(&self) -> bool {
+        self.palette_ready.load(Ordering::Acquire)
+    }
+
     /// The newest finished preview since the last call, if any.
     pub fn latest(&self) -> Option<Result<PreviewFrame, String>> {
         self.frames.try_iter().last()
@@ -487,6 +613,31 @@ impl PreviewWorker {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_palette_spreads_over_the_usable_frames_within_its_bounds() {
+        let usable: Vec<u32> = (0..600).filter(|i| i % 7 != 0).collect();
+        // Small crops: at most PALETTE_MAX frames, every other usable one.
+        let p = palette_frames(&usable, 1000);
+        assert!(
+            p.len() <= PALETTE_MAX && p.len() >= PALETTE_MAX / 2,
+            "{}",
+            p.len()
+        );
+        assert!(p.windows(2).all(|w| w[0] < w[1]));
+        assert!(p.iter().all(|i| usable.contains(i)));
+        assert!(p[0] < 5 && *p.last().unwrap() > 590);
+        // Large crops: the memory budget bounds it.
+        let big = 4 << 20;
+        let p = palette_frames(&usable, big);
+        assert!(
+            p.len() * big <= PALETTE_BUDGET_BYTES && p.len() >= 20,
+            "{}",
+            p.len()
+        );
+        assert!(palette_frames(&[], 1000).is_empty());
+        assert!(palette_frames(&usable, usize::MAX).is_empty());
+    }
 
     #[test]
     fn the_warm_window_spans_the_playhead_within_the_clip_and_the_memory_budget() {

@@ -25,11 +25,9 @@ pub fn transcript_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
         if enter && !app.insert_text.trim().is_empty() {
             let text = std::mem::take(&mut app.insert_text);
             let at = app.selection.start;
-            if let Some(doc) = app.doc.as_mut() {
-                match doc.insert_text(at, &text) {
-                    Ok(n) => app.selection = at + n..at + n,
-                    Err(e) => app.status = e.to_string(),
-                }
+            match app.insert_words(at, &text) {
+                Ok(n) => app.selection = at + n..at + n,
+                Err(e) => app.status = e,
             }
         }
     });

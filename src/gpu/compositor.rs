@@ -339,6 +339,53 @@ impl Compositor {
         self.pool.stats()
     }
 
+    /// Draw one small face through every pipeline (shaded and transfer composites, mask) so
+    /// the driver compiles its shaders and the frame-size textures and read-back buffer are
+    /// allocated now, not on the first real frame (on lavapipe the first composite costs
+    /// ~60 ms more than the next ones). The output of the drawing is discarded.
+    pub fn prime(&mut self) -> Result<(), GpuError> {
+        let (w, h) = (self.width as f32, self.height as f32);
+        let corner = |x: f32, y: f32| MeshVertex {
+            pos: [x * w, y * h, 0.0],
+            normal: [0.0, 0.0, -1.0],
+            albedo: [0.5; 3],
+            uv: [x, y],
+            gain: [1.0; 3],
+        };
+        let vertices = [corner(0.4, 0.4), corner(0.6, 0.4), corner(0.5, 0.6)];
+        let mask_vertices: Vec<MaskVertex> = vertices
+            .iter()
+            .map(|v| MaskVertex {
+                pos: [v.pos[0], v.pos[1]],
+                alpha: 1.0,
+            })
+            .collect();
+        let triangles = [[0, 1, 2]];
+        let background = vec![0u8; self.width as usize * self.height as usize * 4];
+        let donor = [128u8; 2 * 2 * 4];
+        let shadings = [
+            FaceShading::Shaded(Default::default()),
+            FaceShading::Transfer {
+                rgba: &donor,
+                width: 2,
+                height: 2,
+            },
+        ];
+        for shading in shadings {
+            let face = FaceDraw {
+                vertices: &vertices,
+                triangles: &triangles,
+                shading,
+                mask_vertices: &mask_vertices,
+                mask_triangles: &triangles,
+                fill: [0.0; 4],
+            };
+            self.composite(&background, &face)?;
+            self.mask(&face)?;
+        }
+        Ok(())
+    }
+
     fn check_image(&self, what: &'static str, rgba: &[u8], w: u32, h: u32) -> Result<(), GpuError> {
         let expected = w as usize * h as usize * 4;
         if rgba.len() != expected || w == 0 || h == 0 {

@@ -44,6 +44,9 @@ pub struct MatchedRange {
     pub out_end_s: f64,
     /// Query phone labels of this segment.
     pub query: Vec<String>,
+    /// Where each of those query phones plays in the output, `[start_s, end_s]`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub query_out_s: Vec<[f64; 2]>,
     /// Corpus phone labels of this segment.
     pub corpus: Vec<String>,
 }
@@ -178,6 +181,10 @@ pub struct Plan {
     /// Which voice speaks the new words (`own voice`, `espeak-ng TTS (en)`, a take's path).
     #[serde(default)]
     pub voice: String,
+    /// How far expressions lead the sound in edited regions, seconds (estimated from the
+    /// recording: the mouth moves before the sound it shapes).
+    #[serde(default)]
+    pub visual_lead_s: f64,
     /// The external audio `AudioSource::Take` pieces read.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub takes: Vec<ExternalAudio>,
@@ -348,6 +355,7 @@ mod tests {
                 matches: Vec::new(),
             }],
             word_times: Vec::new(),
+            visual_lead_s: 0.0,
             voice: String::new(),
             takes: Vec::new(),
             frames: vec![

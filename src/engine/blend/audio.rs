@@ -191,6 +191,7 @@ pub(super) fn assemble(
         frames,
         audio: pieces,
         word_times,
+        visual_lead_s: env.options.visual_lead_s.unwrap_or(0.0),
         voice: env.options.voice.describe(),
         takes: plan_takes(env),
     }
@@ -236,6 +237,7 @@ fn matched(
             out_start_s: at(m.query.start),
             out_end_s: at(m.query.end),
             query: m.query_labels.clone(),
+            query_out_s: m.query.clone().map(|q| [at(q), at(q + 1)]).collect(),
             corpus: m.corpus_labels.clone(),
         })
         .collect()

@@ -75,6 +75,30 @@ pub(super) fn time_map(lay: &Layout, rate: f64) -> Vec<MapPiece> {
     out
 }
 
+/// The expression time map for a mouth that leads the sound by `lead` seconds: the mouth at
+/// output time t is the corpus mouth `lead` before the source instant that plays at t + lead
+/// (every piece moved `lead` earlier in both output and source time; the last piece extended
+/// to the end). Within a piece at rate 1 nothing changes; a seam (a jump to another corpus
+/// range) comes `lead` earlier, with the lead-in the corpus showed before that range.
+pub(super) fn led(map: &[MapPiece], lead: f64) -> Vec<MapPiece> {
+    if lead <= 0.0 {
+        return map.to_vec();
+    }
+    let mut out: Vec<MapPiece> = map
+        .iter()
+        .map(|m| MapPiece {
+            out0: m.out0 - lead,
+            out1: m.out1 - lead,
+            src0: m.src0 - lead,
+            rate: m.rate,
+        })
+        .collect();
+    if let Some(last) = out.last_mut() {
+        last.out1 += lead;
+    }
+    out
+}
+
 /// Expression at a continuous source time, linearly interpolated; `Err(frame)` names a
 /// frame without a face.
 fn expression_at(
@@ -110,7 +134,8 @@ pub(super) fn frames(
     let src_fps = clip.fps.as_f64();
     let last = clip.frames.saturating_sub(1);
     let n = frame_count(lay.total, clip.sample_rate, fps);
-    let map = time_map(lay, rate);
+    let audio_map = time_map(lay, rate);
+    let map = led(&audio_map, env.options.visual_lead_s.unwrap_or(0.0));
     let dims = params.map_or(0, |p| p.dims());
     let out_dt = fps.den as f64 / fps.num.max(1) as f64;
     let natural = params.and_then(|p| natural_steps(p, clip.frames));
@@ -147,6 +172,7 @@ pub(super) fn frames(
     let nearest = |s: f64| FrameIndex(((s * src_fps).round().max(0.0) as u32).min(last));
     let mut out = Vec::with_capacity(n);
     let mut piece = 0usize;
+    let mut audio_piece = 0usize;
     let mut reg = 0usize;
     let mut faceless: Option<u32> = None;
     let mut tmp = vec![0f32; dims];
@@ -159,10 +185,13 @@ pub(super) fn frames(
         while piece + 1 < map.len() && t >= map[piece].out1 {
             piece += 1;
         }
+        while audio_piece + 1 < audio_map.len() && t >= audio_map[audio_piece].out1 {
+            audio_piece += 1;
+        }
         let r = &regs[reg];
         let src_t = map.get(piece).map_or(t, |m| m.at(t));
         if r.kind == RegionKind::Copy {
-            let bg = nearest(src_t);
+            let bg = nearest(audio_map.get(audio_piece).map_or(t, |m| m.at(t)));
             let expression = params
                 .and_then(|pr| pr.expression(bg.0))
                 .map(<[f32]>::to_vec)
@@ -271,4 +300,44 @@ pub(super) fn frame_count(samples: u64, rate: u32, fps: Rational) -> usize {
     let num = samples as u128 * fps.num as u128;
     let den = rate.max(1) as u128 * fps.den as u128;
     ((2 * num + den) / (2 * den)) as usize
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_lead_moves_a_seam_earlier_and_keeps_each_side_in_step() {
+        // 0..1 s plays source 5..6 s, then 1..2 s plays source 20..21 s (a seam at 1 s).
+        let map = [
+            MapPiece {
+                out0: 0.0,
+                out1: 1.0,
+                src0: 5.0,
+                rate: 1.0,
+            },
+            MapPiece {
+                out0: 1.0,
+                out1: 2.0,
+                src0: 20.0,
+                rate: 1.0,
+            },
+        ];
+        let led = led(&map, 0.1);
+        let at = |t: f64| {
+            led.iter()
+                .find(|m| t < m.out1)
+                .map(|m| m.at(t))
+                .unwrap_or(f64::NAN)
+        };
+        // Away from the seam, the same source instants as without the lead.
+        assert!((at(0.5) - 5.5).abs() < 1e-9);
+        assert!((at(1.5) - 20.5).abs() < 1e-9);
+        // The seam comes 0.1 s sooner, with what the corpus showed before its range.
+        assert!((at(0.85) - 5.85).abs() < 1e-9);
+        assert!((at(0.95) - 19.95).abs() < 1e-9);
+        // The map still covers the whole output.
+        assert!((at(1.99) - 20.99).abs() < 1e-9);
+        assert_eq!(super::led(&map, 0.0), map.to_vec());
+    }
 }

@@ -31,6 +31,7 @@ mod audio;
 mod face_params;
 mod frames;
 mod layout;
+mod lead;
 mod regions;
 #[cfg(test)]
 pub(crate) mod tests;
@@ -51,6 +52,7 @@ use crate::transcript::G2p;
 
 /// Per-frame face parameters of the source video (the face module implements this).
 pub use face_params::ProjectFaceParams;
+pub use lead::estimate_visual_lead;
 
 pub trait FrameParams: Sync {
     /// Length of every expression vector.
@@ -104,6 +106,12 @@ pub struct PlanOptions {
     /// Who speaks new words: the speaker's own phones, espeak-ng, or a recorded take (the
     /// video then follows that audio phone by phone).
     pub voice: VoiceChoice,
+    /// How far the mouth leads the sound, seconds: the expression shown at output time t is
+    /// the one the corpus showed `lead` before the source instant that plays at t + `lead`,
+    /// so a seam's new mouth shape starts as early as a real one would. `None`: estimated
+    /// from the recording when the planner opens ([`estimate_visual_lead`]; 0 without face
+    /// parameters).
+    pub visual_lead_s: Option<f64>,
 }
 
 impl Default for PlanOptions {
@@ -117,6 +125,7 @@ impl Default for PlanOptions {
             search: SearchParams::default(),
             exclude_from_corpus: Vec::new(),
             voice: VoiceChoice::Own,
+            visual_lead_s: None,
         }
     }
 }
@@ -230,6 +239,12 @@ impl<'a> Planner<'a> {
             return Err(PlanError::NoFrames);
         }
         let phones = searchable_phones(&clip, corpus_params, &options.exclude_from_corpus);
+        let mut options = options;
+        if options.visual_lead_s.is_none() {
+            let lead = corpus_params
+                .and_then(|p| estimate_visual_lead(&phones, p, clip.fps.as_f64(), clip.frames));
+            options.visual_lead_s = Some(lead.unwrap_or(0.0));
+        }
         let (searcher, model) = if phones.is_empty() {
             (None, DurationModel::typical())
         } else {

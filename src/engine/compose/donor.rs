@@ -106,6 +106,12 @@ fn crop_rect(rig: &FaceRig, i: u32, w: u32, h: u32) -> Option<[u32; 4]> {
     rig::bounds(lower, 0.05, w, h)
 }
 
+/// Bytes of donor frame `i`'s crop in a `w`×`h` video (`None`: no usable face there).
+pub fn crop_bytes(rig: &FaceRig, i: u32, w: u32, h: u32) -> Option<usize> {
+    let [x0, y0, x1, y1] = crop_rect(rig, i, w, h)?;
+    Some((x1 - x0) as usize * (y1 - y0) as usize * 4)
+}
+
 /// Donor frame `i` decoded with `reader` and cropped around its lower face; `None` when the
 /// frame has no usable face.
 pub fn crop_frame(

@@ -22,7 +22,7 @@ mod rig;
 
 use std::path::Path;
 
-pub use donor::{collect_crops, crop_frame, DonorCrop, DonorIndex, DonorPolicy};
+pub use donor::{collect_crops, crop_bytes, crop_frame, DonorCrop, DonorIndex, DonorPolicy};
 pub use rig::{FaceTopology, Posed, OUTER_LIPS};
 
 use crate::engine::face::{FaceError, FaceParams, Lighting, Pose, LIGHTING_FILE, MODEL_FILE};
@@ -245,6 +245,12 @@ impl FrameComposer {
         if let Some(n) = self.neural.as_mut() {
             n.reset();
         }
+    }
+
+    /// Compile the GPU pipelines and allocate the frame-size buffers now (see
+    /// [`Compositor::prime`]): for an interactive caller whose first frame must be quick.
+    pub fn prime(&mut self) -> Result<(), ComposeError> {
+        Ok(self.compositor.prime()?)
     }
 
     pub fn kind(&self) -> RendererKind {
