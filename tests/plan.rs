@@ -302,8 +302,9 @@ fn pearson(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// Leave-one-out: every sentence planned from its own text as new words, with its own
-/// phones removed from the corpus; r between planned and real mouth opening over it.
-fn leave_one_out(p: &Project, warp: Warp) -> Vec<(String, usize, f64)> {
+/// phones removed from the corpus (`held_out`; else left in, for the ceiling); r between
+/// planned and real mouth opening over it.
+fn leave_one_out(p: &Project, warp: Warp, held_out: bool) -> Vec<(String, usize, f64)> {
     use retake::transcript::{Piece, Transaction};
     let face = face_params(p);
     let fitted = retake::engine::face::FaceParams::load(&p.dir().join("face")).unwrap();
@@ -317,7 +318,11 @@ fn leave_one_out(p: &Project, warp: Warp) -> Vec<(String, usize, f64)> {
             continue;
         };
         let options = PlanOptions {
-            exclude_from_corpus: vec![[t0.0, t1.0]],
+            exclude_from_corpus: if held_out {
+                vec![[t0.0, t1.0]]
+            } else {
+                Vec::new()
+            },
             ..PlanOptions::default()
         };
         let planner = Planner::open(p, Some(&face), options).unwrap();
@@ -409,8 +414,15 @@ fn leave_one_out(p: &Project, warp: Warp) -> Vec<(String, usize, f64)> {
                     continue;
                 };
                 let u = ((t - ra[0]) / (ra[1] - ra[0]).max(1e-6)).clamp(0.0, 1.0);
-                let k = ((pa[0] + u * (pa[1] - pa[0])) * plan.fps).round() as usize;
-                if let Some(m) = plan.frames.get(k).and_then(opening) {
+                // The planned trajectory at the warped instant (linear between its frames).
+                let x = ((pa[0] + u * (pa[1] - pa[0])) * plan.fps).max(0.0);
+                let (k, f) = (x.floor() as usize, x.fract());
+                let at = |k: usize| plan.frames.get(k).and_then(opening);
+                let m = match (at(k), at(k + 1)) {
+                    (Some(a), Some(b)) => Some(a + f * (b - a)),
+                    (a, _) => a,
+                };
+                if let Some(m) = m {
                     planned.push(m);
                     real.push(f64::from(model.mouth_opening(&fit.expression)));
                 }
@@ -434,26 +446,25 @@ enum Warp {
 /// Issue #7 acceptance 3, reported for every sentence of clip-a and clip-b:
 /// `cargo test --release --test plan -- --nocapture leave_one_out`. The acceptance asks
 /// r ≥ 0.6, which this planner does not reach on these 20–30 s corpora (measured with the
-/// estimated visual lead: clip-a ≈ 0.52, clip-b ≈ 0.41 frame-weighted; without it 0.43 and
-/// 0.17); the test guards against losing the lead (floors above the no-lead numbers) and
-/// prints every r, with a word-level and a phone-level time warp.
+/// estimated visual lead: clip-a ≈ 0.53, clip-b ≈ 0.41 frame-weighted; without it 0.43 and
+/// 0.17; with the sentence left in the corpus 0.86 and 0.79, `leave_one_out_ceiling`); the
+/// test guards against losing the lead (floors above the no-lead numbers) and prints every
+/// r, with a word-level and a phone-level time warp.
 #[test]
 fn leave_one_out_mouth_opening_follows_the_real_one() {
     for (name, p) in [("clip-a", clip_a()), ("clip-b", clip_b())] {
         let Some(p) = p else { return };
-        let word = leave_one_out(p, Warp::Word);
-        let frames: usize = word.iter().map(|x| x.1).sum();
+        let word = leave_one_out(p, Warp::Word, true);
         eprintln!(
             "{name}: word-level warp: frame-weighted r {:.3}",
-            word.iter().map(|x| x.2 * x.1 as f64).sum::<f64>() / frames.max(1) as f64
+            weighted_r(&word)
         );
-        let rs = leave_one_out(p, Warp::Phone);
+        let rs = leave_one_out(p, Warp::Phone, true);
         assert!(!rs.is_empty(), "{name}: no sentence could be planned");
         for (text, n, r) in &rs {
             eprintln!("{name}: r = {r:.3} over {n} frames: \"{text}\"");
         }
-        let frames: usize = rs.iter().map(|x| x.1).sum();
-        let weighted = rs.iter().map(|x| x.2 * x.1 as f64).sum::<f64>() / frames as f64;
+        let weighted = weighted_r(&rs);
         let median = {
             let mut v: Vec<f64> = rs.iter().map(|x| x.2).collect();
             v.sort_by(f64::total_cmp);
@@ -680,4 +691,33 @@ fn plan_latency_of_a_one_word_insertion() {
         ms[ms.len() / 2],
         ms[0]
     );
+}
+
+fn weighted_r(rs: &[(String, usize, f64)]) -> f64 {
+    let frames: usize = rs.iter().map(|x| x.1).sum();
+    rs.iter().map(|x| x.2 * x.1 as f64).sum::<f64>() / frames.max(1) as f64
+}
+
+/// What the measurement itself loses: the same plans and comparison with the sentence left
+/// in the corpus (so the search can reuse its own frames). Its r is the ceiling the
+/// leave-one-out r is read against (clip-a ≈ 0.86: the duration model's retiming, pauses
+/// the query does not have, seam fades and pronunciations that differ from the aligned ones
+/// cost the rest). `cargo test --release --test plan -- --ignored --nocapture ceiling`
+#[test]
+#[ignore = "benchmark: reports the ceiling of the leave-one-out measurement"]
+fn leave_one_out_ceiling() {
+    for (name, p) in [("clip-a", clip_a()), ("clip-b", clip_b())] {
+        let Some(p) = p else { return };
+        let rs = leave_one_out(p, Warp::Phone, false);
+        let each: Vec<String> = rs.iter().map(|x| format!("{:.3}", x.2)).collect();
+        eprintln!(
+            "{name}: sentence kept in the corpus: frame-weighted r {:.3} ({})",
+            weighted_r(&rs),
+            each.join(" ")
+        );
+        assert!(
+            weighted_r(&rs) > 0.7,
+            "{name}: with its own frames available the plan should follow the real mouth"
+        );
+    }
 }
