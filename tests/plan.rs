@@ -446,8 +446,9 @@ enum Warp {
 /// Issue #7 acceptance 3, reported for every sentence of clip-a and clip-b:
 /// `cargo test --release --test plan -- --nocapture leave_one_out`. The acceptance asks
 /// r ≥ 0.6, which this planner does not reach on these 20–30 s corpora (measured with the
-/// estimated visual lead: clip-a ≈ 0.53, clip-b ≈ 0.41 frame-weighted; without it 0.43 and
-/// 0.17; with the sentence left in the corpus 0.86 and 0.79, `leave_one_out_ceiling`); the
+/// estimated visual lead and the speaker's pronunciations: clip-a ≈ 0.53, clip-b ≈ 0.44
+/// frame-weighted; without the lead 0.43 and 0.17; with the sentence left in the corpus 0.90
+/// and 0.82, `leave_one_out_ceiling`); the
 /// test guards against losing the lead (floors above the no-lead numbers) and prints every
 /// r, with a word-level and a phone-level time warp.
 #[test]
@@ -700,9 +701,9 @@ fn weighted_r(rs: &[(String, usize, f64)]) -> f64 {
 
 /// What the measurement itself loses: the same plans and comparison with the sentence left
 /// in the corpus (so the search can reuse its own frames). Its r is the ceiling the
-/// leave-one-out r is read against (clip-a ≈ 0.86: the duration model's retiming, pauses
-/// the query does not have, seam fades and pronunciations that differ from the aligned ones
-/// cost the rest). `cargo test --release --test plan -- --ignored --nocapture ceiling`
+/// leave-one-out r is read against (clip-a ≈ 0.90, 0.86 with dictionary pronunciations
+/// only: the duration model's retiming, pauses the query does not have and seam fades cost
+/// the rest). `cargo test --release --test plan -- --ignored --nocapture ceiling`
 #[test]
 #[ignore = "benchmark: reports the ceiling of the leave-one-out measurement"]
 fn leave_one_out_ceiling() {

@@ -5,8 +5,10 @@
 //! 1. `layout`: the transcript diff becomes output spans. Every source word owns the source
 //!    time from a cut before it to the cut before the next word; cuts are placed at the
 //!    quietest point of the pause between words (± 10 ms when there is none). Kept and moved
-//!    words copy their spans; deleted words drop theirs; new words get the speaker's phone
-//!    lengths (`DurationModel`, local rate) and a viseme search (sec. 3.3) for their phones.
+//!    words copy their spans; deleted words drop theirs; new words get phones (the speaker's
+//!    own pronunciation where the recording has the word, `lexicon`; else the dictionary),
+//!    the speaker's phone lengths (`DurationModel`, local rate) and a viseme search
+//!    (sec. 3.3) for their phones.
 //! 2. `regions`: every seam (a join of non-adjacent source, or new words) opens an edited
 //!    region, widened to the sentences on both sides ([`Background`]) and merged with regions
 //!    it touches. Outside them the output is the source, frame for frame.
@@ -32,6 +34,7 @@ mod face_params;
 mod frames;
 mod layout;
 mod lead;
+mod lexicon;
 mod regions;
 #[cfg(test)]
 pub(crate) mod tests;
@@ -53,6 +56,7 @@ use crate::transcript::G2p;
 /// Per-frame face parameters of the source video (the face module implements this).
 pub use face_params::ProjectFaceParams;
 pub use lead::estimate_visual_lead;
+pub use lexicon::SpeakerLexicon;
 
 pub trait FrameParams: Sync {
     /// Length of every expression vector.
@@ -87,7 +91,8 @@ pub enum Background {
     Words(usize),
 }
 
-/// Knobs of the plan; `Default` is the paper's setting.
+/// Knobs of the plan; `Default` is the paper's setting plus what this crate measured to
+/// help (the estimated visual lead, the speaker's own pronunciations).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlanOptions {
     /// Output frame rate; `None` keeps the source's.
@@ -112,6 +117,9 @@ pub struct PlanOptions {
     /// from the recording when the planner opens ([`estimate_visual_lead`]; 0 without face
     /// parameters).
     pub visual_lead_s: Option<f64>,
+    /// New words that the recording also has take the pronunciation the aligner heard there
+    /// ([`SpeakerLexicon`]) instead of the dictionary's first variant.
+    pub speaker_pronunciations: bool,
 }
 
 impl Default for PlanOptions {
@@ -126,6 +134,7 @@ impl Default for PlanOptions {
             exclude_from_corpus: Vec::new(),
             voice: VoiceChoice::Own,
             visual_lead_s: None,
+            speaker_pronunciations: true,
         }
     }
 }
@@ -251,6 +260,14 @@ impl<'a> Planner<'a> {
             let corpus = Arc::new(Corpus::new(&phones)?);
             let model = DurationModel::from_corpus(&corpus);
             (Some(Searcher::new(corpus, options.search)?), model)
+        };
+        let pronounce: Box<dyn Pronounce + 'a> = if options.speaker_pronunciations {
+            Box::new(lexicon::SpeakerPronouncer {
+                lexicon: SpeakerLexicon::from_words(&clip.words, &options.exclude_from_corpus),
+                inner: pronounce,
+            })
+        } else {
+            pronounce
         };
         let mono = crate::engine::voice::mono(&clip.audio, clip.channels);
         Ok(Self {
