@@ -323,6 +323,45 @@ fn insert_is_synthesized_from_matched_corpus_phones() {
     assert!(region_frames as f64 * FRAME > 0.3);
 }
 
+/// The query phones of the new words in `plan`, in order.
+fn new_phones(plan: &Plan) -> Vec<String> {
+    plan.edited_regions()
+        .flat_map(|r| &r.matches)
+        .flat_map(|m| m.query.clone())
+        .collect()
+}
+
+#[test]
+fn a_typed_word_the_speaker_said_takes_the_speakers_pronunciation() {
+    // The aligner heard "six" as S IH S here (the test dictionary says S IH K).
+    let clip = || {
+        let mut clip = clip_with(None);
+        let six = clip.words.iter_mut().find(|w| w.text == "six.").unwrap();
+        six.phones[2].symbol = "S".into();
+        clip
+    };
+    let edit = words("one two three. four six five six. seven eight");
+    let plan = |speaker_pronunciations| {
+        let options = PlanOptions {
+            speaker_pronunciations,
+            ..PlanOptions::default()
+        };
+        let p = Planner::new(clip(), None, Box::new(Dict), options).unwrap();
+        p.plan_words(&edit, &JobContext::silent()).unwrap()
+    };
+    assert_eq!(new_phones(&plan(true)), ["S", "IH", "S"]);
+    assert_eq!(new_phones(&plan(false)), ["S", "IH", "K"]);
+    // A word the recording lacks still comes from the dictionary.
+    let p = Planner::new(clip(), None, Box::new(Dict), PlanOptions::default()).unwrap();
+    let fun = p
+        .plan_words(
+            &words("one two three. four fun five six. seven eight"),
+            &JobContext::silent(),
+        )
+        .unwrap();
+    assert_eq!(new_phones(&fun), ["F", "AH", "N"]);
+}
+
 #[test]
 fn edits_over_faceless_frames_are_refused_with_the_time_range() {
     // No face in frames 5..10 (0.2–0.4 s: the word "one").
