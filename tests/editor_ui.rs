@@ -1,14 +1,16 @@
 //! The editor driven through its accessibility tree with egui_kittest (by label, not by
 //! coordinates) on clip-a's real project: click a word → the playhead moves to its start;
 //! delete two words → transcript and document change; undo restores; the panels show real
-//! data. Also writes a rendered screenshot (lavapipe) when RETAKE_UI_SHOT names a file.
+//! data. Also writes a rendered screenshot (lavapipe) when RETAKE_UI_SHOT names a file:
+//! `RETAKE_UI_SHOT=docs/editor-clip-a.png cargo test --release --test editor_ui click` makes
+//! the README's picture.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
 
 use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
-use retake::app::{Command, RetakeApp};
+use retake::app::RetakeApp;
 use retake::engine::annotate::{annotate, AnnotateRequest};
 use retake::engine::job::JobContext;
 
@@ -294,20 +296,99 @@ fn click_delete_undo_through_the_ui() {
     assert!(pct(0.95) < 100.0, "the UI thread waited on the export");
 
     if let Some(path) = std::env::var_os("RETAKE_UI_SHOT") {
-        // Show an edit in the screenshot: delete "speed train".
-        let app = harness.state_mut().as_mut().unwrap();
-        let i = app
-            .doc
-            .as_ref()
-            .unwrap()
-            .words()
-            .iter()
-            .position(|w| w.text == "speed")
-            .unwrap();
-        app.selection = i..i + 2;
-        app.execute(Command::DeleteSelection);
+        // The shot shows both kinds of region: the deletion above (copied) and "very" typed
+        // before "first" (synthesized), once its photoreal preview frame is in the viewer.
+        {
+            let app = harness.state_mut().as_mut().unwrap();
+            let at = texts(app).iter().position(|w| w == "first").unwrap();
+            assert_eq!(app.insert_words(at, "very"), Ok(1));
+        }
+        for _ in 0..2400 {
+            harness.run_steps(1);
+            let app = harness.state().as_ref().unwrap();
+            let rev = app.doc.as_ref().unwrap().revision();
+            let transfer = Some(retake::engine::compose::RendererKind::Transfer);
+            if app
+                .preview_shown
+                .is_some_and(|p| p.0 == rev && p.2 == transfer)
+            {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        // Taller than the test window, so every track row is in the picture.
+        harness.set_size(egui::vec2(1400.0, 1000.0));
         harness.run_steps(3);
         let image = harness.render().expect("render with wgpu");
         image.save(path).unwrap();
     }
+}
+
+/// Issue 9, acceptance 4 for the annotate job: a video without a project is annotated in the
+/// background (clip-e, the recognizer's draft transcript: alignment and face tracking) while
+/// the UI thread keeps drawing; reports its frame times, then the project opens.
+#[test]
+fn the_ui_stays_responsive_while_a_video_is_annotated() {
+    let Some(video) = common::clip("clip-e.mpg") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("clip-e.retake");
+    let mut harness = Harness::builder()
+        .with_size(egui::vec2(1400.0, 900.0))
+        .build_ui_state(
+            |ui, app: &mut Option<RetakeApp>| {
+                app.get_or_insert_with(|| RetakeApp::new(ui.ctx().clone()))
+                    .ui_main(ui);
+            },
+            None,
+        );
+    harness.run_steps(2);
+    harness
+        .state_mut()
+        .as_mut()
+        .unwrap()
+        .annotate_into(&video, out.clone());
+    let started = std::time::Instant::now();
+    let mut frame_ms = Vec::new();
+    while harness.state().as_ref().unwrap().annotating() {
+        let t = std::time::Instant::now();
+        harness.run_steps(1);
+        frame_ms.push(t.elapsed().as_secs_f64() * 1000.0);
+        std::thread::sleep(std::time::Duration::from_millis(16));
+        assert!(
+            started.elapsed().as_secs() < 600,
+            "annotating clip-e took over 10 minutes"
+        );
+    }
+    let annotate_s = started.elapsed().as_secs_f64();
+    // The finished job's project opens as the document.
+    for _ in 0..20 {
+        harness.run_steps(1);
+        if harness.state().as_ref().unwrap().doc.is_some() {
+            break;
+        }
+    }
+    let app = harness.state().as_ref().unwrap();
+    assert!(
+        app.doc.is_some(),
+        "the annotated project opened: {}",
+        app.status
+    );
+    assert!(!texts(app).is_empty(), "the draft transcript has words");
+    assert!(out.join("project.json").is_file());
+    assert!(frame_ms.len() > 10, "annotate ran {annotate_s:.1} s");
+    frame_ms.sort_by(f64::total_cmp);
+    let pct = |p: f64| frame_ms[((frame_ms.len() - 1) as f64 * p) as usize];
+    eprintln!(
+        "UI frame time while annotating clip-e ({annotate_s:.1} s, {} frames): p50 {:.1} ms, p95 {:.1} ms, max {:.1} ms (logic and layout, no painting)",
+        frame_ms.len(),
+        pct(0.5),
+        pct(0.95),
+        pct(1.0)
+    );
+    assert!(
+        pct(0.95) < 100.0,
+        "the UI thread waited on the annotate job"
+    );
 }

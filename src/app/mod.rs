@@ -209,6 +209,17 @@ impl RetakeApp {
         }
     }
 
+    /// Annotate `video` into the project folder `out` as a job (the progress bar shows
+    /// it; the project opens when it finishes), instead of the user's projects folder.
+    pub fn annotate_into(&mut self, video: &std::path::Path, out: std::path::PathBuf) {
+        self.open.start_annotate_into(video, out, &self.ctx);
+    }
+
+    /// Whether an annotate job is running.
+    pub fn annotating(&self) -> bool {
+        self.open.is_annotating()
+    }
+
     pub fn set_document(&mut self, doc: Document) {
         let source = doc.project.source_path().to_path_buf();
         self.status = if doc.recovered {

@@ -27,12 +27,18 @@ pub fn projects_dir() -> PathBuf {
 }
 
 impl OpenState {
+    /// Annotate `video` into `projects_dir()/STEM.retake` (or open that project if it is
+    /// already there).
     pub fn start_annotate(&mut self, video: &Path, ctx: &egui::Context) {
         let stem = video
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| "video".into());
-        let out = projects_dir().join(format!("{stem}.retake"));
+        self.start_annotate_into(video, projects_dir().join(format!("{stem}.retake")), ctx);
+    }
+
+    /// Annotate `video` into the project folder `out`, as a job.
+    pub fn start_annotate_into(&mut self, video: &Path, out: PathBuf, ctx: &egui::Context) {
         let req = AnnotateRequest {
             video: video.to_path_buf(),
             transcript: None,
@@ -53,6 +59,11 @@ impl OpenState {
             },
             move || repaint.request_repaint(),
         ));
+    }
+
+    /// Whether an annotate job is running.
+    pub fn is_annotating(&self) -> bool {
+        self.job.as_ref().is_some_and(|j| !j.is_finished())
     }
 
     /// A finished annotate job's project, opened as a document.

@@ -1,12 +1,16 @@
 //! The tracks panel, aligned with the playhead: waveform, words, phonemes, visemes
-//! (coloured by the 17 groups of Table 1) and the edited regions of the current plan
-//! (retimed vs synthesized). Click to seek; Ctrl+± or the slider zooms.
+//! (coloured by the 17 groups of Table 1), the edited regions of the current plan
+//! (retimed vs synthesized) and the match segments of its last search (the corpus ranges
+//! new words were made of, at their source times; click one to jump there). Click to seek;
+//! Ctrl+± or the slider zooms.
 
 use super::RetakeApp;
 use crate::timeline::plan::RegionKind;
 use crate::transcript::{viseme_of, Viseme};
 
 const ROW: f32 = 34.0;
+/// Rows of the panel (their names are drawn at the end of `tracks_ui`).
+const ROWS: f32 = 6.0;
 
 /// A distinct colour per viseme group (`sp` grey).
 pub fn viseme_colour(v: Viseme) -> egui::Color32 {
@@ -33,7 +37,7 @@ pub fn tracks_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
     // Keep the playhead in view.
     let start = (app.transport.time_s - visible / 2.0).clamp(0.0, (duration - visible).max(0.0));
     let (rect, response) =
-        ui.allocate_exact_size(egui::vec2(width, ROW * 4.0 + 8.0), egui::Sense::click());
+        ui.allocate_exact_size(egui::vec2(width, ROW * ROWS + 8.0), egui::Sense::click());
     let painter = ui.painter_at(rect);
     painter.rect_filled(rect, 0.0, egui::Color32::from_gray(20));
     let x_of = |t: f64| rect.left() + ((t - start) / visible) as f32 * rect.width();
@@ -166,6 +170,55 @@ pub fn tracks_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
             );
         }
     }
+    // The match segments of the plan's search: which corpus range each piece of new words
+    // came from (query phones written on it).
+    let clicked = response
+        .interact_pointer_pos()
+        .filter(|_| response.clicked());
+    let mut jump: Option<(f64, String)> = None;
+    if let Some(plan) = &app.plan {
+        let r = row(5.0);
+        let font = egui::FontId::proportional(11.0);
+        let matches = plan.regions.iter().flat_map(|region| &region.matches);
+        for (k, m) in matches.enumerate() {
+            let span = egui::Rect::from_x_y_ranges(
+                x_of(m.source_start_s)..=x_of(m.source_end_s).max(x_of(m.source_start_s) + 2.0),
+                r.y_range(),
+            );
+            if span.right() < rect.left() || span.left() > rect.right() {
+                continue;
+            }
+            let colour = if k % 2 == 0 {
+                egui::Color32::from_rgb(70, 160, 120)
+            } else {
+                egui::Color32::from_rgb(40, 120, 150)
+            };
+            painter.rect_filled(span.shrink(0.5), 2.0, colour);
+            let query = m.query.join(" ");
+            if span.width() > 24.0 {
+                painter.text(
+                    span.left_center() + egui::vec2(2.0, 0.0),
+                    egui::Align2::LEFT_CENTER,
+                    &query,
+                    font.clone(),
+                    egui::Color32::BLACK,
+                );
+            }
+            if clicked.is_some_and(|p| span.contains(p)) {
+                jump = Some((
+                    m.source_start_s,
+                    format!(
+                        "Match \"{query}\": plays at {:.2}–{:.2} s in the edit, made of source {:.2}–{:.2} s ({})",
+                        m.out_start_s,
+                        m.out_end_s,
+                        m.source_start_s,
+                        m.source_end_s,
+                        m.corpus.join(" ")
+                    ),
+                ));
+            }
+        }
+    }
     let x = x_of(app.transport.time_s);
     painter.line_segment(
         [egui::pos2(x, rect.top()), egui::pos2(x, rect.bottom())],
@@ -177,6 +230,7 @@ pub fn tracks_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
         "phones",
         "visemes",
         "edited regions (plan)",
+        "matches (last search)",
     ]
     .iter()
     .enumerate()
@@ -189,10 +243,11 @@ pub fn tracks_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
             egui::Color32::from_gray(150),
         );
     }
-    if let Some(pos) = response.interact_pointer_pos() {
-        if response.clicked() {
-            let t = start + ((pos.x - rect.left()) / rect.width()) as f64 * visible;
-            app.seek(t);
-        }
+    if let Some((t, what)) = jump {
+        app.seek(t);
+        app.status = what;
+    } else if let Some(pos) = clicked {
+        let t = start + ((pos.x - rect.left()) / rect.width()) as f64 * visible;
+        app.seek(t);
     }
 }
