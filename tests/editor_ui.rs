@@ -392,3 +392,89 @@ fn the_ui_stays_responsive_while_a_video_is_annotated() {
         "the UI thread waited on the annotate job"
     );
 }
+
+/// Issue 9, acceptance 5 (the asking half; tests/crash_recovery.rs has the kill -9 half):
+/// closing the window with unsaved edits asks first, "Keep editing" keeps them, "Save and
+/// close" writes them; without edits it closes without asking.
+#[test]
+fn closing_with_unsaved_edits_asks_first() {
+    let Some(video) = common::clip("clip-e.mpg") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let project = dir.path().join("clip-e.retake");
+    annotate(
+        &AnnotateRequest {
+            video,
+            transcript: Some(common::media_dir().join("clip-e.transcript.auto.txt")),
+            out: project.clone(),
+            language: "en".into(),
+            replace: false,
+        },
+        &JobContext::silent(),
+    )
+    .unwrap();
+    let mut harness = Harness::builder()
+        .with_size(egui::vec2(1400.0, 900.0))
+        .build_ui_state(
+            |ui, app: &mut Option<RetakeApp>| {
+                app.get_or_insert_with(|| RetakeApp::new(ui.ctx().clone()))
+                    .ui_main(ui);
+            },
+            None,
+        );
+    harness.run_steps(2);
+    harness.state_mut().as_mut().unwrap().open_path(&project);
+    harness.run_steps(4);
+    let before = texts(harness.state().as_ref().unwrap()).len();
+    assert!(before > 1);
+    // What the window manager's close button sends.
+    macro_rules! request_close {
+        () => {
+            harness
+                .input_mut()
+                .viewports
+                .entry(egui::ViewportId::ROOT)
+                .or_default()
+                .events
+                .push(egui::ViewportEvent::Close);
+            harness.run_steps(2);
+        };
+    }
+    request_close!();
+    assert!(
+        harness.query_by_label("Save and close").is_none(),
+        "nothing to save: no question"
+    );
+
+    {
+        let app = harness.state_mut().as_mut().unwrap();
+        app.selection = 0..1;
+        app.execute(retake::app::Command::DeleteSelection);
+    }
+    harness.run_steps(2);
+    request_close!();
+    harness.get_by_label("Close without saving");
+    harness.get_by_label("Keep editing").click();
+    harness.run_steps(2);
+    assert!(harness.query_by_label("Save and close").is_none());
+    assert_eq!(texts(harness.state().as_ref().unwrap()).len(), before - 1);
+    assert!(harness
+        .state()
+        .as_ref()
+        .unwrap()
+        .doc
+        .as_ref()
+        .unwrap()
+        .is_dirty());
+
+    request_close!();
+    harness.get_by_label("Save and close").click();
+    harness.run_steps(2);
+    let app = harness.state().as_ref().unwrap();
+    assert!(!app.doc.as_ref().unwrap().is_dirty(), "{}", app.status);
+    let reopened =
+        retake::app::Document::open(retake::engine::project::Project::open(&project).unwrap())
+            .unwrap();
+    assert_eq!(reopened.words().len(), before - 1, "the saved edit reopens");
+}
