@@ -478,3 +478,68 @@ fn closing_with_unsaved_edits_asks_first() {
             .unwrap();
     assert_eq!(reopened.words().len(), before - 1, "the saved edit reopens");
 }
+
+/// Recent files: opening a project puts it on the list (written atomically to the list's
+/// file); a new editor window lists it in its empty state, and one click opens it.
+#[test]
+fn a_project_opened_once_is_one_click_away_in_the_next_session() {
+    let Some(video) = common::clip("clip-e.mpg") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let project = dir.path().join("clip-e.retake");
+    annotate(
+        &AnnotateRequest {
+            video,
+            transcript: Some(common::media_dir().join("clip-e.transcript.auto.txt")),
+            out: project.clone(),
+            language: "en".into(),
+            replace: false,
+        },
+        &JobContext::silent(),
+    )
+    .unwrap();
+    let list = dir.path().join("state/retake/recent.json");
+    let editor = || {
+        Harness::builder()
+            .with_size(egui::vec2(1400.0, 900.0))
+            .build_ui_state(
+                |ui, app: &mut Option<RetakeApp>| {
+                    app.get_or_insert_with(|| RetakeApp::new(ui.ctx().clone()))
+                        .ui_main(ui);
+                },
+                None,
+            )
+    };
+    let mut first = editor();
+    first.run_steps(2);
+    {
+        let app = first.state_mut().as_mut().unwrap();
+        app.keep_recent_in(list.clone());
+        app.open_path(&project);
+    }
+    first.run_steps(2);
+    let saved = std::fs::read_to_string(&list).expect("the recent list was written");
+    let canonical = std::fs::canonicalize(&project).unwrap();
+    assert!(saved.contains(&*canonical.to_string_lossy()), "{saved}");
+    drop(first);
+
+    let mut second = editor();
+    second.run_steps(2);
+    second
+        .state_mut()
+        .as_mut()
+        .unwrap()
+        .keep_recent_in(list.clone());
+    second.run_steps(2);
+    assert!(second.state().as_ref().unwrap().doc.is_none());
+    second.get_by_label("Recent projects");
+    second.get_by_label(&canonical.to_string_lossy()).click();
+    second.run_steps(3);
+    let app = second.state().as_ref().unwrap();
+    assert!(
+        app.doc.is_some(),
+        "the recent project opened: {}",
+        app.status
+    );
+}

@@ -14,6 +14,7 @@ mod keymap;
 mod media_worker;
 mod open_ui;
 mod preview_worker;
+pub mod recent;
 mod tracks_ui;
 mod train_ui;
 mod transcript_ui;
@@ -56,6 +57,9 @@ pub fn run(open: Option<PathBuf>) -> Result<(), AppError> {
             app.keymap = keys;
             if !problems.is_empty() {
                 app.status = problems.join("; ");
+            }
+            if let Some(path) = recent::Recent::default_path() {
+                app.keep_recent_in(path);
             }
             if let Some(path) = open {
                 app.open_path(&path);
@@ -125,6 +129,10 @@ pub struct RetakeApp {
     /// Training of the neural renderer, when running.
     pub train: train_ui::TrainJob,
     pub keymap: keymap::Keymap,
+    /// Recently opened projects (File ▸ Open recent, the empty window).
+    pub recent: recent::Recent,
+    /// Where `recent` is kept; `None`: not kept (an editor made for a test).
+    recent_file: Option<PathBuf>,
     palette_open: bool,
     /// The window was asked to close with unsaved edits; the dialog is showing.
     confirm_close: bool,
@@ -183,6 +191,8 @@ impl RetakeApp {
             export: export_ui::ExportDialog::default(),
             train: train_ui::TrainJob::default(),
             keymap: keymap::Keymap::default(),
+            recent: recent::Recent::default(),
+            recent_file: None,
             palette_open: false,
             confirm_close: false,
             plan: None,
@@ -220,13 +230,55 @@ impl RetakeApp {
         self.open.is_annotating()
     }
 
+    /// Keep the recent-projects list in `path` (loaded now, written after every open).
+    pub fn keep_recent_in(&mut self, path: PathBuf) {
+        let (list, problem) = recent::Recent::load(&path);
+        self.recent = list;
+        if let Some(problem) = problem {
+            self.status = problem;
+        }
+        self.recent_file = Some(path);
+    }
+
+    /// `dir` becomes the most recent project (and is written down when the list is kept).
+    fn remember_recent(&mut self, dir: &std::path::Path) {
+        let dir = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
+        self.recent.push(dir);
+        if let Some(path) = &self.recent_file {
+            if let Err(e) = self.recent.save(path) {
+                self.status = format!("{}: cannot save the recent projects: {e}", path.display());
+            }
+        }
+    }
+
+    /// Buttons for the recent projects; the one clicked.
+    fn recent_buttons(&self, ui: &mut egui::Ui) -> Option<PathBuf> {
+        let mut chosen = None;
+        if self.recent.projects.is_empty() {
+            ui.weak("No recent projects");
+        }
+        for p in &self.recent.projects {
+            let name = p.display().to_string();
+            if recent::exists(p) {
+                if ui.button(&name).clicked() {
+                    chosen = Some(p.clone());
+                }
+            } else {
+                ui.add_enabled(false, egui::Button::new(format!("{name} (missing)")));
+            }
+        }
+        chosen
+    }
+
     pub fn set_document(&mut self, doc: Document) {
         let source = doc.project.source_path().to_path_buf();
+        let dir = doc.project.dir().to_path_buf();
         self.status = if doc.recovered {
             "Recovered unsaved edits from the last session.".into()
         } else {
-            format!("Opened {}", doc.project.dir().display())
+            format!("Opened {}", dir.display())
         };
+        self.remember_recent(&dir);
         self.frames = Some(FrameSource::spawn(source.clone(), self.ctx.clone()));
         self.waveform_rx = Some(media_worker::spawn_waveform(
             source.clone(),
@@ -976,6 +1028,16 @@ impl RetakeApp {
                             self.execute(c);
                             ui.close();
                         }
+                        if c == Command::Open {
+                            let mut chosen = None;
+                            ui.menu_button("Open recent", |ui| {
+                                chosen = self.recent_buttons(ui);
+                            });
+                            if let Some(p) = chosen {
+                                self.open_path(&p);
+                                ui.close();
+                            }
+                        }
                     }
                 });
             }
@@ -1007,6 +1069,11 @@ impl RetakeApp {
             ui.label("Edit the transcript; the video follows.");
             if ui.button("Open…").clicked() {
                 self.execute(Command::Open);
+            }
+            ui.add_space(12.0);
+            ui.label("Recent projects");
+            if let Some(p) = self.recent_buttons(ui) {
+                self.open_path(&p);
             }
         });
     }
