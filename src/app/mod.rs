@@ -121,6 +121,8 @@ pub struct RetakeApp {
     audio_clip: Option<Option<u64>>,
     pub waveform: Option<Waveform>,
     pub tracks_zoom: f64,
+    /// Left edge of the tracks' window (seconds) and the playhead it last followed.
+    pub tracks_view: (f64, f64),
     pub insert_text: String,
     /// Filler suggestions and the document revision they were computed for.
     fillers: Option<(u64, Vec<crate::transcript::FillerCandidate>)>,
@@ -185,6 +187,7 @@ impl RetakeApp {
             audio_clip: None,
             waveform: None,
             tracks_zoom: 1.0,
+            tracks_view: (0.0, f64::NAN),
             insert_text: String::new(),
             fillers: None,
             open: open_ui::OpenState::default(),

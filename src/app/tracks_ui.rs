@@ -2,7 +2,8 @@
 //! (coloured by the 17 groups of Table 1), the edited regions of the current plan
 //! (retimed vs synthesized) and the match segments of its last search (the corpus ranges
 //! new words were made of, at their source times; click one to jump there). Click to seek;
-//! Ctrl+± or the slider zooms.
+//! Ctrl+± or the slider zooms; the wheel (or a horizontal swipe) scrolls; the window
+//! follows the playhead when it moves out of view.
 
 use super::RetakeApp;
 use crate::timeline::plan::RegionKind;
@@ -34,10 +35,9 @@ pub fn tracks_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
     });
     let width = ui.available_width();
     let visible = duration / app.tracks_zoom;
-    // Keep the playhead in view.
-    let start = (app.transport.time_s - visible / 2.0).clamp(0.0, (duration - visible).max(0.0));
     let (rect, response) =
         ui.allocate_exact_size(egui::vec2(width, ROW * ROWS + 8.0), egui::Sense::click());
+    let start = view_start(app, visible, duration, rect.width(), &response, ui);
     let painter = ui.painter_at(rect);
     painter.rect_filled(rect, 0.0, egui::Color32::from_gray(20));
     let x_of = |t: f64| rect.left() + ((t - start) / visible) as f32 * rect.width();
@@ -249,5 +249,74 @@ pub fn tracks_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
     } else if let Some(pos) = clicked {
         let t = start + ((pos.x - rect.left()) / rect.width()) as f64 * visible;
         app.seek(t);
+    }
+}
+
+/// The left edge of the tracks' window: where the user scrolled it (wheel or swipe over the
+/// tracks), re-centred on the playhead when the playhead moves out of view.
+fn view_start(
+    app: &mut RetakeApp,
+    visible: f64,
+    duration: f64,
+    width: f32,
+    response: &egui::Response,
+    ui: &egui::Ui,
+) -> f64 {
+    let scroll_px = if response.hovered() {
+        let d = ui.input(|i| i.smooth_scroll_delta);
+        if d.x != 0.0 {
+            d.x
+        } else {
+            d.y
+        }
+    } else {
+        0.0
+    };
+    let t = app.transport.time_s;
+    let (start, followed) = app.tracks_view;
+    let scroll_s = f64::from(scroll_px) / f64::from(width.max(1.0)) * visible;
+    let start = next_start(start, followed, t, visible, duration, scroll_s);
+    app.tracks_view = (start, t);
+    start
+}
+
+/// The window's new left edge: scrolled by `scroll_s` (content moves right for positive),
+/// re-centred on the playhead `t` if it moved (from `followed`) and is out of view, and
+/// kept inside `0..duration`.
+fn next_start(
+    start: f64,
+    followed: f64,
+    t: f64,
+    visible: f64,
+    duration: f64,
+    scroll_s: f64,
+) -> f64 {
+    let mut start = start;
+    if t != followed && !(start..=start + visible).contains(&t) {
+        start = t - visible / 2.0;
+    }
+    (start - scroll_s).clamp(0.0, (duration - visible).max(0.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::next_start;
+
+    #[test]
+    fn the_window_scrolls_and_follows_a_playhead_that_leaves_it() {
+        // 60 s at 10 s visible, playhead at 5 s in view.
+        assert_eq!(next_start(0.0, 5.0, 5.0, 10.0, 60.0, 0.0), 0.0);
+        // Scrolling left (content moves left) shows later footage, even past the playhead.
+        let s = next_start(0.0, 5.0, 5.0, 10.0, 60.0, -20.0);
+        assert_eq!(s, 20.0);
+        // The playhead does not move: the window stays where it was scrolled.
+        assert_eq!(next_start(s, 5.0, 5.0, 10.0, 60.0, 0.0), 20.0);
+        // Playback moves it: once it is out of view the window centres on it.
+        assert_eq!(next_start(20.0, 5.0, 40.0, 10.0, 60.0, 0.0), 35.0);
+        // Never beyond the ends.
+        assert_eq!(next_start(0.0, 5.0, 5.0, 10.0, 60.0, 100.0), 0.0);
+        assert_eq!(next_start(45.0, 5.0, 5.0, 10.0, 60.0, -100.0), 50.0);
+        // Fully zoomed out there is nothing to scroll.
+        assert_eq!(next_start(0.0, 5.0, 5.0, 60.0, 60.0, -10.0), 0.0);
     }
 }
