@@ -14,10 +14,12 @@ use retake::app::RetakeApp;
 use retake::engine::annotate::{annotate, AnnotateRequest};
 use retake::engine::job::JobContext;
 
-fn clip_a_project(dir: &std::path::Path) -> Option<std::path::PathBuf> {
-    let video = common::clip("clip-a.mp4")?;
-    let transcript = common::media_dir().join("clip-a.transcript.auto.txt");
-    let out = dir.join("clip-a.retake");
+/// `clip` (a file of the media folder) annotated with its automatic transcript into `dir`.
+fn annotated(clip: &str, dir: &std::path::Path) -> Option<std::path::PathBuf> {
+    let video = common::clip(clip)?;
+    let stem = clip.split('.').next().unwrap_or(clip);
+    let transcript = common::media_dir().join(format!("{stem}.transcript.auto.txt"));
+    let out = dir.join(format!("{stem}.retake"));
     annotate(
         &AnnotateRequest {
             video,
@@ -30,6 +32,19 @@ fn clip_a_project(dir: &std::path::Path) -> Option<std::path::PathBuf> {
     )
     .unwrap();
     Some(out)
+}
+
+/// The editor as the app draws it, in a 1400x900 test window.
+fn editor() -> Harness<'static, Option<RetakeApp>> {
+    Harness::builder()
+        .with_size(egui::vec2(1400.0, 900.0))
+        .build_ui_state(
+            |ui, app: &mut Option<RetakeApp>| {
+                app.get_or_insert_with(|| RetakeApp::new(ui.ctx().clone()))
+                    .ui_main(ui);
+            },
+            None,
+        )
 }
 
 fn texts(app: &RetakeApp) -> Vec<String> {
@@ -45,18 +60,10 @@ fn texts(app: &RetakeApp) -> Vec<String> {
 #[test]
 fn click_delete_undo_through_the_ui() {
     let dir = tempfile::tempdir().unwrap();
-    let Some(project) = clip_a_project(dir.path()) else {
+    let Some(project) = annotated("clip-a.mp4", dir.path()) else {
         return;
     };
-    let mut harness = Harness::builder()
-        .with_size(egui::vec2(1400.0, 900.0))
-        .build_ui_state(
-            |ui, app: &mut Option<RetakeApp>| {
-                app.get_or_insert_with(|| RetakeApp::new(ui.ctx().clone()))
-                    .ui_main(ui);
-            },
-            None,
-        );
+    let mut harness = editor();
     harness.run_steps(2);
     harness.state_mut().as_mut().unwrap().open_path(&project);
     harness.run_steps(4);
@@ -334,15 +341,7 @@ fn the_ui_stays_responsive_while_a_video_is_annotated() {
     };
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("clip-e.retake");
-    let mut harness = Harness::builder()
-        .with_size(egui::vec2(1400.0, 900.0))
-        .build_ui_state(
-            |ui, app: &mut Option<RetakeApp>| {
-                app.get_or_insert_with(|| RetakeApp::new(ui.ctx().clone()))
-                    .ui_main(ui);
-            },
-            None,
-        );
+    let mut harness = editor();
     harness.run_steps(2);
     harness
         .state_mut()
@@ -398,31 +397,11 @@ fn the_ui_stays_responsive_while_a_video_is_annotated() {
 /// close" writes them; without edits it closes without asking.
 #[test]
 fn closing_with_unsaved_edits_asks_first() {
-    let Some(video) = common::clip("clip-e.mpg") else {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(project) = annotated("clip-e.mpg", dir.path()) else {
         return;
     };
-    let dir = tempfile::tempdir().unwrap();
-    let project = dir.path().join("clip-e.retake");
-    annotate(
-        &AnnotateRequest {
-            video,
-            transcript: Some(common::media_dir().join("clip-e.transcript.auto.txt")),
-            out: project.clone(),
-            language: "en".into(),
-            replace: false,
-        },
-        &JobContext::silent(),
-    )
-    .unwrap();
-    let mut harness = Harness::builder()
-        .with_size(egui::vec2(1400.0, 900.0))
-        .build_ui_state(
-            |ui, app: &mut Option<RetakeApp>| {
-                app.get_or_insert_with(|| RetakeApp::new(ui.ctx().clone()))
-                    .ui_main(ui);
-            },
-            None,
-        );
+    let mut harness = editor();
     harness.run_steps(2);
     harness.state_mut().as_mut().unwrap().open_path(&project);
     harness.run_steps(4);
@@ -483,34 +462,11 @@ fn closing_with_unsaved_edits_asks_first() {
 /// file); a new editor window lists it in its empty state, and one click opens it.
 #[test]
 fn a_project_opened_once_is_one_click_away_in_the_next_session() {
-    let Some(video) = common::clip("clip-e.mpg") else {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(project) = annotated("clip-e.mpg", dir.path()) else {
         return;
     };
-    let dir = tempfile::tempdir().unwrap();
-    let project = dir.path().join("clip-e.retake");
-    annotate(
-        &AnnotateRequest {
-            video,
-            transcript: Some(common::media_dir().join("clip-e.transcript.auto.txt")),
-            out: project.clone(),
-            language: "en".into(),
-            replace: false,
-        },
-        &JobContext::silent(),
-    )
-    .unwrap();
     let list = dir.path().join("state/retake/recent.json");
-    let editor = || {
-        Harness::builder()
-            .with_size(egui::vec2(1400.0, 900.0))
-            .build_ui_state(
-                |ui, app: &mut Option<RetakeApp>| {
-                    app.get_or_insert_with(|| RetakeApp::new(ui.ctx().clone()))
-                        .ui_main(ui);
-                },
-                None,
-            )
-    };
     let mut first = editor();
     first.run_steps(2);
     {
