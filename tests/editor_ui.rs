@@ -14,6 +14,15 @@ use retake::app::RetakeApp;
 use retake::engine::annotate::{annotate, AnnotateRequest};
 use retake::engine::job::JobContext;
 
+/// The editor with `project` open.
+fn opened(project: &std::path::Path) -> Harness<'static, Option<RetakeApp>> {
+    let mut harness = editor();
+    harness.run_steps(2);
+    harness.state_mut().as_mut().unwrap().open_path(project);
+    harness.run_steps(4);
+    harness
+}
+
 /// `clip` (a file of the media folder) annotated with its automatic transcript into `dir`.
 fn annotated(clip: &str, dir: &std::path::Path) -> Option<std::path::PathBuf> {
     let video = common::clip(clip)?;
@@ -63,10 +72,7 @@ fn click_delete_undo_through_the_ui() {
     let Some(project) = annotated("clip-a.mp4", dir.path()) else {
         return;
     };
-    let mut harness = editor();
-    harness.run_steps(2);
-    harness.state_mut().as_mut().unwrap().open_path(&project);
-    harness.run_steps(4);
+    let mut harness = opened(&project);
     let original = texts(harness.state().as_ref().unwrap());
     assert_eq!(original.len(), 53);
 
@@ -401,10 +407,7 @@ fn closing_with_unsaved_edits_asks_first() {
     let Some(project) = annotated("clip-e.mpg", dir.path()) else {
         return;
     };
-    let mut harness = editor();
-    harness.run_steps(2);
-    harness.state_mut().as_mut().unwrap().open_path(&project);
-    harness.run_steps(4);
+    let mut harness = opened(&project);
     let before = texts(harness.state().as_ref().unwrap()).len();
     assert!(before > 1);
     // What the window manager's close button sends.
