@@ -78,11 +78,7 @@ impl Keymap {
 
     /// Where the user's overrides live.
     pub fn config_path() -> Option<PathBuf> {
-        let base = std::env::var_os("XDG_CONFIG_HOME")
-            .map(PathBuf::from)
-            .filter(|p| p.is_absolute())
-            .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".config")))?;
-        Some(base.join("retake/keys.json"))
+        Some(super::xdg::base_dir("XDG_CONFIG_HOME", ".config")?.join("retake/keys.json"))
     }
 
     /// The defaults with the overrides of `json` applied; problems are returned as messages.

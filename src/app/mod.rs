@@ -19,6 +19,7 @@ mod tracks_ui;
 mod train_ui;
 mod transcript_ui;
 mod viewer_ui;
+mod xdg;
 
 pub use commands::Command;
 pub use document::Document;

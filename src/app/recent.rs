@@ -21,11 +21,7 @@ pub struct Recent {
 impl Recent {
     /// Where the list lives for this user.
     pub fn default_path() -> Option<PathBuf> {
-        let base = std::env::var_os("XDG_STATE_HOME")
-            .map(PathBuf::from)
-            .filter(|p| p.is_absolute())
-            .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".local/state")))?;
-        Some(base.join("retake/recent.json"))
+        Some(super::xdg::base_dir("XDG_STATE_HOME", ".local/state")?.join("retake/recent.json"))
     }
 
     /// The list in `path`; a problem reading it comes back as a message (and an empty list).
