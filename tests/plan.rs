@@ -302,9 +302,15 @@ fn pearson(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// Leave-one-out: every sentence planned from its own text as new words, with its own
-/// phones removed from the corpus (`held_out`; else left in, for the ceiling); r between
-/// planned and real mouth opening over it.
-fn leave_one_out(p: &Project, warp: Warp, held_out: bool) -> Vec<(String, usize, f64)> {
+/// phones removed from the corpus (`held_out`; else left in, for the ceiling) and from what
+/// the mouth model learns; r between planned and real mouth opening over it. `mouth_model`
+/// is [`PlanOptions::mouth_model`] (0: the paper's blending of matched frames alone).
+fn leave_one_out(
+    p: &Project,
+    warp: Warp,
+    held_out: bool,
+    mouth_model: f64,
+) -> Vec<(String, usize, f64)> {
     use retake::transcript::{Piece, Transaction};
     let face = face_params(p);
     let fitted = retake::engine::face::FaceParams::load(&p.dir().join("face")).unwrap();
@@ -323,6 +329,7 @@ fn leave_one_out(p: &Project, warp: Warp, held_out: bool) -> Vec<(String, usize,
             } else {
                 Vec::new()
             },
+            mouth_model,
             ..PlanOptions::default()
         };
         let planner = Planner::open(p, Some(&face), options).unwrap();
@@ -445,22 +452,24 @@ enum Warp {
 
 /// Issue #7 acceptance 3, reported for every sentence of clip-a and clip-b:
 /// `cargo test --release --test plan -- --nocapture leave_one_out`. The acceptance asks
-/// r ≥ 0.6, which this planner does not reach on these 20–30 s corpora (measured with the
-/// estimated visual lead and the speaker's pronunciations: clip-a ≈ 0.53, clip-b ≈ 0.44
-/// frame-weighted; without the lead 0.43 and 0.17; with the sentence left in the corpus 0.90
-/// and 0.82, `leave_one_out_ceiling`); the
-/// test guards against losing the lead (floors above the no-lead numbers) and prints every
-/// r, with a word-level and a phone-level time warp.
+/// r ≥ 0.6. Measured with the estimated visual lead, the speaker's pronunciations and the
+/// speaker's mouth model blended in (the default): clip-a ≈ 0.60 frame-weighted (median
+/// 0.63), clip-b ≈ 0.49; the paper's blending of matched frames alone 0.53 and 0.44; without
+/// the lead 0.43 and 0.17; with the sentence left in the corpus 0.90 and 0.82
+/// (`leave_one_out_ceiling`). The test prints every r, with a word-level and a phone-level
+/// time warp, and fails if the mouth model stops helping or the lead is lost (floors above
+/// the no-lead numbers).
 #[test]
 fn leave_one_out_mouth_opening_follows_the_real_one() {
+    let default = PlanOptions::default().mouth_model;
     for (name, p) in [("clip-a", clip_a()), ("clip-b", clip_b())] {
         let Some(p) = p else { return };
-        let word = leave_one_out(p, Warp::Word, true);
+        let word = leave_one_out(p, Warp::Word, true, default);
         eprintln!(
             "{name}: word-level warp: frame-weighted r {:.3}",
             weighted_r(&word)
         );
-        let rs = leave_one_out(p, Warp::Phone, true);
+        let rs = leave_one_out(p, Warp::Phone, true, default);
         assert!(!rs.is_empty(), "{name}: no sentence could be planned");
         for (text, n, r) in &rs {
             eprintln!("{name}: r = {r:.3} over {n} frames: \"{text}\"");
@@ -476,7 +485,13 @@ fn leave_one_out_mouth_opening_follows_the_real_one() {
             rs.len(),
             rs.iter().filter(|x| x.2 >= 0.6).count()
         );
-        let floor = if name == "clip-a" { 0.46 } else { 0.3 };
+        let paper = weighted_r(&leave_one_out(p, Warp::Phone, true, 0.0));
+        eprintln!("{name}: matched frames alone (mouth model off): frame-weighted r {paper:.3}");
+        assert!(
+            weighted > paper + 0.02,
+            "{name}: the mouth model should improve the planned mouth (r {weighted:.3} with it, {paper:.3} without)"
+        );
+        let floor = if name == "clip-a" { 0.5 } else { 0.3 };
         assert!(
             weighted > floor,
             "{name}: planned mouth barely follows the real one (r {weighted:.3} ≤ {floor})"
@@ -709,16 +724,18 @@ fn weighted_r(rs: &[(String, usize, f64)]) -> f64 {
 fn leave_one_out_ceiling() {
     for (name, p) in [("clip-a", clip_a()), ("clip-b", clip_b())] {
         let Some(p) = p else { return };
-        let rs = leave_one_out(p, Warp::Phone, false);
-        let each: Vec<String> = rs.iter().map(|x| format!("{:.3}", x.2)).collect();
-        eprintln!(
-            "{name}: sentence kept in the corpus: frame-weighted r {:.3} ({})",
-            weighted_r(&rs),
-            each.join(" ")
-        );
-        assert!(
-            weighted_r(&rs) > 0.7,
-            "{name}: with its own frames available the plan should follow the real mouth"
-        );
+        for mouth_model in [0.0, PlanOptions::default().mouth_model] {
+            let rs = leave_one_out(p, Warp::Phone, false, mouth_model);
+            let each: Vec<String> = rs.iter().map(|x| format!("{:.3}", x.2)).collect();
+            eprintln!(
+                "{name}: sentence kept in the corpus, mouth model weight {mouth_model}: frame-weighted r {:.3} ({})",
+                weighted_r(&rs),
+                each.join(" ")
+            );
+            assert!(
+                weighted_r(&rs) > 0.7,
+                "{name}: with its own frames available the plan should follow the real mouth"
+            );
+        }
     }
 }

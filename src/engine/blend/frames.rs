@@ -8,6 +8,7 @@
 //! source frame without a face.
 
 use super::layout::{Env, Layout, SpanKind};
+use super::mouth_model::PhoneTimeline;
 use super::regions::Reg;
 use super::{FrameParams, PlanError};
 use crate::timeline::plan::{PlanFrame, RegionKind};
@@ -99,6 +100,56 @@ pub(super) fn led(map: &[MapPiece], lead: f64) -> Vec<MapPiece> {
     out
 }
 
+/// The phones of the whole output in output seconds (kept source phones moved with their
+/// span, query phones of new words at their planned lengths), and the output intervals of
+/// new words.
+fn output_phones(env: &Env<'_>, lay: &Layout) -> (PhoneTimeline, Vec<[f64; 2]>) {
+    let rate = env.clip.sample_rate as f64;
+    let mut timeline = PhoneTimeline::default();
+    let mut voice = Vec::new();
+    for s in &lay.spans {
+        let (o0, o1) = (s.out_start as f64 / rate, s.out_end() as f64 / rate);
+        match &s.kind {
+            SpanKind::Source { src_start } => {
+                let s0 = *src_start as f64 / rate;
+                let s1 = s0 + (o1 - o0);
+                for p in env
+                    .clip
+                    .phones
+                    .iter()
+                    .filter(|p| p.end > s0 && p.start < s1)
+                {
+                    timeline.push(o0 + p.start.max(s0) - s0, o0 + p.end.min(s1) - s0, &p.label);
+                }
+            }
+            SpanKind::Voice { phones, .. } => {
+                let mut t = o0;
+                for p in phones {
+                    let d = p.out_len as f64 / rate;
+                    timeline.push(t, t + d, &p.label);
+                    t += d;
+                }
+                voice.push([o0, o1]);
+            }
+        }
+    }
+    timeline.sort();
+    (timeline, voice)
+}
+
+/// The mouth model's weight at output time `t`: `full` over new words, fading linearly to 0
+/// over `fade` seconds on either side.
+fn model_weight(voice: &[[f64; 2]], t: f64, full: f64, fade: f64) -> f32 {
+    let ramp = voice
+        .iter()
+        .map(|v| {
+            let d = (v[0] - t).max(t - v[1]).max(0.0);
+            (1.0 - d / fade.max(1e-6)).max(0.0)
+        })
+        .fold(0.0, f64::max);
+    (full.clamp(0.0, 1.0) * ramp) as f32
+}
+
 /// Expression at a continuous source time, linearly interpolated; `Err(frame)` names a
 /// frame without a face.
 fn expression_at(
@@ -169,6 +220,13 @@ pub(super) fn frames(
             (b, i, h)
         })
         .collect();
+    let mouth = env
+        .mouth
+        .filter(|m| m.dims() == dims && env.options.mouth_model > 0.0);
+    let (phones_out, voice_out) = match mouth {
+        Some(_) => output_phones(env, lay),
+        None => Default::default(),
+    };
     let nearest = |s: f64| FrameIndex(((s * src_fps).round().max(0.0) as u32).min(last));
     let mut out = Vec::with_capacity(n);
     let mut piece = 0usize;
@@ -238,6 +296,13 @@ pub(super) fn frames(
             if let Err(f) = res {
                 faceless.get_or_insert(f);
             }
+            let w = model_weight(&voice_out, t, env.options.mouth_model, env.options.seam_s);
+            if let (Some(m), true) = (mouth, w > 0.0) {
+                m.predict(&phones_out, t, &mut tmp);
+                for (e, p) in expression.iter_mut().zip(&tmp) {
+                    *e += (p - *e) * w;
+                }
+            }
         }
         out.push(PlanFrame {
             background: bg,
@@ -305,6 +370,19 @@ pub(super) fn frame_count(samples: u64, rate: u32, fps: Rational) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_mouth_model_weighs_in_over_new_words_only_and_fades_out() {
+        let voice = [[1.0, 2.0]];
+        assert_eq!(model_weight(&voice, 1.5, 0.5, 0.1), 0.5);
+        assert_eq!(model_weight(&voice, 1.0, 0.5, 0.1), 0.5);
+        assert!((model_weight(&voice, 2.05, 0.5, 0.1) - 0.25).abs() < 1e-6);
+        assert!((model_weight(&voice, 0.95, 0.5, 0.1) - 0.25).abs() < 1e-6);
+        assert_eq!(model_weight(&voice, 2.2, 0.5, 0.1), 0.0);
+        assert_eq!(model_weight(&voice, 0.5, 0.5, 0.1), 0.0);
+        assert_eq!(model_weight(&[], 1.5, 0.5, 0.1), 0.0);
+        assert_eq!(model_weight(&voice, 1.5, 0.0, 0.1), 0.0);
+    }
 
     #[test]
     fn a_lead_moves_a_seam_earlier_and_keeps_each_side_in_step() {

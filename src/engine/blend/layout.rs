@@ -25,6 +25,8 @@ pub(super) struct Env<'a> {
     /// Per insertion (in order), the take that speaks it, when the voice is not the own
     /// voice.
     pub voice: &'a [VoiceSlice],
+    /// The speaker's mouth model, blended into the δ of new words.
+    pub mouth: Option<&'a super::mouth_model::MouthModel>,
 }
 
 /// The words of one insertion in a prepared take.

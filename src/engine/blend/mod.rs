@@ -35,6 +35,7 @@ mod frames;
 mod layout;
 mod lead;
 mod lexicon;
+mod mouth_model;
 mod regions;
 #[cfg(test)]
 pub(crate) mod tests;
@@ -57,6 +58,7 @@ use crate::transcript::G2p;
 pub use face_params::ProjectFaceParams;
 pub use lead::estimate_visual_lead;
 pub use lexicon::SpeakerLexicon;
+use mouth_model::MouthModel;
 
 pub trait FrameParams: Sync {
     /// Length of every expression vector.
@@ -120,6 +122,12 @@ pub struct PlanOptions {
     /// New words that the recording also has take the pronunciation the aligner heard there
     /// ([`SpeakerLexicon`]) instead of the dictionary's first variant.
     pub speaker_pronunciations: bool,
+    /// Weight of the speaker's mouth model in the δ of new words (0..=1): each frame of new
+    /// words shows `(1 − w)·δ(matched frames) + w·δ(model)`, the model being a ridge
+    /// regression from the surrounding phones to δ fitted on the recording
+    /// (`blend/mouth_model.rs`); it fades out over `seam_s` into kept footage. 0 is the paper's
+    /// blending alone.
+    pub mouth_model: f64,
 }
 
 impl Default for PlanOptions {
@@ -135,6 +143,7 @@ impl Default for PlanOptions {
             voice: VoiceChoice::Own,
             visual_lead_s: None,
             speaker_pronunciations: true,
+            mouth_model: 0.5,
         }
     }
 }
@@ -221,6 +230,9 @@ pub struct Planner<'a> {
     searcher: Option<Searcher>,
     model: DurationModel,
     mono: Vec<f32>,
+    /// The speaker's mouth model (`None` without face parameters or with
+    /// `options.mouth_model` 0).
+    mouth: Option<MouthModel>,
     pub options: PlanOptions,
 }
 
@@ -270,6 +282,18 @@ impl<'a> Planner<'a> {
             pronounce
         };
         let mono = crate::engine::voice::mono(&clip.audio, clip.channels);
+        let mouth = corpus_params
+            .filter(|_| options.mouth_model > 0.0)
+            .and_then(|p| {
+                MouthModel::fit(
+                    &clip.phones,
+                    p,
+                    clip.fps.as_f64(),
+                    clip.frames,
+                    &options.exclude_from_corpus,
+                    mouth_model::LAMBDA,
+                )
+            });
         Ok(Self {
             clip,
             params,
@@ -278,6 +302,7 @@ impl<'a> Planner<'a> {
             searcher,
             model,
             mono,
+            mouth,
             options,
         })
     }
@@ -347,6 +372,7 @@ impl<'a> Planner<'a> {
             model: &self.model,
             options: &self.options,
             voice: &voice,
+            mouth: self.mouth.as_ref(),
         };
         ctx.report(0.1, "layout and search");
         let lay = layout::layout(&env, tx, edited, ctx)?;

@@ -1,0 +1,327 @@
+//! The speaker's mouth model: a ridge regression from the phones sounding around an instant
+//! to the expression δ shown then, fitted on the aligned recording when the planner opens.
+//!
+//! Why: sec. 3.4 takes δ of new words from the matched corpus frames alone. With the
+//! 15–30 s recordings creators edit, most matches are one or two phones long, so each phone's
+//! mouth is one random occurrence with someone else's neighbours. The model averages every
+//! occurrence in context (phoneme and Table 1 viseme, each at offsets from −80 to +160 ms,
+//! which also learns how far the mouth leads the sound), and the planner blends its
+//! prediction with the matched frames ([`super::PlanOptions::mouth_model`]). Measured by the
+//! leave-one-out test in `tests/plan.rs`.
+//!
+//! Pure computation; no I/O.
+
+use super::FrameParams;
+use crate::engine::search::CorpusPhone;
+use crate::transcript::viseme::{phoneme_identity, viseme_of, Viseme};
+
+/// Offsets of the phone features from the predicted instant, seconds (negative: earlier).
+const OFFSETS: [f64; 7] = [-0.08, -0.04, 0.0, 0.04, 0.08, 0.12, 0.16];
+/// Ridge penalty, in frames (each feature is one-hot, so this is how many frames of
+/// evidence a feature needs to move half-way from the mean).
+pub(super) const LAMBDA: f64 = 10.0;
+/// Fewest usable frames to fit on (below that the model is not built).
+const MIN_FRAMES: usize = 60;
+
+/// Phones in time order, in whatever timeline they sound (source or output).
+#[derive(Debug, Clone, Default)]
+pub(super) struct PhoneTimeline {
+    /// `(start_s, end_s, phoneme identity)`, sorted by start, not overlapping.
+    phones: Vec<(f64, f64, String)>,
+}
+
+impl PhoneTimeline {
+    pub fn push(&mut self, start: f64, end: f64, label: &str) {
+        if end > start {
+            self.phones
+                .push((start, end, phoneme_identity(label).to_string()));
+        }
+    }
+
+    pub fn sort(&mut self) {
+        self.phones.sort_by(|a, b| a.0.total_cmp(&b.0));
+    }
+
+    fn from_corpus(phones: &[CorpusPhone]) -> Self {
+        let mut t = Self::default();
+        for p in phones {
+            t.push(p.start, p.end, &p.label);
+        }
+        t.sort();
+        t
+    }
+
+    /// The phone sounding at `t` (`None`: silence, or outside every phone).
+    fn at(&self, t: f64) -> Option<&str> {
+        let i = self.phones.partition_point(|p| p.0 <= t);
+        let p = self.phones.get(i.checked_sub(1)?)?;
+        (t < p.1).then_some(p.2.as_str())
+    }
+}
+
+/// Ridge regression weights: `features × dims`, plus the mean δ it is relative to.
+#[derive(Debug, Clone)]
+pub(super) struct MouthModel {
+    /// Phoneme identities with a feature of their own (those the recording has).
+    labels: Vec<String>,
+    dims: usize,
+    mean: Vec<f32>,
+    /// Row-major `features × dims`.
+    weights: Vec<f32>,
+}
+
+/// Viseme classes, silence included.
+const VISEMES: usize = Viseme::ALL.len();
+
+impl MouthModel {
+    /// Fits on every usable frame of the recording outside `exclude` (source seconds);
+    /// `None` when fewer than [`MIN_FRAMES`] frames qualify or the system is singular.
+    pub fn fit(
+        phones: &[CorpusPhone],
+        params: &dyn FrameParams,
+        fps: f64,
+        frames: u32,
+        exclude: &[[f64; 2]],
+        lambda: f64,
+    ) -> Option<Self> {
+        let timeline = PhoneTimeline::from_corpus(phones);
+        let mut labels: Vec<String> = timeline.phones.iter().map(|p| p.2.clone()).collect();
+        labels.sort();
+        labels.dedup();
+        let dims = params.dims();
+        let mut model = Self {
+            labels,
+            dims,
+            mean: vec![0.0; dims],
+            weights: Vec::new(),
+        };
+        let rows: Vec<(Vec<usize>, &[f32])> = (0..frames)
+            .filter_map(|i| {
+                let t = i as f64 / fps;
+                if exclude.iter().any(|r| t >= r[0] && t < r[1]) {
+                    return None;
+                }
+                let e = params.expression(i).filter(|e| e.len() == dims)?;
+                Some((model.features(&timeline, t), e))
+            })
+            .collect();
+        if rows.len() < MIN_FRAMES || dims == 0 {
+            return None;
+        }
+        let mut mean = vec![0f64; dims];
+        for (_, e) in &rows {
+            for (m, &v) in mean.iter_mut().zip(e.iter()) {
+                *m += f64::from(v);
+            }
+        }
+        mean.iter_mut().for_each(|m| *m /= rows.len() as f64);
+        let nf = model.feature_count();
+        let mut a = vec![0f64; nf * nf];
+        let mut b = vec![0f64; nf * dims];
+        for (x, e) in &rows {
+            for &i in x {
+                for &j in x {
+                    a[i * nf + j] += 1.0;
+                }
+                for (d, (&v, m)) in e.iter().zip(&mean).enumerate() {
+                    b[i * dims + d] += f64::from(v) - m;
+                }
+            }
+        }
+        for i in 0..nf {
+            a[i * nf + i] += lambda.max(1e-6);
+        }
+        let w = solve_spd(&mut a, &mut b, nf, dims)?;
+        model.mean = mean.iter().map(|&m| m as f32).collect();
+        model.weights = w.iter().map(|&v| v as f32).collect();
+        Some(model)
+    }
+
+    pub fn dims(&self) -> usize {
+        self.dims
+    }
+
+    fn feature_count(&self) -> usize {
+        OFFSETS.len() * (self.labels.len() + VISEMES)
+    }
+
+    /// Active feature indices at `t`: per offset, the phoneme (when the recording has it)
+    /// and the viseme of the phone sounding then (silence outside phones).
+    fn features(&self, timeline: &PhoneTimeline, t: f64) -> Vec<usize> {
+        let nl = self.labels.len();
+        let mut out = Vec::with_capacity(2 * OFFSETS.len());
+        for (k, d) in OFFSETS.iter().enumerate() {
+            let label = timeline.at(t + d).unwrap_or("sp");
+            if let Ok(i) = self.labels.binary_search_by(|l| l.as_str().cmp(label)) {
+                out.push(k * nl + i);
+            }
+            let v = viseme_of(label).unwrap_or(Viseme::SILENCE);
+            let vi = Viseme::ALL
+                .iter()
+                .position(|&x| x == v)
+                .unwrap_or(VISEMES - 1);
+            out.push(OFFSETS.len() * nl + k * VISEMES + vi);
+        }
+        out
+    }
+
+    /// The predicted δ at `t` of `timeline`, written to `out` (`dims` long).
+    pub fn predict(&self, timeline: &PhoneTimeline, t: f64, out: &mut [f32]) {
+        out.copy_from_slice(&self.mean);
+        for i in self.features(timeline, t) {
+            let row = &self.weights[i * self.dims..(i + 1) * self.dims];
+            for (o, w) in out.iter_mut().zip(row) {
+                *o += w;
+            }
+        }
+    }
+}
+
+/// Solves `A X = B` for symmetric positive definite `A` (`n × n`, row-major) by Cholesky;
+/// `B` is `n × m`. `None` if `A` is not positive definite.
+fn solve_spd(a: &mut [f64], b: &mut [f64], n: usize, m: usize) -> Option<Vec<f64>> {
+    // A = L Lᵀ, L stored in the lower triangle of `a`.
+    for j in 0..n {
+        let mut d = a[j * n + j];
+        for k in 0..j {
+            d -= a[j * n + k] * a[j * n + k];
+        }
+        if d.is_nan() || d <= 0.0 {
+            return None;
+        }
+        let d = d.sqrt();
+        a[j * n + j] = d;
+        for i in j + 1..n {
+            let mut s = a[i * n + j];
+            for k in 0..j {
+                s -= a[i * n + k] * a[j * n + k];
+            }
+            a[i * n + j] = s / d;
+        }
+    }
+    // L Y = B, then Lᵀ X = Y, column block at a time (rows of `b`).
+    for i in 0..n {
+        for k in 0..i {
+            let l = a[i * n + k];
+            if l != 0.0 {
+                for c in 0..m {
+                    b[i * m + c] -= l * b[k * m + c];
+                }
+            }
+        }
+        let d = a[i * n + i];
+        for c in 0..m {
+            b[i * m + c] /= d;
+        }
+    }
+    for i in (0..n).rev() {
+        for k in i + 1..n {
+            let l = a[k * n + i];
+            if l != 0.0 {
+                for c in 0..m {
+                    b[i * m + c] -= l * b[k * m + c];
+                }
+            }
+        }
+        let d = a[i * n + i];
+        for c in 0..m {
+            b[i * m + c] /= d;
+        }
+    }
+    Some(b.to_vec())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::blend::ExpressionTrack;
+
+    fn phone(label: &str, start: f64, end: f64) -> CorpusPhone {
+        CorpusPhone {
+            label: label.into(),
+            start,
+            end,
+        }
+    }
+
+    /// A recording where the mouth is open (δ₀ = 1) exactly 60 ms after an "AA" starts
+    /// until 60 ms after it ends, and closed otherwise: the model must learn both the
+    /// shape and the lead.
+    fn recording() -> (Vec<CorpusPhone>, ExpressionTrack) {
+        let fps = 50.0;
+        let mut phones = Vec::new();
+        let mut t = 0.0;
+        for k in 0..40 {
+            let label = ["AA", "M", "sp", "IY", "AA", "B"][k % 6];
+            let len = 0.1 + 0.02 * (k % 3) as f64;
+            phones.push(phone(label, t, t + len));
+            t += len;
+        }
+        let frames = (t * fps) as usize;
+        let timeline = PhoneTimeline::from_corpus(&phones);
+        let track = ExpressionTrack {
+            dims: 2,
+            frames: (0..frames)
+                .map(|i| {
+                    let s = i as f64 / fps;
+                    let open = f32::from(timeline.at(s + 0.06) == Some("AA"));
+                    Some(vec![open, 0.5])
+                })
+                .collect(),
+        };
+        (phones, track)
+    }
+
+    #[test]
+    fn learns_which_phones_open_the_mouth_and_how_early() {
+        let (phones, track) = recording();
+        let frames = track.frames.len() as u32;
+        let m = MouthModel::fit(&phones, &track, 50.0, frames, &[], 1.0).unwrap();
+        // A new timeline: silence, IY, then AA from 1.0 to 1.12 s, then M.
+        let mut tl = PhoneTimeline::default();
+        tl.push(0.5, 0.88, "sp");
+        tl.push(0.88, 1.0, "IY");
+        tl.push(1.0, 1.12, "AA1");
+        tl.push(1.12, 1.24, "M");
+        let mut out = [0f32; 2];
+        let mut at = |t: f64| {
+            m.predict(&tl, t, &mut out);
+            out
+        };
+        assert!(at(1.02)[0] > 0.7, "open during AA: {:?}", at(1.02));
+        assert!(at(0.7)[0] < 0.3, "closed in silence: {:?}", at(0.7));
+        assert!(at(1.16)[0] < 0.3, "closed in M: {:?}", at(1.16));
+        // The mouth opens before the sound: 40 ms before AA, in IY, it is already open,
+        // and early in IY it is not.
+        assert!(at(0.96)[0] > 0.5, "leads the sound: {:?}", at(0.96));
+        assert!(at(0.9)[0] < 0.3, "not too early: {:?}", at(0.9));
+        // A constant component stays at its value.
+        assert!((at(1.02)[1] - 0.5).abs() < 0.05);
+    }
+
+    #[test]
+    fn excluded_frames_teach_nothing() {
+        let (phones, track) = recording();
+        let frames = track.frames.len() as u32;
+        // Excluding everything leaves too few frames to fit.
+        assert!(MouthModel::fit(&phones, &track, 50.0, frames, &[[0.0, 1e9]], 1.0).is_none());
+        let all = MouthModel::fit(&phones, &track, 50.0, frames, &[], 1.0).unwrap();
+        let part = MouthModel::fit(&phones, &track, 50.0, frames, &[[0.0, 2.0]], 1.0).unwrap();
+        assert_ne!(all.weights, part.weights);
+    }
+
+    #[test]
+    fn cholesky_solves_a_small_system() {
+        // [[4, 2], [2, 3]] x = [2, 1; 5, 1] (two right-hand sides).
+        let mut a = vec![4.0, 2.0, 2.0, 3.0];
+        let mut b = vec![2.0, 1.0, 5.0, 1.0];
+        let x = solve_spd(&mut a, &mut b, 2, 2).unwrap();
+        // x₀ = (-0.5, 2), x₁ = (0.125, 0.25).
+        let want = [-0.5, 0.125, 2.0, 0.25];
+        for (g, w) in x.iter().zip(want) {
+            assert!((g - w).abs() < 1e-12, "{x:?}");
+        }
+        let mut bad = vec![1.0, 2.0, 2.0, 1.0];
+        assert!(solve_spd(&mut bad, &mut [1.0, 1.0], 2, 1).is_none());
+    }
+}
