@@ -1,7 +1,8 @@
 //! One plan entry per output frame: background by nearest-neighbour retiming of the region's
 //! source stretch; expression δ from the source time that the audio plays at that instant
 //! (kept phones at rate 1, new phones stretched over their matched corpus phones), linearly
-//! interpolated between source frames and cross-faded over the seam length at every seam.
+//! interpolated between source frames and cross-faded over the seam length at every seam;
+//! over new words blended with the speaker's mouth model's prediction (see `mouth_model`).
 //! Outside edited regions frames are the source frames, untouched.
 //!
 //! Must not read media; refuses (names the time range) when an edited region needs a
