@@ -1,8 +1,8 @@
 //! The speaker's mouth model: a ridge regression from the phones sounding around an instant
 //! to the expression δ shown then, fitted on the aligned recording when the planner opens.
 //!
-//! Why: sec. 3.4 takes δ of new words from the matched corpus frames alone. With the
-//! 15–30 s recordings creators edit, most matches are one or two phones long, so each phone's
+//! Why: sec. 3.4 takes δ of new words from the matched corpus frames alone. With a short
+//! recording (the 20–30 s test clips), most matches are one or two phones long, so each phone's
 //! mouth is one random occurrence with someone else's neighbours. The model averages every
 //! occurrence in context (phoneme and Table 1 viseme, each at offsets from −80 to +160 ms,
 //! which also learns how far the mouth leads the sound), and the planner blends its
