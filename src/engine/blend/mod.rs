@@ -16,7 +16,8 @@
 //!    neighbours, retimed to the region's new length by nearest-neighbour sampling; the
 //!    expression δ follows the audio — kept phones at their source times, new phones as
 //!    `F·|w_j|` linear samples of their matched corpus frames — cross-faded over 67 ms at
-//!    every seam.
+//!    every seam; over new words blended with the speaker's mouth model (`mouth_model`, a
+//!    ridge regression from the surrounding phones to δ fitted on the recording).
 //! 4. `audio`: the output audio as pieces: kept source audio and own-voice units (the
 //!    matched corpus phones, stretched by `voice` with WSOLA), equal-power cross-fades at
 //!    the joins, own voice matched in loudness to its surroundings.
@@ -94,7 +95,7 @@ pub enum Background {
 }
 
 /// Knobs of the plan; `Default` is the paper's setting plus what this crate measured to
-/// help (the estimated visual lead, the speaker's own pronunciations).
+/// help (the estimated visual lead, the speaker's own pronunciations, the mouth model).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlanOptions {
     /// Output frame rate; `None` keeps the source's.

@@ -131,9 +131,9 @@ impl MouthModel {
         for i in 0..nf {
             a[i * nf + i] += lambda.max(1e-6);
         }
-        let w = solve_spd(&mut a, &mut b, nf, dims)?;
+        solve_spd(&mut a, &mut b, nf, dims)?;
         model.mean = mean.iter().map(|&m| m as f32).collect();
-        model.weights = w.iter().map(|&v| v as f32).collect();
+        model.weights = b.iter().map(|&v| v as f32).collect();
         Some(model)
     }
 
@@ -177,9 +177,10 @@ impl MouthModel {
     }
 }
 
-/// Solves `A X = B` for symmetric positive definite `A` (`n × n`, row-major) by Cholesky;
-/// `B` is `n × m`. `None` if `A` is not positive definite.
-fn solve_spd(a: &mut [f64], b: &mut [f64], n: usize, m: usize) -> Option<Vec<f64>> {
+/// Solves `A X = B` in place for symmetric positive definite `A` (`n × n`, row-major) by
+/// Cholesky: `A` is overwritten by its factor, `B` (`n × m`) by `X`. `None` if `A` is not
+/// positive definite.
+fn solve_spd(a: &mut [f64], b: &mut [f64], n: usize, m: usize) -> Option<()> {
     // A = L Lᵀ, L stored in the lower triangle of `a`.
     for j in 0..n {
         let mut d = a[j * n + j];
@@ -199,36 +200,30 @@ fn solve_spd(a: &mut [f64], b: &mut [f64], n: usize, m: usize) -> Option<Vec<f64
             a[i * n + j] = s / d;
         }
     }
-    // L Y = B, then Lᵀ X = Y, column block at a time (rows of `b`).
-    for i in 0..n {
-        for k in 0..i {
-            let l = a[i * n + k];
-            if l != 0.0 {
-                for c in 0..m {
-                    b[i * m + c] -= l * b[k * m + c];
-                }
+    // Row `i` of `b` minus `l` times row `k`, then divided by L's diagonal.
+    let eliminate = |b: &mut [f64], i: usize, k: usize, l: f64| {
+        if l != 0.0 {
+            for c in 0..m {
+                b[i * m + c] -= l * b[k * m + c];
             }
         }
-        let d = a[i * n + i];
-        for c in 0..m {
-            b[i * m + c] /= d;
+    };
+    let divide =
+        |b: &mut [f64], i: usize, d: f64| b[i * m..(i + 1) * m].iter_mut().for_each(|v| *v /= d);
+    // L Y = B, then Lᵀ X = Y.
+    for i in 0..n {
+        for k in 0..i {
+            eliminate(b, i, k, a[i * n + k]);
         }
+        divide(b, i, a[i * n + i]);
     }
     for i in (0..n).rev() {
         for k in i + 1..n {
-            let l = a[k * n + i];
-            if l != 0.0 {
-                for c in 0..m {
-                    b[i * m + c] -= l * b[k * m + c];
-                }
-            }
+            eliminate(b, i, k, a[k * n + i]);
         }
-        let d = a[i * n + i];
-        for c in 0..m {
-            b[i * m + c] /= d;
-        }
+        divide(b, i, a[i * n + i]);
     }
-    Some(b.to_vec())
+    Some(())
 }
 
 #[cfg(test)]
@@ -315,11 +310,11 @@ mod tests {
         // [[4, 2], [2, 3]] x = [2, 1; 5, 1] (two right-hand sides).
         let mut a = vec![4.0, 2.0, 2.0, 3.0];
         let mut b = vec![2.0, 1.0, 5.0, 1.0];
-        let x = solve_spd(&mut a, &mut b, 2, 2).unwrap();
+        solve_spd(&mut a, &mut b, 2, 2).unwrap();
         // x₀ = (-0.5, 2), x₁ = (0.125, 0.25).
         let want = [-0.5, 0.125, 2.0, 0.25];
-        for (g, w) in x.iter().zip(want) {
-            assert!((g - w).abs() < 1e-12, "{x:?}");
+        for (g, w) in b.iter().zip(want) {
+            assert!((g - w).abs() < 1e-12, "{b:?}");
         }
         let mut bad = vec![1.0, 2.0, 2.0, 1.0];
         assert!(solve_spd(&mut bad, &mut [1.0, 1.0], 2, 1).is_none());
