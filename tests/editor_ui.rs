@@ -56,6 +56,13 @@ fn editor() -> Harness<'static, Option<RetakeApp>> {
         )
 }
 
+/// Whether the open document has unsaved edits.
+fn is_dirty(app: &Option<RetakeApp>) -> bool {
+    app.as_ref()
+        .and_then(|a| a.doc.as_ref())
+        .is_some_and(|d| d.is_dirty())
+}
+
 fn texts(app: &RetakeApp) -> Vec<String> {
     app.doc
         .as_ref()
@@ -108,14 +115,7 @@ fn click_delete_undo_through_the_ui() {
     let edited = texts(harness.state().as_ref().unwrap());
     assert_eq!(edited.len(), 51);
     assert!(!edited.contains(&"Shanghai".to_string()));
-    assert!(harness
-        .state()
-        .as_ref()
-        .unwrap()
-        .doc
-        .as_ref()
-        .unwrap()
-        .is_dirty());
+    assert!(is_dirty(harness.state()));
     // The plan of the edit is computed in a background job: one retimed region. (Only the
     // plan of this revision counts: one of the unedited text may finish first.)
     for _ in 0..50 {
@@ -441,14 +441,7 @@ fn closing_with_unsaved_edits_asks_first() {
     harness.run_steps(2);
     assert!(harness.query_by_label("Save and close").is_none());
     assert_eq!(texts(harness.state().as_ref().unwrap()).len(), before - 1);
-    assert!(harness
-        .state()
-        .as_ref()
-        .unwrap()
-        .doc
-        .as_ref()
-        .unwrap()
-        .is_dirty());
+    assert!(is_dirty(harness.state()));
 
     request_close!();
     harness.get_by_label("Save and close").click();
