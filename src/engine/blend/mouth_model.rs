@@ -5,7 +5,8 @@
 //! recording (the 20–30 s test clips), most matches are one or two phones long, so each phone's
 //! mouth is one random occurrence with someone else's neighbours. The model averages every
 //! occurrence in context (phoneme and Table 1 viseme, each at offsets from −80 to +160 ms,
-//! which also learns how far the mouth leads the sound), and the planner blends its
+//! which also learns how far the mouth leads the sound; each read over a 40 ms triangular
+//! window, so the predicted mouth moves continuously), and the planner blends its
 //! prediction with the matched frames ([`super::PlanOptions::mouth_model`]). Measured by the
 //! leave-one-out test in `tests/plan.rs`.
 //!
@@ -17,9 +18,16 @@ use crate::transcript::viseme::{phoneme_identity, viseme_of, Viseme};
 
 /// Offsets of the phone features from the predicted instant, seconds (negative: earlier).
 const OFFSETS: [f64; 7] = [-0.08, -0.04, 0.0, 0.04, 0.08, 0.12, 0.16];
-/// Ridge penalty, in frames (each feature is one-hot, so this is how many frames of
-/// evidence a feature needs to move half-way from the mean).
+/// Ridge penalty, in frames (each feature is at most 1 — the share of a window a phone
+/// fills —, so this is how many frames of evidence a feature needs to move half-way from
+/// the mean).
 pub(super) const LAMBDA: f64 = 10.0;
+/// Half-width of the triangular window each offset's phone is read over, seconds.
+const WINDOW_S: f64 = 0.04;
+
+/// Active features of one instant: `(index, weight)`, weights in 0..=1.
+type Features = Vec<(usize, f32)>;
+
 /// Fewest usable frames to fit on (below that the model is not built).
 const MIN_FRAMES: usize = 60;
 
@@ -52,10 +60,38 @@ impl PhoneTimeline {
     }
 
     /// The phone sounding at `t` (`None`: silence, or outside every phone).
+    #[cfg(test)]
     fn at(&self, t: f64) -> Option<&str> {
         let i = self.phones.partition_point(|p| p.0 <= t);
         let p = self.phones.get(i.checked_sub(1)?)?;
         (t < p.1).then_some(p.2.as_str())
+    }
+
+    /// The share of a triangular window (centre `c`, half-width `h`) each phone fills,
+    /// calls `f(label, share)`; what no phone fills goes to `"sp"`. The shares sum to 1 and
+    /// change continuously with `c`.
+    fn shares(&self, c: f64, h: f64, mut f: impl FnMut(&str, f32)) {
+        // Cumulative weight of the window up to `x` seconds from its centre.
+        let cdf = |x: f64| {
+            let x = x.clamp(-h, h) / h;
+            if x <= 0.0 {
+                0.5 * (x + 1.0).powi(2)
+            } else {
+                1.0 - 0.5 * (1.0 - x).powi(2)
+            }
+        };
+        let first = self.phones.partition_point(|p| p.1 <= c - h);
+        let mut filled = 0.0;
+        for p in self.phones[first..].iter().take_while(|p| p.0 < c + h) {
+            let w = cdf(p.1 - c) - cdf(p.0 - c);
+            if w > 0.0 {
+                filled += w;
+                f(&p.2, w as f32);
+            }
+        }
+        if filled < 1.0 {
+            f("sp", (1.0 - filled) as f32);
+        }
     }
 }
 
@@ -95,7 +131,7 @@ impl MouthModel {
             mean: vec![0.0; dims],
             weights: Vec::new(),
         };
-        let rows: Vec<(Vec<usize>, &[f32])> = (0..frames)
+        let rows: Vec<(Features, &[f32])> = (0..frames)
             .filter_map(|i| {
                 let t = i as f64 / fps;
                 if exclude.iter().any(|r| t >= r[0] && t < r[1]) {
@@ -119,12 +155,12 @@ impl MouthModel {
         let mut a = vec![0f64; nf * nf];
         let mut b = vec![0f64; nf * dims];
         for (x, e) in &rows {
-            for &i in x {
-                for &j in x {
-                    a[i * nf + j] += 1.0;
+            for &(i, wi) in x {
+                for &(j, wj) in x {
+                    a[i * nf + j] += f64::from(wi * wj);
                 }
                 for (d, (&v, m)) in e.iter().zip(&mean).enumerate() {
-                    b[i * dims + d] += f64::from(v) - m;
+                    b[i * dims + d] += f64::from(wi) * (f64::from(v) - m);
                 }
             }
         }
@@ -145,22 +181,29 @@ impl MouthModel {
         OFFSETS.len() * (self.labels.len() + VISEMES)
     }
 
-    /// Active feature indices at `t`: per offset, the phoneme (when the recording has it)
-    /// and the viseme of the phone sounding then (silence outside phones).
-    fn features(&self, timeline: &PhoneTimeline, t: f64) -> Vec<usize> {
+    /// Active features at `t` with their weights: per offset, the phoneme (when the
+    /// recording has it) and the viseme sounding around that instant, each weighted by how
+    /// much of a triangular window (half-width [`WINDOW_S`]) it fills, so the features — and
+    /// the predicted mouth — move continuously as phones come and go.
+    fn features(&self, timeline: &PhoneTimeline, t: f64) -> Features {
         let nl = self.labels.len();
-        let mut out = Vec::with_capacity(2 * OFFSETS.len());
+        let mut out: Features = Vec::with_capacity(4 * OFFSETS.len());
+        let mut add = |i: usize, w: f32| match out.iter_mut().find(|x| x.0 == i) {
+            Some(x) => x.1 += w,
+            None => out.push((i, w)),
+        };
         for (k, d) in OFFSETS.iter().enumerate() {
-            let label = timeline.at(t + d).unwrap_or("sp");
-            if let Ok(i) = self.labels.binary_search_by(|l| l.as_str().cmp(label)) {
-                out.push(k * nl + i);
-            }
-            let v = viseme_of(label).unwrap_or(Viseme::SILENCE);
-            let vi = Viseme::ALL
-                .iter()
-                .position(|&x| x == v)
-                .unwrap_or(VISEMES - 1);
-            out.push(OFFSETS.len() * nl + k * VISEMES + vi);
+            timeline.shares(t + d, WINDOW_S, |label, w| {
+                if let Ok(i) = self.labels.binary_search_by(|l| l.as_str().cmp(label)) {
+                    add(k * nl + i, w);
+                }
+                let v = viseme_of(label).unwrap_or(Viseme::SILENCE);
+                let vi = Viseme::ALL
+                    .iter()
+                    .position(|&x| x == v)
+                    .unwrap_or(VISEMES - 1);
+                add(OFFSETS.len() * nl + k * VISEMES + vi, w);
+            });
         }
         out
     }
@@ -168,10 +211,10 @@ impl MouthModel {
     /// The predicted δ at `t` of `timeline`, written to `out` (`dims` long).
     pub fn predict(&self, timeline: &PhoneTimeline, t: f64, out: &mut [f32]) {
         out.copy_from_slice(&self.mean);
-        for i in self.features(timeline, t) {
+        for (i, a) in self.features(timeline, t) {
             let row = &self.weights[i * self.dims..(i + 1) * self.dims];
             for (o, w) in out.iter_mut().zip(row) {
-                *o += w;
+                *o += a * w;
             }
         }
     }
@@ -292,6 +335,61 @@ mod tests {
         assert!(at(0.9)[0] < 0.3, "not too early: {:?}", at(0.9));
         // A constant component stays at its value.
         assert!((at(1.02)[1] - 0.5).abs() < 0.05);
+    }
+
+    #[test]
+    fn the_predicted_mouth_moves_continuously_across_phone_boundaries() {
+        let (phones, track) = recording();
+        let frames = track.frames.len() as u32;
+        let m = MouthModel::fit(&phones, &track, 50.0, frames, &[], 1.0).unwrap();
+        let mut tl = PhoneTimeline::default();
+        tl.push(0.5, 1.0, "M");
+        tl.push(1.0, 1.2, "AA1");
+        tl.push(1.2, 1.6, "M");
+        let mut out = [0f32; 2];
+        let opening: Vec<f32> = (0..800)
+            .map(|i| {
+                m.predict(&tl, 0.6 + i as f64 * 1e-3, &mut out);
+                out[0]
+            })
+            .collect();
+        let range = opening.iter().copied().fold(f32::MIN, f32::max)
+            - opening.iter().copied().fold(f32::MAX, f32::min);
+        let largest_ms_step = opening
+            .windows(2)
+            .map(|w| (w[1] - w[0]).abs())
+            .fold(0.0, f32::max);
+        // It opens and closes, and no 1 ms step jumps by more than 3 % of that (with
+        // features read at single instants, it moves in a few large steps).
+        assert!(range > 0.5, "opens for AA: range {range}");
+        assert!(
+            largest_ms_step < 0.03 * range,
+            "step {largest_ms_step} of {range}"
+        );
+    }
+
+    #[test]
+    fn window_shares_sum_to_one_and_follow_the_phones() {
+        let mut tl = PhoneTimeline::default();
+        tl.push(1.0, 1.1, "AA1");
+        tl.push(1.1, 1.3, "M");
+        let get = |c: f64| {
+            let mut v: Vec<(String, f32)> = Vec::new();
+            tl.shares(c, 0.04, |l, w| v.push((l.to_string(), w)));
+            v
+        };
+        for c in [0.9, 0.98, 1.0, 1.05, 1.1, 1.29, 1.4] {
+            let total: f32 = get(c).iter().map(|x| x.1).sum();
+            assert!((total - 1.0).abs() < 1e-5, "{c}: {:?}", get(c));
+        }
+        assert_eq!(get(1.05), vec![("AA".to_string(), 1.0)]);
+        // At a boundary, half and half; in silence, all "sp".
+        let at_edge = get(1.1);
+        assert!(
+            at_edge.iter().all(|x| (x.1 - 0.5).abs() < 1e-5),
+            "{at_edge:?}"
+        );
+        assert_eq!(get(0.9), vec![("sp".to_string(), 1.0)]);
     }
 
     #[test]
