@@ -403,6 +403,62 @@ mod tests {
         assert_ne!(all.weights, part.weights);
     }
 
+    /// The fit's cost on an hour of speech (a synthetic recording: every ARPABET phone,
+    /// 50–150 ms long, 32 expression dims at 30 fps):
+    /// `cargo test --release --lib -- --ignored --nocapture mouth_model_on_an_hour`.
+    #[test]
+    #[ignore = "benchmark: reports the fit time on an hour of speech"]
+    fn mouth_model_on_an_hour() {
+        use crate::transcript::viseme::ARPABET;
+        let (fps, dims) = (30.0, 32usize);
+        let mut phones = Vec::new();
+        let (mut t, mut seed) = (0.0, 12345u64);
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 33) as usize
+        };
+        while t < 3600.0 {
+            let label = ARPABET[next() % ARPABET.len()];
+            let len = 0.05 + (next() % 100) as f64 * 1e-3;
+            phones.push(phone(label, t, t + len));
+            t += len;
+        }
+        let frames = (t * fps) as usize;
+        let track = ExpressionTrack {
+            dims,
+            frames: (0..frames)
+                .map(|i| {
+                    Some(
+                        (0..dims)
+                            .map(|d| ((i * (d + 1)) % 97) as f32 / 97.0)
+                            .collect(),
+                    )
+                })
+                .collect(),
+        };
+        let t0 = std::time::Instant::now();
+        let m = MouthModel::fit(&phones, &track, fps, frames as u32, &[], LAMBDA).unwrap();
+        let fit = t0.elapsed();
+        let timeline = PhoneTimeline::from_corpus(&phones);
+        let mut out = vec![0f32; dims];
+        let t1 = std::time::Instant::now();
+        for i in 0..1000 {
+            m.predict(&timeline, 100.0 + i as f64 / fps, &mut out);
+        }
+        let predict = t1.elapsed();
+        eprintln!(
+            "mouth model on {:.0} s of speech ({} phones, {frames} frames, {} features): fit {:.2} s, predict {:.1} µs per frame",
+            t,
+            phones.len(),
+            m.feature_count(),
+            fit.as_secs_f64(),
+            predict.as_secs_f64() * 1e3
+        );
+        assert!(out.iter().all(|v| v.is_finite()));
+    }
+
     #[test]
     fn cholesky_solves_a_small_system() {
         // [[4, 2], [2, 3]] x = [2, 1; 5, 1] (two right-hand sides).
