@@ -739,3 +739,52 @@ fn leave_one_out_ceiling() {
         }
     }
 }
+
+/// The tracks panel's output timeline on a real edit of clip-a: every kept word's source
+/// span maps (through the plan's source audio, at its own length) onto the output time the
+/// plan gives that word, deleted words map nowhere, and the deletion is one cut.
+#[test]
+fn kept_words_map_to_where_the_plan_says_them() {
+    use retake::timeline::output_map::{cuts, items_in_output, source_spans};
+    let Some(p) = clip_a() else { return };
+    let planner = Planner::open(p, None, PlanOptions::default()).unwrap();
+    let all = texts(p);
+    let mut kept = all.clone();
+    kept.drain(30..32);
+    let plan = planner
+        .plan(&kept.join(" "), &JobContext::silent())
+        .unwrap();
+    let spans = source_spans(&plan);
+    let words = &p.transcript.words;
+    let timed: Vec<[f64; 2]> = words
+        .iter()
+        .map(|w| [w.start.unwrap().0, w.end.unwrap().0])
+        .collect();
+    let mapped = items_in_output(&spans, &timed, |w| *w, [0.0, plan.duration_s]);
+    for i in 0..words.len() {
+        let here: Vec<[f64; 2]> = mapped.iter().filter(|m| m.0 == i).map(|m| m.1).collect();
+        if (30..32).contains(&i) {
+            assert!(
+                here.is_empty(),
+                "deleted \"{}\" still plays at {here:?}",
+                all[i]
+            );
+            continue;
+        }
+        let target = if i < 30 { i } else { i - 2 };
+        let [o0, o1] = plan.word_times[target];
+        assert_eq!(here.len(), 1, "\"{}\" plays {here:?}", all[i]);
+        let [a, b] = here[0];
+        // The plan's word times run from cut to cut; a cut may sit up to the slack inside
+        // the aligned word (which then plays that much shorter).
+        let slack = PlanOptions::default().cut_slack_s + 1e-3;
+        assert!(
+            a >= o0 - slack
+                && b <= o1 + slack
+                && (b - a - (timed[i][1] - timed[i][0])).abs() < slack,
+            "\"{}\" maps to {a:.3}–{b:.3} s, the plan says it at {o0:.3}–{o1:.3} s",
+            all[i]
+        );
+    }
+    assert_eq!(cuts(&spans).len(), 1, "{spans:?}");
+}

@@ -1,11 +1,15 @@
 //! The tracks panel, aligned with the playhead: waveform, words, phonemes, visemes
 //! (coloured by the 17 groups of Table 1), the edited regions of the current plan
 //! (retimed vs synthesized) and the match segments of its last search (the corpus ranges
-//! new words were made of, at their source times; click one to jump there). Click to seek;
+//! new words were made of; click one for where it came from). With a current plan of an
+//! edit, every row is in output time, like the playhead: source words and phones where they
+//! are heard (deleted ones gone, a red tick at each cut), new words and their phones where
+//! the plan says them, synthesized audio as a band. Click to seek;
 //! Ctrl+± or the slider zooms; the wheel (or a horizontal swipe) scrolls; the window
 //! follows the playhead when it moves out of view.
 
 use super::RetakeApp;
+use crate::timeline::output_map;
 use crate::timeline::plan::RegionKind;
 use crate::transcript::{viseme_of, Viseme};
 
@@ -48,19 +52,37 @@ pub fn tracks_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
         )
     };
 
+    // With a current plan of an edit, every row is drawn in output time (where things are
+    // heard, under the output playhead); otherwise output time is source time.
+    let plan = app.edit_plan();
+    let spans = plan.map_or_else(|| output_map::identity(duration), output_map::source_spans);
+    let window = [start, start + visible];
+    let font = egui::FontId::proportional(11.0);
+    let synth = egui::Color32::from_rgb(190, 70, 190);
+
     if let Some(w) = &app.waveform {
         let r = row(0.0);
         let mid = r.center().y;
-        let first = (start / w.step_s) as usize;
-        let last = (((start + visible) / w.step_s) as usize).min(w.peaks.len());
-        let step = ((last.saturating_sub(first)) as f32 / r.width()).max(1.0) as usize;
-        for i in (first..last).step_by(step) {
-            let x = x_of(i as f64 * w.step_s);
-            let h = w.peaks[i] * r.height() / 2.0;
-            painter.line_segment(
-                [egui::pos2(x, mid - h), egui::pos2(x, mid + h)],
-                egui::Stroke::new(1.0, egui::Color32::from_rgb(90, 170, 220)),
-            );
+        let px_s = visible / f64::from(r.width().max(1.0));
+        for s in &spans {
+            let (lo, hi) = (s.out_start_s.max(window[0]), s.out_end_s.min(window[1]));
+            // One peak per pixel at most.
+            let mut t = lo;
+            while t < hi {
+                let i = ((s.src_start_s + (t - s.out_start_s)) / w.step_s) as usize;
+                if let Some(&peak) = w.peaks.get(i) {
+                    let (x, h) = (x_of(t), peak * r.height() / 2.0);
+                    painter.line_segment(
+                        [egui::pos2(x, mid - h), egui::pos2(x, mid + h)],
+                        egui::Stroke::new(1.0, egui::Color32::from_rgb(90, 170, 220)),
+                    );
+                }
+                t += px_s.max(w.step_s);
+            }
+        }
+        for a in plan.map(output_map::other_audio).unwrap_or_default() {
+            let band = egui::Rect::from_x_y_ranges(x_of(a[0])..=x_of(a[1]), r.y_range());
+            painter.rect_filled(band.shrink(0.5), 2.0, synth.gamma_multiply(0.35));
         }
     } else {
         painter.text(
@@ -73,116 +95,156 @@ pub fn tracks_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
     }
 
     if let Some(doc) = &app.doc {
-        let font = egui::FontId::proportional(11.0);
-        // Original words still in the edit (copied words keep their times): one pass, not a
-        // search per word, since this runs every frame.
-        let kept: std::collections::HashSet<(u64, &str)> = doc
-            .words()
-            .iter()
-            .filter_map(|k| Some((k.start?.0.to_bits(), k.text.as_str())))
-            .collect();
-        for w in doc.original_words() {
-            let (Some(s), Some(e)) = (w.start, w.end) else {
-                continue;
-            };
-            let r = row(1.0);
-            let span = egui::Rect::from_x_y_ranges(x_of(s.0)..=x_of(e.0), r.y_range());
+        let r = row(1.0);
+        let word = |span: egui::Rect, text: &str, fill: egui::Color32| {
             if span.right() < rect.left() || span.left() > rect.right() {
-                continue;
+                return;
             }
-            let kept = kept.contains(&(s.0.to_bits(), w.text.as_str()));
-            let fill = if kept {
-                egui::Color32::from_gray(55)
-            } else {
-                egui::Color32::from_rgb(120, 40, 40)
-            };
             painter.rect_filled(span.shrink(0.5), 2.0, fill);
             painter.text(
                 span.left_center() + egui::vec2(2.0, 0.0),
                 egui::Align2::LEFT_CENTER,
-                &w.text,
+                text,
                 font.clone(),
                 egui::Color32::WHITE,
             );
-        }
-        if let Some(alignment) = &doc.project.transcript.alignment {
-            for p in &alignment.phones {
-                if p.end < start || p.start > start + visible {
-                    continue;
+        };
+        let timed: Vec<(&str, [f64; 2])> = doc
+            .original_words()
+            .iter()
+            .filter_map(|w| Some((w.text.as_str(), [w.start?.0, w.end?.0])))
+            .collect();
+        if let Some(plan) = plan {
+            // Source words where they are heard; new words where the plan says them.
+            for (k, [a, b]) in output_map::items_in_output(&spans, &timed, |w| w.1, window) {
+                let span = egui::Rect::from_x_y_ranges(x_of(a)..=x_of(b), r.y_range());
+                word(span, timed[k].0, egui::Color32::from_gray(55));
+            }
+            for (w, t) in doc.words().iter().zip(&plan.word_times) {
+                if w.start.is_none() {
+                    let span = egui::Rect::from_x_y_ranges(x_of(t[0])..=x_of(t[1]), r.y_range());
+                    word(span, &w.text, synth);
                 }
-                let (r2, r3) = (row(2.0), row(3.0));
-                let xs = x_of(p.start)..=x_of(p.end);
-                let ph = egui::Rect::from_x_y_ranges(xs.clone(), r2.y_range());
-                painter.rect_stroke(
-                    ph.shrink(0.5),
-                    1.0,
-                    egui::Stroke::new(1.0, egui::Color32::from_gray(90)),
-                    egui::StrokeKind::Inside,
+            }
+            for c in output_map::cuts(&spans) {
+                let x = x_of(c);
+                painter.line_segment(
+                    [egui::pos2(x, r.top()), egui::pos2(x, r.bottom())],
+                    egui::Stroke::new(2.0, egui::Color32::from_rgb(220, 60, 60)),
                 );
-                if ph.width() > 14.0 {
-                    painter.text(
-                        ph.center(),
-                        egui::Align2::CENTER_CENTER,
-                        &p.label,
-                        font.clone(),
-                        egui::Color32::LIGHT_GRAY,
-                    );
-                }
-                let v = viseme_of(&p.label).unwrap_or(Viseme::SILENCE);
-                let vr = egui::Rect::from_x_y_ranges(xs, r3.y_range());
-                painter.rect_filled(vr.shrink(0.5), 1.0, viseme_colour(v));
-                if vr.width() > 18.0 {
-                    painter.text(
-                        vr.center(),
-                        egui::Align2::CENTER_CENTER,
-                        v.label(),
-                        font.clone(),
-                        egui::Color32::BLACK,
-                    );
-                }
+            }
+        } else {
+            // Original words still in the edit (copied words keep their times): one pass,
+            // not a search per word, since this runs every frame; deleted ones in red.
+            let kept: std::collections::HashSet<(u64, &str)> = doc
+                .words()
+                .iter()
+                .filter_map(|k| Some((k.start?.0.to_bits(), k.text.as_str())))
+                .collect();
+            for (text, [a, b]) in &timed {
+                let span = egui::Rect::from_x_y_ranges(x_of(*a)..=x_of(*b), r.y_range());
+                let fill = if kept.contains(&(a.to_bits(), *text)) {
+                    egui::Color32::from_gray(55)
+                } else {
+                    egui::Color32::from_rgb(120, 40, 40)
+                };
+                word(span, text, fill);
+            }
+        }
+        // Phones and their visemes: the source's where they are heard, and the new words'.
+        let mut phones: Vec<(&str, [f64; 2])> = Vec::new();
+        if let Some(alignment) = &doc.project.transcript.alignment {
+            let all = &alignment.phones;
+            for (k, t) in output_map::items_in_output(&spans, all, |p| [p.start, p.end], window) {
+                phones.push((all[k].label.as_str(), t));
+            }
+        }
+        for m in plan
+            .iter()
+            .flat_map(|p| &p.regions)
+            .flat_map(|r| &r.matches)
+        {
+            phones.extend(
+                m.query
+                    .iter()
+                    .map(String::as_str)
+                    .zip(m.query_out_s.iter().copied()),
+            );
+        }
+        let (r2, r3) = (row(2.0), row(3.0));
+        for (label, [a, b]) in phones {
+            if b < window[0] || a > window[1] {
+                continue;
+            }
+            let xs = x_of(a)..=x_of(b);
+            let ph = egui::Rect::from_x_y_ranges(xs.clone(), r2.y_range());
+            painter.rect_stroke(
+                ph.shrink(0.5),
+                1.0,
+                egui::Stroke::new(1.0, egui::Color32::from_gray(90)),
+                egui::StrokeKind::Inside,
+            );
+            if ph.width() > 14.0 {
+                painter.text(
+                    ph.center(),
+                    egui::Align2::CENTER_CENTER,
+                    label,
+                    font.clone(),
+                    egui::Color32::LIGHT_GRAY,
+                );
+            }
+            let v = viseme_of(label).unwrap_or(Viseme::SILENCE);
+            let vr = egui::Rect::from_x_y_ranges(xs, r3.y_range());
+            painter.rect_filled(vr.shrink(0.5), 1.0, viseme_colour(v));
+            if vr.width() > 18.0 {
+                painter.text(
+                    vr.center(),
+                    egui::Align2::CENTER_CENTER,
+                    v.label(),
+                    font.clone(),
+                    egui::Color32::BLACK,
+                );
             }
         }
     }
-    if let Some(plan) = &app.plan {
-        // Edited regions of the plan, at the source footage they retime (copy regions omitted).
+    if let Some(plan) = plan {
+        // Edited regions of the plan where they play (copy regions omitted), each naming
+        // the source footage it retimes.
         let r = row(4.0);
         for region in &plan.regions {
             let colour = match region.kind {
                 RegionKind::Copy => continue,
                 RegionKind::Retimed => egui::Color32::from_rgb(200, 140, 40),
-                RegionKind::Synthesized => egui::Color32::from_rgb(190, 70, 190),
+                RegionKind::Synthesized => synth,
             };
-            let span = egui::Rect::from_x_y_ranges(
-                x_of(region.source_start_s)..=x_of(region.source_end_s),
-                r.y_range(),
-            );
+            let span =
+                egui::Rect::from_x_y_ranges(x_of(region.start_s)..=x_of(region.end_s), r.y_range());
             painter.rect_filled(span.shrink(0.5), 2.0, colour);
             let label = format!(
-                "{:?} -> {:.2}-{:.2} s out",
-                region.kind, region.start_s, region.end_s
+                "{:?} <- source {:.2}-{:.2} s",
+                region.kind, region.source_start_s, region.source_end_s
             );
             painter.text(
                 span.left_center() + egui::vec2(3.0, 0.0),
                 egui::Align2::LEFT_CENTER,
                 label,
-                egui::FontId::proportional(11.0),
+                font.clone(),
                 egui::Color32::BLACK,
             );
         }
     }
-    // The match segments of the plan's search: which corpus range each piece of new words
-    // came from (query phones written on it).
+    // The match segments of the plan's search, where they play: which corpus range each
+    // piece of new words was made of (query phones written on it; click for the details).
     let clicked = response
         .interact_pointer_pos()
         .filter(|_| response.clicked());
     let mut jump: Option<(f64, String)> = None;
-    if let Some(plan) = &app.plan {
+    if let Some(plan) = plan {
         let r = row(5.0);
-        let font = egui::FontId::proportional(11.0);
         let matches = plan.regions.iter().flat_map(|region| &region.matches);
         for (k, m) in matches.enumerate() {
             let span = egui::Rect::from_x_y_ranges(
-                x_of(m.source_start_s)..=x_of(m.source_end_s).max(x_of(m.source_start_s) + 2.0),
+                x_of(m.out_start_s)..=x_of(m.out_end_s).max(x_of(m.out_start_s) + 2.0),
                 r.y_range(),
             );
             if span.right() < rect.left() || span.left() > rect.right() {
@@ -206,7 +268,7 @@ pub fn tracks_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
             }
             if clicked.is_some_and(|p| span.contains(p)) {
                 jump = Some((
-                    m.source_start_s,
+                    m.out_start_s,
                     format!(
                         "Match \"{query}\": plays at {:.2}–{:.2} s in the edit, made of source {:.2}–{:.2} s ({})",
                         m.out_start_s,
