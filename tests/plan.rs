@@ -786,5 +786,5 @@ fn kept_words_map_to_where_the_plan_says_them() {
             all[i]
         );
     }
-    assert_eq!(cuts(&spans).len(), 1, "{spans:?}");
+    assert_eq!(cuts(&spans, plan.duration_s).len(), 1, "{spans:?}");
 }

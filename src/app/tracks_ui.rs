@@ -126,7 +126,7 @@ pub fn tracks_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
                     word(span, &w.text, synth);
                 }
             }
-            for c in output_map::cuts(&spans) {
+            for c in output_map::cuts(&spans, plan.duration_s) {
                 let x = x_of(c);
                 painter.line_segment(
                     [egui::pos2(x, r.top()), egui::pos2(x, r.bottom())],

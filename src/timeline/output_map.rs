@@ -76,7 +76,9 @@ pub fn identity(duration_s: f64) -> Vec<SourceSpan> {
 /// Items (sorted by start, not overlapping, as source `[start, end]` seconds from `span_of`)
 /// that play within the output window `window`, with their output interval (clipped to
 /// the span that plays them; an item cut by an edit appears once per piece of it):
-/// `(item index, [out_start, out_end])`, in span order.
+/// `(item index, [out_start, out_end])`, in span order. A piece holding less than half of
+/// its item is left out: a cut may sit a few milliseconds inside a deleted neighbour, whose
+/// sliver is not that word being heard.
 pub fn items_in_output<T>(
     spans: &[SourceSpan],
     items: &[T],
@@ -100,8 +102,9 @@ pub fn items_in_output<T>(
             if a >= src_hi {
                 break;
             }
-            let (a, b) = (a.max(s.src_start_s), b.min(s.src_end_s()));
-            if b > a {
+            let (ca, cb) = (a.max(s.src_start_s), b.min(s.src_end_s()));
+            if cb > ca && 2.0 * (cb - ca) >= b - a {
+                let (a, b) = (ca, cb);
                 let shift = s.out_start_s - s.src_start_s;
                 out.push((k, [a + shift, b + shift]));
             }
@@ -110,17 +113,27 @@ pub fn items_in_output<T>(
     out
 }
 
-/// Output times where the source jumps (one piece of source audio followed by another that
-/// does not continue it, or by new words): where the edit cut.
-pub fn cuts(spans: &[SourceSpan]) -> Vec<f64> {
-    spans
-        .windows(2)
-        .filter(|w| {
-            (w[1].out_start_s - w[0].out_end_s).abs() > 1e-6
-                || (w[1].src_start_s - w[0].src_end_s()).abs() > 1e-6
-        })
-        .map(|w| w[0].out_end_s)
-        .collect()
+/// Output times where the edit cut, within an output of `duration_s`: every start and end of
+/// a source stretch that does not simply continue the one before (or after) it — a jump in
+/// the source, or new words coming in or going out.
+pub fn cuts(spans: &[SourceSpan], duration_s: f64) -> Vec<f64> {
+    const EPS: f64 = 1e-6;
+    let continues = |a: &SourceSpan, b: &SourceSpan| {
+        (b.out_start_s - a.out_end_s).abs() <= EPS && (b.src_start_s - a.src_end_s()).abs() <= EPS
+    };
+    let mut out = Vec::new();
+    for (k, s) in spans.iter().enumerate() {
+        let prev = k.checked_sub(1).map(|j| &spans[j]);
+        if s.out_start_s > EPS && !prev.is_some_and(|p| continues(p, s)) {
+            out.push(s.out_start_s);
+        }
+        let next = spans.get(k + 1);
+        if s.out_end_s < duration_s - EPS && !next.is_some_and(|n| continues(s, n)) {
+            out.push(s.out_end_s);
+        }
+    }
+    out.dedup_by(|a, b| (*a - *b).abs() <= EPS);
+    out
 }
 
 #[cfg(test)]
@@ -147,12 +160,9 @@ mod tests {
     fn kept_items_move_with_their_audio_and_deleted_ones_vanish() {
         let phones = [[0.5, 1.0], [1.8, 2.4], [3.0, 4.0], [5.2, 5.6], [6.5, 7.0]];
         let got = items_in_output(&edit(), &phones, |p| *p, [0.0, 10.0]);
-        let want = vec![
-            (0, [0.5, 1.0]),
-            // Cut by the edit: only what plays is shown.
-            (1, [1.8, 2.0]),
-            (3, [2.2, 2.6]),
-        ];
+        // Item 1 (1.8–2.4 s) is cut by the edit: only a third of it plays, so it is not
+        // shown; items 2 and 4 do not play at all.
+        let want = vec![(0, [0.5, 1.0]), (3, [2.2, 2.6])];
         assert_eq!(got.len(), want.len(), "{got:?}");
         for ((k, g), (wk, w)) in got.iter().zip(&want) {
             assert_eq!(k, wk);
@@ -169,9 +179,38 @@ mod tests {
     }
 
     #[test]
-    fn cuts_are_where_the_source_jumps() {
-        assert_eq!(cuts(&edit()), vec![2.0]);
-        assert!(cuts(&identity(10.0)).is_empty());
+    fn items_across_a_span_start_or_the_window_edge_are_found_and_clipped() {
+        // An item starting before the second span's source start (4.8–5.4 s: 0.4 s of its
+        // 0.6 s play at 2.0–2.4 s), and a window starting inside an item.
+        let phones = [[0.5, 1.0], [4.8, 5.4], [5.6, 5.9]];
+        let got = items_in_output(&edit(), &phones, |p| *p, [2.2, 3.0]);
+        assert_eq!(got.len(), 2, "{got:?}");
+        assert_eq!(got[0].0, 1);
+        assert!((got[0].1[0] - 2.0).abs() < 1e-9 && (got[0].1[1] - 2.4).abs() < 1e-9);
+        assert_eq!(got[1].0, 2);
+        assert!((got[1].1[0] - 2.6).abs() < 1e-9 && (got[1].1[1] - 2.9).abs() < 1e-9);
+        // The window starting inside the first item still finds it.
+        let early = items_in_output(&edit(), &phones, |p| *p, [0.7, 0.8]);
+        assert_eq!(early.iter().map(|x| x.0).collect::<Vec<_>>(), vec![0]);
+    }
+
+    #[test]
+    fn a_sliver_of_a_deleted_word_at_a_cut_is_not_shown() {
+        // Word 2.0–2.3 s deleted, but the kept span runs 10 ms into it.
+        let spans = [SourceSpan {
+            out_start_s: 0.0,
+            out_end_s: 2.01,
+            src_start_s: 0.0,
+        }];
+        let words = [[1.5, 1.9], [2.0, 2.3]];
+        let got = items_in_output(&spans, &words, |w| *w, [0.0, 10.0]);
+        assert_eq!(got.iter().map(|x| x.0).collect::<Vec<_>>(), vec![0]);
+    }
+
+    #[test]
+    fn cuts_are_where_the_source_jumps_or_new_words_come_in() {
+        assert_eq!(cuts(&edit(), 3.0), vec![2.0]);
+        assert!(cuts(&identity(10.0), 10.0).is_empty());
         // A piece that continues the previous one is no cut.
         let mut split = identity(4.0);
         split[0].out_end_s = 2.0;
@@ -180,6 +219,26 @@ mod tests {
             out_end_s: 4.0,
             src_start_s: 2.0,
         });
-        assert!(cuts(&split).is_empty());
+        assert!(cuts(&split, 4.0).is_empty());
+        // New words 2.0–2.5 s between two source stretches, and new words at the very start.
+        let inserted = [
+            SourceSpan {
+                out_start_s: 0.0,
+                out_end_s: 2.0,
+                src_start_s: 0.0,
+            },
+            SourceSpan {
+                out_start_s: 2.5,
+                out_end_s: 4.5,
+                src_start_s: 2.0,
+            },
+        ];
+        assert_eq!(cuts(&inserted, 4.5), vec![2.0, 2.5]);
+        let leading = [SourceSpan {
+            out_start_s: 0.8,
+            out_end_s: 4.0,
+            src_start_s: 0.2,
+        }];
+        assert_eq!(cuts(&leading, 4.0), vec![0.8]);
     }
 }

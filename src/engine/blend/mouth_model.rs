@@ -5,8 +5,8 @@
 //! recording (the 20–30 s test clips), most matches are one or two phones long, so each phone's
 //! mouth is one random occurrence with someone else's neighbours. The model averages every
 //! occurrence in context (phoneme and Table 1 viseme, each at offsets from −80 to +160 ms,
-//! which also learns how far the mouth leads the sound; each read over a 40 ms triangular
-//! window, so the predicted mouth moves continuously), and the planner blends its
+//! which also learns how far the mouth leads the sound; each read over an 80 ms wide
+//! triangular window, so the predicted mouth moves continuously), and the planner blends its
 //! prediction with the matched frames ([`super::PlanOptions::mouth_model`]). Measured by the
 //! leave-one-out test in `tests/plan.rs`.
 //!
@@ -390,6 +390,10 @@ mod tests {
             "{at_edge:?}"
         );
         assert_eq!(get(0.9), vec![("sp".to_string(), 1.0)]);
+        // Triangular, not a box: 20 ms before the boundary, M fills 0.5·(1 − 0.5)² = 1/8 of
+        // the window (a box would give 1/4).
+        let m = get(1.08).iter().find(|x| x.0 == "M").map_or(0.0, |x| x.1);
+        assert!((m - 0.125).abs() < 1e-5, "{:?}", get(1.08));
     }
 
     #[test]
