@@ -453,8 +453,8 @@ enum Warp {
 /// Issue #7 acceptance 3, reported for every sentence of clip-a and clip-b:
 /// `cargo test --release --test plan -- --nocapture leave_one_out`. The acceptance asks
 /// r ≥ 0.6. Measured with the estimated visual lead, the speaker's pronunciations and the
-/// speaker's mouth model blended in (the default): clip-a ≈ 0.60 frame-weighted (median
-/// 0.62), clip-b ≈ 0.50; the paper's blending of matched frames alone 0.53 and 0.44; without
+/// speaker's mouth model blended in and the articulation restored (the default): clip-a ≈
+/// 0.59 frame-weighted (median 0.61), clip-b ≈ 0.50; the paper's blending of matched frames alone 0.53 and 0.44; without
 /// the lead 0.43 and 0.17; with the sentence left in the corpus 0.90 and 0.82
 /// (`leave_one_out_ceiling`). The test prints every r, with a word-level and a phone-level
 /// time warp, and fails if the mouth model stops helping or the lead is lost (floors above

@@ -2,7 +2,8 @@
 //! source stretch; expression δ from the source time that the audio plays at that instant
 //! (kept phones at rate 1, new phones stretched over their matched corpus phones), linearly
 //! interpolated between source frames and cross-faded over the seam length at every seam;
-//! over new words blended with the speaker's mouth model's prediction (see `mouth_model`).
+//! over new words blended with the speaker's mouth model's prediction (see `mouth_model`),
+//! with the motion the averaging takes away given back (`restore_articulation`).
 //! Outside edited regions frames are the source frames, untouched.
 //!
 //! Must not read media; refuses (names the time range) when an edited region needs a
@@ -235,6 +236,7 @@ pub(super) fn frames(
     let mut reg = 0usize;
     let mut faceless: Option<u32> = None;
     let mut tmp = vec![0f32; dims];
+    let mut matched: Vec<Matched> = Vec::new();
     for k in 0..n {
         let t = k as f64 * fps.den as f64 / fps.num as f64;
         let p = t * rate;
@@ -299,6 +301,7 @@ pub(super) fn frames(
             }
             let w = model_weight(&voice_out, t, env.options.mouth_model, env.options.seam_s);
             if let (Some(m), true) = (mouth, w > 0.0) {
+                matched.push((out.len(), w, expression.clone()));
                 m.predict(&phones_out, t, &mut tmp);
                 for (e, p) in expression.iter_mut().zip(&tmp) {
                     *e += (p - *e) * w;
@@ -315,8 +318,54 @@ pub(super) fn frames(
     if let (Some(f), Some(pr)) = (faceless, params) {
         return Err(no_face(pr, f, clip.frames, src_fps));
     }
+    restore_articulation(&mut out, &matched, env.options.mouth_model as f32);
     Ok(out)
 }
+
+/// A frame the mouth model weighs in on: output frame, model weight, the matched frames' δ.
+type Matched = (usize, f32, Vec<f32>);
+
+/// Averaging two estimates of the mouth shrinks its motion: over each run of frames the
+/// model weighs in on, every δ dimension's deviation from the run's mean is scaled back up
+/// to the spread the matched frames alone have there (never down, at most [`MAX_GAIN`]),
+/// in proportion to the model's weight, so it fades out with it into kept footage.
+fn restore_articulation(out: &mut [PlanFrame], matched: &[Matched], full: f32) {
+    let mut start = 0;
+    while start < matched.len() {
+        let mut end = start + 1;
+        while end < matched.len() && matched[end].0 == matched[end - 1].0 + 1 {
+            end += 1;
+        }
+        let run = &matched[start..end];
+        start = end;
+        let dims = run[0].2.len();
+        if run.len() < 3 || full <= 0.0 || run.iter().any(|m| out[m.0].expression.len() != dims) {
+            continue;
+        }
+        let n = run.len() as f64;
+        for d in 0..dims {
+            let stats = |v: &dyn Fn(&Matched) -> f64| {
+                let mean = run.iter().map(v).sum::<f64>() / n;
+                let var = run.iter().map(|m| (v(m) - mean).powi(2)).sum::<f64>() / n;
+                (mean, var.sqrt())
+            };
+            let (_, sm) = stats(&|m| f64::from(m.2[d]));
+            let (mb, sb) = stats(&|m| f64::from(out[m.0].expression[d]));
+            if sb <= 1e-9 {
+                continue;
+            }
+            let gain = (sm / sb).clamp(1.0, MAX_GAIN);
+            for m in run {
+                let g = 1.0 + (gain - 1.0) * f64::from(m.1 / full).min(1.0);
+                let e = &mut out[m.0].expression[d];
+                *e = (mb + (f64::from(*e) - mb) * g) as f32;
+            }
+        }
+    }
+}
+
+/// Largest gain [`restore_articulation`] applies.
+const MAX_GAIN: f64 = 1.5;
 
 /// Longest expression cross-fade at a seam, seconds.
 const MAX_SEAM_S: f64 = 0.4;
@@ -383,6 +432,49 @@ mod tests {
         assert_eq!(model_weight(&voice, 0.5, 0.5, 0.1), 0.0);
         assert_eq!(model_weight(&[], 1.5, 0.5, 0.1), 0.0);
         assert_eq!(model_weight(&voice, 1.5, 0.0, 0.1), 0.0);
+    }
+
+    fn frame(e: Vec<f32>) -> PlanFrame {
+        PlanFrame {
+            background: FrameIndex(0),
+            region: Some(0),
+            seam_weight: 0.0,
+            expression: e,
+        }
+    }
+
+    #[test]
+    fn the_blend_gets_back_the_spread_of_the_matched_frames() {
+        // Matched frames swing ±1 (dim 0) and ±0.1 (dim 1); the blend swings half as much
+        // in dim 0 and more than the matched frames in dim 1.
+        let swing = [1.0f32, -1.0, 1.0, -1.0, 1.0, -1.0];
+        let matched: Vec<Matched> = swing
+            .iter()
+            .enumerate()
+            .map(|(k, &v)| (k + 1, 0.5, vec![v, 0.1 * v]))
+            .collect();
+        let mut out: Vec<PlanFrame> = std::iter::once(frame(vec![9.0, 9.0]))
+            .chain(swing.iter().map(|&v| frame(vec![2.0 + 0.5 * v, 0.3 * v])))
+            .collect();
+        restore_articulation(&mut out, &matched, 0.5);
+        for (k, &v) in swing.iter().enumerate() {
+            let e = &out[k + 1].expression;
+            // Dim 0: gain 1.5 at most (2× would be needed), around the run's mean 2.
+            assert!((e[0] - (2.0 + 0.75 * v)).abs() < 1e-5, "{e:?}");
+            // Dim 1 is never scaled down.
+            assert!((e[1] - 0.3 * v).abs() < 1e-6, "{e:?}");
+        }
+        // Frames outside the run are untouched.
+        assert_eq!(out[0].expression, vec![9.0, 9.0]);
+        // Where the model's weight fades, so does the gain.
+        let mut faded: Vec<Matched> = matched.clone();
+        faded[0].1 = 0.0;
+        let mut out2: Vec<PlanFrame> = std::iter::once(frame(vec![9.0, 9.0]))
+            .chain(swing.iter().map(|&v| frame(vec![2.0 + 0.5 * v, 0.3 * v])))
+            .collect();
+        restore_articulation(&mut out2, &faded, 0.5);
+        assert!((out2[1].expression[0] - 2.5).abs() < 1e-5);
+        assert!((out2[2].expression[0] - (2.0 - 0.75)).abs() < 1e-5);
     }
 
     #[test]
