@@ -439,6 +439,18 @@ fn leave_one_out(
             continue;
         }
         let r = pearson(&planned, &real);
+        if warp == Warp::Phone && held_out {
+            // How much the planned mouth moves, against the real one (1: as much).
+            let sd = |v: &[f64]| {
+                let m = v.iter().sum::<f64>() / v.len() as f64;
+                (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt()
+            };
+            eprintln!(
+                "  mouth model {mouth_model}: std of planned / real opening {:.3} over \"{}\"",
+                sd(&planned) / sd(&real).max(1e-12),
+                text.join(" ")
+            );
+        }
         out.push((text.join(" "), real.len(), r));
     }
     out
