@@ -28,8 +28,7 @@ fn fixture() -> Option<&'static Fixture> {
     static F: OnceLock<Option<Fixture>> = OnceLock::new();
     F.get_or_init(|| {
         let src = common::clip("clip-a.mp4")?;
-        let text =
-            std::fs::read_to_string(common::media_dir().join("clip-a.transcript.auto.txt")).ok()?;
+        let text = common::media_text("clip-a.transcript.auto.txt")?;
         let dir = tempfile::tempdir().unwrap().keep();
         let t = dir.join("t.txt");
         std::fs::write(&t, &text).unwrap();

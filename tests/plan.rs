@@ -50,8 +50,7 @@ fn clip_d() -> Option<&'static Project> {
 fn clip_a() -> Option<&'static Project> {
     static P: OnceLock<Option<Project>> = OnceLock::new();
     P.get_or_init(|| {
-        let text =
-            std::fs::read_to_string(common::media_dir().join("clip-a.transcript.auto.txt")).ok()?;
+        let text = common::media_text("clip-a.transcript.auto.txt")?;
         project("clip-a.mp4", &text)
     })
     .as_ref()
@@ -282,8 +281,7 @@ fn seams_are_no_rougher_than_the_clips_own_motion() {
 fn clip_b() -> Option<&'static Project> {
     static P: OnceLock<Option<Project>> = OnceLock::new();
     P.get_or_init(|| {
-        let text =
-            std::fs::read_to_string(common::media_dir().join("clip-b.transcript.auto.txt")).ok()?;
+        let text = common::media_text("clip-b.transcript.auto.txt")?;
         project("clip-b.mp4", &text)
     })
     .as_ref()

@@ -31,6 +31,16 @@ pub fn clip(name: &str) -> Option<PathBuf> {
     None
 }
 
+/// Text of media file `name` (a transcript), with the same rule as [`clip`]: missing fails
+/// when `RETAKE_MEDIA` is set, else skips loudly.
+pub fn media_text(name: &str) -> Option<String> {
+    let p = clip(name)?;
+    match std::fs::read_to_string(&p) {
+        Ok(text) => Some(text),
+        Err(e) => panic!("cannot read {}: {e}", p.display()),
+    }
+}
+
 pub const ALL_CLIPS: [&str; 5] = [
     "clip-a.mp4",
     "clip-b.mp4",
