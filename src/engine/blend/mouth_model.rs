@@ -197,11 +197,8 @@ impl MouthModel {
                 if let Ok(i) = self.labels.binary_search_by(|l| l.as_str().cmp(label)) {
                     add(k * nl + i, w);
                 }
-                let v = viseme_of(label).unwrap_or(Viseme::SILENCE);
-                let vi = Viseme::ALL
-                    .iter()
-                    .position(|&x| x == v)
-                    .unwrap_or(VISEMES - 1);
+                // `Viseme::ALL` is in declaration order, so the discriminant is the index.
+                let vi = viseme_of(label).unwrap_or(Viseme::SILENCE) as usize;
                 add(OFFSETS.len() * nl + k * VISEMES + vi, w);
             });
         }
@@ -394,6 +391,13 @@ mod tests {
         // the window (a box would give 1/4).
         let m = get(1.08).iter().find(|x| x.0 == "M").map_or(0.0, |x| x.1);
         assert!((m - 0.125).abs() < 1e-5, "{:?}", get(1.08));
+    }
+
+    #[test]
+    fn viseme_discriminants_index_the_table() {
+        for (i, v) in Viseme::ALL.iter().enumerate() {
+            assert_eq!(*v as usize, i);
+        }
     }
 
     #[test]
