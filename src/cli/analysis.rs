@@ -65,9 +65,9 @@ pub fn search(a: SearchArgs) -> Result<()> {
         &JobContext::silent(),
     )?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&result)?);
+        outln!("{}", serde_json::to_string_pretty(&result)?);
     } else {
-        print!("{result}");
+        out!("{result}");
     }
     Ok(())
 }
@@ -77,9 +77,9 @@ pub fn corpus_stats_cmd(project: &Path, out: &Path, json: bool) -> Result<()> {
     let stats = corpus_stats(&corpus, &StatsOptions::default());
     let written = write_corpus_stats(&stats, out)?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&stats)?);
+        outln!("{}", serde_json::to_string_pretty(&stats)?);
     } else {
-        print!("{stats}");
+        out!("{stats}");
     }
     for f in written {
         eprintln!("corpus-stats: wrote {}", f.display());
@@ -97,14 +97,18 @@ pub fn bench_search(text_file: &Path, json: bool) -> Result<()> {
         &stderr_context("bench-search"),
     )?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        print!("{report}");
+        out!("{report}");
     }
     Ok(())
 }
 
 pub fn track(video: &Path, json_out: Option<&Path>, max_frames: Option<u32>) -> Result<()> {
+    if let Some(out) = json_out {
+        use retake::engine::output_guard::{check_output, OutputKind};
+        check_output(out, OutputKind::Other, &[("video", video)], None)?;
+    }
     let options = FitVideoOptions {
         track: TrackVideoOptions {
             max_frames,
@@ -171,14 +175,14 @@ pub fn plan(project: &Path, transcript: &Path, voice: &str, json: bool) -> Resul
     let plan = retake::engine::blend::Planner::open(&p, params, options)?
         .plan(&text, &stderr_context("plan"))?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&plan)?);
+        outln!("{}", serde_json::to_string_pretty(&plan)?);
     } else {
         let edited = plan
             .regions
             .iter()
             .filter(|r| r.kind != retake::timeline::plan::RegionKind::Copy)
             .count();
-        println!(
+        outln!(
             "{} frames at {:.3} fps ({:.3} s), {} audio samples at {} Hz, {} regions ({edited} edited), new words: {}, expressions {}",
             plan.frames.len(),
             plan.fps,

@@ -13,9 +13,9 @@ use super::progress::stderr_context;
 pub fn info(video: &Path, json: bool) -> Result<()> {
     let info = media::probe(video)?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&info)?);
+        outln!("{}", serde_json::to_string_pretty(&info)?);
     } else {
-        print!("{}", describe(video, &info));
+        out!("{}", describe(video, &info));
     }
     Ok(())
 }
@@ -67,6 +67,15 @@ pub fn annotate(
 }
 
 pub fn align(media: &Path, transcript: &Path, json: bool, textgrid: Option<&Path>) -> Result<()> {
+    if let Some(out) = textgrid {
+        use retake::engine::output_guard::{check_output, OutputKind};
+        check_output(
+            out,
+            OutputKind::Other,
+            &[("recording", media), ("transcript", transcript)],
+            None,
+        )?;
+    }
     let text = render::read_transcript_text(transcript)?;
     let words = retake::transcript::words_from_text(&text);
     let result = align::align_file(media, &words, &stderr_context("align"))?;
@@ -85,16 +94,16 @@ pub fn align(media: &Path, transcript: &Path, json: bool, textgrid: Option<&Path
             "audio_s": result.audio_s,
             "speed_x_realtime": result.speed_x_realtime(),
         });
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         for w in &a.words {
             match (w.start, w.end) {
-                (Some(s), Some(e)) => println!(
+                (Some(s), Some(e)) => outln!(
                     "{s:8.3} {e:8.3}  {:<20} conf {:.2}",
                     w.text,
                     w.confidence.unwrap_or(0.0)
                 ),
-                _ => println!("       -        -  {:<20} (not aligned)", w.text),
+                _ => outln!("       -        -  {:<20} (not aligned)", w.text),
             }
         }
         eprintln!(
@@ -118,19 +127,19 @@ pub fn transcribe(media: &Path, json: bool) -> Result<()> {
             "words": draft.words,
             "speed_x_realtime": draft.audio_s / draft.elapsed_s.max(1e-9),
         });
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         eprintln!("transcribe: DRAFT — machine transcript, correct it before editing");
-        println!("{}", draft.text);
+        outln!("{}", draft.text);
     }
     Ok(())
 }
 
 fn print_report<T: serde::Serialize + std::fmt::Display>(report: &T, json: bool) -> Result<()> {
     if json {
-        println!("{}", serde_json::to_string_pretty(report)?);
+        outln!("{}", serde_json::to_string_pretty(report)?);
     } else {
-        print!("{report}");
+        out!("{report}");
     }
     Ok(())
 }

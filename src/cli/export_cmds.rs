@@ -1,5 +1,6 @@
 //! `retake reenact` and `retake verify`: thin wrappers over `engine::export`.
 
+use retake::engine::output_guard::{check_output, OutputKind};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
@@ -69,6 +70,12 @@ pub fn watermark_options(a: &super::ExportArgs) -> Result<WatermarkOptions> {
             "retake: note: the label is at least {MIN_LABEL_HEIGHT_FRAC} of the frame height and {MIN_LABEL_OPACITY} opaque; smaller values are raised"
         );
     }
+    if a.label_opacity > 1.0 {
+        eprintln!(
+            "retake: note: --label-opacity is at most 1 (opaque); {} is lowered to 1",
+            a.label_opacity
+        );
+    }
     Ok(WatermarkOptions {
         label: LabelOptions {
             corner: corner(&a.label_corner)?,
@@ -134,7 +141,7 @@ pub fn render_cmd(
                 s.timings.total_s,
             );
             if json {
-                println!("{}", serde_json::to_string_pretty(&s)?);
+                outln!("{}", serde_json::to_string_pretty(&s)?);
             }
         }
     }
@@ -144,7 +151,7 @@ pub fn render_cmd(
 pub fn verify_cmd(file: &Path, json: bool) -> Result<()> {
     let report = verify(file, &stderr_context("verify"))?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
     if report.watermarked {
@@ -153,7 +160,7 @@ pub fn verify_cmd(file: &Path, json: bool) -> Result<()> {
             .iter()
             .map(|r| format!("{:.2}–{:.2} s", r[0], r[1]))
             .collect();
-        println!(
+        outln!(
             "{}: made with retake — synthesized ranges {} (mark score {:.1}, threshold {:.1}){}",
             file.display(),
             ranges.join(", "),
@@ -165,7 +172,7 @@ pub fn verify_cmd(file: &Path, json: bool) -> Result<()> {
                 .unwrap_or_default()
         );
     } else {
-        println!(
+        outln!(
             "{}: no retake watermark found in {} frames (strongest score {:.1}, threshold {:.1}){}",
             file.display(),
             report.frames_checked,
@@ -193,6 +200,19 @@ pub fn reenact_cmd(args: ReenactArgs) -> Result<()> {
     };
     let (w, h) = (project.meta.media.width, project.meta.media.height);
     let png_dir = args.png_dir.clone();
+    for (path, kind) in [
+        (args.out.as_deref(), OutputKind::Video),
+        (png_dir.as_deref(), OutputKind::Other),
+    ] {
+        if let Some(path) = path {
+            check_output(
+                path,
+                kind,
+                &[("source video", project.source_path())],
+                Some(&args.project),
+            )?;
+        }
+    }
     if let Some(d) = &png_dir {
         std::fs::create_dir_all(d).with_context(|| format!("{}: cannot create", d.display()))?;
     }
@@ -265,7 +285,7 @@ pub fn reenact_cmd(args: ReenactArgs) -> Result<()> {
         eprintln!("reenact: wrote {} (watermarked)", out.display());
     }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        outln!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         eprintln!(
             "reenact ({}, {}): {} frames rendered, {} kept; RMSE mask {:.4}, full {:.4}, mouth {:.4}; {:.1} ms/frame",

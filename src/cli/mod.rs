@@ -4,6 +4,8 @@
 //! Errors are printed as one line naming the file and the problem; exit code 1 for failures,
 //! 2 for usage errors (clap's own). Must not contain engine logic.
 
+#[macro_use]
+pub(crate) mod stdout;
 mod analysis;
 mod commands;
 mod export_cmds;
@@ -69,7 +71,7 @@ pub struct ExportArgs {
     #[arg(long, value_name = "STATEMENT")]
     consent: Option<String>,
     /// Corner of the visible "AI-edited" label: top-left, top-right, bottom-left, bottom-right.
-    #[arg(long, default_value = "bottom-right")]
+    #[arg(long, default_value = "bottom-right", value_parser = ["top-left", "top-right", "bottom-left", "bottom-right"])]
     label_corner: String,
     /// Label text height as a fraction of the frame height (at least 0.03).
     #[arg(long, default_value_t = 0.04)]
@@ -78,7 +80,7 @@ pub struct ExportArgs {
     #[arg(long, default_value_t = 0.8)]
     label_opacity: f32,
     /// Where the label is shown: synthesized (edited frames only) or whole (every frame).
-    #[arg(long, default_value = "synthesized")]
+    #[arg(long, default_value = "synthesized", value_parser = ["synthesized", "whole"])]
     label_scope: String,
 }
 
@@ -254,13 +256,13 @@ enum Command {
     Train {
         project: PathBuf,
         /// cpu-small (2 CPU cores, ~15 min), gpu-full (paper scale) or tiny (tests).
-        #[arg(long, default_value = "cpu-small")]
+        #[arg(long, default_value = "cpu-small", value_parser = ["cpu-small", "gpu-full", "tiny"])]
         preset: String,
         /// Wall-clock budget in minutes (default 15 unless --steps is given).
-        #[arg(long)]
+        #[arg(long, value_parser = positive_minutes, conflicts_with = "steps")]
         minutes: Option<f64>,
         /// Train this many steps instead.
-        #[arg(long)]
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
         steps: Option<u64>,
         /// Continue from the last checkpoint.
         #[arg(long)]
@@ -269,7 +271,7 @@ enum Command {
         #[arg(long, value_name = "A..B")]
         frames: Option<String>,
         /// auto, cpu or cuda.
-        #[arg(long, default_value = "auto")]
+        #[arg(long, default_value = "auto", value_parser = ["auto", "cpu", "cuda"])]
         device: String,
         #[arg(long)]
         json: bool,
@@ -433,6 +435,15 @@ pub fn run() -> ExitCode {
             eprintln!("retake: error: {}", one_line(&e.to_string()));
             ExitCode::from(1)
         }
+    }
+}
+
+/// `--minutes`: a number of minutes above zero.
+fn positive_minutes(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(m) if m.is_finite() && m > 0.0 => Ok(m),
+        Ok(_) => Err(format!("expected a number of minutes above 0, got {s}")),
+        Err(_) => Err(format!("expected a number of minutes, got `{s}`")),
     }
 }
 

@@ -30,7 +30,7 @@ pub fn export_training_set_cmd(
     };
     let s = export_training_set(project, dir, &opts, &stderr_context("export-training-set"))?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&s)?);
+        outln!("{}", serde_json::to_string_pretty(&s)?);
     } else {
         eprintln!(
             "export-training-set: wrote {} ({} training frames, {} held out from frame {}, {} without a face left out; crop {}²)",
@@ -70,7 +70,7 @@ pub fn train_cmd(a: TrainArgs) -> Result<()> {
     };
     let s = train(&a.project, &opts, &stderr_context("train"))?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&s)?);
+        outln!("{}", serde_json::to_string_pretty(&s)?);
     } else {
         eprintln!(
             "train: installed {} ({} preset, {} parameters, {} steps on {} frames, {:.0} s)",
@@ -96,17 +96,17 @@ pub fn eval_cmd(
     opts.max_frames = max_frames;
     let r = evaluate(project, &opts, &stderr_context("eval"))?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&r)?);
+        outln!("{}", serde_json::to_string_pretty(&r)?);
         return Ok(());
     }
-    println!(
+    outln!(
         "held-out frames {}..{}; strip {}",
         r.held_out[0],
         r.held_out[1],
         r.strip.display()
     );
     for (name, s) in &r.renderers {
-        println!(
+        outln!(
             "{name:>9}: RMSE full {:.4}, mouth {:.4}; PSNR {:.2} dB; SSIM mouth {:.3}; lip aperture error {}; {:.1} ms/frame ({} frames)",
             s.rmse_full,
             s.rmse_mouth,
@@ -118,7 +118,7 @@ pub fn eval_cmd(
         );
     }
     for (name, why) in &r.skipped {
-        println!("{name:>9}: not evaluated: {why}");
+        outln!("{name:>9}: not evaluated: {why}");
     }
     Ok(())
 }

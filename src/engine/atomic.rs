@@ -20,7 +20,10 @@ pub struct PendingFile {
 impl PendingFile {
     /// Reserve a temporary path next to `dest` (a hidden `.NAME.tmp-PID-N` file) and check
     /// that the folder is writable by creating it empty.
+    /// Temporary files of earlier writes of `dest` whose process is gone (killed before
+    /// it could clean up) are removed first.
     pub fn new(dest: &Path) -> io::Result<Self> {
+        remove_orphaned_temps(dest);
         let temp = temp_path_for(dest)?;
         File::create(&temp)?;
         Ok(Self {
@@ -94,6 +97,35 @@ fn temp_path_for(dest: &Path) -> io::Result<PathBuf> {
     Ok(dest.with_file_name(temp_name))
 }
 
+/// Removes `.NAME.tmp-PID-N` files beside `dest` whose process `PID` no longer runs
+/// (Linux: no `/proc/PID`; elsewhere nothing is removed). Best effort.
+fn remove_orphaned_temps(dest: &Path) {
+    let proc_fs = Path::new("/proc/self");
+    let (Some(name), true) = (dest.file_name(), proc_fs.exists()) else {
+        return;
+    };
+    let prefix = format!(".{}.tmp-", name.to_string_lossy());
+    let folder = match dest.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let Ok(entries) = fs::read_dir(folder) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let file = entry.file_name();
+        let Some(rest) = file.to_str().and_then(|f| f.strip_prefix(&prefix)) else {
+            continue;
+        };
+        let Some(pid) = rest.split('-').next().and_then(|p| p.parse::<u32>().ok()) else {
+            continue;
+        };
+        if pid != std::process::id() && !Path::new("/proc").join(pid.to_string()).exists() {
+            let _ = fs::remove_file(entry.path());
+        }
+    }
+}
+
 fn sync_parent(path: &Path) {
     if let Some(parent) = path.parent() {
         let parent = if parent.as_os_str().is_empty() {
@@ -135,6 +167,24 @@ mod tests {
             1,
             "temp file removed"
         );
+    }
+
+    #[test]
+    fn temp_files_of_killed_writers_are_removed_by_the_next_write() {
+        let dir = tempfile::tempdir().unwrap();
+        let dest = dir.path().join("out.mp4");
+        // A pid above the kernel's maximum (2^22) never runs; our own temp stays.
+        let orphan = dir.path().join(".out.mp4.tmp-4194999-0");
+        let other = dir.path().join(".other.mp4.tmp-4194999-0");
+        fs::write(&orphan, b"half").unwrap();
+        fs::write(&other, b"half").unwrap();
+        let pending = PendingFile::new(&dest).unwrap();
+        assert!(
+            !orphan.exists(),
+            "orphaned temp of the same destination removed"
+        );
+        assert!(other.exists(), "another destination's temp is not touched");
+        assert!(pending.temp_path().exists());
     }
 
     #[test]

@@ -15,6 +15,7 @@ pub mod face;
 pub mod job;
 pub mod media;
 pub mod neural;
+pub mod output_guard;
 pub mod phonetics;
 pub mod project;
 pub mod render;

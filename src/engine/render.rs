@@ -25,8 +25,8 @@ pub enum RenderError {
     Transcript { path: PathBuf, detail: String },
     #[error(transparent)]
     Export(#[from] crate::engine::export::ExportError),
-    #[error("{}: refusing to overwrite the source video", path.display())]
-    WouldOverwriteSource { path: PathBuf },
+    #[error(transparent)]
+    Output(#[from] crate::engine::output_guard::OutputConflict),
     #[error("render cancelled")]
     Cancelled(#[from] Cancelled),
 }
@@ -70,7 +70,15 @@ pub fn render(req: &RenderRequest, ctx: &JobContext) -> Result<RenderOutcome, Re
     let project = Project::open(&req.project)?;
     let text = read_transcript_text(&req.transcript)?;
     let edited = transcript::words_from_text(&text);
-    refuse_source_overwrite(project.source_path(), &req.out)?;
+    crate::engine::output_guard::check_output(
+        &req.out,
+        crate::engine::output_guard::OutputKind::Video,
+        &[
+            ("source video", project.source_path()),
+            ("edited transcript", &req.transcript),
+        ],
+        Some(&req.project),
+    )?;
     if first_difference(&project.transcript.words, &edited).is_none() {
         return Ok(RenderOutcome::Reencoded(reencode(
             project.source_path(),
@@ -123,27 +131,6 @@ fn first_difference(original: &[Word], edited: &[Word]) -> Option<(usize, String
         };
         (!same).then(|| (i + 1, describe(a), describe(b)))
     })
-}
-
-fn refuse_source_overwrite(source: &Path, out: &Path) -> Result<(), RenderError> {
-    let out_abs = out
-        .parent()
-        .map(|p| {
-            if p.as_os_str().is_empty() {
-                Path::new(".")
-            } else {
-                p
-            }
-        })
-        .and_then(|p| std::fs::canonicalize(p).ok())
-        .map(|p| p.join(out.file_name().unwrap_or_default()));
-    let out_abs = std::fs::canonicalize(out).ok().or(out_abs);
-    if out_abs.as_deref() == Some(source) {
-        return Err(RenderError::WouldOverwriteSource {
-            path: out.to_path_buf(),
-        });
-    }
-    Ok(())
 }
 
 /// Re-encode `source` to `out` frame for frame, with its audio at the source rate.

@@ -55,8 +55,8 @@ pub enum ExportError {
         out.display()
     )]
     ConsentRequired { out: PathBuf },
-    #[error("{}: refusing to overwrite the source video", path.display())]
-    WouldOverwriteSource { path: PathBuf },
+    #[error(transparent)]
+    Output(#[from] crate::engine::output_guard::OutputConflict),
     #[error("{}: {detail}", path.display())]
     Write { path: PathBuf, detail: String },
     #[error("export cancelled")]
@@ -117,25 +117,6 @@ pub struct ExportSummary {
     pub timings: ExportTimings,
 }
 
-fn refuse_source_overwrite(source: &Path, out: &Path) -> Result<(), ExportError> {
-    let parent = match out.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let out_abs = std::fs::canonicalize(out).ok().or_else(|| {
-        std::fs::canonicalize(parent)
-            .ok()
-            .map(|p| p.join(out.file_name().unwrap_or_default()))
-    });
-    let src_abs = std::fs::canonicalize(source).unwrap_or_else(|_| source.to_path_buf());
-    if out_abs.as_deref() == Some(src_abs.as_path()) {
-        return Err(ExportError::WouldOverwriteSource {
-            path: out.to_path_buf(),
-        });
-    }
-    Ok(())
-}
-
 /// Output frames of edited regions, as contiguous runs `[first, end)` — one watermark
 /// segment each.
 pub fn edited_segments(plan: &Plan) -> Vec<(usize, usize)> {
@@ -173,7 +154,12 @@ pub fn export(req: &ExportRequest, ctx: &JobContext) -> Result<ExportSummary, Ex
     let mut timings = ExportTimings::default();
     ctx.report(0.0, "opening project");
     let project = Project::open(&req.project)?;
-    refuse_source_overwrite(project.source_path(), &req.out)?;
+    crate::engine::output_guard::check_output(
+        &req.out,
+        crate::engine::output_guard::OutputKind::Video,
+        &[("source video", project.source_path())],
+        Some(&req.project),
+    )?;
     let consent = req
         .consent
         .as_deref()
