@@ -154,6 +154,9 @@ pub fn verify_cmd(file: &Path, json: bool) -> Result<()> {
         outln!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
+    if let Some(problem) = &report.metadata.provenance_problem {
+        eprintln!("retake: note: provenance {problem}");
+    }
     if report.watermarked {
         let ranges: Vec<String> = report
             .synthetic_ranges
@@ -222,6 +225,7 @@ pub fn reenact_cmd(args: ReenactArgs) -> Result<()> {
         .clone()
         .map_or(project.meta.media.frames, |r| r.end - r.start) as usize;
     let segments = [(0usize, n)];
+    let watermark = watermark_options(&args.export)?;
     let mut writer = match &args.out {
         Some(out) => {
             anyhow::ensure!(
@@ -239,12 +243,7 @@ pub fn reenact_cmd(args: ReenactArgs) -> Result<()> {
                 audio: None,
                 segments: &segments,
             };
-            Some(MarkedWriter::with_spec(
-                out,
-                &project,
-                &spec,
-                &watermark_options(&args.export)?,
-            )?)
+            Some(MarkedWriter::with_spec(out, &project, &spec, &watermark)?)
         }
         None => None,
     };
@@ -282,7 +281,23 @@ pub fn reenact_cmd(args: ReenactArgs) -> Result<()> {
     )?;
     if let Some(wr) = writer {
         let out = wr.finish(&[])?;
-        eprintln!("reenact: wrote {} (watermarked)", out.display());
+        let record =
+            retake::engine::export::Provenance::reenactment(retake::engine::export::Reenactment {
+                project: &project,
+                out: &out,
+                frames: opts.frames.clone().unwrap_or(0..project.meta.media.frames),
+                renderer: opts.renderer,
+                consent: args.export.consent.as_deref().unwrap_or_default(),
+                watermark: &watermark,
+                project_id: retake::engine::export::project_id(&project),
+            })
+            .map_err(|e| anyhow::anyhow!("{}: {e}", out.display()))?;
+        let provenance = record.write_beside(&out)?;
+        eprintln!(
+            "reenact: wrote {} (watermarked) and {}",
+            out.display(),
+            provenance.display()
+        );
     }
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&report)?);

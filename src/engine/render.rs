@@ -80,11 +80,9 @@ pub fn render(req: &RenderRequest, ctx: &JobContext) -> Result<RenderOutcome, Re
         Some(&req.project),
     )?;
     if first_difference(&project.transcript.words, &edited).is_none() {
-        return Ok(RenderOutcome::Reencoded(reencode(
-            project.source_path(),
-            &req.out,
-            ctx,
-        )?));
+        let summary = reencode(project.source_path(), &req.out, ctx)?;
+        crate::engine::export::remove_stale_provenance(&req.out);
+        return Ok(RenderOutcome::Reencoded(summary));
     }
     let summary = crate::engine::export::export(
         &crate::engine::export::ExportRequest {

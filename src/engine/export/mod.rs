@@ -18,7 +18,7 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-pub use provenance::{provenance_path, Provenance, PROVENANCE_FORMAT};
+pub use provenance::{provenance_path, Provenance, Reenactment, PROVENANCE_FORMAT};
 pub use writer::{project_id, LabelScope, MarkedWriter, OutputSpec, WatermarkOptions};
 
 use crate::engine::blend::{PlanError, PlanOptions, Planner};
@@ -115,6 +115,15 @@ pub struct ExportSummary {
     pub renderer: RendererKind,
     pub adapter: Option<String>,
     pub timings: ExportTimings,
+}
+
+/// Removes the provenance record beside `out` left by an earlier export to the same path:
+/// `out` was just replaced by a video without synthesized frames, which it does not describe.
+pub fn remove_stale_provenance(out: &Path) {
+    let path = provenance_path(out);
+    if path.is_file() {
+        let _ = std::fs::remove_file(&path);
+    }
 }
 
 /// Output frames of edited regions, as contiguous runs `[first, end)` — one watermark
@@ -327,6 +336,7 @@ pub fn export(req: &ExportRequest, ctx: &JobContext) -> Result<ExportSummary, Ex
         .map(|&(a, b)| [a as f64 / plan.fps, b as f64 / plan.fps])
         .collect();
     let provenance = if segments.is_empty() {
+        remove_stale_provenance(&finished);
         None
     } else {
         let record = Provenance::new(provenance::Inputs {

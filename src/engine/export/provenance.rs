@@ -29,6 +29,10 @@ pub struct Provenance {
     pub output: OutputRef,
     pub source: SourceInfo,
     pub edit: EditInfo,
+    /// A self-reenactment's source frames `[start, end)` (its output frame k is source
+    /// frame start + k, re-rendered); absent for edits.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reenacted_source_frames: Option<[u32; 2]>,
     /// Output time ranges that are synthesized (re-rendered or retimed), seconds.
     pub synthetic_ranges: Vec<[f64; 2]>,
     pub renderer: RendererKind,
@@ -93,6 +97,46 @@ pub struct Inputs<'a> {
     pub synthetic_ranges: &'a [[f64; 2]],
 }
 
+/// What [`Provenance::reenactment`] records.
+pub struct Reenactment<'a> {
+    pub project: &'a Project,
+    pub out: &'a Path,
+    /// Source frames re-rendered, in order.
+    pub frames: std::ops::Range<u32>,
+    pub renderer: RendererKind,
+    pub consent: &'a str,
+    pub watermark: &'a WatermarkOptions,
+    pub project_id: u32,
+}
+
+fn now_s() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0)
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+fn watermark_info(w: &WatermarkOptions, project_id: u32, segments: usize) -> WatermarkInfo {
+    let label = w.label.clamped();
+    WatermarkInfo {
+        visible_label: label.text.clone(),
+        label_corner: corner_name(label.corner),
+        label_height_frac: label.height_frac,
+        label_opacity: label.opacity,
+        label_scope: w.scope,
+        invisible: "retake spread-spectrum luma mark (pilot + CRC-16 payload), in every synthesized frame",
+        project_id: format!("{project_id:08x}"),
+        segments,
+        mp4_tags: "comment, retake_synthetic, retake_synthetic_ranges, retake_source_sha256, retake_project_id, retake_provenance",
+    }
+}
+
 fn corner_name(c: Corner) -> &'static str {
     match c {
         Corner::TopLeft => "top_left",
@@ -113,22 +157,14 @@ impl Provenance {
             .collect();
         let edited = crate::transcript::words_from_text(i.edited_text);
         let tx = crate::transcript::diff(&i.project.transcript.words, &edited);
-        let label = i.watermark.label.clamped();
         let sha = sha256_file(i.out).map_err(|e| format!("hashing the output: {e}"))?;
         Ok(Self {
             format: PROVENANCE_FORMAT,
             statement: "This video was synthetically edited with retake: the time ranges below contain frames whose lower face was re-rendered (and speech retimed or synthesized) from an edited transcript.",
             tool: format!("retake {}", env!("CARGO_PKG_VERSION")),
-            created_unix_s: std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| d.as_secs())
-                .unwrap_or(0),
+            created_unix_s: now_s(),
             output: OutputRef {
-                file: i
-                    .out
-                    .file_name()
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
+                file: file_name(i.out),
                 sha256: sha,
                 duration_s: i.plan.duration_s,
             },
@@ -154,21 +190,53 @@ impl Provenance {
                     })
                     .collect(),
             },
+            reenacted_source_frames: None,
             synthetic_ranges: i.synthetic_ranges.to_vec(),
             renderer: i.renderer,
             voice: i.plan.voice.clone(),
-            watermark: WatermarkInfo {
-                visible_label: label.text.clone(),
-                label_corner: corner_name(label.corner),
-                label_height_frac: label.height_frac,
-                label_opacity: label.opacity,
-                label_scope: i.watermark.scope,
-                invisible: "retake spread-spectrum luma mark (pilot + CRC-16 payload), in every synthesized frame",
-                project_id: format!("{:08x}", i.project_id),
-                segments: i.synthetic_ranges.len(),
-                mp4_tags: "comment, retake_synthetic, retake_synthetic_ranges, retake_source_sha256, retake_project_id, retake_provenance",
-            },
+            watermark: watermark_info(i.watermark, i.project_id, i.synthetic_ranges.len()),
             consent: i.consent.to_owned(),
+        })
+    }
+
+    /// The record of a self-reenactment (`retake reenact --out`): every frame of `out`
+    /// re-rendered from the tracked parameters of source frames `frames`, no edit, no audio.
+    pub fn reenactment(r: Reenactment<'_>) -> Result<Self, String> {
+        let sha = sha256_file(r.out).map_err(|e| format!("hashing the output: {e}"))?;
+        let text: Vec<String> = r
+            .project
+            .transcript
+            .words
+            .iter()
+            .map(|w| w.text.clone())
+            .collect();
+        let duration_s = r.frames.len() as f64 / r.project.meta.media.fps.max(1e-9);
+        Ok(Self {
+            format: PROVENANCE_FORMAT,
+            statement: "This video is a synthetic self-reenactment made with retake: every frame's lower face was re-rendered from the face parameters tracked in the source frames below (no transcript edit, no audio).",
+            tool: format!("retake {}", env!("CARGO_PKG_VERSION")),
+            created_unix_s: now_s(),
+            output: OutputRef {
+                file: file_name(r.out),
+                sha256: sha,
+                duration_s,
+            },
+            source: SourceInfo {
+                file: r.project.source_path().display().to_string(),
+                sha256: r.project.meta.source.sha256.clone(),
+            },
+            edit: EditInfo {
+                original_text: text.join(" "),
+                edited_text: text.join(" "),
+                operations: Vec::new(),
+                regions: Vec::new(),
+            },
+            reenacted_source_frames: Some([r.frames.start, r.frames.end]),
+            synthetic_ranges: vec![[0.0, duration_s]],
+            renderer: r.renderer,
+            voice: "none (video only)".into(),
+            watermark: watermark_info(r.watermark, r.project_id, 1),
+            consent: r.consent.trim().to_owned(),
         })
     }
 

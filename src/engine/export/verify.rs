@@ -34,8 +34,13 @@ pub struct Metadata {
     /// The MP4 says it is synthetically edited (`retake_synthetic` tag).
     pub synthetic_tag: bool,
     pub tags: Vec<(String, String)>,
-    /// The provenance record beside the file, when present and readable.
+    /// The provenance record beside the file, when present, readable and about this file
+    /// (its `output.sha256` is the file's).
     pub provenance: Option<serde_json::Value>,
+    /// Why a provenance record beside the file was not taken (e.g. it describes another
+    /// version of the file).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub provenance_problem: Option<String>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -73,9 +78,7 @@ pub fn verify(path: &Path, ctx: &JobContext) -> Result<VerifyReport, VerifyError
         }
     }
     let d = det.finish();
-    let provenance = std::fs::read(super::provenance_path(path))
-        .ok()
-        .and_then(|b| serde_json::from_slice(&b).ok());
+    let (provenance, provenance_problem) = provenance_of(path);
     Ok(VerifyReport {
         file: path.to_path_buf(),
         watermarked: d.watermarked,
@@ -91,6 +94,41 @@ pub fn verify(path: &Path, ctx: &JobContext) -> Result<VerifyReport, VerifyError
                 .any(|(k, v)| k == "retake_synthetic" && v == "1"),
             tags,
             provenance,
+            provenance_problem,
         },
     })
+}
+
+/// The provenance record beside `path` when it describes this very file, else why not
+/// (`(None, None)`: there is none).
+fn provenance_of(path: &Path) -> (Option<serde_json::Value>, Option<String>) {
+    let record_path = super::provenance_path(path);
+    let Ok(bytes) = std::fs::read(&record_path) else {
+        return (None, None);
+    };
+    let Ok(record) = serde_json::from_slice::<serde_json::Value>(&bytes) else {
+        return (
+            None,
+            Some(format!(
+                "{}: not a JSON provenance record",
+                record_path.display()
+            )),
+        );
+    };
+    let claimed = record
+        .pointer("/output/sha256")
+        .and_then(|v| v.as_str())
+        .unwrap_or_default()
+        .to_owned();
+    match crate::engine::project::sha256_file(path) {
+        Ok(actual) if actual == claimed => (Some(record), None),
+        Ok(_) => (
+            None,
+            Some(format!(
+                "{}: describes another file (its output sha256 differs from this file's); ignored",
+                record_path.display()
+            )),
+        ),
+        Err(e) => (None, Some(format!("{}: cannot hash: {e}", path.display()))),
+    }
 }
