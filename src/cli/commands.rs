@@ -57,6 +57,16 @@ pub fn annotate(
         replace: force,
     };
     let project = annotate::annotate(&req, &stderr_context("annotate"))?;
+    if let Some(a) = &project.transcript.alignment {
+        warn_if_poor_match(&a.words);
+        let n = a.unaligned_words.len();
+        if n > 0 {
+            eprintln!(
+                "retake: note: {n} of {} words could not be aligned to the speech (they have no times and cannot be edited until the transcript matches what is said)",
+                a.words.len()
+            );
+        }
+    }
     eprintln!(
         "annotate: wrote {} ({} words, {} frames)",
         project.dir().display(),
@@ -64,6 +74,25 @@ pub fn annotate(
         project.meta.media.frames
     );
     Ok(())
+}
+
+/// Mean goodness of pronunciation below which a transcript is probably not of the
+/// recording: real transcripts of the test clips align at 0.29–0.47, unrelated words at
+/// about 0.02.
+const POOR_MATCH_CONFIDENCE: f32 = 0.1;
+
+/// A note on stderr when the aligned words fit the speech very poorly.
+fn warn_if_poor_match(words: &[retake::engine::align::AlignedWord]) {
+    let conf: Vec<f32> = words.iter().filter_map(|w| w.confidence).collect();
+    if conf.is_empty() {
+        return;
+    }
+    let mean = conf.iter().sum::<f32>() / conf.len() as f32;
+    if mean < POOR_MATCH_CONFIDENCE {
+        eprintln!(
+            "retake: warning: the words fit the speech very poorly (mean confidence {mean:.2}, usually 0.3 or more): check that the transcript is of this recording"
+        );
+    }
 }
 
 pub fn align(media: &Path, transcript: &Path, json: bool, textgrid: Option<&Path>) -> Result<()> {
@@ -80,6 +109,14 @@ pub fn align(media: &Path, transcript: &Path, json: bool, textgrid: Option<&Path
     let words = retake::transcript::words_from_text(&text);
     let result = align::align_file(media, &words, &stderr_context("align"))?;
     let a = &result.alignment;
+    anyhow::ensure!(
+        a.words.is_empty() || a.unaligned_words.len() < a.words.len(),
+        "{}: none of its {} words could be aligned to the speech in {}; is it the transcript of this recording?",
+        transcript.display(),
+        a.words.len(),
+        media.display()
+    );
+    warn_if_poor_match(&a.words);
     if let Some(out) = textgrid {
         let grid = retake::transcript::interchange::textgrid_from_words(&a.timed_words())
             .map_err(|e| anyhow::anyhow!("{}: {e}", out.display()))?;

@@ -5,7 +5,7 @@
 //!
 //! Must not modify the source video, and must not leave a half-made project behind.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use crate::engine::align::{self, AlignFileError};
 use crate::engine::face::{fit_video, FaceError, FitVideoOptions};
@@ -31,6 +31,12 @@ pub enum AnnotateError {
     Align(#[from] AlignFileError),
     #[error(transparent)]
     Face(#[from] FaceError),
+    #[error("{}: none of its {words} words could be aligned to the speech in {}; is it the transcript of this recording (plain text, the words as spoken)?", transcript.display(), video.display())]
+    NothingAligned {
+        transcript: PathBuf,
+        video: PathBuf,
+        words: usize,
+    },
     #[error("annotate cancelled")]
     Cancelled(#[from] Cancelled),
 }
@@ -46,6 +52,8 @@ pub struct AnnotateRequest {
 }
 
 pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, AnnotateError> {
+    // Refused destinations are refused now, not after minutes of alignment and tracking.
+    let replacing = check_destination(&req.out, req.replace)?;
     ctx.report(0.0, "probing video");
     let info = media::probe(&req.video)?;
     if info.audio.is_none() {
@@ -69,6 +77,15 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
             let words = transcript::words_from_text(&text);
             let aligned = align::align_file(&req.video, &words, &stage("align", 0.05, 0.3))?;
             let alignment = aligned.alignment;
+            if !alignment.words.is_empty()
+                && alignment.unaligned_words.len() == alignment.words.len()
+            {
+                return Err(AnnotateError::NothingAligned {
+                    transcript: file.clone(),
+                    video: req.video.clone(),
+                    words: alignment.words.len(),
+                });
+            }
             TranscriptDoc {
                 format_version: FORMAT_VERSION,
                 origin: TranscriptOrigin::User {
@@ -110,12 +127,115 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
     )?;
     ctx.check_cancelled()?;
     ctx.report(0.95, "hashing source and writing project");
-    let project = Project::create(&req.out, &req.video, info, doc, &req.language, req.replace)?;
+    // The project is built in a hidden sibling folder and renamed into place when complete,
+    // so a failure leaves nothing half-made; a replaced project is swapped out whole, so
+    // nothing of it (edits, autosave, a renderer trained for the old transcript) survives
+    // into the new one, and a failure leaves it as it was.
+    let staging = Staging::new(&req.out, replacing);
+    let project = Project::create(staging.dir(), &req.video, info, doc, &req.language, false)?;
     let face_dir = project.dir().join("face");
     face.params.save(&face_dir)?;
     if let Some(lighting) = &face.lighting {
         lighting.save(&face_dir)?;
     }
+    let project = staging.commit(project)?;
     ctx.report(1.0, "done");
     Ok(project)
+}
+
+/// Whether `out` is an existing project to replace (`replace` given); `Err` when it may
+/// not be written: an existing project without `replace`, or anything else that is not an
+/// empty folder.
+fn check_destination(out: &Path, replace: bool) -> Result<bool, ProjectError> {
+    if !out.exists() {
+        return Ok(false);
+    }
+    let empty_dir = std::fs::read_dir(out).is_ok_and(|mut d| d.next().is_none());
+    if empty_dir {
+        return Ok(false);
+    }
+    if !out.join("project.json").is_file() {
+        return Err(ProjectError::ExistsNotAProject {
+            dir: out.to_path_buf(),
+        });
+    }
+    if !replace {
+        return Err(ProjectError::Exists {
+            dir: out.to_path_buf(),
+        });
+    }
+    Ok(true)
+}
+
+/// Where a project is built: a hidden sibling of `out` that becomes `out` on
+/// [`Staging::commit`] (removed if the annotation fails or is cancelled).
+struct Staging {
+    out: PathBuf,
+    /// The sibling folder (taken by `commit`).
+    temp: Option<PathBuf>,
+    /// `out` is an existing project to move away first.
+    replacing: bool,
+}
+
+impl Staging {
+    fn new(out: &Path, replacing: bool) -> Self {
+        let name = out.file_name().unwrap_or_default().to_string_lossy();
+        let temp = out.with_file_name(format!(".new-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&temp);
+        Self {
+            out: out.to_path_buf(),
+            temp: Some(temp),
+            replacing,
+        }
+    }
+
+    fn dir(&self) -> &Path {
+        self.temp.as_deref().unwrap_or(&self.out)
+    }
+
+    /// Moves the built project to `out`, swapping out (and then removing) the old one
+    /// when replacing.
+    fn commit(mut self, built: Project) -> Result<Project, ProjectError> {
+        let Some(temp) = self.temp.take() else {
+            return Ok(built);
+        };
+        let io = |e| ProjectError::io(&self.out, e);
+        let fail = |e| {
+            let _ = std::fs::remove_dir_all(&temp);
+            Err(io(e))
+        };
+        if !self.replacing {
+            // `out` is absent or an empty folder, which rename replaces.
+            if let Some(parent) = self.out.parent().filter(|p| !p.as_os_str().is_empty()) {
+                if let Err(e) = std::fs::create_dir_all(parent) {
+                    return fail(e);
+                }
+            }
+            return match std::fs::rename(&temp, &self.out) {
+                Ok(()) => Ok(built.moved_to(&self.out)),
+                Err(e) => fail(e),
+            };
+        }
+        let name = self.out.file_name().unwrap_or_default().to_string_lossy();
+        let old = self
+            .out
+            .with_file_name(format!(".old-{}-{name}", std::process::id()));
+        if let Err(e) = std::fs::rename(&self.out, &old) {
+            return fail(e);
+        }
+        if let Err(e) = std::fs::rename(&temp, &self.out) {
+            let _ = std::fs::rename(&old, &self.out);
+            return fail(e);
+        }
+        let _ = std::fs::remove_dir_all(&old);
+        Ok(built.moved_to(&self.out))
+    }
+}
+
+impl Drop for Staging {
+    fn drop(&mut self) {
+        if let Some(temp) = &self.temp {
+            let _ = std::fs::remove_dir_all(temp);
+        }
+    }
 }

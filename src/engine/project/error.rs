@@ -12,6 +12,8 @@ pub enum ProjectError {
     BadName { dir: PathBuf },
     #[error("{}: already exists; choose another output folder or pass --force to replace it", dir.display())]
     Exists { dir: PathBuf },
+    #[error("{}: exists and is not a retake project (no project.json in it); refusing to replace it, choose another output folder", dir.display())]
+    ExistsNotAProject { dir: PathBuf },
     #[error("{}: damaged project file: {detail}", file.display())]
     Corrupt { file: PathBuf, detail: String },
     #[error("{}: written by a newer retake (format {found}, this build reads up to {supported})", file.display())]

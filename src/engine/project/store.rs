@@ -153,6 +153,13 @@ impl Project {
         Ok(project)
     }
 
+    /// The same project after its folder was renamed to `dir` (by whoever built it
+    /// elsewhere and moved it into place).
+    pub(crate) fn moved_to(mut self, dir: &Path) -> Self {
+        self.dir = dir.to_path_buf();
+        self
+    }
+
     /// Open the project at `dir`, checking its format and that the source video is unchanged.
     pub fn open(dir: &Path) -> Result<Self, ProjectError> {
         let meta_path = dir.join(PROJECT_FILE);
