@@ -1,5 +1,6 @@
 //! Edited regions: every seam of the layout, widened to its sentences (or a number of words,
-//! [`Background`]), merged when regions touch; each region's background is the original
+//! [`Background`]; in a sentence of more than 40 words — an unpunctuated draft — to 8 words
+//! on each side), merged when regions touch; each region's background is the original
 //! stretch between its untouched neighbours. The stretches between regions are copies.
 //!
 //! Must not compute frames or audio.
@@ -49,6 +50,25 @@ fn continuous(lay: &Layout, b: usize) -> bool {
     }
 }
 
+/// A "sentence" longer than this many words is no background: a draft transcript from the
+/// recognizer has no punctuation, so the whole recording is one sentence, and every edit
+/// would re-render all of it.
+const LONG_SENTENCE_WORDS: usize = 40;
+/// In such a sentence, the background of word `j` is this many words on each side of it.
+const LONG_SENTENCE_CONTEXT: usize = 8;
+
+/// The background of word `j` in `sentence` (which contains it): the sentence, or, when it
+/// is longer than [`LONG_SENTENCE_WORDS`], the [`LONG_SENTENCE_CONTEXT`] words on either
+/// side of `j` within it.
+fn background_of(sentence: Range<usize>, j: usize) -> Range<usize> {
+    if sentence.len() <= LONG_SENTENCE_WORDS {
+        return sentence;
+    }
+    let lo = j.saturating_sub(LONG_SENTENCE_CONTEXT).max(sentence.start);
+    let hi = (j + 1 + LONG_SENTENCE_CONTEXT).min(sentence.end);
+    lo..hi
+}
+
 /// All regions, in output order, partitioning `0..lay.total`.
 pub(super) fn regions(env: &Env<'_>, lay: &Layout, edited: &[Word]) -> Vec<Reg> {
     let t = lay.origin.len();
@@ -56,7 +76,7 @@ pub(super) fn regions(env: &Env<'_>, lay: &Layout, edited: &[Word]) -> Vec<Reg> 
     let sentence_of = |j: usize| -> Range<usize> {
         if edited.len() == t {
             if let Some(r) = sentences.iter().find(|r| r.contains(&j)) {
-                return r.clone();
+                return background_of(r.clone(), j);
             }
         }
         j..j + 1
@@ -178,4 +198,22 @@ fn background(lay: &Layout, words: &Range<usize>, len: u64) -> (Range<u64>, bool
     let end = (src0 + len).min(lay.source_len);
     let start = end.saturating_sub(len);
     (start..end, false)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_sentence_is_the_background_unless_it_is_very_long() {
+        assert_eq!(background_of(10..30, 12), 10..30);
+        assert_eq!(
+            background_of(0..LONG_SENTENCE_WORDS, 0),
+            0..LONG_SENTENCE_WORDS
+        );
+        // An unpunctuated draft of 300 words: 8 words either side, inside the sentence.
+        assert_eq!(background_of(0..300, 100), 92..109);
+        assert_eq!(background_of(0..300, 3), 0..12);
+        assert_eq!(background_of(5..300, 298), 290..300);
+    }
 }
