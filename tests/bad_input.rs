@@ -207,6 +207,23 @@ fn bad_project_and_transcript_arguments_fail_cleanly() {
     let binary = dir.path().join("binary.txt");
     std::fs::write(&binary, [0xff, 0xfe, 0x00, 0x80]).unwrap();
     assert_clean_failure(&render_to(&project, &binary, &out), &binary);
+    // Text with a NUL byte, a folder, and a transcript without words (nothing to render)
+    // are each named, with what is wrong.
+    let nul = dir.path().join("nul.txt");
+    std::fs::write(&nul, b"hello\0there").unwrap();
+    let folder = dir.path().join("folder.txt");
+    std::fs::create_dir(&folder).unwrap();
+    let empty = dir.path().join("empty.txt");
+    std::fs::write(&empty, " , . \n").unwrap();
+    for (file, what) in [
+        (&nul, "NUL byte"),
+        (&folder, "is a folder"),
+        (&empty, "has no words"),
+    ] {
+        let o = render_to(&project, file, &out);
+        assert_clean_failure(&o, file);
+        assert!(common::stderr(&o).contains(what), "{}", common::stderr(&o));
+    }
     assert!(!out.exists());
     let entries: Vec<_> = std::fs::read_dir(dir.path()).unwrap().flatten().collect();
     assert!(
@@ -223,4 +240,38 @@ fn usage_errors_exit_2() {
     assert_eq!(o.status.code(), Some(2));
     let o = common::run(common::retake().args(["info"]));
     assert_eq!(o.status.code(), Some(2));
+    // Values clap checks: none of these starts any work.
+    for args in [
+        &["train", "x.retake", "--steps", "0"][..],
+        &["train", "x.retake", "--minutes", "0"],
+        &["train", "x.retake", "--minutes=-1"],
+        &["train", "x.retake", "--minutes", "1", "--steps", "5"],
+        &["train", "x.retake", "--preset", "bogus"],
+        &["train", "x.retake", "--device", "tpu"],
+        &[
+            "--render",
+            "--project",
+            "x.retake",
+            "--transcript",
+            "t.txt",
+            "--out",
+            "o.mp4",
+            "--label-corner",
+            "middle",
+        ],
+        &[
+            "--render",
+            "--project",
+            "x.retake",
+            "--transcript",
+            "t.txt",
+            "--out",
+            "o.mp4",
+            "--label-scope",
+            "foo",
+        ],
+    ] {
+        let o = common::run(common::retake().args(args));
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", common::stderr(&o));
+    }
 }

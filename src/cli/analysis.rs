@@ -164,6 +164,7 @@ pub fn track(video: &Path, json_out: Option<&Path>, max_frames: Option<u32>) -> 
 pub fn plan(project: &Path, transcript: &Path, voice: &str, json: bool) -> Result<()> {
     let p = Project::open(project)?;
     let text = retake::engine::render::read_transcript_text(transcript)?;
+    retake::engine::render::require_words(transcript, &text)?;
     let face = retake::engine::blend::ProjectFaceParams::load(project)?;
     let params = face
         .as_ref()

@@ -106,6 +106,7 @@ pub fn align(media: &Path, transcript: &Path, json: bool, textgrid: Option<&Path
         )?;
     }
     let text = render::read_transcript_text(transcript)?;
+    render::require_words(transcript, &text)?;
     let words = retake::transcript::words_from_text(&text);
     let result = align::align_file(media, &words, &stderr_context("align"))?;
     let a = &result.alignment;

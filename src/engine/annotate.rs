@@ -14,7 +14,7 @@ use crate::engine::media::{self, MediaError};
 use crate::engine::project::{
     Project, ProjectError, TranscriptDoc, TranscriptOrigin, FORMAT_VERSION,
 };
-use crate::engine::render::{read_transcript_text, RenderError};
+use crate::engine::render::{read_transcript_text, require_words, RenderError};
 use crate::transcript;
 
 #[derive(Debug, thiserror::Error)]
@@ -74,6 +74,7 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
     let doc = match &req.transcript {
         Some(file) => {
             let text = read_transcript_text(file)?;
+            require_words(file, &text)?;
             let words = transcript::words_from_text(&text);
             let aligned = align::align_file(&req.video, &words, &stage("align", 0.05, 0.3))?;
             let alignment = aligned.alignment;

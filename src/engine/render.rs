@@ -69,6 +69,7 @@ pub fn render(req: &RenderRequest, ctx: &JobContext) -> Result<RenderOutcome, Re
     ctx.report(0.0, "opening project");
     let project = Project::open(&req.project)?;
     let text = read_transcript_text(&req.transcript)?;
+    require_words(&req.transcript, &text)?;
     let edited = transcript::words_from_text(&text);
     crate::engine::output_guard::check_output(
         &req.out,
@@ -105,9 +106,18 @@ pub fn read_transcript_text(path: &Path) -> Result<String, RenderError> {
         path: path.to_path_buf(),
         detail: match e.kind() {
             std::io::ErrorKind::NotFound => "file not found".into(),
+            std::io::ErrorKind::IsADirectory => {
+                "is a folder; expected a plain-text transcript".into()
+            }
             _ => e.to_string(),
         },
     })?;
+    if let Some(at) = bytes.iter().position(|&b| b == 0) {
+        return Err(RenderError::Transcript {
+            path: path.to_path_buf(),
+            detail: format!("expected plain text, found a NUL byte at offset {at}"),
+        });
+    }
     String::from_utf8(bytes).map_err(|e| RenderError::Transcript {
         path: path.to_path_buf(),
         detail: format!(
@@ -115,6 +125,22 @@ pub fn read_transcript_text(path: &Path) -> Result<String, RenderError> {
             e.utf8_error().valid_up_to()
         ),
     })
+}
+
+/// Refuses a transcript `text` (read from `path`) without a single word (punctuation alone
+/// is none): there is nothing
+/// to align, or (as an edit) nothing left to render.
+pub fn require_words(path: &Path, text: &str) -> Result<(), RenderError> {
+    let spoken = transcript::words_from_text(text)
+        .iter()
+        .any(|w| !transcript::match_key(&w.text).is_empty());
+    if !spoken {
+        return Err(RenderError::Transcript {
+            path: path.to_path_buf(),
+            detail: "has no words (a transcript, or an edit, needs at least one)".into(),
+        });
+    }
+    Ok(())
 }
 
 /// Index (1-based) and text of the first word where two transcripts differ for matching.
