@@ -292,7 +292,8 @@ fn new_words(
     if env.searcher.is_none() {
         return Err(PlanError::NoCorpus { words: text() });
     }
-    let (phones, matches, bounds) = searched(env, &labels, None, at_s, ctx)?;
+    let starts: Vec<usize> = word_phones.iter().map(|r| r.start).collect();
+    let (phones, matches, bounds) = searched(env, &labels, &starts, None, at_s, ctx)?;
     for r in word_phones {
         word_out.push(out_start + bounds[r.start]..out_start + bounds[r.end]);
     }
@@ -310,12 +311,43 @@ fn new_words(
 /// Phones of new words, their search segments, and their cumulative bounds in samples.
 type Searched = (Vec<VoicePhone>, Vec<SpanMatch>, Vec<u64>);
 
+/// Longest query searched as one: the exact search of Eq. 2 considers every piece of the
+/// query, so its cost grows with the cube of the query's length (300 words took 9 s, 900
+/// minutes). Longer insertions are searched in consecutive parts of whole words, each at
+/// most this many phones (about 35 words); only a matched piece spanning a part boundary is
+/// given up.
+const MAX_QUERY_PHONES: usize = 120;
+
+/// Consecutive ranges of `0..n` phones, cut only at `word_starts`, each at most
+/// [`MAX_QUERY_PHONES`] long unless one word alone is longer.
+fn query_parts(n: usize, word_starts: &[usize]) -> Vec<Range<usize>> {
+    let mut parts = Vec::new();
+    let mut start = 0;
+    let mut last_cut = 0;
+    for &w in word_starts.iter().chain(std::iter::once(&n)) {
+        if w <= start {
+            continue;
+        }
+        if w - start > MAX_QUERY_PHONES && last_cut > start {
+            parts.push(start..last_cut);
+            start = last_cut;
+        }
+        last_cut = w;
+    }
+    if start < n {
+        parts.push(start..n);
+    }
+    parts
+}
+
 /// Query phones with their lengths (from `durations`, else the speaker's duration model)
 /// matched by the viseme search: the phones, the search segments, and the cumulative phone
-/// bounds in samples.
+/// bounds in samples. `word_starts`: the phone index where each word starts (long queries
+/// are searched in parts of whole words, [`MAX_QUERY_PHONES`]).
 fn searched(
     env: &Env<'_>,
     labels: &[String],
+    word_starts: &[usize],
     durations: Option<&[f64]>,
     at_s: f64,
     ctx: &JobContext,
@@ -325,14 +357,34 @@ fn searched(
     let searcher = env
         .searcher
         .ok_or_else(|| PlanError::NoCorpus { words: text() })?;
-    let query = Query::from_labels(labels, durations, env.model, Some(at_s))?;
-    let result = searcher.search(&query, ctx)?;
+    let parts = query_parts(labels.len(), word_starts);
+    let mut lengths = Vec::with_capacity(labels.len());
+    let mut segments = Vec::new();
+    for (k, part) in parts.iter().enumerate() {
+        let n = parts.len() as f32;
+        let query = Query::from_labels(
+            &labels[part.clone()],
+            durations.map(|d| &d[part.clone()]),
+            env.model,
+            Some(at_s),
+        )?;
+        let result = searcher.search(&query, &ctx.sub(k as f32 / n, (k + 1) as f32 / n))?;
+        lengths.extend(query.phones.iter().map(|p| p.duration));
+        for mut seg in result.segments {
+            seg.query_start += part.start;
+            seg.query_end += part.start;
+            for pair in &mut seg.pairs {
+                pair.0 = pair.0.map(|q| q + part.start);
+            }
+            segments.push(seg);
+        }
+    }
     // Phone lengths by cumulative rounding, so the span is exactly the rounded sum.
     let mut bounds = Vec::with_capacity(labels.len() + 1);
     let mut t = 0.0;
     bounds.push(0u64);
-    for p in &query.phones {
-        t += p.duration;
+    for d in &lengths {
+        t += d;
         bounds.push((t * rate).round() as u64);
     }
     let corpus = searcher.corpus();
@@ -347,7 +399,7 @@ fn searched(
         })
         .collect();
     let mut matches = Vec::new();
-    for seg in &result.segments {
+    for seg in &segments {
         for &(q, c) in &seg.pairs {
             if let (Some(q), Some(c)) = (q, c) {
                 let start = corpus.time_at(c);
@@ -423,7 +475,10 @@ fn take_words(
         durations.push((end - start).max(1e-3));
         word_of.push(p.word.unwrap_or(slice.words.start));
     }
-    let (phones, matches, bounds) = searched(env, &labels, Some(&durations), at_s, ctx)?;
+    let starts: Vec<usize> = (0..word_of.len())
+        .filter(|&j| j == 0 || word_of[j] != word_of[j - 1])
+        .collect();
+    let (phones, matches, bounds) = searched(env, &labels, &starts, Some(&durations), at_s, ctx)?;
     for k in 0..words.len() {
         let w = slice.words.start + k;
         let first = word_of.iter().position(|&x| x == w);
@@ -446,4 +501,34 @@ fn take_words(
             take: Some((slice.take, start_sample)),
         },
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn long_queries_are_cut_into_parts_of_whole_words() {
+        // Short: one part.
+        assert_eq!(query_parts(10, &[0, 3, 7]), vec![0..10]);
+        // 100 words of 4 phones: parts of at most MAX_QUERY_PHONES, cut at word starts,
+        // covering every phone once, in order.
+        let starts: Vec<usize> = (0..100).map(|w| 4 * w).collect();
+        let parts = query_parts(400, &starts);
+        assert!(parts.len() >= 400 / MAX_QUERY_PHONES);
+        assert_eq!(parts[0].start, 0);
+        assert_eq!(parts.last().unwrap().end, 400);
+        for w in parts.windows(2) {
+            assert_eq!(w[0].end, w[1].start);
+        }
+        for p in &parts {
+            assert!(p.len() <= MAX_QUERY_PHONES && p.start % 4 == 0, "{p:?}");
+        }
+        // A word longer than the limit is a part of its own.
+        let long = MAX_QUERY_PHONES + 5;
+        assert_eq!(
+            query_parts(long + 6, &[0, 3, 3 + long]),
+            vec![0..3, 3..3 + long, 3 + long..long + 6]
+        );
+    }
 }

@@ -323,6 +323,36 @@ fn insert_is_synthesized_from_matched_corpus_phones() {
     assert!(region_frames as f64 * FRAME > 0.3);
 }
 
+#[test]
+fn a_long_insertion_is_searched_in_parts_and_every_phone_is_placed() {
+    let params = expressions(130, 0..0);
+    let p = planner(Some(&params), PlanOptions::default());
+    let src = plan_of(&p, TEXT);
+    // 60 new words, 180 phones: more than one search part (the second all "tree", so a
+    // part placed at the wrong offset shows).
+    let new = format!("{}{}", "fun ".repeat(40), "tree ".repeat(20));
+    let plan = plan_of(
+        &p,
+        &format!("one two three. {new}four five six. seven eight"),
+    );
+    assert_eq!(plan.check(), Ok(()));
+    // Each new word lasts its three 0.1 s phones (the duration model of this clip).
+    let grown = plan.duration_s - src.duration_s;
+    assert!((grown - 60.0 * 0.3).abs() <= FRAME, "grew by {grown} s");
+    let phones = new_phones(&plan);
+    assert_eq!(phones.len(), 180);
+    let want = format!("{}{}", "F AH N ".repeat(40), "T R IY ".repeat(20));
+    assert_eq!(phones, want.split_whitespace().collect::<Vec<_>>());
+    // The matches tile the new words' phones in output order, across the part boundary.
+    let r = plan
+        .edited_regions()
+        .find(|r| r.kind == RegionKind::Synthesized)
+        .unwrap();
+    for m in r.matches.windows(2) {
+        assert!(m[0].query_out_s.last().unwrap()[1] <= m[1].query_out_s[0][0] + 1e-9);
+    }
+}
+
 /// The query phones of the new words in `plan`, in order.
 fn new_phones(plan: &Plan) -> Vec<String> {
     plan.edited_regions()
