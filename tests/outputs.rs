@@ -160,6 +160,22 @@ fn annotate_force_replaces_the_whole_project_and_refuses_early() {
         common::stderr(&o)
     );
     assert_eq!(std::fs::read_to_string(&file).unwrap(), "mine");
+    // --force would delete a video kept inside the project: refused.
+    let inside = project.join("talk.mpg");
+    std::fs::copy(&video, &inside).unwrap();
+    refused(
+        &annotate(&inside, &transcript, &project, true),
+        "is inside the project folder",
+    );
+    assert!(inside.exists());
+    // A name without .retake is refused before any work, naming it.
+    let o = annotate(&video, &transcript, &dir.path().join("myproj"), false);
+    refused(&o, "myproj: project folder name must end in .retake");
+    assert!(
+        !common::stderr(&o).contains("align"),
+        "{}",
+        common::stderr(&o)
+    );
 }
 
 #[test]
@@ -249,9 +265,19 @@ fn an_interrupted_render_leaves_no_file() {
         .spawn()
         .unwrap();
     let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
-    // The first progress line: the job (and its interrupt handling) has started.
-    let first = lines.next().unwrap().unwrap();
-    assert!(first.starts_with("render: "), "{first}");
+    // Interrupted while frames are being rendered (about 2 s of work left on clip-e).
+    let started: Vec<String> = lines
+        .by_ref()
+        .map_while(Result::ok)
+        .take_while(|l| !l.starts_with("render: rendering"))
+        .collect();
+    // (Mesa's Vulkan loader may complain about XDG_RUNTIME_DIR; not ours.)
+    assert!(
+        started
+            .iter()
+            .all(|l| l.starts_with("render: ") || l.contains("XDG_RUNTIME_DIR")),
+        "{started:?}"
+    );
     let kill = std::process::Command::new("kill")
         .arg("-INT")
         .arg(child.id().to_string())

@@ -37,6 +37,8 @@ pub enum AnnotateError {
         video: PathBuf,
         words: usize,
     },
+    #[error("{}: is inside the project folder {}, which --force replaces whole; move it out of the project first", input.display(), dir.display())]
+    InputInsideProject { input: PathBuf, dir: PathBuf },
     #[error("annotate cancelled")]
     Cancelled(#[from] Cancelled),
 }
@@ -53,7 +55,7 @@ pub struct AnnotateRequest {
 
 pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, AnnotateError> {
     // Refused destinations are refused now, not after minutes of alignment and tracking.
-    let replacing = check_destination(&req.out, req.replace)?;
+    let replacing = check_destination(req)?;
     ctx.report(0.0, "probing video");
     let info = media::probe(&req.video)?;
     if info.audio.is_none() {
@@ -144,10 +146,17 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
     Ok(project)
 }
 
-/// Whether `out` is an existing project to replace (`replace` given); `Err` when it may
-/// not be written: an existing project without `replace`, or anything else that is not an
-/// empty folder.
-fn check_destination(out: &Path, replace: bool) -> Result<bool, ProjectError> {
+/// Whether `req.out` is an existing project to replace (`req.replace` given); `Err` when it
+/// may not be written: a name without `.retake`, an existing project without `replace` (or
+/// with the video or transcript inside it), or anything else that is not an empty folder.
+fn check_destination(req: &AnnotateRequest) -> Result<bool, AnnotateError> {
+    let out = req.out.as_path();
+    if out.extension().and_then(|e| e.to_str()) != Some("retake") {
+        return Err(ProjectError::BadName {
+            dir: out.to_path_buf(),
+        }
+        .into());
+    }
     if !out.exists() {
         return Ok(false);
     }
@@ -158,12 +167,25 @@ fn check_destination(out: &Path, replace: bool) -> Result<bool, ProjectError> {
     if !out.join("project.json").is_file() {
         return Err(ProjectError::ExistsNotAProject {
             dir: out.to_path_buf(),
-        });
+        }
+        .into());
     }
-    if !replace {
+    if !req.replace {
         return Err(ProjectError::Exists {
             dir: out.to_path_buf(),
-        });
+        }
+        .into());
+    }
+    let inputs = std::iter::once(&req.video).chain(req.transcript.as_ref());
+    if let Ok(dir) = std::fs::canonicalize(out) {
+        for input in inputs {
+            if std::fs::canonicalize(input).is_ok_and(|p| p.starts_with(&dir)) {
+                return Err(AnnotateError::InputInsideProject {
+                    input: input.clone(),
+                    dir: out.to_path_buf(),
+                });
+            }
+        }
     }
     Ok(true)
 }
@@ -180,8 +202,11 @@ struct Staging {
 
 impl Staging {
     fn new(out: &Path, replacing: bool) -> Self {
+        use std::sync::atomic::{AtomicU64, Ordering};
+        static COUNTER: AtomicU64 = AtomicU64::new(0);
+        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
         let name = out.file_name().unwrap_or_default().to_string_lossy();
-        let temp = out.with_file_name(format!(".new-{}-{name}", std::process::id()));
+        let temp = out.with_file_name(format!(".new-{}-{n}-{name}", std::process::id()));
         let _ = std::fs::remove_dir_all(&temp);
         Self {
             out: out.to_path_buf(),
@@ -206,7 +231,13 @@ impl Staging {
             Err(io(e))
         };
         if !self.replacing {
-            // `out` is absent or an empty folder, which rename replaces.
+            // `out` is absent or an empty folder (removed first: rename replaces one only
+            // on some systems).
+            if self.out.is_dir() {
+                if let Err(e) = std::fs::remove_dir(&self.out) {
+                    return fail(e);
+                }
+            }
             if let Some(parent) = self.out.parent().filter(|p| !p.as_os_str().is_empty()) {
                 if let Err(e) = std::fs::create_dir_all(parent) {
                     return fail(e);
@@ -225,8 +256,18 @@ impl Staging {
             return fail(e);
         }
         if let Err(e) = std::fs::rename(&temp, &self.out) {
-            let _ = std::fs::rename(&old, &self.out);
-            return fail(e);
+            let _ = std::fs::remove_dir_all(&temp);
+            if std::fs::rename(&old, &self.out).is_err() {
+                // Say where the old project is rather than lose it.
+                return Err(ProjectError::io(
+                    &self.out,
+                    std::io::Error::other(format!(
+                        "{e}; the previous project is kept at {}",
+                        old.display()
+                    )),
+                ));
+            }
+            return Err(io(e));
         }
         let _ = std::fs::remove_dir_all(&old);
         Ok(built.moved_to(&self.out))

@@ -109,6 +109,16 @@ fn remove_orphaned_temps(dest: &Path) {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
+    // Each folder is scanned once per process (a training set writes thousands of files
+    // into one folder).
+    static SCANNED: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+    if let Ok(mut seen) = SCANNED.lock() {
+        let key = folder.to_path_buf();
+        if seen.contains(&key) {
+            return;
+        }
+        seen.push(key);
+    }
     let Ok(entries) = fs::read_dir(folder) else {
         return;
     };
@@ -120,11 +130,22 @@ fn remove_orphaned_temps(dest: &Path) {
         let Some(pid) = rest.split('-').next().and_then(|p| p.parse::<u32>().ok()) else {
             continue;
         };
-        if pid != std::process::id() && !Path::new("/proc").join(pid.to_string()).exists() {
+        // Not just written: a writer in another PID namespace or on another host of a
+        // network folder looks dead through /proc while it still writes.
+        let idle = entry
+            .metadata()
+            .and_then(|m| m.modified())
+            .ok()
+            .and_then(|t| t.elapsed().ok())
+            .is_some_and(|d| d >= ORPHAN_MIN_AGE);
+        if idle && pid != std::process::id() && !Path::new("/proc").join(pid.to_string()).exists() {
             let _ = fs::remove_file(entry.path());
         }
     }
 }
+
+/// A temporary file of a dead process is only removed once it is this old.
+const ORPHAN_MIN_AGE: std::time::Duration = std::time::Duration::from_secs(30);
 
 fn sync_parent(path: &Path) {
     if let Some(parent) = path.parent() {
@@ -170,14 +191,25 @@ mod tests {
     }
 
     #[test]
+    #[cfg(target_os = "linux")]
     fn temp_files_of_killed_writers_are_removed_by_the_next_write() {
         let dir = tempfile::tempdir().unwrap();
         let dest = dir.path().join("out.mp4");
         // A pid above the kernel's maximum (2^22) never runs; our own temp stays.
         let orphan = dir.path().join(".out.mp4.tmp-4194999-0");
+        let fresh = dir.path().join(".out.mp4.tmp-4194999-1");
         let other = dir.path().join(".other.mp4.tmp-4194999-0");
-        fs::write(&orphan, b"half").unwrap();
-        fs::write(&other, b"half").unwrap();
+        let old = std::time::SystemTime::now() - 2 * ORPHAN_MIN_AGE;
+        for (f, age) in [(&orphan, old), (&other, old)] {
+            fs::write(f, b"half").unwrap();
+            File::options()
+                .write(true)
+                .open(f)
+                .unwrap()
+                .set_modified(age)
+                .unwrap();
+        }
+        fs::write(&fresh, b"half").unwrap();
         let pending = PendingFile::new(&dest).unwrap();
         assert!(
             !orphan.exists(),

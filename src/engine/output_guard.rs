@@ -99,16 +99,23 @@ fn same_file(a: &Path, b: &Path) -> bool {
     }
 }
 
-/// `path` made absolute through its (existing) parent folder, symlinks resolved.
+/// `path` made absolute with symlinks resolved, through its deepest existing ancestor (the
+/// folders below it, not created yet, appended as named).
 fn absolute(path: &Path) -> Option<PathBuf> {
-    if let Ok(p) = std::fs::canonicalize(path) {
-        return Some(p);
+    let mut rest = Vec::new();
+    let mut at = path;
+    loop {
+        let probe = if at.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            at
+        };
+        if let Ok(found) = std::fs::canonicalize(probe) {
+            return Some(rest.iter().rev().fold(found, |p, name| p.join(name)));
+        }
+        rest.push(at.file_name()?);
+        at = at.parent()?;
     }
-    let parent = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    };
-    Some(std::fs::canonicalize(parent).ok()?.join(path.file_name()?))
 }
 
 #[cfg(test)]
@@ -141,7 +148,11 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let project = dir.path().join("p.retake");
         std::fs::create_dir_all(project.join("face")).unwrap();
-        for out in [project.join("project.json"), project.join("face/new.mp4")] {
+        for out in [
+            project.join("project.json"),
+            project.join("face/new.mp4"),
+            project.join("not/yet/made/x.png"),
+        ] {
             assert!(matches!(
                 check_output(&out, OutputKind::Other, &[], Some(&project)),
                 Err(OutputConflict::InsideProject { .. })

@@ -115,7 +115,9 @@ pub fn read_transcript_text(path: &Path) -> Result<String, RenderError> {
     if let Some(at) = bytes.iter().position(|&b| b == 0) {
         return Err(RenderError::Transcript {
             path: path.to_path_buf(),
-            detail: format!("expected plain text, found a NUL byte at offset {at}"),
+            detail: format!(
+                "expected plain UTF-8 text, found a NUL byte at offset {at} (a UTF-16 file? save it as UTF-8)"
+            ),
         });
     }
     String::from_utf8(bytes).map_err(|e| RenderError::Transcript {

@@ -343,6 +343,19 @@ fn a_long_insertion_is_searched_in_parts_and_every_phone_is_placed() {
     assert_eq!(phones.len(), 180);
     let want = format!("{}{}", "F AH N ".repeat(40), "T R IY ".repeat(20));
     assert_eq!(phones, want.split_whitespace().collect::<Vec<_>>());
+    // Every new phone has its matched corpus phone (the second part's too): the own-voice
+    // units hold all 180.
+    let unit_phones: usize = plan
+        .audio
+        .iter()
+        .filter_map(|a| match &a.source {
+            AudioSource::OwnVoice { units, .. } => Some(units),
+            _ => None,
+        })
+        .flatten()
+        .map(|u| u.phones.len())
+        .sum();
+    assert_eq!(unit_phones, 180);
     // The matches tile the new words' phones in output order, across the part boundary.
     let r = plan
         .edited_regions()

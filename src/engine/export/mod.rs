@@ -117,11 +117,20 @@ pub struct ExportSummary {
     pub timings: ExportTimings,
 }
 
-/// Removes the provenance record beside `out` left by an earlier export to the same path:
-/// `out` was just replaced by a video without synthesized frames, which it does not describe.
+/// Removes the provenance record beside `out` left by an earlier export to the same path
+/// (its `output.file` is `out`'s name): `out` was just replaced by a video without
+/// synthesized frames, which it does not describe.
 pub fn remove_stale_provenance(out: &Path) {
     let path = provenance_path(out);
-    if path.is_file() {
+    // `x.mp4` and `x.mov` share `x.provenance.json`: only a record of this file goes.
+    let describes_out = std::fs::read(&path)
+        .ok()
+        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+        .is_some_and(|r| {
+            r.pointer("/output/file").and_then(|f| f.as_str())
+                == out.file_name().and_then(|n| n.to_str())
+        });
+    if describes_out {
         let _ = std::fs::remove_file(&path);
     }
 }

@@ -115,11 +115,19 @@ fn provenance_of(path: &Path) -> (Option<serde_json::Value>, Option<String>) {
             )),
         );
     };
-    let claimed = record
+    let Some(claimed) = record
         .pointer("/output/sha256")
         .and_then(|v| v.as_str())
-        .unwrap_or_default()
-        .to_owned();
+        .map(str::to_owned)
+    else {
+        return (
+            None,
+            Some(format!(
+                "{}: has no output.sha256, so it cannot be tied to this file; ignored",
+                record_path.display()
+            )),
+        );
+    };
     match crate::engine::project::sha256_file(path) {
         Ok(actual) if actual == claimed => (Some(record), None),
         Ok(_) => (
