@@ -241,6 +241,15 @@ fn usage_errors_exit_2() {
     let o = common::run(common::retake().args(["info"]));
     assert_eq!(o.status.code(), Some(2));
     // Values clap checks: none of these starts any work.
+    const RENDER: &[&str] = &[
+        "--render",
+        "--project",
+        "x.retake",
+        "--transcript",
+        "t.txt",
+        "--out",
+        "o.mp4",
+    ];
     for args in [
         &["train", "x.retake", "--steps", "0"][..],
         &["train", "x.retake", "--minutes", "0"],
@@ -248,28 +257,8 @@ fn usage_errors_exit_2() {
         &["train", "x.retake", "--minutes", "1", "--steps", "5"],
         &["train", "x.retake", "--preset", "bogus"],
         &["train", "x.retake", "--device", "tpu"],
-        &[
-            "--render",
-            "--project",
-            "x.retake",
-            "--transcript",
-            "t.txt",
-            "--out",
-            "o.mp4",
-            "--label-corner",
-            "middle",
-        ],
-        &[
-            "--render",
-            "--project",
-            "x.retake",
-            "--transcript",
-            "t.txt",
-            "--out",
-            "o.mp4",
-            "--label-scope",
-            "foo",
-        ],
+        &[RENDER, &["--label-corner", "middle"]].concat()[..],
+        &[RENDER, &["--label-scope", "foo"]].concat()[..],
     ] {
         let o = common::run(common::retake().args(args));
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", common::stderr(&o));

@@ -116,6 +116,32 @@ fn now_s() -> u64 {
         .unwrap_or(0)
 }
 
+/// The project's original transcript as one line.
+fn transcript_text(project: &Project) -> String {
+    let words: Vec<&str> = project
+        .transcript
+        .words
+        .iter()
+        .map(|w| w.text.as_str())
+        .collect();
+    words.join(" ")
+}
+
+fn output_ref(out: &Path, duration_s: f64) -> Result<OutputRef, String> {
+    Ok(OutputRef {
+        file: file_name(out),
+        sha256: sha256_file(out).map_err(|e| format!("hashing the output: {e}"))?,
+        duration_s,
+    })
+}
+
+fn source_info(project: &Project) -> SourceInfo {
+    SourceInfo {
+        file: project.source_path().display().to_string(),
+        sha256: project.meta.source.sha256.clone(),
+    }
+}
+
 fn file_name(p: &Path) -> String {
     p.file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -148,32 +174,17 @@ fn corner_name(c: Corner) -> &'static str {
 
 impl Provenance {
     pub fn new(i: Inputs<'_>) -> Result<Self, String> {
-        let original: Vec<String> = i
-            .project
-            .transcript
-            .words
-            .iter()
-            .map(|w| w.text.clone())
-            .collect();
         let edited = crate::transcript::words_from_text(i.edited_text);
         let tx = crate::transcript::diff(&i.project.transcript.words, &edited);
-        let sha = sha256_file(i.out).map_err(|e| format!("hashing the output: {e}"))?;
         Ok(Self {
             format: PROVENANCE_FORMAT,
             statement: "This video was synthetically edited with retake: the time ranges below contain frames whose lower face was re-rendered (and speech retimed or synthesized) from an edited transcript.",
             tool: format!("retake {}", env!("CARGO_PKG_VERSION")),
             created_unix_s: now_s(),
-            output: OutputRef {
-                file: file_name(i.out),
-                sha256: sha,
-                duration_s: i.plan.duration_s,
-            },
-            source: SourceInfo {
-                file: i.project.source_path().display().to_string(),
-                sha256: i.project.meta.source.sha256.clone(),
-            },
+            output: output_ref(i.out, i.plan.duration_s)?,
+            source: source_info(i.project),
             edit: EditInfo {
-                original_text: original.join(" "),
+                original_text: transcript_text(i.project),
                 edited_text: i.edited_text.trim().to_owned(),
                 operations: tx.ops(),
                 regions: i
@@ -202,32 +213,18 @@ impl Provenance {
     /// The record of a self-reenactment (`retake reenact --out`): every frame of `out`
     /// re-rendered from the tracked parameters of source frames `frames`, no edit, no audio.
     pub fn reenactment(r: Reenactment<'_>) -> Result<Self, String> {
-        let sha = sha256_file(r.out).map_err(|e| format!("hashing the output: {e}"))?;
-        let text: Vec<String> = r
-            .project
-            .transcript
-            .words
-            .iter()
-            .map(|w| w.text.clone())
-            .collect();
+        let text = transcript_text(r.project);
         let duration_s = r.frames.len() as f64 / r.project.meta.media.fps.max(1e-9);
         Ok(Self {
             format: PROVENANCE_FORMAT,
             statement: "This video is a synthetic self-reenactment made with retake: every frame's lower face was re-rendered from the face parameters tracked in the source frames below (no transcript edit, no audio).",
             tool: format!("retake {}", env!("CARGO_PKG_VERSION")),
             created_unix_s: now_s(),
-            output: OutputRef {
-                file: file_name(r.out),
-                sha256: sha,
-                duration_s,
-            },
-            source: SourceInfo {
-                file: r.project.source_path().display().to_string(),
-                sha256: r.project.meta.source.sha256.clone(),
-            },
+            output: output_ref(r.out, duration_s)?,
+            source: source_info(r.project),
             edit: EditInfo {
-                original_text: text.join(" "),
-                edited_text: text.join(" "),
+                original_text: text.clone(),
+                edited_text: text,
                 operations: Vec::new(),
                 regions: Vec::new(),
             },
