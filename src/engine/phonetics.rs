@@ -380,6 +380,18 @@ mod tests {
     }
 
     #[test]
+    fn every_weak_form_is_a_variant_the_dictionary_lists() {
+        let d = dictionary().unwrap();
+        for (word, weak) in crate::transcript::weak_forms::WEAK_FORMS {
+            let variants = d.variants(word);
+            assert!(
+                variants.iter().any(|v| v == weak),
+                "{word}: {weak:?} not among {variants:?}"
+            );
+        }
+    }
+
+    #[test]
     fn embedded_dictionary_parses() {
         let d = dictionary().unwrap();
         assert!(d.len() > 120_000, "{} words", d.len());

@@ -20,6 +20,7 @@ pub mod ipa;
 pub mod normalize;
 pub mod numbers;
 pub mod viseme;
+pub mod weak_forms;
 
 pub use cmudict::{CmuDict, CmuDictError};
 pub use diff::diff;

@@ -53,6 +53,7 @@ use crate::engine::search::{
 pub use crate::engine::voice::take::VoiceChoice;
 use crate::timeline::plan::Plan;
 use crate::timeline::{Rational, Word};
+use crate::transcript::weak_forms::weak_form;
 use crate::transcript::G2p;
 
 /// Per-frame face parameters of the source video (the face module implements this).
@@ -199,9 +200,14 @@ impl Pronounce for DictPronouncer {
     fn phones(&self, token: &str, next: Option<&str>) -> Result<Vec<String>, String> {
         let dict = phonetics::dictionary().map_err(|e| e.to_string())?;
         let g2p = G2p::new(dict, &self.espeak, "en");
-        g2p.pronounce_token(token, next)
-            .map(|p| p.phones)
-            .map_err(|e| e.to_string())
+        let p = g2p
+            .pronounce_token(token, next)
+            .map_err(|e| e.to_string())?;
+        // Typed words are spoken in connected speech: function words take their weak form.
+        Ok(match weak_form(token, next, &p.variants) {
+            Some(weak) => weak.clone(),
+            None => p.phones,
+        })
     }
 }
 

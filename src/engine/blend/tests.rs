@@ -521,3 +521,20 @@ fn a_planner_can_move_to_a_job_thread() {
     fn is_send<T: Send>(_: &T) {}
     is_send(&planner(None, PlanOptions::default()));
 }
+
+#[test]
+fn typed_function_words_take_their_weak_form_except_at_a_phrase_end() {
+    let p = DictPronouncer {
+        espeak: EspeakNg::with_program("/nonexistent/espeak-ng"),
+    };
+    let phones = |t: &str, next: Option<&str>| p.phones(t, next).unwrap();
+    assert_eq!(phones("was", Some("the")), ["W", "AH0", "Z"]);
+    assert_eq!(phones("to", Some("travel")), ["T", "AH0"]);
+    assert_eq!(
+        phones("was.", Some("Then")),
+        ["W", "AA1", "Z"],
+        "sentence end"
+    );
+    assert_eq!(phones("was", None), ["W", "AA1", "Z"], "end of the text");
+    assert_eq!(phones("train", Some("that")), ["T", "R", "EY1", "N"]);
+}
