@@ -6,5 +6,6 @@ mod cli;
 
 fn main() -> ExitCode {
     cli::install_panic_hook();
+    cli::quiet_headless_vulkan();
     cli::run()
 }

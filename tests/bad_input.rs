@@ -264,3 +264,42 @@ fn usage_errors_exit_2() {
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", common::stderr(&o));
     }
 }
+
+/// A mistyped command, a path that does not exist, a text without words and an empty
+/// corpus: exit 1 with a line saying so, and no editor window is started for a bad path.
+#[test]
+fn names_that_name_nothing_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let refused = |args: &[&str], what: &str| {
+        let o = common::run(common::retake().args(args).env_remove("DISPLAY"));
+        let err = common::stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert!(
+            err.starts_with("retake: error: ") && err.contains(what),
+            "{args:?}: expected \"{what}\": {err}"
+        );
+    };
+    refused(&["anotate"], "anotate: no such command, file or folder");
+    let missing = dir.path().join("missing.retake");
+    let missing = missing.to_str().unwrap();
+    refused(&[missing], "does not exist (expected a project folder");
+    refused(
+        &["open", missing],
+        "does not exist (expected a project folder",
+    );
+    let not_a_project = dir.path().to_str().unwrap();
+    refused(&["open", not_a_project], "is not a project that opens");
+    refused(&["phonemes", "!!!"], "has no words to pronounce");
+    let empty = dir.path().join("empty.json");
+    std::fs::write(&empty, r#"{"phones":[]}"#).unwrap();
+    refused(
+        &[
+            "search",
+            "--corpus",
+            empty.to_str().unwrap(),
+            "--query",
+            "S EH1 T",
+        ],
+        "no speech phones",
+    );
+}

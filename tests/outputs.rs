@@ -312,3 +312,74 @@ fn a_closed_stdout_ends_quietly() {
         "{err}"
     );
 }
+
+/// What a scripting user mistypes is refused before any work, with a line that names the
+/// value and what was expected; and a GPU command prints nothing that looks like an error.
+#[test]
+fn mistyped_values_are_named_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some((_video, transcript, project)) = annotated(dir.path()) else {
+        return;
+    };
+    let edited = dir.path().join("edited.txt");
+    std::fs::write(&edited, "set white with two soon\n").unwrap();
+    let plan = |voice: &str| {
+        common::run(
+            common::retake()
+                .arg("plan")
+                .arg(&project)
+                .arg("--transcript")
+                .arg(&edited)
+                .args(["--voice", voice]),
+        )
+    };
+    refused(
+        &plan("bogus"),
+        "--voice \"bogus\": there is no file bogus; expected own",
+    );
+    refused(&plan(""), "--voice \"\": it is empty");
+    refused(&plan("tts:"), "not an espeak-ng voice name");
+    // A folder that does not exist, a folder given for a file, a file given for a folder.
+    let o = common::run(&mut render(
+        &project,
+        &edited,
+        &dir.path().join("nodir/x.mp4"),
+    ));
+    refused(&o, "the folder");
+    assert!(common::stderr(&o).contains("does not exist"));
+    refused(
+        &common::run(&mut render(&project, &edited, dir.path())),
+        "is a folder",
+    );
+    let o = common::run(
+        common::retake()
+            .arg("corpus-stats")
+            .arg(&project)
+            .arg("--out")
+            .arg(&transcript),
+    );
+    refused(&o, "is a file; expected a folder");
+    // Too large a label names the option and a size that fits.
+    let o = common::run(
+        render(&project, &edited, &dir.path().join("big.mp4")).args(["--label-size", "0.25"]),
+    );
+    refused(&o, "use --label-size 0.");
+    assert!(!dir.path().join("big.mp4").exists());
+    // Donors can never be a second away: refused instead of reporting an error of 0.
+    let o = common::run(common::retake().arg("reenact").arg(&project).args([
+        "--frames",
+        "0..10",
+        "--train-frames",
+        "0..10",
+    ]));
+    refused(&o, "--train-frames 0..10: no frame of it is a second");
+    // A render that succeeds says nothing that reads as an error (Mesa's device-select
+    // layer asking libwayland for a display on a headless machine).
+    let o = common::run(&mut render(&project, &edited, &dir.path().join("ok.mp4")));
+    let err = common::stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        !err.lines().any(|l| l.to_lowercase().contains("error")),
+        "{err}"
+    );
+}

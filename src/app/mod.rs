@@ -39,10 +39,34 @@ const PLAN_DEBOUNCE: Duration = Duration::from_millis(50);
 pub enum AppError {
     #[error("cannot start the editor window: {0}")]
     Window(String),
+    #[error("{}: {problem}", path.display())]
+    Open { path: PathBuf, problem: String },
+}
+
+/// What is wrong with `path` as something to open (checked before the window starts, so a
+/// typo is one line on the terminal and not an empty editor): it must exist, and a folder
+/// must be a project.
+fn check_openable(path: &std::path::Path) -> Result<(), AppError> {
+    let fail = |problem: String| AppError::Open {
+        path: path.to_path_buf(),
+        problem,
+    };
+    if !path.exists() {
+        return Err(fail(
+            "does not exist (expected a project folder NAME.retake or a video file)".into(),
+        ));
+    }
+    if path.is_dir() {
+        Project::open(path).map_err(|e| fail(format!("is not a project that opens: {e}")))?;
+    }
+    Ok(())
 }
 
 /// Start the editor, optionally opening a project or video.
 pub fn run(open: Option<PathBuf>) -> Result<(), AppError> {
+    if let Some(path) = &open {
+        check_openable(path)?;
+    }
     let options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("retake")

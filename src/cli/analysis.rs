@@ -73,6 +73,8 @@ pub fn search(a: SearchArgs) -> Result<()> {
 }
 
 pub fn corpus_stats_cmd(project: &Path, out: &Path, json: bool) -> Result<()> {
+    use retake::engine::output_guard::{check_output, OutputKind};
+    check_output(out, OutputKind::Folder, &[], None)?;
     let corpus = project_corpus(project)?;
     let stats = corpus_stats(&corpus, &StatsOptions::default());
     let written = write_corpus_stats(&stats, out)?;
@@ -170,7 +172,7 @@ pub fn plan(project: &Path, transcript: &Path, voice: &str, json: bool) -> Resul
         .as_ref()
         .map(|f| f as &dyn retake::engine::blend::FrameParams);
     let options = retake::engine::blend::PlanOptions {
-        voice: retake::engine::blend::VoiceChoice::parse(voice, &p.meta.language),
+        voice: retake::engine::blend::VoiceChoice::from_arg(voice, &p.meta.language)?,
         ..Default::default()
     };
     let plan = retake::engine::blend::Planner::open(&p, params, options)?

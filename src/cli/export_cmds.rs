@@ -9,7 +9,9 @@ use retake::engine::export::reenact::{reenact, ReenactError, ReenactOptions};
 use retake::engine::export::verify::verify;
 use retake::engine::export::{LabelScope, MarkedWriter, OutputSpec, WatermarkOptions};
 use retake::engine::render::{self, RenderOutcome, RenderRequest};
-use retake::engine::watermark::{Corner, LabelOptions, MIN_LABEL_HEIGHT_FRAC, MIN_LABEL_OPACITY};
+use retake::engine::watermark::{
+    Corner, LabelOptions, MAX_LABEL_HEIGHT_FRAC, MIN_LABEL_HEIGHT_FRAC, MIN_LABEL_OPACITY,
+};
 use retake::gpu::GpuContext;
 
 use super::progress::stderr_context;
@@ -70,6 +72,12 @@ pub fn watermark_options(a: &super::ExportArgs) -> Result<WatermarkOptions> {
             "retake: note: the label is at least {MIN_LABEL_HEIGHT_FRAC} of the frame height and {MIN_LABEL_OPACITY} opaque; smaller values are raised"
         );
     }
+    if a.label_size > MAX_LABEL_HEIGHT_FRAC {
+        eprintln!(
+            "retake: note: --label-size is at most {MAX_LABEL_HEIGHT_FRAC} of the frame height; {} is lowered to it",
+            a.label_size
+        );
+    }
     if a.label_opacity > 1.0 {
         eprintln!(
             "retake: note: --label-opacity is at most 1 (opaque); {} is lowered to 1",
@@ -102,7 +110,7 @@ pub fn render_cmd(
         .map(|p| p.meta.language)
         .unwrap_or_else(|_| "en".into());
     let req = RenderRequest {
-        voice: retake::engine::blend::VoiceChoice::parse(&export.voice, &language),
+        voice: retake::engine::blend::VoiceChoice::from_arg(&export.voice, &language)?,
         project,
         transcript,
         out,
@@ -192,6 +200,11 @@ pub fn verify_cmd(file: &Path, json: bool) -> Result<()> {
 }
 
 pub fn reenact_cmd(args: ReenactArgs) -> Result<()> {
+    if args.export.voice != "own" {
+        eprintln!(
+            "retake: note: --voice has no effect on reenact (a self-reenactment speaks no new words; the clip's own audio is kept)"
+        );
+    }
     let project = retake::engine::project::Project::open(&args.project)?;
     let rig = FaceRig::load(&args.project)?;
     let gpu = GpuContext::headless()?;
@@ -205,7 +218,7 @@ pub fn reenact_cmd(args: ReenactArgs) -> Result<()> {
     let png_dir = args.png_dir.clone();
     for (path, kind) in [
         (args.out.as_deref(), OutputKind::Video),
-        (png_dir.as_deref(), OutputKind::Other),
+        (png_dir.as_deref(), OutputKind::Folder),
     ] {
         if let Some(path) = path {
             check_output(
@@ -301,6 +314,13 @@ pub fn reenact_cmd(args: ReenactArgs) -> Result<()> {
     }
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&report)?);
+    } else if report.frames_rendered == 0 {
+        eprintln!(
+            "reenact ({}, {}): no frame could be rendered ({} kept as they are: no usable face, or no donor a second away); no error to report",
+            report.renderer.name(),
+            report.adapter,
+            report.frames_skipped
+        );
     } else {
         eprintln!(
             "reenact ({}, {}): {} frames rendered, {} kept; RMSE mask {:.4}, full {:.4}, mouth {:.4}; {:.1} ms/frame",

@@ -22,13 +22,17 @@ use std::process::ExitCode;
     version,
     about = "Text-based editing of talking-head video",
     long_about = "Text-based editing of talking-head video.\n\n\
-        Without arguments retake opens the editor window; every stage is also a subcommand, and \
+        Without arguments retake opens the editor window (`retake PATH` opens it on a project or a \
+        video); every stage is also a subcommand, and \
         `retake --render` renders headless with the same engine function as the editor's export.",
     args_conflicts_with_subcommands = true
 )]
 pub struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
+    /// A project folder or a video to open in the editor (the same as `retake open PATH`).
+    #[arg(value_name = "PATH", conflicts_with = "render")]
+    path: Option<PathBuf>,
     #[command(flatten)]
     render: RenderArgs,
 }
@@ -163,7 +167,7 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Open the editor on a project folder or a video (the same as `retake PATH` in the GUI).
+    /// Open the editor on a project folder or a video (the same as `retake PATH`).
     Open { path: PathBuf },
     /// Viseme search (paper sec. 3.3): the best corpus ranges for a query's phones.
     Search {
@@ -425,8 +429,14 @@ pub fn run() -> ExitCode {
                 render_json,
                 export,
             } => export_cmds::render_cmd(project, transcript, out, &export, render_json),
-            // No arguments: the editor.
-            _ => retake::app::run(None).map_err(Into::into),
+            // No subcommand: the editor, on PATH when given.
+            _ => match cli.path.as_deref().filter(|p| looks_like_a_command(p)) {
+                Some(p) => Err(anyhow::anyhow!(
+                    "{}: no such command, file or folder (see `retake --help` for the commands)",
+                    p.display()
+                )),
+                None => retake::app::run(cli.path).map_err(Into::into),
+            },
         },
     };
     match result {
@@ -449,6 +459,27 @@ fn positive_minutes(s: &str) -> Result<f64, String> {
 
 fn one_line(s: &str) -> String {
     s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// Without a display server, Mesa's Vulkan device-select layer still asks libwayland for
+/// one, and libwayland prints "error: XDG_RUNTIME_DIR is invalid or not set" on stderr —
+/// twice per GPU command, which reads as a failure of the command. The layer only chooses
+/// the GPU that drives the display, so with no display it is switched off (its documented
+/// `NODEVICE_SELECT` switch), unless the user set that variable. Called first thing in
+/// `main`, before any thread exists (environment writes are not thread-safe).
+pub fn quiet_headless_vulkan() {
+    let no_display = ["WAYLAND_DISPLAY", "WAYLAND_SOCKET", "DISPLAY"]
+        .iter()
+        .all(|v| std::env::var_os(v).is_none_or(|x| x.is_empty()));
+    if no_display && std::env::var_os("NODEVICE_SELECT").is_none() {
+        std::env::set_var("NODEVICE_SELECT", "1");
+    }
+}
+
+/// A bare word that names nothing on disk ("retake anotate"): most likely a mistyped command.
+fn looks_like_a_command(p: &std::path::Path) -> bool {
+    let s = p.to_string_lossy();
+    !p.exists() && !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '-')
 }
 
 /// A panic is a bug; report it in one line instead of a backtrace.

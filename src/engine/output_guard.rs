@@ -27,6 +27,16 @@ pub enum OutputConflict {
         out.display()
     )]
     NotAVideoName { out: PathBuf },
+    #[error(
+        "{}: the folder {} does not exist (create it first, or choose another place)",
+        out.display(),
+        folder.display()
+    )]
+    NoSuchFolder { out: PathBuf, folder: PathBuf },
+    #[error("{}: is a folder; expected the name of a file to write", out.display())]
+    IsAFolder { out: PathBuf },
+    #[error("{}: is a file; expected a folder to write into (or a name that does not exist yet)", out.display())]
+    IsAFile { out: PathBuf },
 }
 
 /// What kind of file the output is.
@@ -36,11 +46,14 @@ pub enum OutputKind {
     Video,
     /// Anything else (JSON, TextGrid, PNG…).
     Other,
+    /// A folder the command fills (made with its parents when missing).
+    Folder,
 }
 
 /// Refuses `out` when it is one of `inputs` (`(what, path)`, e.g. `("source video", …)`),
 /// lies inside `project` (a project folder), or, for [`OutputKind::Video`], has a name
-/// that is not an MP4's.
+/// that is not an MP4's; a file output also needs an existing parent folder and must not
+/// name a folder, a [`OutputKind::Folder`] must not name a file.
 pub fn check_output(
     out: &Path,
     kind: OutputKind,
@@ -62,6 +75,29 @@ pub fn check_output(
                 return Err(OutputConflict::InsideProject {
                     out: out.to_path_buf(),
                     project: project.to_path_buf(),
+                });
+            }
+        }
+    }
+    match kind {
+        OutputKind::Folder => {
+            if out.is_file() {
+                return Err(OutputConflict::IsAFile {
+                    out: out.to_path_buf(),
+                });
+            }
+        }
+        OutputKind::Video | OutputKind::Other => {
+            if out.is_dir() {
+                return Err(OutputConflict::IsAFolder {
+                    out: out.to_path_buf(),
+                });
+            }
+            let folder = out.parent().filter(|p| !p.as_os_str().is_empty());
+            if let Some(folder) = folder.filter(|f| !f.is_dir()) {
+                return Err(OutputConflict::NoSuchFolder {
+                    out: out.to_path_buf(),
+                    folder: folder.to_path_buf(),
                 });
             }
         }
@@ -166,5 +202,35 @@ mod tests {
         ));
         check_output(&dir.path().join("x.MOV"), OutputKind::Video, &[], None).unwrap();
         check_output(&dir.path().join("x.txt"), OutputKind::Other, &[], None).unwrap();
+    }
+
+    #[test]
+    fn missing_folders_and_folder_file_mixups_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let missing = dir.path().join("nodir/x.mp4");
+        match check_output(&missing, OutputKind::Video, &[], None) {
+            Err(e @ OutputConflict::NoSuchFolder { .. }) => {
+                assert!(e.to_string().contains("nodir"), "{e}");
+            }
+            other => panic!("{other:?}"),
+        }
+        assert!(matches!(
+            check_output(dir.path(), OutputKind::Other, &[], None),
+            Err(OutputConflict::IsAFolder { .. })
+        ));
+        let file = dir.path().join("f.json");
+        std::fs::write(&file, "{}").unwrap();
+        assert!(matches!(
+            check_output(&file, OutputKind::Folder, &[], None),
+            Err(OutputConflict::IsAFile { .. })
+        ));
+        check_output(
+            &dir.path().join("new/deeper"),
+            OutputKind::Folder,
+            &[],
+            None,
+        )
+        .unwrap();
+        check_output(Path::new("relative.json"), OutputKind::Other, &[], None).unwrap();
     }
 }

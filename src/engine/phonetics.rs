@@ -30,6 +30,8 @@ pub enum PhoneticsError {
     BadLanguage { lang: String },
     #[error(transparent)]
     G2p(#[from] G2pError),
+    #[error("{text:?} has no words to pronounce (only punctuation or spaces)")]
+    NothingToPronounce { text: String },
 }
 
 /// The embedded CMUdict, parsed on first use.
@@ -179,7 +181,12 @@ pub fn phonemes_with(
             visemes: p.visemes,
             source: p.source,
         })
-        .collect();
+        .collect::<Vec<PhonemeWord>>();
+    if words.iter().all(|w| w.phones.is_empty()) {
+        return Err(PhoneticsError::NothingToPronounce {
+            text: text.to_string(),
+        });
+    }
     Ok(PhonemesReport { words })
 }
 
@@ -542,6 +549,25 @@ mod tests {
             err.to_string().contains("install the espeak-ng package"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn text_without_words_is_an_error() {
+        let missing = EspeakNg::with_program("/nonexistent/espeak-ng");
+        let dict = dictionary().unwrap();
+        for text in ["!!!", "  ", "— …"] {
+            assert!(
+                matches!(
+                    phonemes_with(text, "en", dict, &missing),
+                    Err(PhoneticsError::NothingToPronounce { .. })
+                ),
+                "{text:?}"
+            );
+        }
+        let shown = phonemes_with("hello !!!", "en", dict, &missing)
+            .unwrap()
+            .to_string();
+        assert!(shown.contains("HH AH0 L OW1"), "{shown}");
     }
 
     #[test]

@@ -45,19 +45,20 @@ impl std::fmt::Debug for GpuContext {
 }
 
 impl GpuContext {
-    /// A device of its own, without a window. Honours `WGPU_BACKEND` (vulkan, gl, …).
+    /// A device of its own, without a window. Honours `WGPU_BACKEND` (vulkan, gl, …);
+    /// without it the primary backends (Vulkan, Metal, DX12) are tried first and OpenGL only
+    /// if none has an adapter (wgpu's GL backend probes EGL and a Wayland display when it
+    /// starts, which costs time and prints libwayland's complaints on a headless machine).
     pub fn headless() -> Result<Self, GpuError> {
-        let instance =
-            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            force_fallback_adapter: false,
-            compatible_surface: None,
-            ..Default::default()
-        }))
-        .map_err(|e| GpuError::NoAdapter {
-            detail: e.to_string(),
-        })?;
+        let from_env = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+        let adapter = if std::env::var_os("WGPU_BACKEND").is_some() {
+            request_adapter(from_env)
+        } else {
+            let mut primary = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+            primary.backends = wgpu::Backends::PRIMARY;
+            request_adapter(primary).or_else(|_| request_adapter(from_env))
+        }
+        .map_err(|detail| GpuError::NoAdapter { detail })?;
         let info = adapter.get_info();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("retake headless"),
@@ -86,4 +87,16 @@ impl GpuContext {
     pub fn max_texture_side(&self) -> u32 {
         self.device.limits().max_texture_dimension_2d
     }
+}
+
+/// The high-performance adapter of an instance with `desc`, or why there is none.
+fn request_adapter(desc: wgpu::InstanceDescriptor) -> Result<wgpu::Adapter, String> {
+    let instance = wgpu::Instance::new(desc);
+    pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+        power_preference: wgpu::PowerPreference::HighPerformance,
+        force_fallback_adapter: false,
+        compatible_surface: None,
+        ..Default::default()
+    }))
+    .map_err(|e| e.to_string())
 }

@@ -112,6 +112,23 @@ pub fn reenact(
     }
     let policy =
         DonorPolicy::a_second_apart(info.fps, opts.train_frames.clone().map(|r| r.collect()));
+    if let Some(t) = opts
+        .train_frames
+        .clone()
+        .filter(|_| matches!(opts.renderer, RendererKind::Transfer | RendererKind::Neural))
+    {
+        // The farthest pair of a rendered and an allowed donor frame must be a second apart.
+        let far = (range.end - 1)
+            .abs_diff(t.start)
+            .max(t.end.saturating_sub(1).abs_diff(range.start));
+        let gap = info.fps.round().max(1.0) as u32;
+        if t.is_empty() || far < gap {
+            return Err(ReenactError::Invalid(format!(
+                "--train-frames {}..{}: no frame of it is a second ({gap} frames) from the rendered frames {}..{}, so no frame could be rendered (donors must be a second away from the frame they render); choose training frames farther away",
+                t.start, t.end, range.start, range.end
+            )));
+        }
+    }
     let index = DonorIndex::new(rig);
     let mut donors = vec![None; (range.end - range.start) as usize];
     let mut crops = Default::default();

@@ -239,7 +239,13 @@ impl Corpus {
                 "expected {{\"phones\":[{{\"label\",\"start\",\"end\"}}]}}: {e}"
             ))
         })?;
-        Self::new(&file.phones)
+        let corpus = Self::new(&file.phones)?;
+        if (0..corpus.len()).all(|i| corpus.label(i).is_none_or(|l| l == "sp" || l == "sil")) {
+            return Err(SearchError::BadCorpus(
+                "it has no speech phones to match (only silences, or none at all)".into(),
+            ));
+        }
+        Ok(corpus)
     }
 
     pub fn len(&self) -> usize {

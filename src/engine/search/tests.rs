@@ -290,6 +290,13 @@ fn corpus_json_is_parsed_and_checked() {
     assert_eq!(c.label(1), Some("F"));
     assert!(Corpus::from_phones_json(r#"{"phones":[{"label":"F","start":1,"end":0.5}]}"#).is_err());
     assert!(Corpus::from_phones_json("[]").is_err());
+    for silent in [
+        r#"{"phones":[]}"#,
+        r#"{"phones":[{"label":"sp","start":0,"end":0.2}]}"#,
+    ] {
+        let e = Corpus::from_phones_json(silent).unwrap_err().to_string();
+        assert!(e.contains("no speech phones"), "{silent}: {e}");
+    }
 }
 
 #[test]

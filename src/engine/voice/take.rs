@@ -48,6 +48,37 @@ impl VoiceChoice {
         }
     }
 
+    /// As [`VoiceChoice::parse`], for a value typed by the user (`--voice`): refuses an empty
+    /// value, a malformed espeak-ng voice name, and a recording that is not an existing file,
+    /// saying what was expected.
+    pub fn from_arg(s: &str, language: &str) -> Result<Self, VoiceArgError> {
+        let bad = |problem: String| VoiceArgError {
+            value: s.to_string(),
+            problem,
+        };
+        if s.trim().is_empty() {
+            return Err(bad("it is empty".into()));
+        }
+        let choice = Self::parse(s, language);
+        match &choice {
+            Self::Own => {}
+            Self::Tts { voice } if !crate::engine::phonetics::is_voice_name(voice) => {
+                return Err(bad(format!(
+                    "{voice:?} is not an espeak-ng voice name (letters, digits, '-', '_', '+'; e.g. tts:en-us)"
+                )));
+            }
+            Self::Tts { .. } => {}
+            Self::Recorded { path } if path.is_dir() => {
+                return Err(bad(format!("{} is a folder", path.display())));
+            }
+            Self::Recorded { path } if !path.exists() => {
+                return Err(bad(format!("there is no file {}", path.display())));
+            }
+            Self::Recorded { .. } => {}
+        }
+        Ok(choice)
+    }
+
     pub fn describe(&self) -> String {
         match self {
             Self::Own => "own voice".into(),
@@ -55,6 +86,14 @@ impl VoiceChoice {
             Self::Recorded { path } => format!("recorded take {}", path.display()),
         }
     }
+}
+
+/// A `--voice` value that names no voice.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("--voice {value:?}: {problem}; expected own (the speaker's voice), tts, tts:VOICE (espeak-ng) or a WAV/audio file of the new words")]
+pub struct VoiceArgError {
+    pub value: String,
+    pub problem: String,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -309,6 +348,31 @@ mod tests {
                 path: "new.wav".into()
             }
         );
+    }
+
+    #[test]
+    fn typed_voice_values_that_name_no_voice_are_refused_with_the_choices() {
+        let dir = tempfile::tempdir().unwrap();
+        let take = dir.path().join("take.wav");
+        std::fs::write(&take, b"RIFF").unwrap();
+        assert_eq!(VoiceChoice::from_arg("own", "en"), Ok(VoiceChoice::Own));
+        assert_eq!(
+            VoiceChoice::from_arg(take.to_str().unwrap(), "en"),
+            Ok(VoiceChoice::Recorded { path: take })
+        );
+        for (value, says) in [
+            ("", "empty"),
+            ("bogus", "no file bogus"),
+            ("tts:", "not an espeak-ng voice"),
+            ("tts:en us", "not an espeak-ng voice"),
+            (dir.path().to_str().unwrap(), "is a folder"),
+        ] {
+            let e = VoiceChoice::from_arg(value, "en").unwrap_err().to_string();
+            assert!(
+                e.contains(says) && e.contains("expected own"),
+                "{value:?}: {e}"
+            );
+        }
     }
 
     #[test]

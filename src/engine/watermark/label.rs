@@ -19,7 +19,7 @@ pub const MIN_LABEL_HEIGHT_FRAC: f32 = 0.03;
 /// The smallest label opacity.
 pub const MIN_LABEL_OPACITY: f32 = 0.5;
 /// The largest text ink height accepted (larger requests are clamped down).
-const MAX_LABEL_HEIGHT_FRAC: f32 = 0.25;
+pub const MAX_LABEL_HEIGHT_FRAC: f32 = 0.25;
 const DEFAULT_TEXT: &str = "AI-edited";
 /// Frames with a side above this are refused (the label would be huge to rasterize).
 const MAX_FRAME_SIDE: u32 = 16_384;
@@ -246,11 +246,20 @@ impl Label {
         let (box_w, box_h) = (ink.w + 2 * pad, ink.h + 2 * pad);
         let (fw, fh) = (width as usize, height as usize);
         if box_w + 2 * margin > fw || box_h + 2 * margin > fh {
+            // The label scales with its height: the largest that fits, a little under.
+            let (lw, lh) = ((box_w + 2 * margin) as f32, (box_h + 2 * margin) as f32);
+            let fits = options.height_frac * (fw as f32 / lw).min(fh as f32 / lh) * 0.95;
             return Err(WatermarkError::LabelTooLarge {
-                label_width: (box_w + 2 * margin) as u32,
-                label_height: (box_h + 2 * margin) as u32,
+                label_width: lw as u32,
+                label_height: lh as u32,
                 width,
                 height,
+                height_frac: options.height_frac,
+                advice: if fits >= MIN_LABEL_HEIGHT_FRAC {
+                    format!("use --label-size {:.3} or less", fits - 0.0005)
+                } else {
+                    format!("the frame is too small for the label even at the smallest size ({MIN_LABEL_HEIGHT_FRAC})")
+                },
             });
         }
         let x0 = match options.corner {
@@ -485,6 +494,23 @@ mod tests {
             Label::new(120, 400, &long),
             Err(WatermarkError::LabelTooLarge { .. })
         ));
+        // Too large a size is refused with the largest that fits, and that one fits.
+        let big = LabelOptions {
+            height_frac: 0.9,
+            ..LabelOptions::default()
+        };
+        let e = Label::new(360, 288, &big).unwrap_err().to_string();
+        let advice = e
+            .split("--label-size ")
+            .nth(1)
+            .expect("names the size that fits");
+        let fits: f32 = advice.split(' ').next().unwrap().parse().unwrap();
+        assert!(fits > 0.03 && fits < 0.9, "{e}");
+        let ok = LabelOptions {
+            height_frac: fits,
+            ..LabelOptions::default()
+        };
+        Label::new(360, 288, &ok).unwrap();
         assert!(Label::new(0, 0, &LabelOptions::default()).is_err());
         assert!(matches!(
             Label::new(100_000, 100, &LabelOptions::default()),

@@ -20,7 +20,9 @@ pub(crate) mod testutil;
 
 pub use detect::{frame_evidence, Detector, FrameEvidence, THRESHOLD, WEAK_THRESHOLD};
 pub use invisible::InvisibleMark;
-pub use label::{Corner, Label, LabelOptions, MIN_LABEL_HEIGHT_FRAC, MIN_LABEL_OPACITY};
+pub use label::{
+    Corner, Label, LabelOptions, MAX_LABEL_HEIGHT_FRAC, MIN_LABEL_HEIGHT_FRAC, MIN_LABEL_OPACITY,
+};
 
 /// What the invisible mark carries.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -70,12 +72,14 @@ pub enum WatermarkError {
     NoSuchSegment { segment: usize, segments: usize },
     #[error("label font could not be loaded: {0}")]
     Font(String),
-    #[error("label of {label_width}x{label_height} px does not fit a {width}x{height} frame")]
+    #[error("the visible label at size {height_frac} (--label-size) is {label_width}x{label_height} px and does not fit the {width}x{height} frame; {advice}")]
     LabelTooLarge {
         label_width: u32,
         label_height: u32,
         width: u32,
         height: u32,
+        height_frac: f32,
+        advice: String,
     },
 }
 
