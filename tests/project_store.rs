@@ -168,6 +168,16 @@ fn newer_format_and_damaged_files_are_named() {
         msg.contains("project.json") && msg.contains("newer"),
         "{msg}"
     );
+    std::fs::write(
+        &meta,
+        text.replace("\"format_version\": 1", "\"format_version\": 0"),
+    )
+    .unwrap();
+    let msg = Project::open(&path).unwrap_err().to_string();
+    assert!(
+        msg.contains("project.json") && msg.contains("format_version 0"),
+        "{msg}"
+    );
     std::fs::write(&meta, "{ not json").unwrap();
     let msg = Project::open(&path).unwrap_err().to_string();
     assert!(

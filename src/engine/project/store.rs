@@ -169,7 +169,19 @@ impl Project {
             });
         }
         let meta: ProjectMeta = read_versioned(&meta_path)?;
-        let transcript: TranscriptDoc = read_versioned(&dir.join(TRANSCRIPT_FILE))?;
+        let transcript_path = dir.join(TRANSCRIPT_FILE);
+        let transcript: TranscriptDoc = read_versioned(&transcript_path)?;
+        let m = &meta.media;
+        let longest = m
+            .duration_s
+            .max(m.video_duration_s)
+            .max(m.audio.as_ref().map_or(0.0, |a| a.duration_s));
+        crate::timeline::word::check_times(&transcript.words, longest + 0.05).map_err(
+            |detail| ProjectError::Corrupt {
+                file: transcript_path.clone(),
+                detail,
+            },
+        )?;
         let project = Self {
             dir: dir.to_path_buf(),
             meta,
@@ -300,6 +312,14 @@ fn read_versioned<T: DeserializeOwned>(path: &Path) -> Result<T, ProjectError> {
         detail: e.to_string(),
     };
     let probe: VersionProbe = serde_json::from_slice(&bytes).map_err(corrupt)?;
+    if probe.format_version == 0 {
+        return Err(ProjectError::Corrupt {
+            file: path.to_path_buf(),
+            detail: format!(
+                "format_version 0 is no retake format (expected 1 to {FORMAT_VERSION})"
+            ),
+        });
+    }
     if probe.format_version > FORMAT_VERSION {
         return Err(ProjectError::NewerFormat {
             file: path.to_path_buf(),
