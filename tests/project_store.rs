@@ -185,3 +185,42 @@ fn newer_format_and_damaged_files_are_named() {
         "{msg}"
     );
 }
+
+/// The progress an annotate job reports only goes forward, from 0 to 1 (the GUI's bar and
+/// the terminal's percentages follow it).
+#[test]
+fn annotate_progress_never_goes_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(source) = copy_of_clip(dir.path()) else {
+        return;
+    };
+    let transcript = dir.path().join("t.txt");
+    std::fs::write(&transcript, "It's a bit like beer that's gone off.").unwrap();
+    let seen = std::sync::Arc::new(std::sync::Mutex::new(Vec::<(f32, String)>::new()));
+    let sink = seen.clone();
+    let ctx = JobContext::new(Default::default(), move |p| {
+        sink.lock().unwrap().push((p.fraction, p.stage.clone()));
+    });
+    annotate(
+        &AnnotateRequest {
+            video: source,
+            transcript: Some(transcript),
+            out: dir.path().join("p.retake"),
+            language: "en".into(),
+            replace: false,
+        },
+        &ctx,
+    )
+    .unwrap();
+    let seen = seen.lock().unwrap();
+    assert!(seen.len() > 10, "{seen:?}");
+    for w in seen.windows(2) {
+        assert!(
+            w[1].0 >= w[0].0,
+            "progress went back: {:?} → {:?}",
+            w[0],
+            w[1]
+        );
+    }
+    assert_eq!(seen.last().map(|p| p.0), Some(1.0));
+}

@@ -190,6 +190,44 @@ fn check_destination(req: &AnnotateRequest) -> Result<bool, AnnotateError> {
     Ok(true)
 }
 
+/// Removes `.new-PID-N-NAME` folders beside `out` that a killed annotate of the same
+/// destination left (see [`crate::engine::atomic::left_by_a_dead_process`]). An `.old-`
+/// folder is never touched: it may be the only copy of a replaced project.
+fn remove_orphaned_staging(out: &Path) {
+    let Some(name) = out.file_name().map(|n| n.to_string_lossy().into_owned()) else {
+        return;
+    };
+    let folder = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let Ok(entries) = std::fs::read_dir(folder) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let file = entry.file_name();
+        let Some(rest) = file.to_str().and_then(|f| f.strip_prefix(".new-")) else {
+            continue;
+        };
+        // PID-N-NAME
+        let mut parts = rest.splitn(3, '-');
+        let (Some(pid), Some(n), Some(rest_name)) = (parts.next(), parts.next(), parts.next())
+        else {
+            continue;
+        };
+        let (Ok(pid), true, true) = (
+            pid.parse::<u32>(),
+            n.parse::<u64>().is_ok(),
+            rest_name == name,
+        ) else {
+            continue;
+        };
+        if crate::engine::atomic::left_by_a_dead_process(&entry.path(), pid) {
+            let _ = std::fs::remove_dir_all(entry.path());
+        }
+    }
+}
+
 /// Where a project is built: a hidden sibling of `out` that becomes `out` on
 /// [`Staging::commit`] (removed if the annotation fails or is cancelled).
 struct Staging {
@@ -208,6 +246,7 @@ impl Staging {
         let name = out.file_name().unwrap_or_default().to_string_lossy();
         let temp = out.with_file_name(format!(".new-{}-{n}-{name}", std::process::id()));
         let _ = std::fs::remove_dir_all(&temp);
+        remove_orphaned_staging(out);
         Self {
             out: out.to_path_buf(),
             temp: Some(temp),
@@ -279,5 +318,45 @@ impl Drop for Staging {
         if let Some(temp) = &self.temp {
             let _ = std::fs::remove_dir_all(temp);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    #[cfg(target_os = "linux")]
+    fn staging_folders_of_killed_annotates_are_removed_and_old_projects_kept() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("p.retake");
+        // A pid above the kernel's maximum (2^22) never runs.
+        let orphan = dir.path().join(".new-4194999-0-p.retake");
+        let recent = dir.path().join(".new-4194999-1-p.retake");
+        let other = dir.path().join(".new-4194999-0-q.retake");
+        let old_project = dir.path().join(".old-4194999-p.retake");
+        let long_ago = std::time::SystemTime::now() - std::time::Duration::from_secs(120);
+        for d in [&orphan, &recent, &other, &old_project] {
+            std::fs::create_dir(d).unwrap();
+            std::fs::write(d.join("project.json"), b"{}").unwrap();
+            if d != &recent {
+                std::fs::File::open(d)
+                    .unwrap()
+                    .set_modified(long_ago)
+                    .unwrap();
+            }
+        }
+        let staging = Staging::new(&out, false);
+        assert!(
+            !orphan.exists(),
+            "a killed annotate's staging folder is removed"
+        );
+        assert!(recent.exists(), "one touched just now may still be written");
+        assert!(other.exists(), "another destination's is not touched");
+        assert!(
+            old_project.exists(),
+            "a swapped-out project is never removed"
+        );
+        drop(staging);
     }
 }

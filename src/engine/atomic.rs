@@ -130,18 +130,26 @@ fn remove_orphaned_temps(dest: &Path) {
         let Some(pid) = rest.split('-').next().and_then(|p| p.parse::<u32>().ok()) else {
             continue;
         };
-        // Not just written: a writer in another PID namespace or on another host of a
-        // network folder looks dead through /proc while it still writes.
-        let idle = entry
-            .metadata()
-            .and_then(|m| m.modified())
-            .ok()
-            .and_then(|t| t.elapsed().ok())
-            .is_some_and(|d| d >= ORPHAN_MIN_AGE);
-        if idle && pid != std::process::id() && !Path::new("/proc").join(pid.to_string()).exists() {
+        if left_by_a_dead_process(&entry.path(), pid) {
             let _ = fs::remove_file(entry.path());
         }
     }
+}
+
+/// Whether `path`, named for process `pid`, was left behind by a process that no longer
+/// runs (Linux: no `/proc/PID`; elsewhere never) and has not been touched for
+/// [`ORPHAN_MIN_AGE`] — a writer in another PID namespace or on another host of a network
+/// folder looks dead through /proc while it still writes.
+pub(crate) fn left_by_a_dead_process(path: &Path, pid: u32) -> bool {
+    if !Path::new("/proc/self").exists() || pid == std::process::id() {
+        return false;
+    }
+    let idle = fs::symlink_metadata(path)
+        .and_then(|m| m.modified())
+        .ok()
+        .and_then(|t| t.elapsed().ok())
+        .is_some_and(|d| d >= ORPHAN_MIN_AGE);
+    idle && !Path::new("/proc").join(pid.to_string()).exists()
 }
 
 /// A temporary file of a dead process is only removed once it is this old.

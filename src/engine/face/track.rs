@@ -41,9 +41,11 @@ pub fn fit_video(
     ctx: &JobContext,
 ) -> Result<FaceTrackResult, FaceError> {
     let fps = VideoReader::open(video)?.info().fps;
-    let report = track_video(video, &options.track, ctx)?;
+    // Progress: tracking, then the model fit, then the lighting (which decodes every
+    // frame again), each on its own part of `ctx`'s range so the fraction never goes back.
+    let report = track_video(video, &options.track, &ctx.sub(0.0, 0.75))?;
     ctx.check_cancelled().map_err(|_| FaceError::Cancelled)?;
-    ctx.report(1.0, "fitting the face model");
+    ctx.report(0.75, "fitting the face model");
     let params = fit_frames(&report, fps, options).map_err(|e| match e {
         FaceError::NoUsableFace { frames, .. } => FaceError::NoUsableFace {
             path: video.to_path_buf(),
@@ -51,7 +53,7 @@ pub fn fit_video(
         },
         other => other,
     })?;
-    let lighting = fit_lighting_video(video, &params, ctx)?;
+    let lighting = fit_lighting_video(video, &params, &ctx.sub(0.8, 1.0))?;
     Ok(FaceTrackResult {
         report,
         params,
