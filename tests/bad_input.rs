@@ -290,6 +290,19 @@ fn names_that_name_nothing_are_refused() {
     let not_a_project = dir.path().to_str().unwrap();
     refused(&["open", not_a_project], "is not a project that opens");
     refused(&["phonemes", "!!!"], "has no words to pronounce");
+    let out = dir.path().join("de.retake");
+    refused(
+        &[
+            "annotate",
+            "v.mp4",
+            "--lang",
+            "de",
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        "retake aligns English speech only",
+    );
+    assert!(!out.exists());
     let empty = dir.path().join("empty.json");
     std::fs::write(&empty, r#"{"phones":[]}"#).unwrap();
     refused(

@@ -106,7 +106,7 @@ enum Command {
         /// Project folder to create (must end in .retake).
         #[arg(short = 'o', long = "out", value_name = "PROJECT")]
         out: PathBuf,
-        /// Language of the speech.
+        /// Language of the speech: English (en, en-us, en-gb…); the aligner has an English model only.
         #[arg(long, default_value = "en")]
         lang: String,
         /// Replace an existing project at the output path.

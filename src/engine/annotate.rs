@@ -39,6 +39,8 @@ pub enum AnnotateError {
     },
     #[error("{}: is inside the project folder {}, which --force replaces whole; move it out of the project first", input.display(), dir.display())]
     InputInsideProject { input: PathBuf, dir: PathBuf },
+    #[error("--lang {lang:?}: retake aligns English speech only (the PocketSphinx en-us acoustic model); a recording in another language cannot be aligned yet (new words can still be spoken in any espeak-ng language with --voice tts:VOICE)")]
+    UnsupportedLanguage { lang: String },
     #[error("annotate cancelled")]
     Cancelled(#[from] Cancelled),
 }
@@ -54,7 +56,12 @@ pub struct AnnotateRequest {
 }
 
 pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, AnnotateError> {
-    // Refused destinations are refused now, not after minutes of alignment and tracking.
+    // Refused requests are refused now, not after minutes of alignment and tracking.
+    if !crate::transcript::g2p::is_english(&req.language) {
+        return Err(AnnotateError::UnsupportedLanguage {
+            lang: req.language.clone(),
+        });
+    }
     let replacing = check_destination(req)?;
     ctx.report(0.0, "probing video");
     let info = media::probe(&req.video)?;
