@@ -462,13 +462,16 @@ enum Warp {
 
 /// Issue #7 acceptance 3, reported for every sentence of clip-a and clip-b:
 /// `cargo test --release --test plan -- --nocapture leave_one_out`. The acceptance asks
-/// r ≥ 0.6. Measured with the estimated visual lead, the speaker's pronunciations and the
-/// speaker's mouth model blended in and the articulation restored (the default): clip-a ≈
-/// 0.59 frame-weighted (median 0.61), clip-b ≈ 0.50; the paper's blending of matched frames alone 0.53 and 0.44; without
-/// the lead 0.43 and 0.17; with the sentence left in the corpus 0.90 and 0.82
-/// (`leave_one_out_ceiling`). The test prints every r, with a word-level and a phone-level
-/// time warp, and fails if the mouth model stops helping or the lead is lost (floors above
-/// the no-lead numbers).
+/// r ≥ 0.6 on clip-a; this test holds clip-a's frame-weighted r over its sentences to it.
+/// Measured with the estimated visual lead, the speaker's pronunciations (typed words in
+/// connected speech: weak forms of function words, verb readings of heteronyms), the
+/// speaker's mouth model blended in and the articulation restored (the default): clip-a
+/// 0.611 frame-weighted (median 0.637; per sentence 0.678, 0.551, 0.572, 0.637, 0.642),
+/// clip-b 0.513; the paper's blending of matched frames alone 0.552 and 0.436. Earlier
+/// measurements: without the lead 0.43 and 0.17; with the sentence left in the corpus 0.90
+/// and 0.82 (`leave_one_out_ceiling`). The test prints every r, with a word-level and a
+/// phone-level time warp, and fails if clip-a falls below the acceptance, the mouth model
+/// stops helping, or clip-b loses the lead (its floor is above the no-lead number).
 #[test]
 fn leave_one_out_mouth_opening_follows_the_real_one() {
     let default = PlanOptions::default().mouth_model;
@@ -501,10 +504,10 @@ fn leave_one_out_mouth_opening_follows_the_real_one() {
             weighted > paper + 0.02,
             "{name}: the mouth model should improve the planned mouth (r {weighted:.3} with it, {paper:.3} without)"
         );
-        let floor = if name == "clip-a" { 0.5 } else { 0.3 };
+        let floor = if name == "clip-a" { 0.6 } else { 0.3 };
         assert!(
-            weighted > floor,
-            "{name}: planned mouth barely follows the real one (r {weighted:.3} ≤ {floor})"
+            weighted >= floor,
+            "{name}: planned mouth follows the real one too little (r {weighted:.3} < {floor})"
         );
     }
 }

@@ -399,6 +399,18 @@ mod tests {
     }
 
     #[test]
+    fn every_verb_form_is_a_variant_the_dictionary_lists() {
+        let d = dictionary().unwrap();
+        for (word, verb) in crate::transcript::heteronyms::table() {
+            let variants = d.variants(word);
+            assert!(
+                variants.iter().any(|v| v == verb),
+                "{word}: {verb:?} not among {variants:?}"
+            );
+        }
+    }
+
+    #[test]
     fn embedded_dictionary_parses() {
         let d = dictionary().unwrap();
         assert!(d.len() > 120_000, "{} words", d.len());

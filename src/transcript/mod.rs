@@ -15,6 +15,7 @@ mod edit_props;
 pub mod english_ipa;
 pub mod fillers;
 pub mod g2p;
+pub mod heteronyms;
 pub mod interchange;
 pub mod ipa;
 pub mod normalize;

@@ -257,13 +257,17 @@ fn new_words(
     let mut word_phones = Vec::with_capacity(words.len());
     for (k, w) in words.iter().enumerate() {
         let next = edited.get(target + k + 1).map(|n| n.text.as_str());
-        let phones =
-            env.pronounce
-                .phones(&w.text, next)
-                .map_err(|reason| PlanError::Pronounce {
-                    word: w.text.clone(),
-                    reason,
-                })?;
+        let prev = (target + k)
+            .checked_sub(1)
+            .and_then(|i| edited.get(i))
+            .map(|n| n.text.as_str());
+        let phones = env
+            .pronounce
+            .phones(&w.text, prev, next)
+            .map_err(|reason| PlanError::Pronounce {
+                word: w.text.clone(),
+                reason,
+            })?;
         word_phones.push(labels.len()..labels.len() + phones.len());
         labels.extend(phones);
     }

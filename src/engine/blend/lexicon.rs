@@ -75,10 +75,15 @@ pub(super) struct SpeakerPronouncer<'a> {
 }
 
 impl Pronounce for SpeakerPronouncer<'_> {
-    fn phones(&self, token: &str, next: Option<&str>) -> Result<Vec<String>, String> {
+    fn phones(
+        &self,
+        token: &str,
+        prev: Option<&str>,
+        next: Option<&str>,
+    ) -> Result<Vec<String>, String> {
         match self.lexicon.phones(token) {
             Some(p) => Ok(p.to_vec()),
-            None => self.inner.phones(token, next),
+            None => self.inner.phones(token, prev, next),
         }
     }
 }
@@ -143,7 +148,7 @@ mod tests {
 
     struct Dict;
     impl Pronounce for Dict {
-        fn phones(&self, _: &str, _: Option<&str>) -> Result<Vec<String>, String> {
+        fn phones(&self, _: &str, _: Option<&str>, _: Option<&str>) -> Result<Vec<String>, String> {
             Ok(vec!["D".into()])
         }
     }
@@ -154,7 +159,7 @@ mod tests {
             lexicon: SpeakerLexicon::from_words(&[word("was", 0.0, &["W", "AH", "Z"])], &[]),
             inner: Box::new(Dict),
         };
-        assert_eq!(p.phones("was", None).unwrap(), vec!["W", "AH", "Z"]);
-        assert_eq!(p.phones("new", None).unwrap(), vec!["D"]);
+        assert_eq!(p.phones("was", None, None).unwrap(), vec!["W", "AH", "Z"]);
+        assert_eq!(p.phones("new", None, None).unwrap(), vec!["D"]);
     }
 }

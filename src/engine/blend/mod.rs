@@ -53,6 +53,7 @@ use crate::engine::search::{
 pub use crate::engine::voice::take::VoiceChoice;
 use crate::timeline::plan::Plan;
 use crate::timeline::{Rational, Word};
+use crate::transcript::heteronyms::verb_form;
 use crate::transcript::weak_forms::weak_form;
 use crate::transcript::G2p;
 
@@ -188,7 +189,14 @@ impl From<Cancelled> for PlanError {
 
 /// Turns a display token into ARPABET phones (the project's G2P in production).
 pub trait Pronounce: Send + Sync {
-    fn phones(&self, token: &str, next: Option<&str>) -> Result<Vec<String>, String>;
+    /// `prev` and `next`: the tokens around `token` in the edited text (context for
+    /// heteronyms and weak forms).
+    fn phones(
+        &self,
+        token: &str,
+        prev: Option<&str>,
+        next: Option<&str>,
+    ) -> Result<Vec<String>, String>;
 }
 
 /// CMUdict with the espeak-ng fallback.
@@ -197,17 +205,22 @@ struct DictPronouncer {
 }
 
 impl Pronounce for DictPronouncer {
-    fn phones(&self, token: &str, next: Option<&str>) -> Result<Vec<String>, String> {
+    fn phones(
+        &self,
+        token: &str,
+        prev: Option<&str>,
+        next: Option<&str>,
+    ) -> Result<Vec<String>, String> {
         let dict = phonetics::dictionary().map_err(|e| e.to_string())?;
         let g2p = G2p::new(dict, &self.espeak, "en");
         let p = g2p
             .pronounce_token(token, next)
             .map_err(|e| e.to_string())?;
-        // Typed words are spoken in connected speech: function words take their weak form.
-        Ok(match weak_form(token, next, &p.variants) {
-            Some(weak) => weak.clone(),
-            None => p.phones,
-        })
+        // Typed words are spoken in connected speech: heteronyms used as verbs take their
+        // verb pronunciation, function words their weak form.
+        let chosen =
+            verb_form(token, prev, &p.variants).or_else(|| weak_form(token, next, &p.variants));
+        Ok(chosen.cloned().unwrap_or(p.phones))
     }
 }
 

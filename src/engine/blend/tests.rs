@@ -33,7 +33,12 @@ pub(crate) const TEXT: &str = "one two three. four five six. seven eight";
 pub(crate) struct Dict;
 
 impl Pronounce for Dict {
-    fn phones(&self, token: &str, _next: Option<&str>) -> Result<Vec<String>, String> {
+    fn phones(
+        &self,
+        token: &str,
+        _prev: Option<&str>,
+        _next: Option<&str>,
+    ) -> Result<Vec<String>, String> {
         let key = crate::transcript::match_key(token);
         DICT.iter()
             .find(|(w, _)| *w == key)
@@ -58,7 +63,7 @@ pub(crate) fn clip_with(audio: Option<&dyn Fn(usize) -> f32>) -> SourceClip {
     }];
     for (i, t) in texts.iter().enumerate() {
         let s = start_of(i);
-        let labels = Dict.phones(t, None).unwrap();
+        let labels = Dict.phones(t, None, None).unwrap();
         let ph: Vec<Phone> = labels
             .iter()
             .enumerate()
@@ -527,7 +532,7 @@ fn typed_function_words_take_their_weak_form_except_at_a_phrase_end() {
     let p = DictPronouncer {
         espeak: EspeakNg::with_program("/nonexistent/espeak-ng"),
     };
-    let phones = |t: &str, next: Option<&str>| p.phones(t, next).unwrap();
+    let phones = |t: &str, next: Option<&str>| p.phones(t, Some("and"), next).unwrap();
     assert_eq!(phones("was", Some("the")), ["W", "AH0", "Z"]);
     assert_eq!(phones("to", Some("travel")), ["T", "AH0"]);
     assert_eq!(
