@@ -265,13 +265,19 @@ fn usage_errors_exit_2() {
     }
 }
 
-/// A mistyped command, a path that does not exist, a text without words and an empty
-/// corpus: exit 1 with a line saying so, and no editor window is started for a bad path.
+/// A path that does not exist, a text without words and an empty corpus: exit 1 with a
+/// line saying so, and no editor window is started for a bad path. A mistyped command is
+/// a usage error (exit 2) with clap's tip, also with arguments after it.
 #[test]
 fn names_that_name_nothing_are_refused() {
     let dir = tempfile::tempdir().unwrap();
     let refused = |args: &[&str], what: &str| {
-        let o = common::run(common::retake().args(args).env_remove("DISPLAY"));
+        let o = common::run(
+            common::retake()
+                .args(args)
+                .env_remove("DISPLAY")
+                .env_remove("WAYLAND_DISPLAY"),
+        );
         let err = common::stderr(&o);
         assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
         assert!(
@@ -279,7 +285,15 @@ fn names_that_name_nothing_are_refused() {
             "{args:?}: expected \"{what}\": {err}"
         );
     };
-    refused(&["anotate"], "anotate: no such command, file or folder");
+    for args in [&["anotate"][..], &["anotate", "v.mp4", "-o", "x.retake"]] {
+        let o = common::run(common::retake().args(args));
+        let err = common::stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains("'anotate'") && err.contains("annotate"),
+            "{args:?}: {err}"
+        );
+    }
     let missing = dir.path().join("missing.retake");
     let missing = missing.to_str().unwrap();
     refused(&[missing], "does not exist (expected a project folder");
@@ -288,7 +302,10 @@ fn names_that_name_nothing_are_refused() {
         "does not exist (expected a project folder",
     );
     let not_a_project = dir.path().to_str().unwrap();
-    refused(&["open", not_a_project], "is not a project that opens");
+    refused(
+        &["open", not_a_project],
+        "is a folder but not a retake project",
+    );
     refused(&["phonemes", "!!!"], "has no words to pronounce");
     let out = dir.path().join("de.retake");
     refused(

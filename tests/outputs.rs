@@ -363,7 +363,7 @@ fn mistyped_values_are_named_before_any_work() {
     let o = common::run(
         render(&project, &edited, &dir.path().join("big.mp4")).args(["--label-size", "0.25"]),
     );
-    refused(&o, "use --label-size 0.");
+    refused(&o, "use a label size (--label-size) of 0.");
     assert!(!dir.path().join("big.mp4").exists());
     // Donors can never be a second away: refused instead of reporting an error of 0.
     let o = common::run(common::retake().arg("reenact").arg(&project).args([

@@ -466,8 +466,8 @@ enum Warp {
 /// Measured with the estimated visual lead, the speaker's pronunciations (typed words in
 /// connected speech: weak forms of function words, verb readings of heteronyms), the
 /// speaker's mouth model blended in and the articulation restored (the default): clip-a
-/// 0.611 frame-weighted (median 0.637; per sentence 0.678, 0.551, 0.572, 0.637, 0.642),
-/// clip-b 0.513; the paper's blending of matched frames alone 0.552 and 0.436. Earlier
+/// 0.619 frame-weighted (median 0.637; per sentence 0.678, 0.551, 0.572, 0.637, 0.687),
+/// clip-b 0.513; the paper's blending of matched frames alone 0.562 and 0.436. Earlier
 /// measurements: without the lead 0.43 and 0.17; with the sentence left in the corpus 0.90
 /// and 0.82 (`leave_one_out_ceiling`). The test prints every r, with a word-level and a
 /// phone-level time warp, and fails if clip-a falls below the acceptance, the mouth model

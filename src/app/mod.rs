@@ -45,7 +45,7 @@ pub enum AppError {
 
 /// What is wrong with `path` as something to open (checked before the window starts, so a
 /// typo is one line on the terminal and not an empty editor): it must exist, and a folder
-/// must be a project.
+/// must look like a project.
 fn check_openable(path: &std::path::Path) -> Result<(), AppError> {
     let fail = |problem: String| AppError::Open {
         path: path.to_path_buf(),
@@ -56,8 +56,13 @@ fn check_openable(path: &std::path::Path) -> Result<(), AppError> {
             "does not exist (expected a project folder NAME.retake or a video file)".into(),
         ));
     }
-    if path.is_dir() {
-        Project::open(path).map_err(|e| fail(format!("is not a project that opens: {e}")))?;
+    // Only the shape here: opening a project hashes its source video, which the editor
+    // does next (and reports in its status line).
+    if path.is_dir() && !path.join("project.json").is_file() {
+        return Err(fail(
+            "is a folder but not a retake project (expected NAME.retake with a project.json)"
+                .into(),
+        ));
     }
     Ok(())
 }

@@ -30,9 +30,6 @@ use std::process::ExitCode;
 pub struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
-    /// A project folder or a video to open in the editor (the same as `retake open PATH`).
-    #[arg(value_name = "PATH", conflicts_with = "render")]
-    path: Option<PathBuf>,
     #[command(flatten)]
     render: RenderArgs,
 }
@@ -302,8 +299,33 @@ enum Command {
     },
 }
 
+/// `retake PATH` is `retake open PATH`: a single argument that is no subcommand and no flag
+/// but names something on disk (or looks like a path) opens the editor on it. Anything else
+/// goes to clap unchanged, so a mistyped command still gets clap's usage error and its
+/// did-you-mean tip.
+fn with_open_shorthand(args: Vec<std::ffi::OsString>) -> Vec<std::ffi::OsString> {
+    use clap::CommandFactory;
+    let [program, only] = args.as_slice() else {
+        return args;
+    };
+    let text = only.to_string_lossy();
+    let command = Cli::command();
+    let is_subcommand = text == "help"
+        || command
+            .get_subcommands()
+            .any(|c| c.get_name() == text || c.get_all_aliases().any(|a| a == text));
+    let looks_like_a_path = std::path::Path::new(only).exists()
+        || text.contains(std::path::MAIN_SEPARATOR)
+        || text.contains('/')
+        || text.contains('.');
+    if text.starts_with('-') || is_subcommand || !looks_like_a_path {
+        return args;
+    }
+    vec![program.clone(), "open".into(), only.clone()]
+}
+
 pub fn run() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = Cli::parse_from(with_open_shorthand(std::env::args_os().collect()));
     let result = match cli.command {
         Some(Command::Info { video, json }) => commands::info(&video, json),
         Some(Command::Annotate {
@@ -429,14 +451,8 @@ pub fn run() -> ExitCode {
                 render_json,
                 export,
             } => export_cmds::render_cmd(project, transcript, out, &export, render_json),
-            // No subcommand: the editor, on PATH when given.
-            _ => match cli.path.as_deref().filter(|p| looks_like_a_command(p)) {
-                Some(p) => Err(anyhow::anyhow!(
-                    "{}: no such command, file or folder (see `retake --help` for the commands)",
-                    p.display()
-                )),
-                None => retake::app::run(cli.path).map_err(Into::into),
-            },
+            // No arguments: the editor.
+            _ => retake::app::run(None).map_err(Into::into),
         },
     };
     match result {
@@ -461,25 +477,32 @@ fn one_line(s: &str) -> String {
     s.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
-/// Without a display server, Mesa's Vulkan device-select layer still asks libwayland for
-/// one, and libwayland prints "error: XDG_RUNTIME_DIR is invalid or not set" on stderr —
-/// twice per GPU command, which reads as a failure of the command. The layer only chooses
-/// the GPU that drives the display, so with no display it is switched off (its documented
-/// `NODEVICE_SELECT` switch), unless the user set that variable. Called first thing in
-/// `main`, before any thread exists (environment writes are not thread-safe).
+/// Mesa's Vulkan device-select layer asks libwayland for a display to find the GPU that
+/// drives it, and libwayland prints "error: XDG_RUNTIME_DIR is invalid or not set" when
+/// there is no runtime folder (a headless machine, `xvfb-run`, a service) — twice per GPU
+/// command, which reads as a failure of the command. There the layer has no display to
+/// match, so it is switched off with its documented `NODEVICE_SELECT` switch; never when a
+/// Wayland session exists or the user chose a device (`MESA_VK_DEVICE_SELECT`, `DRI_PRIME`,
+/// `NODEVICE_SELECT` itself). Linux only; called first thing in `main`, before any thread
+/// exists (environment writes are not thread-safe).
 pub fn quiet_headless_vulkan() {
-    let no_display = ["WAYLAND_DISPLAY", "WAYLAND_SOCKET", "DISPLAY"]
-        .iter()
-        .all(|v| std::env::var_os(v).is_none_or(|x| x.is_empty()));
-    if no_display && std::env::var_os("NODEVICE_SELECT").is_none() {
+    if !cfg!(target_os = "linux") {
+        return;
+    }
+    let set = |v: &str| std::env::var_os(v).is_some_and(|x| !x.is_empty());
+    let runtime_dir_ok = std::env::var_os("XDG_RUNTIME_DIR")
+        .is_some_and(|d| !d.is_empty() && std::path::Path::new(&d).is_dir());
+    let chosen = [
+        "WAYLAND_DISPLAY",
+        "MESA_VK_DEVICE_SELECT",
+        "DRI_PRIME",
+        "NODEVICE_SELECT",
+    ]
+    .iter()
+    .any(|v| set(v));
+    if !runtime_dir_ok && !chosen {
         std::env::set_var("NODEVICE_SELECT", "1");
     }
-}
-
-/// A bare word that names nothing on disk ("retake anotate"): most likely a mistyped command.
-fn looks_like_a_command(p: &std::path::Path) -> bool {
-    let s = p.to_string_lossy();
-    !p.exists() && !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '-')
 }
 
 /// A panic is a bug; report it in one line instead of a backtrace.

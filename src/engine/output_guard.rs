@@ -33,6 +33,14 @@ pub enum OutputConflict {
         folder.display()
     )]
     NoSuchFolder { out: PathBuf, folder: PathBuf },
+    #[error("{}: {} is a file, not a folder", out.display(), folder.display())]
+    ParentNotAFolder { out: PathBuf, folder: PathBuf },
+    #[error("{}: cannot look at the folder {}: {reason}", out.display(), folder.display())]
+    FolderUnreadable {
+        out: PathBuf,
+        folder: PathBuf,
+        reason: String,
+    },
     #[error("{}: is a folder; expected the name of a file to write", out.display())]
     IsAFolder { out: PathBuf },
     #[error("{}: is a file; expected a folder to write into (or a name that does not exist yet)", out.display())]
@@ -95,9 +103,22 @@ pub fn check_output(
             }
             let folder = out.parent().filter(|p| !p.as_os_str().is_empty());
             if let Some(folder) = folder.filter(|f| !f.is_dir()) {
-                return Err(OutputConflict::NoSuchFolder {
-                    out: out.to_path_buf(),
-                    folder: folder.to_path_buf(),
+                return Err(match std::fs::metadata(folder) {
+                    Ok(_) => OutputConflict::ParentNotAFolder {
+                        out: out.to_path_buf(),
+                        folder: folder.to_path_buf(),
+                    },
+                    Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                        OutputConflict::NoSuchFolder {
+                            out: out.to_path_buf(),
+                            folder: folder.to_path_buf(),
+                        }
+                    }
+                    Err(e) => OutputConflict::FolderUnreadable {
+                        out: out.to_path_buf(),
+                        folder: folder.to_path_buf(),
+                        reason: e.to_string(),
+                    },
                 });
             }
         }
@@ -220,6 +241,10 @@ mod tests {
         ));
         let file = dir.path().join("f.json");
         std::fs::write(&file, "{}").unwrap();
+        assert!(matches!(
+            check_output(&file.join("x.mp4"), OutputKind::Video, &[], None),
+            Err(OutputConflict::ParentNotAFolder { .. })
+        ));
         assert!(matches!(
             check_output(&file, OutputKind::Folder, &[], None),
             Err(OutputConflict::IsAFile { .. })

@@ -45,6 +45,10 @@ impl Word {
 
 /// Rounding slack of the time checks, seconds.
 const SLACK_S: f64 = 1e-3;
+/// How far a phone may start before the one before it ends, or a word before the one
+/// before it starts: the aligner keeps every phone at least one 10 ms frame long, so phones
+/// clamped to the end of a piece overlap their neighbour by one frame.
+const ORDER_SLACK_S: f64 = 0.015;
 
 /// Why timed words cannot be right: the first problem found, naming the word (its index
 /// and text) and the times. Checked: times are finite, `0 ≤ start ≤ end ≤ duration_s`,
@@ -66,13 +70,19 @@ pub fn check_times(words: &[Word], duration_s: f64) -> Result<(), String> {
         if !start.is_finite() || !end.is_finite() {
             return Err(format!("{}: times {start}..{end} are not numbers", name()));
         }
-        if start < -SLACK_S || end < start - SLACK_S || end > duration_s + SLACK_S {
+        if end < start - SLACK_S {
             return Err(format!(
-                "{}: times {start:.3}..{end:.3} s are not inside the recording's 0..{duration_s:.3} s in order",
+                "{}: ends at {end:.3} s, before it starts ({start:.3} s)",
                 name()
             ));
         }
-        if start < last_start - SLACK_S {
+        if start < -SLACK_S || end > duration_s + SLACK_S {
+            return Err(format!(
+                "{}: times {start:.3}..{end:.3} s are not inside the recording's 0..{duration_s:.3} s",
+                name()
+            ));
+        }
+        if start < last_start - ORDER_SLACK_S {
             return Err(format!(
                 "{}: starts at {start:.3} s, before the word before it ({last_start:.3} s)",
                 name()
@@ -84,7 +94,8 @@ pub fn check_times(words: &[Word], duration_s: f64) -> Result<(), String> {
             let (a, b) = (p.start.0, p.end.0);
             let inside = a.is_finite()
                 && b.is_finite()
-                && a >= phone_end - SLACK_S
+                && a >= phone_end - ORDER_SLACK_S
+                && a >= start - SLACK_S
                 && b >= a - SLACK_S
                 && b <= end + SLACK_S;
             if !inside {
@@ -128,8 +139,17 @@ mod tests {
             timed("c", 0.3, 0.5, &[]),
         ];
         assert_eq!(check_times(&good, 1.0), Ok(()));
+        // What the aligner writes at the end of a piece: phones clamped into its last
+        // 10 ms frame overlap the phone before by that frame.
+        let clamped = vec![timed(
+            "e",
+            0.4,
+            0.5,
+            &[(0.4, 0.5), (0.49, 0.5), (0.49, 0.5)],
+        )];
+        assert_eq!(check_times(&clamped, 1.0), Ok(()));
         for (words, says) in [
-            (vec![timed("x", 0.5, 0.2, &[])], "in order"),
+            (vec![timed("x", 0.5, 0.2, &[])], "before it starts"),
             (vec![timed("x", 0.1, 2.0, &[])], "inside the recording"),
             (vec![timed("x", f64::NAN, 0.2, &[])], "not numbers"),
             (

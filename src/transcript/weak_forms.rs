@@ -1,4 +1,4 @@
-//! Weak forms of English function words: in connected speech "was", "to", "can", "that"…
+//! Weak forms of English function words: in connected speech "was", "to", "can", "for"…
 //! are said with a reduced vowel ("wuz", "tuh", "kuhn"), unless they end a phrase or carry
 //! contrast. CMUdict lists the citation (strong) form first — W AA1 Z — and the weak one as
 //! a variant — W AH0 Z —, so a synthesized "was" would open the mouth for an AA the speaker
@@ -6,13 +6,17 @@
 //!
 //! The table holds each word's weak pronunciation as CMUdict spells it (only words whose weak
 //! form CMUdict has; the list follows the standard English weak-form inventory — articles,
-//! auxiliaries, prepositions, conjunctions, pronouns). A word said the way the speaker said it
-//! elsewhere in the recording does not get here (see the planner's speaker lexicon).
+//! auxiliaries, prepositions, conjunctions, pronouns). Left out: "that", whose demonstrative
+//! ("that one") is strong and relative ("the train that connects") weak, which the next word
+//! does not tell apart. Before a vowel "the" is DH IY0 and "to" T IH0. The planner's
+//! speaker lexicon comes first: a typed word the recording shows the speaker saying is said
+//! their way (unless `speaker_pronunciations` is off, or the speaker said it two ways equally
+//! often), and this rule speaks the others.
 //!
 //! Pure.
 
 /// `(word, weak form)`, ARPABET as in CMUdict.
-pub const WEAK_FORMS: [(&str, &[&str]); 24] = [
+pub const WEAK_FORMS: [(&str, &[&str]); 23] = [
     ("an", &["AH0", "N"]),
     ("and", &["AH0", "N", "D"]),
     ("are", &["ER0"]),
@@ -30,7 +34,6 @@ pub const WEAK_FORMS: [(&str, &[&str]); 24] = [
     ("its", &["IH0", "T", "S"]),
     ("or", &["ER0"]),
     ("than", &["DH", "AH0", "N"]),
-    ("that", &["DH", "AH0", "T"]),
     ("the", &["DH", "AH0"]),
     ("them", &["DH", "AH0", "M"]),
     ("to", &["T", "AH0"]),
@@ -49,11 +52,21 @@ pub fn weak_form<'v>(
 ) -> Option<&'v Vec<String>> {
     let word = token.trim_start_matches(|c: char| !c.is_alphanumeric());
     let bare = word.trim_end_matches(|c: char| !c.is_alphanumeric());
-    if next.is_none() || bare.len() != word.len() || bare.is_empty() {
+    // A phrase ends at closing punctuation, at the end of the text, or before a token that
+    // is punctuation only ("was —").
+    let next = next.filter(|n| n.chars().any(char::is_alphanumeric))?;
+    if bare.len() != word.len() || bare.is_empty() {
         return None;
     }
     let lower = bare.to_lowercase();
-    let (_, weak) = WEAK_FORMS.iter().find(|(w, _)| *w == lower)?;
+    let before_vowel = next
+        .trim_start_matches(|c: char| !c.is_alphanumeric())
+        .starts_with(|c: char| "aeiouAEIOU".contains(c));
+    let weak: &[&str] = match (lower.as_str(), before_vowel) {
+        ("the", true) => &["DH", "IY0"],
+        ("to", true) => &["T", "IH0"],
+        _ => WEAK_FORMS.iter().find(|(w, _)| *w == lower)?.1,
+    };
     variants
         .iter()
         .find(|v| v.len() == weak.len() && v.iter().zip(weak.iter()).all(|(a, b)| a == b))
@@ -74,6 +87,14 @@ mod tests {
         assert_eq!(weak_form("Was", Some("it"), &was), Some(&was[1]));
         let to = [v(&["T", "UW1"]), v(&["T", "IH0"]), v(&["T", "AH0"])];
         assert_eq!(weak_form("to", Some("travel"), &to), Some(&to[2]));
+        assert_eq!(
+            weak_form("to", Some("eat"), &to),
+            Some(&to[1]),
+            "before a vowel"
+        );
+        let the = [v(&["DH", "AH0"]), v(&["DH", "AH1"]), v(&["DH", "IY0"])];
+        assert_eq!(weak_form("the", Some("end"), &the), Some(&the[2]));
+        assert_eq!(weak_form("the", Some("train"), &the), Some(&the[0]));
     }
 
     #[test]
@@ -82,6 +103,13 @@ mod tests {
         assert_eq!(weak_form("was.", Some("Then"), &was), None, "sentence end");
         assert_eq!(weak_form("was,", Some("then"), &was), None, "comma");
         assert_eq!(weak_form("was", None, &was), None, "end of the text");
+        assert_eq!(weak_form("was", Some("—"), &was), None, "before a dash");
+        let that = [v(&["DH", "AE1", "T"]), v(&["DH", "AH0", "T"])];
+        assert_eq!(
+            weak_form("that", Some("one"), &that),
+            None,
+            "demonstrative or not"
+        );
         let at = [v(&["AE1", "T"])];
         assert_eq!(weak_form("at", Some("home"), &at), None, "not in the table");
         let dog = [v(&["D", "AO1", "G"])];

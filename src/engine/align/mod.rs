@@ -116,15 +116,19 @@ pub fn align(
     };
     trace(&format!("pass 1 done, {} pieces", pieces.len()));
     ctx.report(0.3, "aligning phones (pass 2)");
-    let done = std::sync::atomic::AtomicUsize::new(0);
+    // Counted and reported under one lock, so pieces finishing together on several threads
+    // cannot report out of order (progress only goes forward).
+    let done = std::sync::Mutex::new(0usize);
     let n = pieces.len();
     let results: Vec<Result<Vec<TimedToken>, AlignError>> = pieces
         .par_iter()
         .map(|p| {
             ctx.check_cancelled()?;
             let r = align_piece(p, &flat, &pcm, &additions, model, 0);
-            let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-            ctx.report(0.3 + 0.7 * k as f32 / n as f32, "aligning phones (pass 2)");
+            if let Ok(mut k) = done.lock() {
+                *k += 1;
+                ctx.report(0.3 + 0.7 * *k as f32 / n as f32, "aligning phones (pass 2)");
+            }
             r
         })
         .collect();

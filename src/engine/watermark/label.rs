@@ -256,7 +256,10 @@ impl Label {
                 height,
                 height_frac: options.height_frac,
                 advice: if fits >= MIN_LABEL_HEIGHT_FRAC {
-                    format!("use --label-size {:.3} or less", fits - 0.0005)
+                    format!(
+                        "use a label size (--label-size) of {:.3} or less",
+                        fits - 0.0005
+                    )
                 } else {
                     format!("the frame is too small for the label even at the smallest size ({MIN_LABEL_HEIGHT_FRAC})")
                 },
@@ -501,7 +504,7 @@ mod tests {
         };
         let e = Label::new(360, 288, &big).unwrap_err().to_string();
         let advice = e
-            .split("--label-size ")
+            .split("(--label-size) of ")
             .nth(1)
             .expect("names the size that fits");
         let fits: f32 = advice.split(' ').next().unwrap().parse().unwrap();
