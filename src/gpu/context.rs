@@ -45,31 +45,13 @@ impl std::fmt::Debug for GpuContext {
 }
 
 impl GpuContext {
-    /// A device of its own, without a window. Honours `WGPU_BACKEND` (vulkan, gl, …);
-    /// without it the primary backends (Vulkan, Metal, DX12) are tried first, and all of them
-    /// (OpenGL too) only when those have no hardware adapter (wgpu's GL backend probes EGL
-    /// and a Wayland display when it starts, which costs time on a machine that does not
-    /// need it).
+    /// A device of its own, without a window. Honours `WGPU_BACKEND` (vulkan, gl, …); without
+    /// it every backend is asked and wgpu picks the best adapter among them (a hardware GPU
+    /// on any backend before a CPU rasterizer such as lavapipe).
     pub fn headless() -> Result<Self, GpuError> {
-        let from_env = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
-        let adapter = if std::env::var_os("WGPU_BACKEND").is_some() {
-            request_adapter(from_env)
-        } else {
-            let mut primary = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
-            primary.backends = wgpu::Backends::PRIMARY;
-            match request_adapter(primary) {
-                // A real GPU on Vulkan/Metal/DX12: no need to look further.
-                Ok(a) if a.get_info().device_type != wgpu::DeviceType::Cpu => Ok(a),
-                // A CPU rasterizer (lavapipe) or nothing: OpenGL may have the hardware (a VM
-                // or WSL with accelerated GL only); a CPU adapter of either kind is kept
-                // from the primary backends.
-                first => match request_adapter(from_env) {
-                    Ok(b) if b.get_info().device_type != wgpu::DeviceType::Cpu => Ok(b),
-                    other => first.or(other),
-                },
-            }
-        }
-        .map_err(|detail| GpuError::NoAdapter { detail })?;
+        let adapter =
+            request_adapter(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
+                .map_err(|detail| GpuError::NoAdapter { detail })?;
         let info = adapter.get_info();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("retake headless"),
