@@ -314,10 +314,8 @@ fn with_open_shorthand(args: Vec<std::ffi::OsString>) -> Vec<std::ffi::OsString>
         || command
             .get_subcommands()
             .any(|c| c.get_name() == text || c.get_all_aliases().any(|a| a == text));
-    let looks_like_a_path = std::path::Path::new(only).exists()
-        || text.contains(std::path::MAIN_SEPARATOR)
-        || text.contains('/')
-        || text.contains('.');
+    let looks_like_a_path =
+        std::path::Path::new(only).exists() || text.contains(['/', std::path::MAIN_SEPARATOR, '.']);
     if text.starts_with('-') || is_subcommand || !looks_like_a_path {
         return args;
     }

@@ -198,40 +198,21 @@ fn check_destination(req: &AnnotateRequest) -> Result<bool, AnnotateError> {
 }
 
 /// Removes `.new-PID-N-NAME` folders beside `out` that a killed annotate of the same
-/// destination left (see [`crate::engine::atomic::left_by_a_dead_process`]). An `.old-`
+/// destination left (see [`crate::engine::atomic::left_behind_beside`]). An `.old-`
 /// folder is never touched: it may be the only copy of a replaced project.
 fn remove_orphaned_staging(out: &Path) {
     let Some(name) = out.file_name().map(|n| n.to_string_lossy().into_owned()) else {
         return;
     };
-    let folder = match out.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
+    // `.new-PID-N-NAME`
+    let pid_of = |file: &str| {
+        let mut parts = file.strip_prefix(".new-")?.splitn(3, '-');
+        let (pid, n, rest) = (parts.next()?, parts.next()?, parts.next()?);
+        (n.parse::<u64>().is_ok() && rest == name).then_some(())?;
+        pid.parse::<u32>().ok()
     };
-    let Ok(entries) = std::fs::read_dir(folder) else {
-        return;
-    };
-    for entry in entries.flatten() {
-        let file = entry.file_name();
-        let Some(rest) = file.to_str().and_then(|f| f.strip_prefix(".new-")) else {
-            continue;
-        };
-        // PID-N-NAME
-        let mut parts = rest.splitn(3, '-');
-        let (Some(pid), Some(n), Some(rest_name)) = (parts.next(), parts.next(), parts.next())
-        else {
-            continue;
-        };
-        let (Ok(pid), true, true) = (
-            pid.parse::<u32>(),
-            n.parse::<u64>().is_ok(),
-            rest_name == name,
-        ) else {
-            continue;
-        };
-        if crate::engine::atomic::left_by_a_dead_process(&entry.path(), pid) {
-            let _ = std::fs::remove_dir_all(entry.path());
-        }
+    for orphan in crate::engine::atomic::left_behind_beside(out, pid_of) {
+        let _ = std::fs::remove_dir_all(orphan);
     }
 }
 

@@ -100,47 +100,63 @@ fn temp_path_for(dest: &Path) -> io::Result<PathBuf> {
 /// Removes `.NAME.tmp-PID-N` files beside `dest` whose process `PID` no longer runs
 /// (Linux: no `/proc/PID`; elsewhere nothing is removed). Best effort.
 fn remove_orphaned_temps(dest: &Path) {
-    let proc_fs = Path::new("/proc/self");
-    let (Some(name), true) = (dest.file_name(), proc_fs.exists()) else {
+    let Some(name) = dest.file_name() else {
         return;
-    };
-    let prefix = format!(".{}.tmp-", name.to_string_lossy());
-    let folder = match dest.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
     };
     // Each folder is scanned once per process (a training set writes thousands of files
     // into one folder).
     static SCANNED: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
     if let Ok(mut seen) = SCANNED.lock() {
-        let key = folder.to_path_buf();
+        let key = folder_of(dest).to_path_buf();
         if seen.contains(&key) {
             return;
         }
         seen.push(key);
     }
-    let Ok(entries) = fs::read_dir(folder) else {
-        return;
+    let prefix = format!(".{}.tmp-", name.to_string_lossy());
+    let pid_of = |file: &str| {
+        let rest = file.strip_prefix(&prefix)?;
+        rest.split('-').next()?.parse::<u32>().ok()
     };
-    for entry in entries.flatten() {
-        let file = entry.file_name();
-        let Some(rest) = file.to_str().and_then(|f| f.strip_prefix(&prefix)) else {
-            continue;
-        };
-        let Some(pid) = rest.split('-').next().and_then(|p| p.parse::<u32>().ok()) else {
-            continue;
-        };
-        if left_by_a_dead_process(&entry.path(), pid) {
-            let _ = fs::remove_file(entry.path());
-        }
+    for orphan in left_behind_beside(dest, pid_of) {
+        let _ = fs::remove_file(orphan);
     }
+}
+
+/// The folder `path` is in (`.` for a bare name).
+fn folder_of(path: &Path) -> &Path {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    }
+}
+
+/// The entries beside `dest` whose name `pid_of` reads a writer's process id from and
+/// that process left behind ([`left_by_a_dead_process`]).
+pub(crate) fn left_behind_beside(
+    dest: &Path,
+    pid_of: impl Fn(&str) -> Option<u32>,
+) -> Vec<PathBuf> {
+    let Ok(entries) = fs::read_dir(folder_of(dest)) else {
+        return Vec::new();
+    };
+    entries
+        .flatten()
+        .filter(|e| {
+            e.file_name()
+                .to_str()
+                .and_then(&pid_of)
+                .is_some_and(|pid| left_by_a_dead_process(&e.path(), pid))
+        })
+        .map(|e| e.path())
+        .collect()
 }
 
 /// Whether `path`, named for process `pid`, was left behind by a process that no longer
 /// runs (Linux: no `/proc/PID`; elsewhere never) and has not been touched for
 /// [`ORPHAN_MIN_AGE`] — a writer in another PID namespace or on another host of a network
 /// folder looks dead through /proc while it still writes.
-pub(crate) fn left_by_a_dead_process(path: &Path, pid: u32) -> bool {
+fn left_by_a_dead_process(path: &Path, pid: u32) -> bool {
     if !Path::new("/proc/self").exists() || pid == std::process::id() {
         return false;
     }
@@ -156,15 +172,8 @@ pub(crate) fn left_by_a_dead_process(path: &Path, pid: u32) -> bool {
 const ORPHAN_MIN_AGE: std::time::Duration = std::time::Duration::from_secs(30);
 
 fn sync_parent(path: &Path) {
-    if let Some(parent) = path.parent() {
-        let parent = if parent.as_os_str().is_empty() {
-            Path::new(".")
-        } else {
-            parent
-        };
-        if let Ok(dir) = File::open(parent) {
-            let _ = dir.sync_all();
-        }
+    if let Ok(dir) = File::open(folder_of(path)) {
+        let _ = dir.sync_all();
     }
 }
 

@@ -387,25 +387,16 @@ mod tests {
     }
 
     #[test]
-    fn every_weak_form_is_a_variant_the_dictionary_lists() {
+    fn every_weak_form_and_verb_form_is_a_variant_the_dictionary_lists() {
         let d = dictionary().unwrap();
-        for (word, weak) in crate::transcript::weak_forms::WEAK_FORMS {
+        let rules = crate::transcript::weak_forms::WEAK_FORMS
+            .into_iter()
+            .chain(crate::transcript::heteronyms::table());
+        for (word, phones) in rules {
             let variants = d.variants(word);
             assert!(
-                variants.iter().any(|v| v == weak),
-                "{word}: {weak:?} not among {variants:?}"
-            );
-        }
-    }
-
-    #[test]
-    fn every_verb_form_is_a_variant_the_dictionary_lists() {
-        let d = dictionary().unwrap();
-        for (word, verb) in crate::transcript::heteronyms::table() {
-            let variants = d.variants(word);
-            assert!(
-                variants.iter().any(|v| v == verb),
-                "{word}: {verb:?} not among {variants:?}"
+                crate::transcript::g2p::variant_spelled(&variants, phones).is_some(),
+                "{word}: {phones:?} not among {variants:?}"
             );
         }
     }

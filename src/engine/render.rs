@@ -130,8 +130,7 @@ pub fn read_transcript_text(path: &Path) -> Result<String, RenderError> {
 }
 
 /// Refuses a transcript `text` (read from `path`) without a single word (punctuation alone
-/// is none): there is nothing
-/// to align, or (as an edit) nothing left to render.
+/// is none): there is nothing to align, or (as an edit) nothing left to render.
 pub fn require_words(path: &Path, text: &str) -> Result<(), RenderError> {
     let spoken = transcript::words_from_text(text)
         .iter()

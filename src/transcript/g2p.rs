@@ -103,6 +103,17 @@ fn possessive(base: &[String]) -> Vec<String> {
     out
 }
 
+/// The entry of `variants` spelled exactly `phones` (a rule's choice among a word's
+/// dictionary pronunciations; `None` when the dictionary does not list it).
+pub fn variant_spelled<'v>(
+    variants: &'v [Vec<String>],
+    phones: &[&str],
+) -> Option<&'v Vec<String>> {
+    variants
+        .iter()
+        .find(|v| v.len() == phones.len() && v.iter().zip(phones).all(|(a, b)| a == b))
+}
+
 /// Cartesian product of per-part variants, primary first, capped.
 fn combine(parts: &[Vec<Vec<String>>]) -> Vec<Vec<String>> {
     let mut acc: Vec<Vec<String>> = vec![Vec::new()];

@@ -77,9 +77,7 @@ pub fn verb_form<'v>(
     if !verb_context {
         return None;
     }
-    variants
-        .iter()
-        .find(|v| v.len() == verb.len() && v.iter().zip(verb.iter()).all(|(a, b)| a == b))
+    super::g2p::variant_spelled(variants, verb)
 }
 
 /// Every `(word, verb pronunciation)` of the table, for checks against the dictionary.

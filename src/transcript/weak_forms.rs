@@ -67,9 +67,7 @@ pub fn weak_form<'v>(
         ("to", true) => &["T", "IH0"],
         _ => WEAK_FORMS.iter().find(|(w, _)| *w == lower)?.1,
     };
-    variants
-        .iter()
-        .find(|v| v.len() == weak.len() && v.iter().zip(weak.iter()).all(|(a, b)| a == b))
+    super::g2p::variant_spelled(variants, weak)
 }
 
 #[cfg(test)]

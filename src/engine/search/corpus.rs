@@ -240,7 +240,7 @@ impl Corpus {
             ))
         })?;
         let corpus = Self::new(&file.phones)?;
-        if (0..corpus.len()).all(|i| corpus.label(i).is_none_or(|l| l == "sp" || l == "sil")) {
+        if corpus.code.iter().all(|c| c.is_silence()) {
             return Err(SearchError::BadCorpus(
                 "it has no speech phones to match (only silences, or none at all)".into(),
             ));
