@@ -7,7 +7,7 @@
 mod common;
 
 use retake::engine::align::{
-    align, align_file, transcribe_file, AlignError, Alignment, ModelPaths,
+    align, align_file, AlignError, Alignment, ModelPaths,
 };
 use retake::engine::job::JobContext;
 use retake::engine::media::AudioReader;
@@ -371,44 +371,6 @@ fn a_different_recordings_transcript_scores_lower() {
         "clip-d median word confidence: right transcript {r:.3}, unrelated transcript {w:.3}"
     );
     assert!(w < r, "unrelated transcript should fit worse ({w} vs {r})");
-}
-
-fn wer(reference: &str, hypothesis: &str) -> f64 {
-    let norm = |s: &str| -> Vec<String> {
-        words_from_text(s)
-            .iter()
-            .map(|w| retake::transcript::match_key(&w.text))
-            .filter(|k| !k.is_empty())
-            .collect()
-    };
-    let (r, h) = (norm(reference), norm(hypothesis));
-    let d = edit_table(&r, &h);
-    d[r.len()][h.len()] as f64 / r.len().max(1) as f64
-}
-
-#[test]
-fn draft_transcript_word_error_rate() {
-    for (name, reference_is) in [
-        ("clip-d.mp4", "human"),
-        ("clip-e.mpg", "human"),
-        ("clip-c.mp4", "whisper"),
-        ("clip-a.mp4", "whisper"),
-    ] {
-        let Some(clip) = common::clip(name) else {
-            return;
-        };
-        let draft = transcribe_file(&clip, &JobContext::silent()).unwrap();
-        let e = wer(&transcript_of(name), &draft.text);
-        eprintln!(
-            "{name}: draft WER {:.1} % against the {reference_is} transcript",
-            e * 100.0
-        );
-        assert!(
-            !draft.words.is_empty(),
-            "{name}: the recognizer heard nothing"
-        );
-        assert!(e < 1.0, "{name}: WER {e}");
-    }
 }
 
 /// Speed over ≥ 60 s of real speech (clips a–d concatenated). A benchmark, not a unit

@@ -65,7 +65,7 @@ fn kill_9_during_editing_keeps_the_edit() {
             video,
             transcript: Some(transcript),
             out: project.clone(),
-            language: "en".into(),
+            language: Some("en".into()),
             replace: false,
         },
         &JobContext::silent(),

@@ -34,7 +34,7 @@ fn annotated(clip: &str, dir: &std::path::Path) -> Option<std::path::PathBuf> {
             video,
             transcript: Some(transcript),
             out: out.clone(),
-            language: "en".into(),
+            language: Some("en".into()),
             replace: false,
         },
         &JobContext::silent(),

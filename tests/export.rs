@@ -41,7 +41,7 @@ fn fixture() -> Option<&'static Fixture> {
                 video: src,
                 transcript: Some(t),
                 out: project.clone(),
-                language: "en".into(),
+                language: Some("en".into()),
                 replace: false,
             },
             &JobContext::silent(),

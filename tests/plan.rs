@@ -32,7 +32,7 @@ fn project(clip: &str, text: &str) -> Option<Project> {
             video: src,
             transcript: Some(transcript),
             out: out.clone(),
-            language: "en".into(),
+            language: Some("en".into()),
             replace: false,
         },
         &JobContext::silent(),

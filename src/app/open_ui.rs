@@ -43,7 +43,7 @@ impl OpenState {
             video: video.to_path_buf(),
             transcript: None,
             out,
-            language: "en".into(),
+            language: None,
             replace: false,
         };
         let repaint = ctx.clone();

@@ -7,6 +7,7 @@ use retake::engine::align;
 use retake::engine::annotate::{self, AnnotateRequest};
 use retake::engine::media::{self, MediaInfo};
 use retake::engine::render;
+use retake::engine::transcribe::{self, TranscribeOptions};
 
 use super::progress::stderr_context;
 
@@ -46,14 +47,14 @@ pub fn annotate(
     video: &Path,
     transcript_file: Option<&Path>,
     out: &Path,
-    lang: &str,
+    lang: Option<&str>,
     force: bool,
 ) -> Result<()> {
     let req = AnnotateRequest {
         video: video.to_path_buf(),
         transcript: transcript_file.map(Path::to_path_buf),
         out: out.to_path_buf(),
-        language: lang.to_owned(),
+        language: lang.map(str::to_owned),
         replace: force,
     };
     let project = annotate::annotate(&req, &stderr_context("annotate"))?;
@@ -155,19 +156,40 @@ pub fn align(media: &Path, transcript: &Path, json: bool, textgrid: Option<&Path
     Ok(())
 }
 
-pub fn transcribe(media: &Path, json: bool) -> Result<()> {
-    let draft = align::transcribe_file(media, &stderr_context("transcribe"))?;
+pub fn transcribe(media: &Path, json: bool, model: &str, lang: Option<&str>) -> Result<()> {
+    let opts = TranscribeOptions {
+        model: model.to_owned(),
+        language: lang.map(str::to_owned),
+    };
+    let draft = transcribe::transcribe_file(media, &opts, &stderr_context("transcribe"))?;
+    if draft.words.is_empty() {
+        eprintln!(
+            "transcribe: {}: no speech heard ({:.1} s of audio); the draft is empty",
+            media.display(),
+            draft.audio_s
+        );
+    }
     if json {
         let report = serde_json::json!({
             "draft": true,
-            "note": "machine transcript from PocketSphinx; correct it before editing",
+            "note": "machine transcript (Whisper); check it before editing",
+            "model": draft.model,
+            "language": draft.language,
+            "language_probability": draft.language_probability,
             "text": draft.text,
             "words": draft.words,
-            "speed_x_realtime": draft.audio_s / draft.elapsed_s.max(1e-9),
+            "windows": draft.windows,
+            "audio_s": draft.audio_s,
+            "speed_x_realtime": draft.speed_x_realtime(),
         });
         outln!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        eprintln!("transcribe: DRAFT — machine transcript, correct it before editing");
+        eprintln!(
+            "transcribe: DRAFT ({} {}, {:.1}x real time) — machine transcript, check it before editing",
+            draft.model,
+            draft.language,
+            draft.speed_x_realtime()
+        );
         outln!("{}", draft.text);
     }
     Ok(())

@@ -103,9 +103,10 @@ enum Command {
         /// Project folder to create (must end in .retake).
         #[arg(short = 'o', long = "out", value_name = "PROJECT")]
         out: PathBuf,
-        /// Language of the speech: English (en, en-us, en-gb…); the aligner has an English model only.
-        #[arg(long, default_value = "en")]
-        lang: String,
+        /// Language of the speech: English (en, en-us, en-gb…); the aligner has an English model
+        /// only. Default: English with --transcript, detected by Whisper without one.
+        #[arg(long)]
+        lang: Option<String>,
         /// Replace an existing project at the output path.
         #[arg(long)]
         force: bool,
@@ -123,12 +124,19 @@ enum Command {
         #[arg(long, value_name = "OUT")]
         textgrid: Option<PathBuf>,
     },
-    /// Draft a transcript with the offline recognizer (a draft to correct, not the truth).
+    /// Transcribe the speech with Whisper (offline, on the CPU), timed by the aligner for
+    /// English: a draft to check, not the truth.
     Transcribe {
         media: PathBuf,
-        /// Machine-readable output with word times and probabilities.
+        /// Machine-readable output: language, words with times, confidence and filler flag.
         #[arg(long)]
         json: bool,
+        /// Whisper model (an installed one: `base`).
+        #[arg(long, default_value = retake::engine::asr::DEFAULT_MODEL)]
+        model: String,
+        /// Language of the speech (en, de, fr…); detected when left out.
+        #[arg(long)]
+        lang: Option<String>,
     },
     /// Phones and visemes of a text (CMUdict, espeak-ng for unknown words or --lang).
     Phonemes {
@@ -332,14 +340,19 @@ pub fn run() -> ExitCode {
             out,
             lang,
             force,
-        }) => commands::annotate(&video, transcript.as_deref(), &out, &lang, force),
+        }) => commands::annotate(&video, transcript.as_deref(), &out, lang.as_deref(), force),
         Some(Command::Align {
             media,
             transcript,
             json,
             textgrid,
         }) => commands::align(&media, &transcript, json, textgrid.as_deref()),
-        Some(Command::Transcribe { media, json }) => commands::transcribe(&media, json),
+        Some(Command::Transcribe {
+            media,
+            json,
+            model,
+            lang,
+        }) => commands::transcribe(&media, json, &model, lang.as_deref()),
         Some(Command::Phonemes { text, lang, json }) => commands::phonemes(&text, &lang, json),
         Some(Command::Diff {
             original,

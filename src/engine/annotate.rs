@@ -1,5 +1,5 @@
 //! Annotate: the once-per-video job that turns a source video (and optionally its
-//! transcript) into a project: media facts, the transcript's words (or a recognizer draft,
+//! transcript) into a project: media facts, the transcript's words (or Whisper's draft,
 //! labelled as such) force-aligned to the speech with phones, and the face tracked and
 //! fitted in every frame (pose, expression δ, illumination γ) into `face/`.
 //!
@@ -15,6 +15,7 @@ use crate::engine::project::{
     Project, ProjectError, TranscriptDoc, TranscriptOrigin, FORMAT_VERSION,
 };
 use crate::engine::render::{read_transcript_text, require_words, RenderError};
+use crate::engine::transcribe::{transcribe_file, TranscribeError, TranscribeOptions};
 use crate::transcript;
 
 #[derive(Debug, thiserror::Error)]
@@ -30,6 +31,8 @@ pub enum AnnotateError {
     #[error(transparent)]
     Align(#[from] AlignFileError),
     #[error(transparent)]
+    Transcribe(#[from] TranscribeError),
+    #[error(transparent)]
     Face(#[from] FaceError),
     #[error("{}: none of its {words} words could be aligned to the speech in {}; is it the transcript of this recording (plain text, the words as spoken)?", transcript.display(), video.display())]
     NothingAligned {
@@ -39,7 +42,7 @@ pub enum AnnotateError {
     },
     #[error("{}: is inside the project folder {}, which --force replaces whole; move it out of the project first", input.display(), dir.display())]
     InputInsideProject { input: PathBuf, dir: PathBuf },
-    #[error("--lang {lang:?}: retake aligns English speech only (the PocketSphinx en-us acoustic model); a recording in another language cannot be aligned yet (new words can still be spoken in any espeak-ng language with --voice tts:VOICE)")]
+    #[error("language {lang}: retake aligns English speech only (the PocketSphinx en-us acoustic model); a recording in another language cannot be aligned yet (new words can still be spoken in any espeak-ng language with --voice tts:VOICE)")]
     UnsupportedLanguage { lang: String },
     #[error("annotate cancelled")]
     Cancelled(#[from] Cancelled),
@@ -50,16 +53,18 @@ pub struct AnnotateRequest {
     pub video: PathBuf,
     pub transcript: Option<PathBuf>,
     pub out: PathBuf,
-    pub language: String,
+    /// Language of the speech; `None`: English with a transcript, detected by Whisper
+    /// without one.
+    pub language: Option<String>,
     /// Replace an existing project at `out`.
     pub replace: bool,
 }
 
 pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, AnnotateError> {
     // Refused requests are refused now, not after minutes of alignment and tracking.
-    if !crate::transcript::g2p::is_english(&req.language) {
+    if let Some(lang) = req.language.as_deref().filter(|l| !crate::transcript::g2p::is_english(l)) {
         return Err(AnnotateError::UnsupportedLanguage {
-            lang: req.language.clone(),
+            lang: lang.to_owned(),
         });
     }
     let replacing = check_destination(req)?;
@@ -80,6 +85,7 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
             )
         })
     };
+    let mut detected: Option<String> = None;
     let doc = match &req.transcript {
         Some(file) => {
             let text = read_transcript_text(file)?;
@@ -107,25 +113,33 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
             }
         }
         None => {
-            let draft = align::transcribe_file(&req.video, &stage("transcribe", 0.05, 0.2))?;
-            let words = transcript::words_from_text(&draft.text);
-            let origin = if words.is_empty() {
+            let opts = TranscribeOptions {
+                language: req.language.clone(),
+                ..TranscribeOptions::default()
+            };
+            let draft = transcribe_file(&req.video, &opts, &stage("transcribe", 0.05, 0.3))?;
+            if !crate::transcript::g2p::is_english(&draft.language) {
+                return Err(AnnotateError::UnsupportedLanguage {
+                    lang: format!("{} (detected by Whisper)", draft.language),
+                });
+            }
+            detected = Some(draft.language.clone());
+            let origin = if draft.words.is_empty() {
                 TranscriptOrigin::None
             } else {
                 TranscriptOrigin::Draft
             };
-            let (words, alignment) = if words.is_empty() {
-                (words, None)
-            } else {
-                let a = align::align_file(&req.video, &words, &stage("align", 0.2, 0.3))?;
-                (a.alignment.timed_words(), Some(a.alignment))
-            };
+            let words = draft
+                .alignment
+                .as_ref()
+                .map(|a| a.timed_words())
+                .unwrap_or_default();
             TranscriptDoc {
                 format_version: FORMAT_VERSION,
                 origin,
                 text: draft.text,
                 words,
-                alignment,
+                alignment: draft.alignment,
             }
         }
     };
@@ -142,7 +156,10 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
     // nothing of it (edits, autosave, a renderer trained for the old transcript) survives
     // into the new one, and a failure leaves it as it was.
     let staging = Staging::new(&req.out, replacing);
-    let project = Project::create(staging.dir(), &req.video, info, doc, &req.language, false)?;
+    let language = detected
+        .or_else(|| req.language.clone())
+        .unwrap_or_else(|| "en".to_owned());
+    let project = Project::create(staging.dir(), &req.video, info, doc, &language, false)?;
     let face_dir = project.dir().join("face");
     face.params.save(&face_dir)?;
     if let Some(lighting) = &face.lighting {

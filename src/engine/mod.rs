@@ -6,6 +6,7 @@
 
 pub mod align;
 pub mod annotate;
+pub mod asr;
 pub mod atomic;
 pub mod blend;
 pub mod compose;
@@ -14,6 +15,7 @@ pub mod export;
 pub mod face;
 pub mod job;
 pub mod media;
+pub mod models_dir;
 pub mod neural;
 pub mod output_guard;
 pub mod phonetics;
@@ -21,5 +23,6 @@ pub mod project;
 pub mod render;
 pub mod search;
 pub mod train;
+pub mod transcribe;
 pub mod voice;
 pub mod watermark;

@@ -100,7 +100,8 @@ pub fn render(req: &RenderRequest, ctx: &JobContext) -> Result<RenderOutcome, Re
     Ok(RenderOutcome::Exported(Box::new(summary)))
 }
 
-/// Read a plain-text transcript file, with errors that name it.
+/// Read a transcript file (plain text, SRT, WebVTT or Whisper JSON) as its words' text,
+/// with errors that name it (and the line, for a malformed subtitle or JSON file).
 pub fn read_transcript_text(path: &Path) -> Result<String, RenderError> {
     let bytes = std::fs::read(path).map_err(|e| RenderError::Transcript {
         path: path.to_path_buf(),
@@ -120,13 +121,40 @@ pub fn read_transcript_text(path: &Path) -> Result<String, RenderError> {
             ),
         });
     }
-    String::from_utf8(bytes).map_err(|e| RenderError::Transcript {
+    let text = String::from_utf8(bytes).map_err(|e| RenderError::Transcript {
         path: path.to_path_buf(),
         detail: format!(
             "expected UTF-8 text, found invalid bytes at offset {}",
             e.utf8_error().valid_up_to()
         ),
-    })
+    })?;
+    words_of_transcript_file(path, text)
+}
+
+/// The words of a transcript file as text: subtitles (`.srt`, `.vtt`) and Whisper JSON
+/// (`.json`) by their format (the aligner re-times their words), anything else as plain text.
+fn words_of_transcript_file(path: &Path, text: String) -> Result<String, RenderError> {
+    use crate::transcript::interchange::{import_srt, import_vtt, import_whisper_json};
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_lowercase);
+    let imported = match ext.as_deref() {
+        Some("srt") => import_srt(&text),
+        Some("vtt") => import_vtt(&text),
+        Some("json") => import_whisper_json(&text),
+        _ => return Ok(text),
+    };
+    let imported = imported.map_err(|e| RenderError::Transcript {
+        path: path.to_path_buf(),
+        detail: e.to_string(),
+    })?;
+    Ok(imported
+        .words
+        .iter()
+        .map(|w| w.text.as_str())
+        .collect::<Vec<_>>()
+        .join(" "))
 }
 
 /// Refuses a transcript `text` (read from `path`) without a single word (punctuation alone

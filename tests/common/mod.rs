@@ -115,3 +115,27 @@ pub fn frame_digest(f: &retake::engine::media::VideoFrame) -> u64 {
     }
     h.finish()
 }
+
+/// Word error rate of `hypothesis` against `reference`: both split into display words,
+/// lower-cased with surrounding punctuation stripped (`match_key`), unit-cost Levenshtein
+/// over words divided by the reference's length.
+pub fn word_error_rate(reference: &str, hypothesis: &str) -> f64 {
+    let norm = |s: &str| -> Vec<String> {
+        retake::transcript::words_from_text(s)
+            .iter()
+            .map(|w| retake::transcript::match_key(&w.text))
+            .filter(|k| !k.is_empty())
+            .collect()
+    };
+    let (r, h) = (norm(reference), norm(hypothesis));
+    let mut prev: Vec<usize> = (0..=h.len()).collect();
+    for (i, rw) in r.iter().enumerate() {
+        let mut cur = vec![i + 1; h.len() + 1];
+        for (j, hw) in h.iter().enumerate() {
+            let sub = prev[j] + usize::from(rw != hw);
+            cur[j + 1] = sub.min(prev[j + 1] + 1).min(cur[j] + 1);
+        }
+        prev = cur;
+    }
+    prev[h.len()] as f64 / r.len().max(1) as f64
+}

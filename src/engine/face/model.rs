@@ -32,22 +32,7 @@ impl FacePaths {
     /// folder holding the converted models among: beside the executable, its parent, the
     /// current folder, and the source tree this was built from.
     pub fn locate() -> Self {
-        let mut roots: Vec<PathBuf> = Vec::new();
-        if let Ok(exe) = std::env::current_exe() {
-            for dir in exe.ancestors().skip(1).take(4) {
-                roots.push(dir.to_path_buf());
-            }
-        }
-        if let Ok(cwd) = std::env::current_dir() {
-            roots.push(cwd);
-        }
-        roots.push(PathBuf::from(env!("CARGO_MANIFEST_DIR")));
-        let root = roots
-            .iter()
-            .find(|r| r.join("models/face").join(LANDMARK_FILE).is_file())
-            .or(roots.last())
-            .cloned()
-            .unwrap_or_default();
+        let root = crate::engine::models_dir::root_holding(&Path::new("face").join(LANDMARK_FILE));
         let models = std::env::var_os("RETAKE_FACE_MODELS")
             .map(PathBuf::from)
             .unwrap_or_else(|| root.join("models/face"));

@@ -1,10 +1,15 @@
 //! The frame table: presentation timestamps of every video frame and the keyframes among
 //! them, built by demuxing (no decoding). It turns "frame i" into a timestamp and a seek
 //! target, which is what makes random access frame-accurate.
+//!
+//! Frames an edit list hides (the pre-roll of a stream-copied trim, packets marked discard)
+//! are not frames of the video: frame 0 is the first shown frame, as in every player and in
+//! ffmpeg's own decode. Their keyframes stay seek targets, since decoding starts there.
 
 use ffmpeg_next as ff;
 use std::path::Path;
 
+use super::packet_flags::is_discarded;
 use super::MediaError;
 
 /// Timestamps (in the stream's time base) of every frame in presentation order.
@@ -16,8 +21,9 @@ pub struct FrameTable {
 
 impl FrameTable {
     /// Demux every packet of `stream_index` in `input` and collect its timestamps. A read
-    /// error other than the end of the file, or fewer frames than the header declares, is a
-    /// damaged file.
+    /// error other than the end of the file, or fewer packets than the header declares, is a
+    /// damaged file. Discarded packets count against the header (it counts them too) but are
+    /// not frames.
     pub(crate) fn build(
         input: &mut ff::format::context::Input,
         stream_index: usize,
@@ -26,6 +32,7 @@ impl FrameTable {
     ) -> Result<Self, MediaError> {
         let mut pts = Vec::new();
         let mut keyframes = Vec::new();
+        let mut packets = 0i64;
         let mut packet = ff::Packet::empty();
         loop {
             match packet.read(input) {
@@ -47,26 +54,29 @@ impl FrameTable {
                     format!("video packet {} has no timestamp", pts.len()),
                 ));
             };
-            pts.push(ts);
+            packets += 1;
             if packet.is_key() {
                 keyframes.push(ts);
+            }
+            if !is_discarded(&packet) {
+                pts.push(ts);
             }
         }
         if pts.is_empty() {
             return Err(MediaError::damaged(path, "the video stream has no frames"));
         }
-        if declared_frames > 0 && (pts.len() as i64) < declared_frames {
+        if declared_frames > 0 && packets < declared_frames {
             return Err(MediaError::damaged(
                 path,
                 format!(
-                    "the header declares {declared_frames} video frames but only {} are present",
-                    pts.len()
+                    "the header declares {declared_frames} video frames but only {packets} are present"
                 ),
             ));
         }
         pts.sort_unstable();
         pts.dedup();
         keyframes.sort_unstable();
+        keyframes.dedup();
         if keyframes.first().is_none_or(|&k| k > pts[0]) {
             // Streams that do not flag keyframes: the first frame is always decodable.
             keyframes.insert(0, pts[0]);
@@ -90,6 +100,11 @@ impl FrameTable {
     /// Index of the frame with exactly this timestamp.
     pub fn index_of(&self, pts: i64) -> Option<usize> {
         self.pts.binary_search(&pts).ok()
+    }
+
+    /// Whether `pts` comes before the first shown frame (a hidden pre-roll frame).
+    pub fn is_before_first(&self, pts: i64) -> bool {
+        self.pts.first().is_some_and(|&first| pts < first)
     }
 
     /// Index of the frame shown at timestamp `pts` (the last frame starting at or before it).

@@ -9,6 +9,7 @@ mod audio;
 mod encode;
 mod error;
 mod index;
+mod packet_flags;
 mod probe;
 mod rgba;
 mod video;

@@ -89,6 +89,9 @@ impl VideoReader {
             let mut frame = ff::frame::Video::empty();
             match self.decoder.receive_frame(&mut frame) {
                 Ok(()) => {
+                    if self.is_hidden_preroll(&frame) {
+                        continue;
+                    }
                     let index = self.index_of_decoded(&frame);
                     self.fallback_index = index + 1;
                     if index < self.skip_before {
@@ -136,6 +139,14 @@ impl VideoReader {
 
     fn pts_of(&self, i: usize) -> i64 {
         self.table.pts(i).unwrap_or(i64::MAX)
+    }
+
+    /// A frame an edit list hides (decoders normally drop them; this holds where one does not).
+    fn is_hidden_preroll(&self, frame: &ff::frame::Video) -> bool {
+        frame
+            .timestamp()
+            .or(frame.pts())
+            .is_some_and(|ts| self.table.is_before_first(ts))
     }
 
     fn index_of_decoded(&self, frame: &ff::frame::Video) -> usize {

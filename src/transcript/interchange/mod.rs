@@ -1,4 +1,4 @@
-//! Transcript interchange formats: import plain text, SRT and WebVTT; export words and
+//! Transcript interchange formats: import plain text, SRT, WebVTT and Whisper JSON; export words and
 //! phones as SRT, WebVTT and Praat TextGrid (long format), and read TextGrids back (the
 //! format forced aligners write).
 //!
@@ -16,9 +16,11 @@ use super::normalize::words_from_text;
 
 pub mod subtitles;
 pub mod textgrid;
+pub mod whisper_json;
 
 pub use subtitles::{parse_srt, parse_vtt, srt_from_words, vtt_from_words};
 pub use textgrid::{textgrid_from_words, words_from_textgrid};
+pub use whisper_json::import_whisper_json;
 
 /// One subtitle cue.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

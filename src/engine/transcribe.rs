@@ -1,0 +1,181 @@
+//! A transcript for a recording that has none: Whisper's words ([`crate::engine::asr`]),
+//! then, for English, the forced aligner's times and phones for them (`engine::align`,
+//! measured more exact than Whisper's own times). Each word's confidence combines both:
+//! the lower of Whisper's probability and the aligner's goodness of pronunciation, so a
+//! word either of them doubts is shown as doubtful. Used by `retake transcribe` and by
+//! annotate's draft path.
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::engine::align::{self, AlignError, Alignment, ModelPaths};
+use crate::engine::asr::{self, AsrError, Recognizer, WindowReport};
+use crate::engine::job::{Cancelled, JobContext};
+use crate::engine::media::{AudioReader, MediaError};
+use crate::transcript;
+
+#[derive(Debug, thiserror::Error)]
+pub enum TranscribeError {
+    #[error(transparent)]
+    Media(#[from] MediaError),
+    #[error("{}: contains no audio stream to transcribe", path.display())]
+    NoAudio { path: PathBuf },
+    #[error(transparent)]
+    Asr(#[from] AsrError),
+    #[error("{}: {source}", path.display())]
+    Align { path: PathBuf, source: AlignError },
+    #[error("transcribe cancelled")]
+    Cancelled(#[from] Cancelled),
+}
+
+#[derive(Debug, Clone)]
+pub struct TranscribeOptions {
+    /// Whisper model name ([`asr::DEFAULT_MODEL`]).
+    pub model: String,
+    /// Language code; `None` detects it.
+    pub language: Option<String>,
+}
+
+impl Default for TranscribeOptions {
+    fn default() -> Self {
+        Self {
+            model: asr::DEFAULT_MODEL.to_owned(),
+            language: None,
+        }
+    }
+}
+
+/// One word of the draft.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DraftWord {
+    pub text: String,
+    /// Seconds, from the aligner; `None` when it could not place the word (or the language
+    /// has no aligner).
+    pub start: Option<f64>,
+    pub end: Option<f64>,
+    /// In [0, 1]: the lower of Whisper's probability and the aligner's confidence.
+    pub confidence: f64,
+    /// Whisper's own probability for the word.
+    pub probability: f64,
+    /// A hesitation ("um", "uh") rather than a word of the text.
+    pub filler: bool,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Draft {
+    pub model: String,
+    pub language: String,
+    pub language_probability: f64,
+    pub text: String,
+    pub words: Vec<DraftWord>,
+    pub windows: Vec<WindowReport>,
+    pub audio_s: f64,
+    pub elapsed_s: f64,
+    /// The aligner's full output (phones), for annotate.
+    #[serde(skip)]
+    pub alignment: Option<Alignment>,
+}
+
+impl Draft {
+    pub fn speed_x_realtime(&self) -> f64 {
+        self.audio_s / self.elapsed_s.max(1e-9)
+    }
+}
+
+/// Transcribe the speech of `media`: Whisper's words, aligned when the language is English.
+pub fn transcribe_file(
+    media: &Path,
+    opts: &TranscribeOptions,
+    ctx: &JobContext,
+) -> Result<Draft, TranscribeError> {
+    let started = std::time::Instant::now();
+    ctx.report(0.0, "loading the Whisper model");
+    let recognizer = Recognizer::load(&opts.model)?;
+    ctx.check_cancelled()?;
+    ctx.report(0.02, "decoding audio");
+    let audio = AudioReader::open(media, Some(asr::SAMPLE_RATE as u32), Some(1))?
+        .ok_or_else(|| TranscribeError::NoAudio {
+            path: media.to_path_buf(),
+        })?
+        .read_all()?;
+    let recognition = recognizer.recognize(
+        &audio.data,
+        opts.language.as_deref(),
+        &ctx.sub(0.05, 0.85),
+    )?;
+    let english = transcript::g2p::is_english(&recognition.language);
+    let words = transcript::words_from_text(&recognition.text);
+    let probability_of = |i: usize| {
+        if words.len() == recognition.words.len() {
+            recognition.words[i].probability
+        } else {
+            mean(recognition.words.iter().map(|w| w.probability))
+        }
+    };
+    let alignment = if english && !words.is_empty() {
+        ctx.report(0.85, "aligning the words to the speech");
+        let model = ModelPaths::locate().map_err(|source| TranscribeError::Align {
+            path: media.to_path_buf(),
+            source,
+        })?;
+        Some(
+            align::align(&words, &audio.data, &model, &ctx.sub(0.85, 1.0)).map_err(|source| {
+                TranscribeError::Align {
+                    path: media.to_path_buf(),
+                    source,
+                }
+            })?,
+        )
+    } else {
+        None
+    };
+    let draft_words = words
+        .iter()
+        .enumerate()
+        .map(|(i, w)| {
+            let probability = probability_of(i);
+            let aligned = alignment.as_ref().and_then(|a| a.words.get(i));
+            let (start, end, aligner_conf) = match aligned {
+                Some(a) if a.aligned => (a.start, a.end, a.confidence.map(f64::from)),
+                _ => (None, None, None),
+            };
+            let confidence = match (aligner_conf, alignment.is_some(), start.is_some()) {
+                (Some(c), _, _) => probability.min(c),
+                // No aligner for the language: Whisper's word alone.
+                (None, false, _) => probability,
+                // Spoken but not placed: never shown as confident.
+                (None, true, _) => probability.min(0.25),
+            };
+            DraftWord {
+                text: w.text.clone(),
+                start,
+                end,
+                confidence,
+                probability,
+                filler: false,
+            }
+        })
+        .collect();
+    ctx.report(1.0, "done");
+    Ok(Draft {
+        model: recognizer.name.clone(),
+        language: recognition.language,
+        language_probability: recognition.language_probability,
+        text: recognition.text,
+        words: draft_words,
+        windows: recognition.windows,
+        audio_s: audio.duration_s(),
+        elapsed_s: started.elapsed().as_secs_f64(),
+        alignment,
+    })
+}
+
+fn mean(values: impl Iterator<Item = f64>) -> f64 {
+    let (sum, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    if n == 0 {
+        0.0
+    } else {
+        sum / n as f64
+    }
+}
