@@ -94,11 +94,14 @@ fn cue_from_block(
     lines: &[&str],
 ) -> Result<Cue, InterchangeError> {
     let Some(t) = lines.iter().position(|l| l.contains("-->")) else {
+        // After a cue number the timing line is the next one: name that line.
+        let numbered = lines.len() > 1 && lines[0].trim().chars().all(|c| c.is_ascii_digit());
+        let at = usize::from(numbered);
         return Err(InterchangeError::Syntax {
             format,
-            line: first,
+            line: first + at,
             expected: "a cue timing line `00:00:01,000 --> 00:00:02,000`",
-            got: lines.first().map(|l| l.to_string()).unwrap_or_default(),
+            got: lines.get(at).map(|l| l.to_string()).unwrap_or_default(),
         });
     };
     let line = first + t;
