@@ -158,9 +158,14 @@ fn newer_format_and_damaged_files_are_named() {
     let path = make_project(dir.path(), &source);
     let meta = path.join("project.json");
     let text = std::fs::read_to_string(&meta).unwrap();
+    let written = format!(
+        "\"format_version\": {}",
+        retake::engine::project::FORMAT_VERSION
+    );
+    assert!(text.contains(&written), "{text}");
     std::fs::write(
         &meta,
-        text.replace("\"format_version\": 1", "\"format_version\": 99"),
+        text.replace(&written, "\"format_version\": 99"),
     )
     .unwrap();
     let msg = Project::open(&path).unwrap_err().to_string();
@@ -170,7 +175,7 @@ fn newer_format_and_damaged_files_are_named() {
     );
     std::fs::write(
         &meta,
-        text.replace("\"format_version\": 1", "\"format_version\": 0"),
+        text.replace(&written, "\"format_version\": 0"),
     )
     .unwrap();
     let msg = Project::open(&path).unwrap_err().to_string();

@@ -187,3 +187,52 @@ fn bench_transcribe_speed() {
         peak_kb / 1024.0
     );
 }
+
+/// `annotate` without a transcript: Whisper's words, every one timed with phones, the
+/// detected language and per-word confidence/filler facts stored (format 2); the project
+/// opens again; a format-1 transcript (no facts) still loads.
+#[test]
+fn annotate_without_transcript_stores_whisper_draft() {
+    use retake::engine::annotate::{annotate, AnnotateRequest};
+    use retake::engine::project::{Project, TranscriptOrigin};
+    let (Some(clip), Some(reference)) = (
+        common::clip("clip-c.mp4"),
+        common::media_text("clip-c.transcript.auto.txt"),
+    ) else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("c.retake");
+    let req = AnnotateRequest {
+        video: clip,
+        transcript: None,
+        out: out.clone(),
+        language: None,
+        replace: false,
+    };
+    annotate(&req, &JobContext::silent()).unwrap();
+    let project = Project::open(&out).unwrap();
+    let t = &project.transcript;
+    assert_eq!(t.origin, TranscriptOrigin::Draft);
+    assert_eq!(t.language.as_deref(), Some("en"));
+    assert_eq!(project.meta.language, "en");
+    assert_eq!(t.word_facts.len(), t.words.len());
+    let wer = common::word_error_rate(&reference, &t.text);
+    assert!(wer <= 0.08, "WER {wer}");
+    assert!(
+        t.words.iter().all(|w| w.is_timed() && !w.phones.is_empty()),
+        "every word timed with phones"
+    );
+
+    // The same transcript as format 1 wrote it (no language, no facts) opens.
+    let path = out.join("transcript.json");
+    let mut doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    let obj = doc.as_object_mut().unwrap();
+    obj.remove("language");
+    obj.remove("word_facts");
+    obj.insert("format_version".into(), 1.into());
+    std::fs::write(&path, serde_json::to_vec(&doc).unwrap()).unwrap();
+    let old = Project::open(&out).unwrap();
+    assert!(old.transcript.word_facts.is_empty());
+    assert_eq!(old.transcript.words.len(), t.words.len());
+}

@@ -302,6 +302,8 @@ mod tests {
             text: text.into(),
             words: words_from_text(text),
             alignment: None,
+            language: None,
+            word_facts: Vec::new(),
         };
         let project = Project::create(
             &dir.path().join("p.retake"),

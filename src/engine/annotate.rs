@@ -12,7 +12,7 @@ use crate::engine::face::{fit_video, FaceError, FitVideoOptions};
 use crate::engine::job::{Cancelled, JobContext};
 use crate::engine::media::{self, MediaError};
 use crate::engine::project::{
-    Project, ProjectError, TranscriptDoc, TranscriptOrigin, FORMAT_VERSION,
+    Project, ProjectError, TranscriptDoc, TranscriptOrigin, WordFacts, FORMAT_VERSION,
 };
 use crate::engine::render::{read_transcript_text, require_words, RenderError};
 use crate::engine::transcribe::{transcribe_file, TranscribeError, TranscribeOptions};
@@ -110,6 +110,8 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
                 words: alignment.timed_words(),
                 alignment: Some(alignment),
                 text,
+                language: None,
+                word_facts: Vec::new(),
             }
         }
         None => {
@@ -124,6 +126,9 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
                 });
             }
             detected = Some(draft.language.clone());
+            if draft.words.is_empty() {
+                ctx.report(0.3, "no speech heard: the project starts without words");
+            }
             let origin = if draft.words.is_empty() {
                 TranscriptOrigin::None
             } else {
@@ -134,12 +139,26 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
                 .as_ref()
                 .map(|a| a.timed_words())
                 .unwrap_or_default();
+            let word_facts = if words.len() == draft.words.len() {
+                draft
+                    .words
+                    .iter()
+                    .map(|w| WordFacts {
+                        confidence: w.confidence.clamp(0.0, 1.0) as f32,
+                        filler: w.filler,
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            };
             TranscriptDoc {
                 format_version: FORMAT_VERSION,
                 origin,
                 text: draft.text,
                 words,
                 alignment: draft.alignment,
+                language: Some(draft.language),
+                word_facts,
             }
         }
     };

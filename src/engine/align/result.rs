@@ -238,6 +238,50 @@ fn with_silences(phones: Vec<AlignedPhone>, duration_s: f64) -> Vec<AlignedPhone
 }
 
 impl Alignment {
+    /// Insert `word` (aligned on its own, e.g. a filler heard in a pause) as display word
+    /// `at`, with its `phones`: later word indices move up by one, and the silence (`sp`)
+    /// it was spoken in is cut back to make room.
+    pub fn insert_word(&mut self, at: usize, word: AlignedWord, phones: Vec<AlignedPhone>) {
+        let at = at.min(self.words.len());
+        for p in &mut self.phones {
+            if let Some(w) = p.word.as_mut() {
+                if *w >= at {
+                    *w += 1;
+                }
+            }
+        }
+        for u in &mut self.unaligned_words {
+            if *u >= at {
+                *u += 1;
+            }
+        }
+        self.words.insert(at, word);
+        let (Some(first), Some(last)) = (phones.first(), phones.last()) else {
+            return;
+        };
+        let (start, end) = (first.start, last.end);
+        let mut kept: Vec<AlignedPhone> = Vec::with_capacity(self.phones.len() + phones.len() + 1);
+        for p in self.phones.drain(..) {
+            let overlaps = p.start < end && p.end > start;
+            if p.word.is_some() || !overlaps {
+                kept.push(p);
+                continue;
+            }
+            if p.start < start {
+                kept.push(AlignedPhone { end: start, ..p.clone() });
+            }
+            if p.end > end {
+                kept.push(AlignedPhone { start: end, ..p });
+            }
+        }
+        kept.extend(phones.into_iter().map(|p| AlignedPhone {
+            word: Some(at),
+            ..p
+        }));
+        kept.sort_by(|a, b| a.start.total_cmp(&b.start));
+        self.phones = kept;
+    }
+
     /// The aligned words as timeline words with their phones (unaligned words untimed), for
     /// the project and for TextGrid/SRT export.
     pub fn timed_words(&self) -> Vec<Word> {
@@ -261,5 +305,57 @@ impl Alignment {
                     .collect(),
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn phone(label: &str, start: f64, end: f64, word: Option<usize>) -> AlignedPhone {
+        AlignedPhone {
+            label: label.into(),
+            start,
+            end,
+            word,
+        }
+    }
+
+    fn word(text: &str, start: f64, end: f64) -> AlignedWord {
+        AlignedWord {
+            text: text.into(),
+            start: Some(start),
+            end: Some(end),
+            confidence: Some(0.9),
+            pronunciation: None,
+            aligned: true,
+        }
+    }
+
+    #[test]
+    fn inserted_word_renumbers_and_takes_its_silence() {
+        let mut a = Alignment {
+            words: vec![word("so", 0.0, 0.3), word("first", 1.0, 1.4), word("x", 2.0, 2.1)],
+            phones: vec![
+                phone("S", 0.0, 0.3, Some(0)),
+                phone("sp", 0.3, 1.0, None),
+                phone("F", 1.0, 1.4, Some(1)),
+                phone("X", 2.0, 2.1, Some(2)),
+            ],
+            unaligned_words: vec![2],
+        };
+        a.insert_word(1, word("um", 0.5, 0.8), vec![phone("AH", 0.5, 0.7, None), phone("M", 0.7, 0.8, None)]);
+        let texts: Vec<&str> = a.words.iter().map(|w| w.text.as_str()).collect();
+        assert_eq!(texts, ["so", "um", "first", "x"]);
+        assert_eq!(a.unaligned_words, vec![3]);
+        let labels: Vec<(&str, Option<usize>)> =
+            a.phones.iter().map(|p| (p.label.as_str(), p.word)).collect();
+        assert_eq!(
+            labels,
+            [("S", Some(0)), ("sp", None), ("AH", Some(1)), ("M", Some(1)), ("sp", None), ("F", Some(2)), ("X", Some(3))]
+        );
+        assert_eq!(a.phones[1].end, 0.5);
+        assert_eq!(a.phones[4].start, 0.8);
+        assert_eq!(a.timed_words()[1].phones.len(), 2);
     }
 }

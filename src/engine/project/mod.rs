@@ -13,4 +13,6 @@ mod store;
 
 pub use error::ProjectError;
 pub use hash::{sha256_file, SourceRef};
-pub use store::{EditsDoc, Project, ProjectMeta, TranscriptDoc, TranscriptOrigin, FORMAT_VERSION};
+pub use store::{
+    EditsDoc, Project, ProjectMeta, TranscriptDoc, TranscriptOrigin, WordFacts, FORMAT_VERSION,
+};

@@ -11,7 +11,8 @@ use crate::engine::media::MediaInfo;
 use crate::timeline::Word;
 
 /// The project format this build writes; it reads this and every older version.
-pub const FORMAT_VERSION: u32 = 1;
+/// 2: `transcript.json` of a machine transcript has `language` and `word_facts`.
+pub const FORMAT_VERSION: u32 = 2;
 
 const PROJECT_FILE: &str = "project.json";
 const TRANSCRIPT_FILE: &str = "transcript.json";
@@ -36,8 +37,8 @@ pub struct ProjectMeta {
 pub enum TranscriptOrigin {
     /// Given by the user (`--transcript FILE`).
     User { file: PathBuf },
-    /// No transcript was given; the words are PocketSphinx's recognition, a draft for the
-    /// user to correct.
+    /// No transcript was given; the words are Whisper's recognition (PocketSphinx's before
+    /// format 2), a draft for the user to check.
     Draft,
     /// No transcript and no recognizable speech; the word list is empty.
     None,
@@ -56,6 +57,23 @@ pub struct TranscriptDoc {
     /// silence as `sp`), when one was made.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub alignment: Option<Alignment>,
+    /// Language of a machine transcript as the recognizer detected it (format 2).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub language: Option<String>,
+    /// What the recognizer knows of each word of a machine transcript, in the order of
+    /// `words` (format 2; empty for a user's transcript).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub word_facts: Vec<WordFacts>,
+}
+
+/// Confidence and kind of one word of a machine transcript.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WordFacts {
+    /// In [0, 1]: the lower of Whisper's probability and the aligner's fit.
+    pub confidence: f32,
+    /// A hesitation ("um", "uh") heard in a pause or written by the recognizer.
+    #[serde(default)]
+    pub filler: bool,
 }
 
 /// `edits.json` (and the autosave copy in `cache/`): the edited transcript. Words copied from
@@ -182,6 +200,23 @@ impl Project {
                 detail,
             },
         )?;
+        let facts = &transcript.word_facts;
+        let bad_fact = facts
+            .iter()
+            .position(|f| !(0.0..=1.0).contains(&f.confidence));
+        if (!facts.is_empty() && facts.len() != transcript.words.len()) || bad_fact.is_some() {
+            return Err(ProjectError::Corrupt {
+                file: transcript_path,
+                detail: match bad_fact {
+                    Some(i) => format!("word_facts[{i}] has a confidence outside 0..1"),
+                    None => format!(
+                        "word_facts has {} entries for {} words",
+                        facts.len(),
+                        transcript.words.len()
+                    ),
+                },
+            });
+        }
         let project = Self {
             dir: dir.to_path_buf(),
             meta,

@@ -2,8 +2,11 @@
 //! then, for English, the forced aligner's times and phones for them (`engine::align`,
 //! measured more exact than Whisper's own times). Each word's confidence combines both:
 //! the lower of Whisper's probability and the aligner's goodness of pronunciation, so a
-//! word either of them doubts is shown as doubtful. Used by `retake transcribe` and by
-//! annotate's draft path.
+//! word either of them doubts is shown as doubtful. Hesitations Whisper leaves out are
+//! looked for in the pauses ([`fillers`]) and become words marked as fillers. Used by
+//! `retake transcribe` and by annotate's draft path.
+
+pub mod fillers;
 
 use std::path::{Path, PathBuf};
 
@@ -105,64 +108,88 @@ pub fn transcribe_file(
         &ctx.sub(0.05, 0.85),
     )?;
     let english = transcript::g2p::is_english(&recognition.language);
-    let words = transcript::words_from_text(&recognition.text);
-    let probability_of = |i: usize| {
-        if words.len() == recognition.words.len() {
-            recognition.words[i].probability
-        } else {
-            mean(recognition.words.iter().map(|w| w.probability))
-        }
-    };
+    let mut words = transcript::words_from_text(&recognition.text);
+    let mut probabilities: Vec<f64> = (0..words.len())
+        .map(|i| {
+            if words.len() == recognition.words.len() {
+                recognition.words[i].probability
+            } else {
+                mean(recognition.words.iter().map(|w| w.probability))
+            }
+        })
+        .collect();
+    let mut heard = vec![false; words.len()];
     let alignment = if english && !words.is_empty() {
         ctx.report(0.85, "aligning the words to the speech");
-        let model = ModelPaths::locate().map_err(|source| TranscribeError::Align {
+        let wrap = |source| TranscribeError::Align {
             path: media.to_path_buf(),
             source,
-        })?;
-        Some(
-            align::align(&words, &audio.data, &model, &ctx.sub(0.85, 1.0)).map_err(|source| {
-                TranscribeError::Align {
-                    path: media.to_path_buf(),
-                    source,
-                }
-            })?,
-        )
+        };
+        let model = ModelPaths::locate().map_err(wrap)?;
+        let first = align::align(&words, &audio.data, &model, &ctx.sub(0.85, 0.93)).map_err(wrap)?;
+        ctx.check_cancelled()?;
+        ctx.report(0.93, "listening for fillers in the pauses");
+        let spans: Vec<(f64, f64)> = first
+            .words
+            .iter()
+            .filter(|w| w.aligned)
+            .filter_map(|w| Some((w.start?, w.end?)))
+            .collect();
+        let mut alignment = first;
+        for f in fillers::find(&audio.data, &spans, &model).into_iter().rev() {
+            let at = alignment
+                .words
+                .iter()
+                .position(|w| w.start.is_some_and(|s| s > f.start))
+                .unwrap_or(words.len());
+            words.insert(at, crate::timeline::Word::untimed(f.word.text.clone()));
+            probabilities.insert(at, f64::from(f.confidence));
+            heard.insert(at, true);
+            alignment.insert_word(at, f.word, f.phones);
+        }
+        Some(alignment)
     } else {
         None
     };
-    let draft_words = words
+    let draft_words: Vec<DraftWord> = words
         .iter()
         .enumerate()
         .map(|(i, w)| {
-            let probability = probability_of(i);
+            let probability = probabilities[i];
             let aligned = alignment.as_ref().and_then(|a| a.words.get(i));
             let (start, end, aligner_conf) = match aligned {
                 Some(a) if a.aligned => (a.start, a.end, a.confidence.map(f64::from)),
                 _ => (None, None, None),
             };
-            let confidence = match (aligner_conf, alignment.is_some(), start.is_some()) {
-                (Some(c), _, _) => probability.min(c),
+            let confidence = match (aligner_conf, alignment.is_some()) {
+                (Some(c), _) => probability.min(c),
                 // No aligner for the language: Whisper's word alone.
-                (None, false, _) => probability,
+                (None, false) => probability,
                 // Spoken but not placed: never shown as confident.
-                (None, true, _) => probability.min(0.25),
+                (None, true) => probability.min(0.25),
             };
+            let key = transcript::match_key(&w.text);
             DraftWord {
                 text: w.text.clone(),
                 start,
                 end,
                 confidence,
                 probability,
-                filler: false,
+                filler: heard[i] || transcript::fillers::is_hesitation(&key),
             }
         })
         .collect();
+    let text = draft_words
+        .iter()
+        .map(|w| w.text.as_str())
+        .collect::<Vec<_>>()
+        .join(" ");
     ctx.report(1.0, "done");
     Ok(Draft {
         model: recognizer.name.clone(),
         language: recognition.language,
         language_probability: recognition.language_probability,
-        text: recognition.text,
+        text,
         words: draft_words,
         windows: recognition.windows,
         audio_s: audio.duration_s(),
