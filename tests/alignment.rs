@@ -6,9 +6,7 @@
 
 mod common;
 
-use retake::engine::align::{
-    align, align_file, AlignError, Alignment, ModelPaths,
-};
+use retake::engine::align::{align, align_file, AlignError, Alignment, ModelPaths};
 use retake::engine::job::JobContext;
 use retake::engine::media::AudioReader;
 use retake::transcript::words_from_text;

@@ -22,7 +22,17 @@ fn spoken(dir: &Path, word: &str) -> (PathBuf, f64) {
     let out = dir.join(format!("{word}.wav"));
     let trim = "silenceremove=start_periods=1:start_threshold=-45dB,areverse,\
                 silenceremove=start_periods=1:start_threshold=-45dB,areverse";
-    ffmpeg(&["-i", raw.to_str().unwrap(), "-af", trim, "-ar", "16000", "-ac", "1", out.to_str().unwrap()]);
+    ffmpeg(&[
+        "-i",
+        raw.to_str().unwrap(),
+        "-af",
+        trim,
+        "-ar",
+        "16000",
+        "-ac",
+        "1",
+        out.to_str().unwrap(),
+    ]);
     (out.clone(), duration(&out))
 }
 
@@ -38,7 +48,14 @@ fn ffmpeg(args: &[&str]) {
 
 fn duration(path: &Path) -> f64 {
     let out = Command::new("ffprobe")
-        .args(["-v", "error", "-show_entries", "format=duration", "-of", "csv=p=0"])
+        .args([
+            "-v",
+            "error",
+            "-show_entries",
+            "format=duration",
+            "-of",
+            "csv=p=0",
+        ])
         .arg(path)
         .output()
         .unwrap();
@@ -71,7 +88,12 @@ fn plant(clip: &Path, fillers: &[(PathBuf, f64)], at: &[f64], out: &Path) -> Vec
         "[0:a]atrim={prev},asetpts=PTS-STARTPTS,aresample=16000,pan=mono|c0=c0[tail];{labels}[tail]concat=n={}:v=0:a=1[out]",
         at.len() * 2 + 1
     ));
-    args.extend(["-filter_complex".into(), graph, "-map".into(), "[out]".into()]);
+    args.extend([
+        "-filter_complex".into(),
+        graph,
+        "-map".into(),
+        "[out]".into(),
+    ]);
     args.push(out.display().to_string());
     let refs: Vec<&str> = args.iter().map(String::as_str).collect();
     ffmpeg(&refs);
@@ -109,10 +131,7 @@ fn planted_fillers_are_found_at_their_times() {
     let um = spoken(dir.path(), "um");
     let uh = spoken(dir.path(), "uh");
     // Inside pauses between words of each clip (from its reference transcript's times).
-    let cases = [
-        (a, "a", [1.35, 5.93, 9.03]),
-        (f, "f", [4.95, 10.42, 31.75]),
-    ];
+    let cases = [(a, "a", [1.35, 5.93, 9.03]), (f, "f", [4.95, 10.42, 31.75])];
     let mut found_total = 0;
     let mut planted_total = 0;
     for (clip, name, at) in cases {
@@ -131,9 +150,15 @@ fn planted_fillers_are_found_at_their_times() {
             .iter()
             .filter(|h| !spans.iter().any(|&(s, _)| (h.1 - s).abs() <= 0.3))
             .count();
-        assert!(extra <= 1, "clip-{name}: {extra} fillers where none was planted: {heard:?}");
+        assert!(
+            extra <= 1,
+            "clip-{name}: {extra} fillers where none was planted: {heard:?}"
+        );
     }
-    assert!(found_total >= 5, "found {found_total} of {planted_total} planted fillers");
+    assert!(
+        found_total >= 5,
+        "found {found_total} of {planted_total} planted fillers"
+    );
 }
 
 #[test]

@@ -163,21 +163,13 @@ fn newer_format_and_damaged_files_are_named() {
         retake::engine::project::FORMAT_VERSION
     );
     assert!(text.contains(&written), "{text}");
-    std::fs::write(
-        &meta,
-        text.replace(&written, "\"format_version\": 99"),
-    )
-    .unwrap();
+    std::fs::write(&meta, text.replace(&written, "\"format_version\": 99")).unwrap();
     let msg = Project::open(&path).unwrap_err().to_string();
     assert!(
         msg.contains("project.json") && msg.contains("newer"),
         "{msg}"
     );
-    std::fs::write(
-        &meta,
-        text.replace(&written, "\"format_version\": 0"),
-    )
-    .unwrap();
+    std::fs::write(&meta, text.replace(&written, "\"format_version\": 0")).unwrap();
     let msg = Project::open(&path).unwrap_err().to_string();
     assert!(
         msg.contains("project.json") && msg.contains("format_version 0"),

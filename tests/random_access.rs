@@ -99,7 +99,12 @@ fn random_access_trimmed_mp4_with_edit_list() {
     assert!(ok, "ffmpeg could not trim clip-f");
     let probe = std::process::Command::new("ffprobe")
         .args(["-v", "error", "-select_streams", "v", "-count_frames"])
-        .args(["-show_entries", "stream=nb_read_frames,nb_frames", "-of", "csv=p=0"])
+        .args([
+            "-show_entries",
+            "stream=nb_read_frames,nb_frames",
+            "-of",
+            "csv=p=0",
+        ])
         .arg(&trimmed)
         .output()
         .unwrap();
@@ -111,7 +116,11 @@ fn random_access_trimmed_mp4_with_edit_list() {
         "the trim should carry hidden pre-roll packets ({counts})"
     );
     let mut reader = VideoReader::open(&trimmed).unwrap();
-    assert_eq!(reader.frame_count(), decoded, "frames = ffmpeg's decoded frames");
+    assert_eq!(
+        reader.frame_count(),
+        decoded,
+        "frames = ffmpeg's decoded frames"
+    );
     check_path("trimmed clip-f", &trimmed);
 
     // Frame 0 and the last frame, pixel for pixel against ffmpeg's decode (the Y plane).

@@ -24,7 +24,13 @@ fn spoken_text(d: &Draft) -> String {
 
 fn human_transcript_of_clip_d() -> Option<String> {
     let text = common::media_text("clip-d.transcript.txt")?;
-    Some(text.lines().next()?.trim_start_matches("Text:").trim().to_string())
+    Some(
+        text.lines()
+            .next()?
+            .trim_start_matches("Text:")
+            .trim()
+            .to_string(),
+    )
 }
 
 #[test]
@@ -62,7 +68,10 @@ fn word_error_rate_against_whisper_references_and_a_human_transcript() {
             .filter(|w| w.start.is_none())
             .map(|w| w.text.as_str())
             .collect();
-        assert!(untimed.is_empty(), "{stem}: words without times: {untimed:?}");
+        assert!(
+            untimed.is_empty(),
+            "{stem}: words without times: {untimed:?}"
+        );
         assert!(d.words.iter().all(|w| (0.0..=1.0).contains(&w.confidence)));
     }
 }
@@ -83,7 +92,10 @@ fn long_recording_is_transcribed_across_windows() {
         d.windows.len(),
         d.speed_x_realtime()
     );
-    assert!(d.windows.len() >= 3, "71 s needs at least three 30 s windows");
+    assert!(
+        d.windows.len() >= 3,
+        "71 s needs at least three 30 s windows"
+    );
     assert!(wer <= 0.08, "clip-f: WER {wer:.3}");
 }
 
@@ -94,7 +106,10 @@ fn silence_tone_and_noise_give_no_words() {
     for (name, source) in [
         ("silence", "anullsrc=r=44100:cl=mono"),
         ("tone", "sine=frequency=440:sample_rate=44100"),
-        ("noise", "anoisesrc=color=white:amplitude=0.3:sample_rate=44100"),
+        (
+            "noise",
+            "anoisesrc=color=white:amplitude=0.3:sample_rate=44100",
+        ),
     ] {
         let path = dir.path().join(format!("{name}.m4a"));
         let ok = std::process::Command::new("ffmpeg")
@@ -142,7 +157,10 @@ fn json_names_language_and_timed_words_and_unknown_models_are_listed() {
     );
     assert!(!out.status.success());
     let err = common::stderr(&out);
-    assert!(err.contains("gigantic") && err.contains("available: base"), "{err}");
+    assert!(
+        err.contains("gigantic") && err.contains("available: base"),
+        "{err}"
+    );
 }
 
 /// No Python at run time: the binary names no interpreter and the model is read in-process.
@@ -178,7 +196,10 @@ fn bench_transcribe_speed() {
     let err = common::stderr(&out);
     let peak_kb: f64 = err
         .lines()
-        .find_map(|l| l.trim().strip_prefix("Maximum resident set size (kbytes): "))
+        .find_map(|l| {
+            l.trim()
+                .strip_prefix("Maximum resident set size (kbytes): ")
+        })
         .and_then(|v| v.trim().parse().ok())
         .unwrap_or(f64::NAN);
     println!(
@@ -226,7 +247,8 @@ fn annotate_without_transcript_stores_whisper_draft() {
 
     // The same transcript as format 1 wrote it (no language, no facts) opens.
     let path = out.join("transcript.json");
-    let mut doc: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    let mut doc: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
     let obj = doc.as_object_mut().unwrap();
     obj.remove("language");
     obj.remove("word_facts");

@@ -16,7 +16,11 @@ fn clip_d_words() -> Option<Vec<(String, f64, f64)>> {
             .skip(1)
             .filter_map(|l| {
                 let mut f = l.split_whitespace();
-                Some((f.next()?.to_string(), f.next()?.parse().ok()?, f.next()?.parse().ok()?))
+                Some((
+                    f.next()?.to_string(),
+                    f.next()?.parse().ok()?,
+                    f.next()?.parse().ok()?,
+                ))
             })
             .collect(),
     )
@@ -24,7 +28,13 @@ fn clip_d_words() -> Option<Vec<(String, f64, f64)>> {
 
 fn stamp(t: f64, sep: char) -> String {
     let ms = (t * 1000.0).round() as u64;
-    format!("{:02}:{:02}:{:02}{sep}{:03}", ms / 3_600_000, ms / 60_000 % 60, ms / 1000 % 60, ms % 1000)
+    format!(
+        "{:02}:{:02}:{:02}{sep}{:03}",
+        ms / 3_600_000,
+        ms / 60_000 % 60,
+        ms / 1000 % 60,
+        ms % 1000
+    )
 }
 
 /// Cues of four words each, as SRT or WebVTT.
@@ -55,7 +65,12 @@ fn aligned_words(clip: &Path, transcript: &Path) -> Vec<serde_json::Value> {
             .arg(transcript)
             .arg("--json"),
     );
-    assert!(out.status.success(), "{}: {}", transcript.display(), common::stderr(&out));
+    assert!(
+        out.status.success(),
+        "{}: {}",
+        transcript.display(),
+        common::stderr(&out)
+    );
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     report["words"].as_array().cloned().unwrap_or_default()
 }
@@ -76,9 +91,17 @@ fn srt_vtt_and_whisper_json_transcripts_align() {
         assert_eq!(aligned.len(), words.len(), "{name}: every word imported");
         let starts: Vec<f64> = aligned.iter().filter_map(|w| w["start"].as_f64()).collect();
         assert_eq!(starts.len(), words.len(), "{name}: every word aligned");
-        let mut err: Vec<f64> = starts.iter().zip(&words).map(|(s, w)| (s - w.1).abs()).collect();
+        let mut err: Vec<f64> = starts
+            .iter()
+            .zip(&words)
+            .map(|(s, w)| (s - w.1).abs())
+            .collect();
         err.sort_by(f64::total_cmp);
-        assert!(err[err.len() / 2] < 0.05, "{name}: median start error {}", err[err.len() / 2]);
+        assert!(
+            err[err.len() / 2] < 0.05,
+            "{name}: median start error {}",
+            err[err.len() / 2]
+        );
     }
 
     let (Some(clip_c), Some(json)) = (
@@ -92,7 +115,10 @@ fn srt_vtt_and_whisper_json_transcripts_align() {
     let aligned = aligned_words(&clip_c, &path);
     let reference: serde_json::Value = serde_json::from_str(&json).unwrap();
     assert_eq!(aligned.len(), reference["words"].as_array().unwrap().len());
-    assert!(aligned.iter().all(|w| w["start"].is_number()), "every word aligned");
+    assert!(
+        aligned.iter().all(|w| w["start"].is_number()),
+        "every word aligned"
+    );
 }
 
 #[test]
@@ -102,9 +128,21 @@ fn malformed_transcripts_are_refused_naming_file_and_line() {
     };
     let dir = tempfile::tempdir().unwrap();
     for (name, text, line) in [
-        ("bad.srt", "1\n00:00:00,000 --> 00:00:01,000\nset white\n\n2\nsoon-ish\nwith p\n", "line 6"),
-        ("bad.vtt", "WEBVTT\n\n00:00.000 --> 00:01.000\nset white\n\nnonsense --> x\nsoon\n", "line 6"),
-        ("bad.json", "{\n  \"text\": \"set white\",\n  \"words\": [\n    {\"word\": \"set\",}\n  ]\n}\n", "line 4"),
+        (
+            "bad.srt",
+            "1\n00:00:00,000 --> 00:00:01,000\nset white\n\n2\nsoon-ish\nwith p\n",
+            "line 6",
+        ),
+        (
+            "bad.vtt",
+            "WEBVTT\n\n00:00.000 --> 00:01.000\nset white\n\nnonsense --> x\nsoon\n",
+            "line 6",
+        ),
+        (
+            "bad.json",
+            "{\n  \"text\": \"set white\",\n  \"words\": [\n    {\"word\": \"set\",}\n  ]\n}\n",
+            "line 4",
+        ),
     ] {
         let path = dir.path().join(name);
         std::fs::write(&path, text).unwrap();

@@ -62,7 +62,11 @@ pub struct AnnotateRequest {
 
 pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, AnnotateError> {
     // Refused requests are refused now, not after minutes of alignment and tracking.
-    if let Some(lang) = req.language.as_deref().filter(|l| !crate::transcript::g2p::is_english(l)) {
+    if let Some(lang) = req
+        .language
+        .as_deref()
+        .filter(|l| !crate::transcript::g2p::is_english(l))
+    {
         return Err(AnnotateError::UnsupportedLanguage {
             lang: lang.to_owned(),
         });

@@ -20,14 +20,6 @@ pub struct ps_alignment_t {
 pub struct ps_alignment_iter_t {
     _private: [u8; 0],
 }
-#[repr(C)]
-pub struct ps_seg_t {
-    _private: [u8; 0],
-}
-#[repr(C)]
-pub struct logmath_t {
-    _private: [u8; 0],
-}
 
 /// `err_lvl_t` ERR_FATAL.
 pub const ERR_FATAL: c_int = 4;
@@ -61,8 +53,6 @@ extern "C" {
 
     pub fn ps_init(config: *mut ps_config_t) -> *mut ps_decoder_t;
     pub fn ps_free(ps: *mut ps_decoder_t) -> c_int;
-    pub fn ps_get_logmath(ps: *mut ps_decoder_t) -> *mut logmath_t;
-    pub fn logmath_exp(lmath: *mut logmath_t, logb_p: c_int) -> c_double;
 
     pub fn ps_add_word(
         ps: *mut ps_decoder_t,
@@ -82,16 +72,6 @@ extern "C" {
     ) -> c_int;
     pub fn ps_end_utt(ps: *mut ps_decoder_t) -> c_int;
 
-    pub fn ps_seg_iter(ps: *mut ps_decoder_t) -> *mut ps_seg_t;
-    pub fn ps_seg_next(seg: *mut ps_seg_t) -> *mut ps_seg_t;
-    pub fn ps_seg_word(seg: *mut ps_seg_t) -> *const c_char;
-    pub fn ps_seg_frames(seg: *mut ps_seg_t, out_sf: *mut c_int, out_ef: *mut c_int);
-    pub fn ps_seg_prob(
-        seg: *mut ps_seg_t,
-        out_ascr: *mut i32,
-        out_lscr: *mut i32,
-        out_lback: *mut i32,
-    ) -> i32;
 
     pub fn ps_set_align_text(ps: *mut ps_decoder_t, words: *const c_char) -> c_int;
     pub fn ps_set_alignment(ps: *mut ps_decoder_t, al: *mut ps_alignment_t) -> c_int;

@@ -268,7 +268,10 @@ impl Alignment {
                 continue;
             }
             if p.start < start {
-                kept.push(AlignedPhone { end: start, ..p.clone() });
+                kept.push(AlignedPhone {
+                    end: start,
+                    ..p.clone()
+                });
             }
             if p.end > end {
                 kept.push(AlignedPhone { start: end, ..p });
@@ -335,7 +338,11 @@ mod tests {
     #[test]
     fn inserted_word_renumbers_and_takes_its_silence() {
         let mut a = Alignment {
-            words: vec![word("so", 0.0, 0.3), word("first", 1.0, 1.4), word("x", 2.0, 2.1)],
+            words: vec![
+                word("so", 0.0, 0.3),
+                word("first", 1.0, 1.4),
+                word("x", 2.0, 2.1),
+            ],
             phones: vec![
                 phone("S", 0.0, 0.3, Some(0)),
                 phone("sp", 0.3, 1.0, None),
@@ -344,15 +351,30 @@ mod tests {
             ],
             unaligned_words: vec![2],
         };
-        a.insert_word(1, word("um", 0.5, 0.8), vec![phone("AH", 0.5, 0.7, None), phone("M", 0.7, 0.8, None)]);
+        a.insert_word(
+            1,
+            word("um", 0.5, 0.8),
+            vec![phone("AH", 0.5, 0.7, None), phone("M", 0.7, 0.8, None)],
+        );
         let texts: Vec<&str> = a.words.iter().map(|w| w.text.as_str()).collect();
         assert_eq!(texts, ["so", "um", "first", "x"]);
         assert_eq!(a.unaligned_words, vec![3]);
-        let labels: Vec<(&str, Option<usize>)> =
-            a.phones.iter().map(|p| (p.label.as_str(), p.word)).collect();
+        let labels: Vec<(&str, Option<usize>)> = a
+            .phones
+            .iter()
+            .map(|p| (p.label.as_str(), p.word))
+            .collect();
         assert_eq!(
             labels,
-            [("S", Some(0)), ("sp", None), ("AH", Some(1)), ("M", Some(1)), ("sp", None), ("F", Some(2)), ("X", Some(3))]
+            [
+                ("S", Some(0)),
+                ("sp", None),
+                ("AH", Some(1)),
+                ("M", Some(1)),
+                ("sp", None),
+                ("F", Some(2)),
+                ("X", Some(3))
+            ]
         );
         assert_eq!(a.phones[1].end, 0.5);
         assert_eq!(a.phones[4].start, 0.8);

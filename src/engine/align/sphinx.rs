@@ -1,6 +1,6 @@
-//! A safe owner of one PocketSphinx decoder: configured for forced alignment (two passes:
-//! word alignment, then phone alignment with `ps_set_alignment`) or for recognition with the
-//! en-us language model. All `unsafe` of the aligner lives here.
+//! A safe owner of one PocketSphinx decoder, configured for forced alignment (two passes:
+//! word alignment, then phone alignment with `ps_set_alignment`); recognition is Whisper's
+//! (`engine::asr`). All `unsafe` of the aligner lives here.
 #![allow(unsafe_code)]
 
 use std::ffi::{CStr, CString};
@@ -82,23 +82,6 @@ pub struct RawSegment {
     pub children: Vec<RawSegment>,
 }
 
-/// One segment of a recognition result.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RecognizedSegment {
-    pub name: String,
-    pub start: i32,
-    /// Last frame (inclusive).
-    pub end: i32,
-    pub acoustic: i32,
-    pub posterior: f64,
-}
-
-#[derive(Debug, Clone, Copy)]
-enum Mode {
-    Align,
-    Recognize,
-}
-
 pub struct Sphinx {
     ps: *mut ps_decoder_t,
     config: *mut ps_config_t,
@@ -116,7 +99,7 @@ fn path_cstring(p: &Path) -> Result<CString, AlignError> {
 }
 
 impl Sphinx {
-    fn new(model: &ModelPaths, beams: Beams, mode: Mode, ds: i64) -> Result<Self, AlignError> {
+    fn new(model: &ModelPaths, beams: Beams, ds: i64) -> Result<Self, AlignError> {
         unsafe {
             err_set_loglevel(ERR_FATAL);
             let config = ps_config_init(ptr::null());
@@ -135,7 +118,6 @@ impl Sphinx {
             };
             let hmm = path_cstring(&model.hmm)?;
             let dict = path_cstring(&model.dict)?;
-            let lm = path_cstring(&model.lm)?;
             // PocketSphinx re-reads its log level from the config in ps_init.
             set_str("loglevel", Some(&cstring("FATAL")?))?;
             set_str("hmm", Some(&hmm))?;
@@ -144,17 +126,12 @@ impl Sphinx {
             ps_config_set_int(config, key.as_ptr(), 16_000);
             let key = cstring("ds")?;
             ps_config_set_int(config, key.as_ptr(), ds.max(1));
-            match mode {
-                Mode::Align => {
-                    set_str("lm", None)?;
-                    let key = cstring("bestpath")?;
-                    ps_config_set_bool(config, key.as_ptr(), 0);
-                    set_f("beam", beams.beam)?;
-                    set_f("wbeam", beams.wbeam)?;
-                    set_f("pbeam", beams.pbeam)?;
-                }
-                Mode::Recognize => set_str("lm", Some(&lm))?,
-            }
+            set_str("lm", None)?;
+            let key = cstring("bestpath")?;
+            ps_config_set_bool(config, key.as_ptr(), 0);
+            set_f("beam", beams.beam)?;
+            set_f("wbeam", beams.wbeam)?;
+            set_f("pbeam", beams.pbeam)?;
             ps_default_search_args(config);
             let ps = ps_init(config);
             if ps.is_null() {
@@ -168,7 +145,7 @@ impl Sphinx {
     }
 
     pub fn for_alignment(model: &ModelPaths, beams: Beams) -> Result<Self, AlignError> {
-        Self::new(model, beams, Mode::Align, 1)
+        Self::new(model, beams, 1)
     }
 
     /// Alignment that scores the acoustic model only every `ds`-th frame (the others reuse
@@ -178,12 +155,7 @@ impl Sphinx {
         beams: Beams,
         ds: i64,
     ) -> Result<Self, AlignError> {
-        Self::new(model, beams, Mode::Align, ds)
-    }
-
-    /// Word recognition with the en-us language model (the transcript draft).
-    pub fn for_recognition(model: &ModelPaths) -> Result<Self, AlignError> {
-        Self::new(model, Beams::WIDE, Mode::Recognize, 1)
+        Self::new(model, beams, ds)
     }
 
     /// Whether the decoder's dictionary knows `word` (lowercase).
@@ -249,35 +221,6 @@ impl Sphinx {
             return Err(AlignError::SearchFailed);
         }
         Ok(unsafe { collect(ps_alignment_words(al)) })
-    }
-
-    /// Recognize `audio`: segments (word or phone, start frame, end frame inclusive, acoustic
-    /// score, posterior probability).
-    pub fn recognize(&mut self, audio: &[i16]) -> Result<Vec<RecognizedSegment>, AlignError> {
-        self.decode(audio)?;
-        let mut out = Vec::new();
-        unsafe {
-            let lmath = ps_get_logmath(self.ps);
-            let mut seg = ps_seg_iter(self.ps);
-            while !seg.is_null() {
-                let name = CStr::from_ptr(ps_seg_word(seg))
-                    .to_string_lossy()
-                    .into_owned();
-                let (mut sf, mut ef) = (0, 0);
-                ps_seg_frames(seg, &mut sf, &mut ef);
-                let (mut a, mut l, mut b) = (0, 0, 0);
-                let prob = ps_seg_prob(seg, &mut a, &mut l, &mut b);
-                out.push(RecognizedSegment {
-                    name,
-                    start: sf,
-                    end: ef,
-                    acoustic: a,
-                    posterior: logmath_exp(lmath, prob),
-                });
-                seg = ps_seg_next(seg);
-            }
-        }
-        Ok(out)
     }
 }
 

@@ -50,7 +50,12 @@ pub fn detect_language(model: &Whisper, vocab: &Vocab, cross: &CrossKv) -> (Stri
     let lang_logits: Vec<f32> = vocab
         .languages
         .iter()
-        .map(|(id, _)| logits.get(*id as usize).copied().unwrap_or(f32::NEG_INFINITY))
+        .map(|(id, _)| {
+            logits
+                .get(*id as usize)
+                .copied()
+                .unwrap_or(f32::NEG_INFINITY)
+        })
         .collect();
     let lp = log_softmax(&lang_logits);
     lp.iter()

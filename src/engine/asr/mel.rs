@@ -95,21 +95,18 @@ pub fn log_mel_window(samples: &[f32]) -> Array2<f32> {
         .saturating_sub(1)
         .min(WINDOW_FRAMES);
     let mut power = vec![0f32; frames * BINS];
-    power
-        .par_chunks_mut(BINS)
-        .enumerate()
-        .for_each(|(f, out)| {
-            let seg: Vec<f32> = padded[f * HOP..f * HOP + N_FFT]
-                .iter()
-                .zip(&t.window)
-                .map(|(a, w)| a * w)
-                .collect();
-            for (k, o) in out.iter_mut().enumerate() {
-                let re = super::ops::dot(&t.cos[k * N_FFT..(k + 1) * N_FFT], &seg);
-                let im = super::ops::dot(&t.sin[k * N_FFT..(k + 1) * N_FFT], &seg);
-                *o = re * re + im * im;
-            }
-        });
+    power.par_chunks_mut(BINS).enumerate().for_each(|(f, out)| {
+        let seg: Vec<f32> = padded[f * HOP..f * HOP + N_FFT]
+            .iter()
+            .zip(&t.window)
+            .map(|(a, w)| a * w)
+            .collect();
+        for (k, o) in out.iter_mut().enumerate() {
+            let re = super::ops::dot(&t.cos[k * N_FFT..(k + 1) * N_FFT], &seg);
+            let im = super::ops::dot(&t.sin[k * N_FFT..(k + 1) * N_FFT], &seg);
+            *o = re * re + im * im;
+        }
+    });
     let mut mel = Array2::<f32>::zeros((N_MELS, WINDOW_FRAMES));
     let mut max = f32::NEG_INFINITY;
     for f in 0..frames {

@@ -191,7 +191,10 @@ impl Recognizer {
                 Some(l) => l.clone(),
                 None => {
                     let (code, p) = decode::detect_language(&self.model, &self.vocab, &cross);
-                    let id = self.vocab.language_token(&code).unwrap_or(self.vocab.sot + 1);
+                    let id = self
+                        .vocab
+                        .language_token(&code)
+                        .unwrap_or(self.vocab.sot + 1);
                     let l = (id, code, p);
                     lang = Some(l.clone());
                     l
@@ -252,7 +255,8 @@ impl Recognizer {
         let text = String::from_utf8_lossy(&bytes).into_owned();
         if text.len() != byte_prob.len() {
             // Invalid UTF-8 was replaced: fall back to the window's mean probability.
-            let mean = tokens.iter().map(|t| t.logprob.exp()).sum::<f64>() / tokens.len().max(1) as f64;
+            let mean =
+                tokens.iter().map(|t| t.logprob.exp()).sum::<f64>() / tokens.len().max(1) as f64;
             byte_prob = vec![mean; text.len()];
         }
         let mut cursor = 0;

@@ -101,12 +101,11 @@ fn conv(w: &mut Weights, name: &str) -> Result<Linear, AsrError> {
             detail: format!("{name} has kernel {k}, expected 3"),
         });
     }
-    let weight = Array2::from_shape_vec((out, inp * k), t.data).map_err(|e| {
-        AsrError::ModelDamaged {
+    let weight =
+        Array2::from_shape_vec((out, inp * k), t.data).map_err(|e| AsrError::ModelDamaged {
             path: w.path().to_path_buf(),
             detail: format!("{name}: {e}"),
-        }
-    })?;
+        })?;
     Ok(Linear {
         w: weight,
         b: Some(vector(w, &format!("{name}/bias"))?),
@@ -172,10 +171,12 @@ impl Whisper {
             n_mels,
         };
         let d = model.embedding.ncols();
-        if n_enc == 0 || n_dec == 0 || heads == 0 || d % heads != 0 {
+        if n_enc == 0 || n_dec == 0 || heads == 0 || !d.is_multiple_of(heads) {
             return Err(AsrError::ModelDamaged {
                 path: w.path().to_path_buf(),
-                detail: format!("{n_enc} encoder / {n_dec} decoder layers, {heads} heads, width {d}"),
+                detail: format!(
+                    "{n_enc} encoder / {n_dec} decoder layers, {heads} heads, width {d}"
+                ),
             });
         }
         Ok(model)
@@ -199,7 +200,7 @@ impl Whisper {
         let mut h = self.conv2.forward(x.view());
         gelu_inplace(&mut h);
         let n = h.nrows().min(self.enc_pos.nrows());
-        let mut h = h.slice(s![..n, ..]).to_owned() + &self.enc_pos.slice(s![..n, ..]);
+        let mut h = h.slice(s![..n, ..]).to_owned() + self.enc_pos.slice(s![..n, ..]);
         for layer in &self.encoder {
             let a = layer.attn_norm.forward(h.view());
             let qkv = layer.qkv.forward(a.view());
@@ -336,8 +337,7 @@ fn im2col(x: ArrayView2<f32>, stride: usize) -> Array2<f32> {
             }
         }
     });
-    let col = Array2::from_shape_vec((out_len, width), col).unwrap_or_else(|_| Array2::zeros((0, width)));
-    col
+    Array2::from_shape_vec((out_len, width), col).unwrap_or_else(|_| Array2::zeros((0, width)))
 }
 
 /// Multi-head scaled dot-product attention. `causal_past = Some(p)`: query row `i` is
@@ -396,7 +396,11 @@ mod tests {
                 for c in 0..2 {
                     for k in 0..3 {
                         let src = (stride * t + k) as isize - 1;
-                        let expect = if (0..9).contains(&src) { x[[src as usize, c]] } else { 0.0 };
+                        let expect = if (0..9).contains(&src) {
+                            x[[src as usize, c]]
+                        } else {
+                            0.0
+                        };
                         assert_eq!(col[[t, c * 3 + k]], expect);
                     }
                 }

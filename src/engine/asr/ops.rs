@@ -143,7 +143,10 @@ mod tests {
     fn linear_gemm_and_matvec_agree_with_a_plain_product() {
         let w = Array2::from_shape_fn((7, 13), |(i, j)| ((i * 13 + j) as f32 * 0.37).sin());
         let b = Array1::from_shape_fn(7, |i| i as f32 * 0.1);
-        let lin = Linear { w: w.clone(), b: Some(b.clone()) };
+        let lin = Linear {
+            w: w.clone(),
+            b: Some(b.clone()),
+        };
         for rows in [1, 3, 300] {
             let x = Array2::from_shape_fn((rows, 13), |(i, j)| ((i + 2 * j) as f32 * 0.11).cos());
             let y = lin.forward(x.view());
@@ -155,7 +158,10 @@ mod tests {
 
     #[test]
     fn layer_norm_gelu_softmax() {
-        let ln = LayerNorm { gamma: array![1.0, 1.0, 1.0], beta: array![0.0, 0.0, 1.0] };
+        let ln = LayerNorm {
+            gamma: array![1.0, 1.0, 1.0],
+            beta: array![0.0, 0.0, 1.0],
+        };
         let y = ln.forward(array![[1.0, 2.0, 3.0]].view());
         assert!((y[[0, 0]] + 1.2247).abs() < 1e-3 && (y[[0, 2]] - 2.2247).abs() < 1e-3);
         let mut g = array![[0.0, 1.0, -1.0]];

@@ -47,7 +47,11 @@ impl Vocab {
                 path: config_path.clone(),
                 detail: e.to_string(),
             })?;
-        Self::new(text.lines().map(str::to_owned).collect(), config, &vocab_path)
+        Self::new(
+            text.lines().map(str::to_owned).collect(),
+            config,
+            &vocab_path,
+        )
     }
 
     fn new(tokens: Vec<String>, config: Config, path: &Path) -> Result<Self, AsrError> {
@@ -57,10 +61,12 @@ impl Vocab {
             .map(|(i, t)| (t.clone(), i as u32))
             .collect();
         let id = |name: &str| {
-            ids.get(name).copied().ok_or_else(|| AsrError::ModelDamaged {
-                path: path.to_path_buf(),
-                detail: format!("it has no token {name}"),
-            })
+            ids.get(name)
+                .copied()
+                .ok_or_else(|| AsrError::ModelDamaged {
+                    path: path.to_path_buf(),
+                    detail: format!("it has no token {name}"),
+                })
         };
         let languages = config
             .lang_ids
@@ -87,12 +93,9 @@ impl Vocab {
         })
     }
 
+    #[allow(clippy::len_without_is_empty)]
     pub fn len(&self) -> usize {
         self.tokens.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.tokens.is_empty()
     }
 
     /// Whether `id` is a text token (not a special or timestamp token).
@@ -111,7 +114,11 @@ impl Vocab {
         }
         self.tokens
             .get(id as usize)
-            .map(|t| t.chars().filter_map(|c| self.bytes.get(&c).copied()).collect())
+            .map(|t| {
+                t.chars()
+                    .filter_map(|c| self.bytes.get(&c).copied())
+                    .collect()
+            })
             .unwrap_or_default()
     }
 
@@ -154,9 +161,15 @@ mod tests {
             .iter()
             .map(|s| s.to_string())
             .collect();
-        for s in ["<|endoftext|>", "<|startoftranscript|>", "<|en|>", "<|de|>", "<|transcribe|>"]
-            .iter()
-            .chain(&["<|startofprev|>", "<|nocaptions|>", "<|notimestamps|>"])
+        for s in [
+            "<|endoftext|>",
+            "<|startoftranscript|>",
+            "<|en|>",
+            "<|de|>",
+            "<|transcribe|>",
+        ]
+        .iter()
+        .chain(&["<|startofprev|>", "<|nocaptions|>", "<|notimestamps|>"])
         {
             tokens.push(s.to_string());
         }

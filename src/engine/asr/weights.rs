@@ -235,15 +235,22 @@ mod tests {
         assert_eq!(w.spec, "WhisperSpec");
         assert_eq!(w.scalar("a/num_heads").unwrap(), 8.0);
         let b = w.take("b/weight", 2).unwrap();
-        assert_eq!((b.shape.clone(), b.data.clone()), (vec![1, 2], vec![1.5, -2.0]));
+        assert_eq!(
+            (b.shape.clone(), b.data.clone()),
+            (vec![1, 2], vec![1.5, -2.0])
+        );
         assert!(w.take("a/weight", 1).is_err(), "wrong rank is refused");
     }
 
     #[test]
     fn refuses_other_versions_and_cut_files() {
-        let e = Weights::parse(Path::new("m.bin"), &model(5, 0)).err().unwrap();
+        let e = Weights::parse(Path::new("m.bin"), &model(5, 0))
+            .err()
+            .unwrap();
         assert!(e.to_string().contains("binary version 5"), "{e}");
-        let e = Weights::parse(Path::new("m.bin"), &model(6, 30)).err().unwrap();
+        let e = Weights::parse(Path::new("m.bin"), &model(6, 30))
+            .err()
+            .unwrap();
         assert!(e.to_string().contains("m.bin"), "{e}");
     }
 }

@@ -55,7 +55,11 @@ pub fn plan(samples: &[f32]) -> Vec<Window> {
         let end = if levels.len() - start <= max_frames {
             levels.len()
         } else {
-            quietest(&levels, start + min_cut, start + max_frames - QUIET_SPAN / 2)
+            quietest(
+                &levels,
+                start + min_cut,
+                start + max_frames - QUIET_SPAN / 2,
+            )
         };
         if levels[start..end].iter().any(|&l| l > SILENCE_DBFS) {
             out.push(Window {
@@ -96,7 +100,13 @@ mod tests {
 
     #[test]
     fn short_audio_is_one_window_and_silence_none() {
-        assert_eq!(plan(&tone(12.0)), vec![Window { start: 0, end: 12 * SAMPLE_RATE }]);
+        assert_eq!(
+            plan(&tone(12.0)),
+            vec![Window {
+                start: 0,
+                end: 12 * SAMPLE_RATE
+            }]
+        );
         assert!(plan(&vec![0.0; 40 * SAMPLE_RATE]).is_empty());
     }
 

@@ -7,8 +7,8 @@
 //! from the packet itself here. Nothing else in this module touches FFmpeg's structs.
 #![allow(unsafe_code)]
 
-use ffmpeg_next as ff;
 use ff::packet::Ref;
+use ffmpeg_next as ff;
 
 /// Whether the demuxer marked `packet` as decode-only (before an edit list's first frame).
 pub(crate) fn is_discarded(packet: &ff::Packet) -> bool {

@@ -56,7 +56,10 @@ pub fn find(samples: &[f32], spans: &[(f64, f64)], model: &ModelPaths) -> Vec<He
         if g1 - g0 < MIN_FRAMES as f64 / 100.0 {
             continue;
         }
-        let (f0, f1) = ((g0 * 100.0).ceil() as usize, ((g1 * 100.0) as usize).min(levels.len()));
+        let (f0, f1) = (
+            (g0 * 100.0).ceil() as usize,
+            ((g1 * 100.0) as usize).min(levels.len()),
+        );
         for (r0, r1) in voiced_runs(&levels[f0.min(f1)..f1], threshold) {
             let (a, b) = (f0 + r0, f0 + r1);
             let seg_start = ((a as f64 / 100.0) - 0.05).max(g0);
@@ -75,7 +78,10 @@ fn voice_threshold(levels: &[f64], spans: &[(f64, f64)]) -> Option<f64> {
     let mut inside: Vec<f64> = spans
         .iter()
         .flat_map(|&(s, e)| {
-            let (a, b) = ((s * 100.0) as usize, ((e * 100.0) as usize).min(levels.len()));
+            let (a, b) = (
+                (s * 100.0) as usize,
+                ((e * 100.0) as usize).min(levels.len()),
+            );
             levels[a.min(b)..b].iter().copied()
         })
         .collect();
@@ -119,7 +125,10 @@ fn voiced_runs(levels: &[f64], threshold: f64) -> Vec<(usize, usize)> {
 
 /// The hesitation that fits `[start, end)` best, if it fits well enough.
 fn best_filler(samples: &[f32], start: f64, end: f64, model: &ModelPaths) -> Option<HeardFiller> {
-    let (a, b) = ((start * 16_000.0) as usize, ((end * 16_000.0) as usize).min(samples.len()));
+    let (a, b) = (
+        (start * 16_000.0) as usize,
+        ((end * 16_000.0) as usize).min(samples.len()),
+    );
     let segment = samples.get(a..b)?;
     let span = (end - start).max(1e-3);
     let trace = std::env::var_os("RETAKE_TRACE_FILLERS").is_some();

@@ -102,11 +102,8 @@ pub fn transcribe_file(
             path: media.to_path_buf(),
         })?
         .read_all()?;
-    let recognition = recognizer.recognize(
-        &audio.data,
-        opts.language.as_deref(),
-        &ctx.sub(0.05, 0.85),
-    )?;
+    let recognition =
+        recognizer.recognize(&audio.data, opts.language.as_deref(), &ctx.sub(0.05, 0.85))?;
     let english = transcript::g2p::is_english(&recognition.language);
     let mut words = transcript::words_from_text(&recognition.text);
     let mut probabilities: Vec<f64> = (0..words.len())
@@ -126,7 +123,8 @@ pub fn transcribe_file(
             source,
         };
         let model = ModelPaths::locate().map_err(wrap)?;
-        let first = align::align(&words, &audio.data, &model, &ctx.sub(0.85, 0.93)).map_err(wrap)?;
+        let first =
+            align::align(&words, &audio.data, &model, &ctx.sub(0.85, 0.93)).map_err(wrap)?;
         ctx.check_cancelled()?;
         ctx.report(0.93, "listening for fillers in the pauses");
         let spans: Vec<(f64, f64)> = first

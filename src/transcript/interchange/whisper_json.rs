@@ -27,7 +27,10 @@ pub fn import_whisper_json(text: &str) -> Result<ImportedTranscript, Interchange
         got,
     };
     let Some(obj) = root.as_object() else {
-        return Err(structure("an object with \"segments\", \"words\" or \"text\"", kind(&root)));
+        return Err(structure(
+            "an object with \"segments\", \"words\" or \"text\"",
+            kind(&root),
+        ));
     };
     let mut out = ImportedTranscript {
         words: Vec::new(),
@@ -55,14 +58,20 @@ pub fn import_whisper_json(text: &str) -> Result<ImportedTranscript, Interchange
                 Some(words) if !words.is_empty() => {
                     for (j, w) in words.iter().enumerate() {
                         let t = word_text(w).ok_or_else(|| {
-                            structure("each word to have a \"word\" string", format!("segments[{i}].words[{j}] = {w}"))
+                            structure(
+                                "each word to have a \"word\" string",
+                                format!("segments[{i}].words[{j}] = {w}"),
+                            )
                         })?;
                         push(t, number(w, "start"), number(w, "end"));
                     }
                 }
                 _ => {
                     let t = seg.get("text").and_then(Value::as_str).ok_or_else(|| {
-                        structure("each segment to have a \"text\" string", format!("segments[{i}] = {seg}"))
+                        structure(
+                            "each segment to have a \"text\" string",
+                            format!("segments[{i}] = {seg}"),
+                        )
                     })?;
                     push(t, number(seg, "start"), number(seg, "end"));
                 }
@@ -73,8 +82,12 @@ pub fn import_whisper_json(text: &str) -> Result<ImportedTranscript, Interchange
             .as_array()
             .ok_or_else(|| structure("\"words\" to be a list", kind(words)))?;
         for (j, w) in words.iter().enumerate() {
-            let t = word_text(w)
-                .ok_or_else(|| structure("each word to have a \"word\" or \"text\" string", format!("words[{j}] = {w}")))?;
+            let t = word_text(w).ok_or_else(|| {
+                structure(
+                    "each word to have a \"word\" or \"text\" string",
+                    format!("words[{j}] = {w}"),
+                )
+            })?;
             push(t, number(w, "start"), number(w, "end"));
         }
     } else if let Some(t) = obj.get("text").and_then(Value::as_str) {
@@ -89,11 +102,15 @@ pub fn import_whisper_json(text: &str) -> Result<ImportedTranscript, Interchange
 }
 
 fn word_text(w: &Value) -> Option<&str> {
-    w.get("word").or_else(|| w.get("text")).and_then(Value::as_str)
+    w.get("word")
+        .or_else(|| w.get("text"))
+        .and_then(Value::as_str)
 }
 
 fn number(v: &Value, key: &str) -> Option<f64> {
-    v.get(key).and_then(Value::as_f64).filter(|x| x.is_finite() && *x >= 0.0)
+    v.get(key)
+        .and_then(Value::as_f64)
+        .filter(|x| x.is_finite() && *x >= 0.0)
 }
 
 fn kind(v: &Value) -> String {
@@ -118,7 +135,8 @@ mod tests {
 
     #[test]
     fn reads_segments_words_and_flat_forms() {
-        let openai = r#"{"text":" Hi there.","segments":[{"start":0.0,"end":1.2,"text":" Hi there."}]}"#;
+        let openai =
+            r#"{"text":" Hi there.","segments":[{"start":0.0,"end":1.2,"text":" Hi there."}]}"#;
         let t = import_whisper_json(openai).unwrap();
         assert_eq!(texts(&t), ["Hi", "there."]);
         assert_eq!(t.cues[0].words, 0..2);
@@ -127,8 +145,12 @@ mod tests {
         let t = import_whisper_json(whisperx).unwrap();
         assert_eq!(texts(&t), ["Hello,", "world"]);
         assert_eq!(t.cues.len(), 2);
-        assert!(t.words.iter().all(|w| w.start.is_none()), "words stay untimed");
-        let flat = r#"{"model":"m","words":[{"word":" My","start":0.0,"end":0.96},{"text":"fellow"}]}"#;
+        assert!(
+            t.words.iter().all(|w| w.start.is_none()),
+            "words stay untimed"
+        );
+        let flat =
+            r#"{"model":"m","words":[{"word":" My","start":0.0,"end":0.96},{"text":"fellow"}]}"#;
         assert_eq!(texts(&import_whisper_json(flat).unwrap()), ["My", "fellow"]);
     }
 
