@@ -72,7 +72,6 @@ extern "C" {
     ) -> c_int;
     pub fn ps_end_utt(ps: *mut ps_decoder_t) -> c_int;
 
-
     pub fn ps_set_align_text(ps: *mut ps_decoder_t, words: *const c_char) -> c_int;
     pub fn ps_set_alignment(ps: *mut ps_decoder_t, al: *mut ps_alignment_t) -> c_int;
     pub fn ps_get_alignment(ps: *mut ps_decoder_t) -> *mut ps_alignment_t;
