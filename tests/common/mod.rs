@@ -139,3 +139,24 @@ pub fn word_error_rate(reference: &str, hypothesis: &str) -> f64 {
     }
     prev[h.len()] as f64 / r.len().max(1) as f64
 }
+
+/// A long recording made from a real clip: `clip` concatenated `times` times with ffmpeg's
+/// concat demuxer (stream copy) into `dir`, and its transcript (`transcript` repeated).
+pub fn repeated_clip(clip: &Path, transcript: &str, times: usize, dir: &Path) -> (PathBuf, String) {
+    let list = dir.join(format!("list-{times}.txt"));
+    let line = format!("file '{}'\n", clip.display());
+    std::fs::write(&list, line.repeat(times)).unwrap();
+    let ext = clip.extension().and_then(|e| e.to_str()).unwrap_or("mp4");
+    let out = dir.join(format!("repeated-{times}.{ext}"));
+    let ok = Command::new("ffmpeg")
+        .args(["-v", "error", "-y", "-f", "concat", "-safe", "0", "-i"])
+        .arg(&list)
+        .args(["-c", "copy"])
+        .arg(&out)
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "ffmpeg concat of {}", clip.display());
+    let text = vec![transcript.trim(); times].join(" ");
+    (out, text)
+}

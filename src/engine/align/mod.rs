@@ -4,7 +4,9 @@
 //! How: the display words become spoken words (numbers and abbreviations expanded by
 //! `transcript`); words PocketSphinx's dictionary lacks are added with retake's G2P (CMUdict,
 //! else espeak-ng) with stress removed. Pass 1 aligns words over the whole recording, scoring
-//! the acoustic model on every fourth frame only (it just finds the pauses); the
+//! the acoustic model on every fourth frame only (it just finds the pauses; a recording over
+//! 90 s is walked in overlapping 60 s chunks from anchor to anchor, [`pass1`], so memory does
+//! not grow with its length); the
 //! recording is then cut at the silences pass 1 found into pieces of about
 //! [`PIECE_TARGET_S`], and every piece is aligned again — words, then phones
 //! (`ps_set_alignment`) — in parallel with rayon. A piece that fails is retried with wider
@@ -14,6 +16,7 @@
 //! Must not write files; the caller stores the result in the project.
 
 mod ffi;
+mod pass1;
 mod result;
 mod sphinx;
 
@@ -90,32 +93,65 @@ pub fn align(
     ctx.report(0.05, "aligning words (pass 1)");
     // Pass 1 only finds the pauses to cut at: default beams (narrower beams were measured
     // to fail and cost a retry), widened if they fail.
-    let text = join_tokens(&flat);
-    let mut pass1 = None;
+    let timed = if pcm.len() as f64 / 16_000.0 <= pass1::WHOLE_S {
+        let pieces = pass1_whole(&flat, &pcm, &additions, model)?;
+        ctx.check_cancelled()?;
+        trace(&format!("pass 1 done, {} pieces", pieces.len()));
+        ctx.report(0.3, "aligning phones (pass 2)");
+        pass2(&pieces, &flat, &pcm, &additions, model, ctx, (0.3, 1.0))?
+    } else {
+        align_long(&flat, &pcm, &additions, model, ctx)?
+    };
+    Ok(result::assemble(
+        words,
+        &flat,
+        timed,
+        pcm.len() as f64 / 16_000.0,
+    ))
+}
+
+/// Pass 1 in one search over the whole (short) recording, cut into pieces at its pauses.
+fn pass1_whole(
+    flat: &[(usize, String)],
+    pcm: &[i16],
+    additions: &[(String, String)],
+    model: &ModelPaths,
+) -> Result<Vec<Piece>, AlignError> {
+    // Pass 1 only finds the pauses to cut at: default beams (narrower beams were measured
+    // to fail and cost a retry), widened if they fail.
+    let text = join_tokens(flat);
     for beams in [Beams::DEFAULT, Beams::WIDE] {
         let mut first = Sphinx::for_coarse_alignment(model, beams, PASS1_DS)?;
-        add_words(&mut first, &additions)?;
-        match first.align(&text, &pcm) {
+        add_words(&mut first, additions)?;
+        match first.align(&text, pcm) {
             Ok(segs) => {
-                pass1 = Some(word_segments(&segs));
+                let segs = word_segments(&segs);
+                if segs.len() == flat.len() {
+                    return Ok(cut_pieces(&segs, 0, pcm.len()));
+                }
                 break;
             }
             Err(AlignError::SearchFailed) => {}
             Err(e) => return Err(e),
         }
     }
-    ctx.check_cancelled()?;
+    // Pass 1 failed: one piece over everything; the retry ladder takes it from there.
+    Ok(vec![Piece {
+        tokens: 0..flat.len(),
+        samples: 0..pcm.len(),
+    }])
+}
 
-    let pieces = match pass1 {
-        Some(ref segs) if segs.len() == flat.len() => cut_pieces(segs, pcm.len()),
-        // Pass 1 failed: one piece over everything; the retry ladder takes it from there.
-        _ => vec![Piece {
-            tokens: 0..flat.len(),
-            samples: 0..pcm.len(),
-        }],
-    };
-    trace(&format!("pass 1 done, {} pieces", pieces.len()));
-    ctx.report(0.3, "aligning phones (pass 2)");
+/// Align every piece (pass 2) in parallel, progress from `span.0` to `span.1`.
+fn pass2(
+    pieces: &[Piece],
+    flat: &[(usize, String)],
+    pcm: &[i16],
+    additions: &[(String, String)],
+    model: &ModelPaths,
+    ctx: &JobContext,
+    span: (f32, f32),
+) -> Result<Vec<TimedToken>, AlignError> {
     // Counted and reported under one lock, so pieces finishing together on several threads
     // cannot report out of order (progress only goes forward).
     let done = std::sync::Mutex::new(0usize);
@@ -124,10 +160,11 @@ pub fn align(
         .par_iter()
         .map(|p| {
             ctx.check_cancelled()?;
-            let r = align_piece(p, &flat, &pcm, &additions, model, 0);
+            let r = align_piece(p, flat, pcm, additions, model, 0);
             if let Ok(mut k) = done.lock() {
                 *k += 1;
-                ctx.report(0.3 + 0.7 * *k as f32 / n as f32, "aligning phones (pass 2)");
+                let f = span.0 + (span.1 - span.0) * *k as f32 / n.max(1) as f32;
+                ctx.report(f, "aligning phones (pass 2)");
             }
             r
         })
@@ -137,12 +174,116 @@ pub fn align(
     for r in results {
         timed.extend(r?);
     }
-    Ok(result::assemble(
-        words,
-        &flat,
-        timed,
-        pcm.len() as f64 / 16_000.0,
-    ))
+    Ok(timed)
+}
+
+/// A long recording: pass 1 walks it chunk by chunk in bounded memory ([`pass1`]) on one
+/// thread while pass 2 aligns the pieces it has finished on the others; where the walk
+/// stops, the rest is cut by voiced time.
+fn align_long(
+    flat: &[(usize, String)],
+    pcm: &[i16],
+    additions: &[(String, String)],
+    model: &ModelPaths,
+    ctx: &JobContext,
+) -> Result<Vec<TimedToken>, AlignError> {
+    use rayon::iter::ParallelBridge;
+    let total_s = pcm.len() as f64 / 16_000.0;
+    let (tx, rx) = std::sync::mpsc::channel::<Piece>();
+    let cancelled = || ctx.cancel_token().is_cancelled();
+    let reported = std::sync::Mutex::new(0.05f32);
+    let report = |t: f64| {
+        if let Ok(mut r) = reported.lock() {
+            let f = (0.05 + 0.95 * (t / total_s) as f32).min(1.0);
+            if f > *r {
+                *r = f;
+                ctx.report(f, "aligning words and phones");
+            }
+        }
+    };
+    let (walked, aligned) = rayon::join(
+        || {
+            let tx = tx;
+            let mut send = |segs: &[RawSegment], first_tok: usize, a: usize, b: usize| {
+                for p in cut_pieces(segs, a, b) {
+                    let _ = tx.send(Piece {
+                        tokens: p.tokens.start + first_tok..p.tokens.end + first_tok,
+                        samples: p.samples,
+                    });
+                }
+            };
+            let walk = pass1::walk(flat, pcm, additions, model, &cancelled, &mut send)?;
+            if walk.tokens < flat.len() {
+                trace(&format!(
+                    "pass 1 stopped at token {} of {}, sample {}",
+                    walk.tokens,
+                    flat.len(),
+                    walk.sample
+                ));
+                for p in proportional_pieces(walk.tokens..flat.len(), walk.sample..pcm.len(), pcm) {
+                    let _ = tx.send(p);
+                }
+            }
+            trace("pass 1 done");
+            Ok::<(), AlignError>(())
+        },
+        || {
+            rx.into_iter()
+                .par_bridge()
+                .map(|p| {
+                    ctx.check_cancelled()?;
+                    let r = align_piece(&p, flat, pcm, additions, model, 0);
+                    report(p.samples.end as f64 / 16_000.0);
+                    r
+                })
+                .collect::<Vec<Result<Vec<TimedToken>, AlignError>>>()
+        },
+    );
+    walked?;
+    trace("pass 2 done");
+    let mut timed = Vec::new();
+    for r in aligned {
+        timed.extend(r?);
+    }
+    Ok(timed)
+}
+
+/// `tokens` over `samples` in pieces of about [`PIECE_TARGET_S`], tokens shared out by
+/// voiced time (where pass 1 could not place them).
+fn proportional_pieces(
+    tokens: std::ops::Range<usize>,
+    samples: std::ops::Range<usize>,
+    pcm: &[i16],
+) -> Vec<Piece> {
+    let prefix = pass1::voiced_prefix(pcm);
+    let total_voiced = pass1::voiced_between(&prefix, samples.start, samples.end).max(1e-3);
+    let count = ((samples.len() as f64 / 16_000.0) / PIECE_TARGET_S)
+        .ceil()
+        .max(1.0) as usize;
+    let step = samples.len() / count;
+    let mut out = Vec::with_capacity(count);
+    let mut tok = tokens.start;
+    for k in 0..count {
+        let a = samples.start + k * step;
+        let b = if k + 1 == count {
+            samples.end
+        } else {
+            a + step
+        };
+        let share = pass1::voiced_between(&prefix, samples.start, b) / total_voiced;
+        let tok_end = if k + 1 == count {
+            tokens.end
+        } else {
+            (tokens.start + (share * tokens.len() as f64).round() as usize).clamp(tok, tokens.end)
+        };
+        out.push(Piece {
+            tokens: tok..tok_end,
+            samples: a..b,
+        });
+        tok = tok_end;
+    }
+    out.retain(|p| !p.tokens.is_empty());
+    out
 }
 
 /// With `RETAKE_ALIGN_TRACE` set, print stage times to stderr (for benchmarking).
@@ -261,11 +402,11 @@ fn word_segments(segs: &[RawSegment]) -> Vec<RawSegment> {
 
 /// Cut at gaps between consecutive words (silence found by pass 1) so that each piece is
 /// about [`PIECE_TARGET_S`] long.
-fn cut_pieces(words: &[RawSegment], total_samples: usize) -> Vec<Piece> {
+fn cut_pieces(words: &[RawSegment], first_sample: usize, end_sample: usize) -> Vec<Piece> {
     let sample_of = |frame: i32| ((frame.max(0) as f64 / FRAME_RATE) * 16_000.0) as usize;
     let mut pieces = Vec::new();
     let mut start_tok = 0;
-    let mut start_sample = 0;
+    let mut start_sample = first_sample;
     for i in 1..words.len() {
         let gap_start = words[i - 1].start + words[i - 1].frames;
         let gap_end = words[i].start;
@@ -282,7 +423,7 @@ fn cut_pieces(words: &[RawSegment], total_samples: usize) -> Vec<Piece> {
     }
     pieces.push(Piece {
         tokens: start_tok..words.len(),
-        samples: start_sample..total_samples,
+        samples: start_sample..end_sample,
     });
     pieces
 }

@@ -1,0 +1,127 @@
+//! Alignment of recordings longer than one pass-1 search (90 s): the chunked walk in bounded
+//! memory. clip-f (71 s) repeated gives a long recording whose every repeat must align like
+//! the first, with no word left without a time. The 9.5-minute and hour-long measurements
+//! (memory, speed) are `bench_long_alignment` (`make bench`).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use std::path::Path;
+
+fn align_json(media: &Path, text: &str, dir: &Path) -> (serde_json::Value, String) {
+    let transcript = dir.join("t.txt");
+    std::fs::write(&transcript, text).unwrap();
+    let out = std::process::Command::new("/usr/bin/time")
+        .arg("-v")
+        .arg(env!("CARGO_BIN_EXE_retake"))
+        .arg("align")
+        .arg(media)
+        .arg("--transcript")
+        .arg(&transcript)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", common::stderr(&out));
+    (
+        serde_json::from_slice(&out.stdout).unwrap(),
+        common::stderr(&out),
+    )
+}
+
+fn starts(report: &serde_json::Value) -> Vec<Option<f64>> {
+    report["words"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w["start"].as_f64())
+        .collect()
+}
+
+fn peak_mb(time_v: &str) -> f64 {
+    time_v
+        .lines()
+        .find_map(|l| {
+            l.trim()
+                .strip_prefix("Maximum resident set size (kbytes): ")
+        })
+        .and_then(|v| v.trim().parse::<f64>().ok())
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
+/// Residuals of each repeat's word starts against repeat 1's, after the repeat's median
+/// offset (the concatenated repeats are the same audio, a few ms of codec padding apart):
+/// (median, 90th percentile), seconds.
+fn repeat_consistency(starts: &[Option<f64>], times: usize) -> (f64, f64) {
+    let n = starts.len() / times;
+    let mut errs = Vec::new();
+    for k in 1..times {
+        let mut d: Vec<f64> = (0..n)
+            .filter_map(|i| Some(starts[k * n + i]? - starts[i]?))
+            .collect();
+        d.sort_by(f64::total_cmp);
+        let offset = d[d.len() / 2];
+        errs.extend(d.iter().map(|x| (x - offset).abs()));
+    }
+    errs.sort_by(f64::total_cmp);
+    (errs[errs.len() / 2], errs[errs.len() * 9 / 10])
+}
+
+#[test]
+fn a_long_recording_aligns_every_word_like_its_short_repeats() {
+    let (Some(clip), Some(text)) = (
+        common::clip("clip-f.mp4"),
+        common::media_text("clip-f.transcript.auto.txt"),
+    ) else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (long, long_text) = common::repeated_clip(&clip, &text, 3, dir.path());
+    let (report, time_v) = align_json(&long, &long_text, dir.path());
+    let s = starts(&report);
+    let untimed = s.iter().filter(|t| t.is_none()).count();
+    let consistency = repeat_consistency(&s, 3);
+    eprintln!(
+        "clip-f x3 (213 s): {} words, {untimed} without a time, repeats agree to {:.1} ms median, {:.1} ms p90; peak {:.0} MB",
+        s.len(),
+        consistency.0 * 1e3,
+        consistency.1 * 1e3,
+        peak_mb(&time_v)
+    );
+    assert_eq!(untimed, 0, "every word gets a time");
+    assert!(
+        consistency.0 <= 0.010 && consistency.1 <= 0.030,
+        "repeats disagree: {consistency:?} s"
+    );
+}
+
+/// `make bench`: clip-f repeated 8× (9.5 min), and 50× (≈ 60 min) when RETAKE_BENCH_LONG=1.
+#[test]
+#[ignore = "benchmark: run with `make bench`"]
+fn bench_long_alignment() {
+    let (Some(clip), Some(text)) = (
+        common::clip("clip-f.mp4"),
+        common::media_text("clip-f.transcript.auto.txt"),
+    ) else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let mut sizes = vec![8];
+    if std::env::var_os("RETAKE_BENCH_LONG").is_some() {
+        sizes.push(50);
+    }
+    for times in sizes {
+        let (long, long_text) = common::repeated_clip(&clip, &text, times, dir.path());
+        let started = std::time::Instant::now();
+        let (report, time_v) = align_json(&long, &long_text, dir.path());
+        let wall = started.elapsed().as_secs_f64();
+        let s = starts(&report);
+        let untimed = s.iter().filter(|t| t.is_none()).count();
+        let minutes = 71.18 * times as f64 / 60.0;
+        println!(
+            "align peak_mb={:.0} speed_x_realtime={:.1} minutes={minutes:.1} words={} untimed={untimed}",
+            peak_mb(&time_v),
+            minutes * 60.0 / wall,
+            s.len()
+        );
+    }
+}
