@@ -62,6 +62,9 @@ pub(super) fn voiced_between(prefix: &[f64], a: usize, b: usize) -> f64 {
     (f(b) - f(a)).max(0.0)
 }
 
+/// Receives a final run of words: (segments, first token, first sample, end sample).
+pub(super) type OnBatch<'a> = &'a mut dyn FnMut(&[RawSegment], usize, usize, usize);
+
 /// Walk the recording chunk by chunk; `on_batch(segments, first_token, first_sample,
 /// end_sample)` receives each run of words that is final (up to an anchor), as soon as it is.
 pub(super) fn walk(
@@ -70,7 +73,7 @@ pub(super) fn walk(
     additions: &[(String, String)],
     model: &ModelPaths,
     cancelled: &dyn Fn() -> bool,
-    on_batch: &mut dyn FnMut(&[RawSegment], usize, usize, usize),
+    on_batch: OnBatch,
 ) -> Result<Walk, AlignError> {
     let n = flat.len();
     let total = pcm.len();
