@@ -409,3 +409,84 @@ fn bench_alignment_speed() {
     );
     assert!(seconds >= 60.0);
 }
+
+/// The last-resort placement (DTW against espeak-ng speech of the words) on real speech with
+/// human word timings: clip-e (GRID), every word placed from the synthetic speech alone.
+#[test]
+fn synthetic_speech_fallback_places_words_near_their_human_times() {
+    let Some(clip) = common::clip("clip-e.mpg") else {
+        return;
+    };
+    let audio = retake::engine::media::AudioReader::open(&clip, Some(16_000), Some(1))
+        .unwrap()
+        .unwrap()
+        .read_all()
+        .unwrap();
+    let words: Vec<String> = ["set", "white", "with", "p", "two", "soon"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    // clip-e.transcript.txt (GRID .align, units of 1/25000 s).
+    let human = [0.49, 0.77, 1.09, 1.22, 1.44, 1.73];
+    let spans = retake::engine::align::place_by_synthetic_speech(&words, &audio.data).unwrap();
+    let mut err: Vec<f64> = spans
+        .iter()
+        .zip(human)
+        .map(|(s, h)| (s.0 - h).abs())
+        .collect();
+    eprintln!("fallback on clip-e: {spans:.2?}, start errors {err:.3?}");
+    err.sort_by(f64::total_cmp);
+    assert!(spans.windows(2).all(|w| w[0].0 <= w[1].0), "in order");
+    assert!(
+        err[err.len() / 2] <= 0.08,
+        "median start error {}",
+        err[err.len() / 2]
+    );
+}
+
+/// Words the acoustic aligner cannot place still get times, marked as fallback with a low
+/// confidence and no phones, never as aligned: clip-e (3 s) with far more words than it holds.
+#[test]
+fn words_the_aligner_cannot_place_get_fallback_times() {
+    let Some(clip) = common::clip("clip-e.mpg") else {
+        return;
+    };
+    let text = format!(
+        "set white with p two soon {}",
+        "bin blue at f nine again ".repeat(8)
+    );
+    let a = align_text(&clip, &text);
+    let fallback: Vec<&retake::engine::align::AlignedWord> = a
+        .words
+        .iter()
+        .filter(|w| w.timing() == retake::engine::align::Timing::Fallback)
+        .collect();
+    eprintln!(
+        "{} words: {} aligned, {} fallback",
+        a.words.len(),
+        a.words.iter().filter(|w| w.aligned).count(),
+        fallback.len()
+    );
+    assert!(
+        !fallback.is_empty(),
+        "this text cannot be aligned to 3 s of speech"
+    );
+    assert!(
+        a.words.iter().all(|w| w.start.is_some() && w.end.is_some()),
+        "every word has a time"
+    );
+    for w in &fallback {
+        assert!(!w.aligned && w.confidence.unwrap_or(1.0) <= 0.05, "{w:?}");
+        assert!(a
+            .unaligned_words
+            .iter()
+            .any(|&i| std::ptr::eq(&a.words[i], *w)));
+    }
+    let timed = a.timed_words();
+    assert!(timed.iter().all(|w| w.is_timed()));
+    let starts: Vec<f64> = a.words.iter().filter_map(|w| w.start).collect();
+    assert!(
+        starts.windows(2).all(|p| p[0] <= p[1] + 1e-6),
+        "in order: {starts:?}"
+    );
+}

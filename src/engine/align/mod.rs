@@ -15,12 +15,14 @@
 //!
 //! Must not write files; the caller stores the result in the project.
 
+mod fallback;
 mod ffi;
 mod pass1;
 mod result;
 mod sphinx;
 
-pub use result::{AlignedPhone, AlignedWord, Alignment};
+pub use fallback::place as place_by_synthetic_speech;
+pub use result::{AlignedPhone, AlignedWord, Alignment, Timing};
 pub use sphinx::{Beams, ModelPaths};
 
 use rayon::prelude::*;
@@ -102,12 +104,72 @@ pub fn align(
     } else {
         align_long(&flat, &pcm, &additions, model, ctx)?
     };
-    Ok(result::assemble(
-        words,
-        &flat,
-        timed,
-        pcm.len() as f64 / 16_000.0,
-    ))
+    let mut alignment = result::assemble(words, &flat, timed, pcm.len() as f64 / 16_000.0);
+    if !alignment.unaligned_words.is_empty() {
+        ctx.report(0.99, "placing the words the aligner missed");
+        place_unaligned(&mut alignment, &spoken, audio);
+    }
+    Ok(alignment)
+}
+
+/// Words at most warped together by the fallback (its DTW is quadratic in length).
+const FALLBACK_RUN: usize = 24;
+
+/// Gives the words the aligner could not place times by [`fallback`]: each run of them is
+/// warped into the stretch between its aligned neighbours (long runs in parts of at most
+/// [`FALLBACK_RUN`] words, the stretch shared by word count). They stay in
+/// `unaligned_words`, with `timing` "fallback" and a low confidence.
+fn place_unaligned(alignment: &mut Alignment, spoken: &[Vec<String>], audio: &[f32]) {
+    let unaligned = alignment.unaligned_words.clone();
+    let mut runs: Vec<Vec<usize>> = Vec::new();
+    for &wi in &unaligned {
+        match runs.last_mut() {
+            Some(run)
+                if run
+                    .last()
+                    .is_some_and(|&l| (l + 1..wi).all(|k| spoken[k].is_empty())) =>
+            {
+                run.push(wi)
+            }
+            _ => runs.push(vec![wi]),
+        }
+    }
+    let total = audio.len() as f64 / 16_000.0;
+    for run in runs {
+        let (first, last) = (run[0], run[run.len() - 1]);
+        let before = alignment.words[..first].iter().rev().find(|w| w.aligned);
+        let after = alignment.words[last + 1..].iter().find(|w| w.aligned);
+        let t0 = before.and_then(|w| w.end).unwrap_or(0.0);
+        let t1 = after.and_then(|w| w.start).unwrap_or(total).max(t0);
+        let parts = run.len().div_ceil(FALLBACK_RUN);
+        for (k, part) in run.chunks(FALLBACK_RUN).enumerate() {
+            let share =
+                |i: usize| t0 + (t1 - t0) * (k * FALLBACK_RUN + i) as f64 / run.len() as f64;
+            let (a, b) = if parts == 1 {
+                (t0, t1)
+            } else {
+                (share(0), share(part.len()))
+            };
+            let (sa, sb) = (
+                (a * 16_000.0) as usize,
+                ((b * 16_000.0) as usize).min(audio.len()),
+            );
+            let texts: Vec<String> = part.iter().map(|&wi| spoken[wi].join(" ")).collect();
+            let Some(spans) = audio
+                .get(sa..sb.max(sa))
+                .and_then(|seg| fallback::place(&texts, seg))
+            else {
+                continue;
+            };
+            for (&wi, (s, e)) in part.iter().zip(spans) {
+                let w = &mut alignment.words[wi];
+                w.start = Some(a + s);
+                w.end = Some((a + e).min(b.max(a + s)));
+                w.confidence = Some(fallback::FALLBACK_CONFIDENCE);
+                w.timing = Some(Timing::Fallback);
+            }
+        }
+    }
 }
 
 /// Pass 1 in one search over the whole (short) recording, cut into pieces at its pauses.

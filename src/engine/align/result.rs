@@ -20,7 +20,32 @@ pub struct AlignedWord {
     /// The pronunciation the aligner chose (model phones, space-separated), e.g. "r eh d" for
     /// "read(2)".
     pub pronunciation: Option<String>,
+    /// Placed by the acoustic aligner (with phones).
     pub aligned: bool,
+    /// How the word got its times: "aligned", "fallback" (warped from synthetic speech, no
+    /// phones, low confidence) or "none". Absent in files written before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timing: Option<Timing>,
+}
+
+/// How a word got its times.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Timing {
+    Aligned,
+    Fallback,
+    None,
+}
+
+impl AlignedWord {
+    /// How the word got its times (older files: from `aligned` and the times).
+    pub fn timing(&self) -> Timing {
+        self.timing.unwrap_or(match (self.aligned, self.start) {
+            (true, _) => Timing::Aligned,
+            (false, Some(_)) => Timing::Fallback,
+            (false, None) => Timing::None,
+        })
+    }
 }
 
 /// One phone, or a silence (`sp`, with `word: None`).
@@ -159,6 +184,7 @@ pub(super) fn assemble(
             confidence: None,
             pronunciation: None,
             aligned: false,
+            timing: None,
         })
         .collect();
     let mut phones = Vec::new();
@@ -191,6 +217,11 @@ pub(super) fn assemble(
     for (wi, w) in out.iter_mut().enumerate() {
         let toks: Vec<usize> = (0..flat.len()).filter(|&t| flat[t].0 == wi).collect();
         w.aligned = !toks.is_empty() && toks.iter().all(|&t| token_timed[t]);
+        w.timing = Some(if w.aligned {
+            Timing::Aligned
+        } else {
+            Timing::None
+        });
         if !w.aligned {
             w.start = None;
             w.end = None;
@@ -332,6 +363,7 @@ mod tests {
             confidence: Some(0.9),
             pronunciation: None,
             aligned: true,
+            timing: Some(Timing::Aligned),
         }
     }
 

@@ -85,6 +85,12 @@ fn mel_filters() -> Vec<f32> {
 /// Log-mel features `[N_MELS × WINDOW_FRAMES]` of `samples` (at most 30 s of 16 kHz mono),
 /// zero-padded in the feature domain after the audio, as faster-whisper pads a window.
 pub fn log_mel_window(samples: &[f32]) -> Array2<f32> {
+    log_mel(samples, WINDOW_FRAMES, WINDOW_FRAMES)
+}
+
+/// Log-mel features `[N_MELS × frames]` (10 ms frames) of `samples` of any length (16 kHz
+/// mono), at most `max_frames`, in a matrix at least `min_width` frames wide.
+pub fn log_mel(samples: &[f32], max_frames: usize, min_width: usize) -> Array2<f32> {
     let t = tables();
     let padded = {
         let mut s = samples.to_vec();
@@ -93,7 +99,7 @@ pub fn log_mel_window(samples: &[f32]) -> Array2<f32> {
     };
     let frames = ((padded.len() - N_FFT) / HOP + 1)
         .saturating_sub(1)
-        .min(WINDOW_FRAMES);
+        .min(max_frames);
     let mut power = vec![0f32; frames * BINS];
     power.par_chunks_mut(BINS).enumerate().for_each(|(f, out)| {
         let seg: Vec<f32> = padded[f * HOP..f * HOP + N_FFT]
@@ -107,7 +113,7 @@ pub fn log_mel_window(samples: &[f32]) -> Array2<f32> {
             *o = re * re + im * im;
         }
     });
-    let mut mel = Array2::<f32>::zeros((N_MELS, WINDOW_FRAMES));
+    let mut mel = Array2::<f32>::zeros((N_MELS, frames.max(min_width)));
     let mut max = f32::NEG_INFINITY;
     for f in 0..frames {
         let p = &power[f * BINS..(f + 1) * BINS];

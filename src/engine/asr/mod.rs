@@ -10,7 +10,7 @@
 //! (`engine::align`), which is measured to be more exact than Whisper's own.
 
 mod decode;
-mod mel;
+pub(crate) mod mel;
 mod model;
 mod ops;
 mod vocab;

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use crate::engine::align::{self, AlignError, Alignment, ModelPaths};
+use crate::engine::align::{self, AlignError, Alignment, ModelPaths, Timing};
 use crate::engine::asr::{self, AsrError, Recognizer, WindowReport};
 use crate::engine::job::{Cancelled, JobContext};
 use crate::engine::media::{AudioReader, MediaError};
@@ -53,10 +53,13 @@ impl Default for TranscribeOptions {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DraftWord {
     pub text: String,
-    /// Seconds, from the aligner; `None` when it could not place the word (or the language
-    /// has no aligner).
+    /// Seconds, from the aligner; `None` when the language has no aligner (or, rarely, no
+    /// placement at all worked).
     pub start: Option<f64>,
     pub end: Option<f64>,
+    /// "aligned" (acoustically, with phones), "fallback" (warped from synthetic speech) or
+    /// "none".
+    pub timing: Timing,
     /// In [0, 1]: the lower of Whisper's probability and the aligner's confidence.
     pub confidence: f64,
     /// Whisper's own probability for the word.
@@ -130,7 +133,7 @@ pub fn transcribe_file(
         let spans: Vec<(f64, f64)> = first
             .words
             .iter()
-            .filter(|w| w.aligned)
+            .filter(|w| w.timing() != Timing::None)
             .filter_map(|w| Some((w.start?, w.end?)))
             .collect();
         let mut alignment = first;
@@ -156,7 +159,9 @@ pub fn transcribe_file(
             let probability = probabilities[i];
             let aligned = alignment.as_ref().and_then(|a| a.words.get(i));
             let (start, end, aligner_conf) = match aligned {
-                Some(a) if a.aligned => (a.start, a.end, a.confidence.map(f64::from)),
+                Some(a) if a.timing() != Timing::None => {
+                    (a.start, a.end, a.confidence.map(f64::from))
+                }
                 _ => (None, None, None),
             };
             let confidence = match (aligner_conf, alignment.is_some()) {
@@ -171,6 +176,7 @@ pub fn transcribe_file(
                 text: w.text.clone(),
                 start,
                 end,
+                timing: aligned.map_or(Timing::None, |a| a.timing()),
                 confidence,
                 probability,
                 filler: heard[i] || transcript::fillers::is_hesitation(&key),
