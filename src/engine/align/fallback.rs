@@ -50,8 +50,11 @@ pub fn place(words: &[String], audio: &[f32]) -> Option<Vec<(f64, f64)>> {
     )
 }
 
-/// espeak-ng speech of each word in turn (16 kHz mono), and each word's frame span in it.
-fn synthesize(words: &[String]) -> Option<(Vec<f32>, Vec<(usize, usize)>)> {
+/// Synthetic speech (16 kHz mono) and each word's span in it (10 ms frames).
+type Synthetic = (Vec<f32>, Vec<(usize, usize)>);
+
+/// espeak-ng speech of each word in turn, and each word's frame span in it.
+fn synthesize(words: &[String]) -> Option<Synthetic> {
     // Silence before and after, as the recording's stretch between aligned words has.
     let mut speech = vec![0.0; PAD];
     let mut bounds = Vec::new();
