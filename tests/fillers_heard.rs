@@ -161,13 +161,13 @@ fn planted_fillers_are_found_at_their_times() {
     );
 }
 
+/// GRID (clip-e) has no hesitations: none is reported. (Unmodified clip-f's fillers are
+/// listed by the transcribe test of clip-f, for a person to check.)
 #[test]
-fn recordings_without_fillers_report_none_and_clip_f_lists_its_own() {
-    let (Some(e), Some(f)) = (common::clip("clip-e.mpg"), common::clip("clip-f.mp4")) else {
+fn a_recording_without_fillers_reports_none() {
+    let Some(e) = common::clip("clip-e.mpg") else {
         return;
     };
     let heard = fillers_of(&transcribe(&e));
     assert!(heard.is_empty(), "clip-e (GRID, no fillers): {heard:?}");
-    let heard = fillers_of(&transcribe(&f));
-    eprintln!("clip-f (unmodified), fillers for a person to check: {heard:.2?}");
 }
