@@ -137,8 +137,33 @@ fn json_names_language_and_timed_words_and_unknown_models_are_listed() {
     let Some(clip) = common::clip("clip-c.mp4") else {
         return;
     };
-    let out = common::run(common::retake().arg("transcribe").arg("--json").arg(&clip));
+    // A `python`/`python3` first on PATH that leaves a mark if anything runs it.
+    let trap = tempfile::tempdir().unwrap();
+    let mark = trap.path().join("python-ran");
+    for name in ["python", "python3"] {
+        let script = trap.path().join(name);
+        std::fs::write(
+            &script,
+            format!("#!/bin/sh\ntouch '{}'\nexit 1\n", mark.display()),
+        )
+        .unwrap();
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755)).unwrap();
+    }
+    let path = format!(
+        "{}:{}",
+        trap.path().display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    let out = common::run(
+        common::retake()
+            .env("PATH", path)
+            .arg("transcribe")
+            .arg("--json")
+            .arg(&clip),
+    );
     assert!(out.status.success(), "{}", common::stderr(&out));
+    assert!(!mark.exists(), "transcribe ran a Python interpreter");
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(report["language"], "en");
     let words = report["words"].as_array().unwrap();

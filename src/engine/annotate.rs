@@ -124,7 +124,7 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
                 ..TranscribeOptions::default()
             };
             let draft = transcribe_file(&req.video, &opts, &stage("transcribe", 0.05, 0.3))?;
-            if !crate::transcript::g2p::is_english(&draft.language) {
+            if !draft.words.is_empty() && !crate::transcript::g2p::is_english(&draft.language) {
                 return Err(AnnotateError::UnsupportedLanguage {
                     lang: format!("{} (detected by Whisper)", draft.language),
                 });
