@@ -277,7 +277,13 @@ mod tests {
 
     #[test]
     fn srt_errors_name_the_line() {
+        // After the cue number, the line that should be the timing line is named.
         let err = parse_srt("1\n00:00:01,000 -> 00:00:02,000\nhi\n").unwrap_err();
+        assert!(
+            matches!(err, InterchangeError::Syntax { line: 2, .. }),
+            "{err}"
+        );
+        let err = parse_srt("hello\nthere\n").unwrap_err();
         assert!(
             matches!(err, InterchangeError::Syntax { line: 1, .. }),
             "{err}"
