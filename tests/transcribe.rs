@@ -92,6 +92,13 @@ fn long_recording_is_transcribed_across_windows() {
         d.windows.len(),
         d.speed_x_realtime()
     );
+    let fillers: Vec<(&str, f64)> = d
+        .words
+        .iter()
+        .filter(|w| w.filler)
+        .map(|w| (w.text.as_str(), w.start.unwrap_or(f64::NAN)))
+        .collect();
+    eprintln!("clip-f: fillers heard, for a person to check: {fillers:.2?}");
     assert!(
         d.windows.len() >= 3,
         "71 s needs at least three 30 s windows"

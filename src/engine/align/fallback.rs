@@ -60,7 +60,13 @@ fn synthesize(words: &[String]) -> Option<Synthetic> {
     let mut bounds = Vec::new();
     let dir = std::env::temp_dir();
     for (i, w) in words.iter().enumerate() {
-        let wav = dir.join(format!("retake-fallback-{}-{i}.wav", std::process::id()));
+        // Unique per call: alignments may run on several threads of one process.
+        static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+        let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let wav = dir.join(format!(
+            "retake-fallback-{}-{call}-{i}.wav",
+            std::process::id()
+        ));
         let ok = Command::new("espeak-ng")
             .args(["-v", "en-us", "-w"])
             .arg(&wav)

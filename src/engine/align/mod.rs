@@ -5,7 +5,7 @@
 //! `transcript`); words PocketSphinx's dictionary lacks are added with retake's G2P (CMUdict,
 //! else espeak-ng) with stress removed. Pass 1 aligns words over the whole recording, scoring
 //! the acoustic model on every fourth frame only (it just finds the pauses; a recording over
-//! 90 s is walked in overlapping 60 s chunks from anchor to anchor, [`pass1`], so memory does
+//! 90 s is walked in overlapping 30 s chunks from anchor to anchor, [`pass1`], so memory does
 //! not grow with its length); the
 //! recording is then cut at the silences pass 1 found into pieces of about
 //! [`PIECE_TARGET_S`], and every piece is aligned again — words, then phones
