@@ -189,18 +189,7 @@ fn grid_word_boundaries_on_clip_e() {
     let Some(clip) = common::clip("clip-e.mpg") else {
         return;
     };
-    let text = std::fs::read_to_string(common::media_dir().join("clip-e.transcript.txt")).unwrap();
-    // GRID .align: "start end word" in 1/25 000 s; "sil" is silence.
-    let reference: Vec<(String, f64, f64)> = text
-        .lines()
-        .filter_map(|l| {
-            let f: Vec<&str> = l.split_whitespace().collect();
-            (f.len() == 3 && f[2] != "sil").then(|| {
-                let t = |s: &str| s.parse::<f64>().unwrap() / 25_000.0;
-                (f[2].to_string(), t(f[0]), t(f[1]))
-            })
-        })
-        .collect();
+    let reference = common::human_word_times("clip-e.mpg").unwrap();
     let words: Vec<&str> = reference.iter().map(|r| r.0.as_str()).collect();
     let a = align_text(&clip, &words.join(" "));
     let mut errors = word_errors(&reference, &a);
@@ -220,22 +209,7 @@ fn lrs2_word_boundaries_on_clip_d() {
     let Some(clip) = common::clip("clip-d.mp4") else {
         return;
     };
-    let text = std::fs::read_to_string(common::media_dir().join("clip-d.transcript.txt")).unwrap();
-    let reference: Vec<(String, f64, f64)> = text
-        .lines()
-        .skip_while(|l| !l.starts_with("WORD START END"))
-        .skip(1)
-        .filter_map(|l| {
-            let f: Vec<&str> = l.split_whitespace().collect();
-            (f.len() >= 3).then(|| {
-                (
-                    f[0].to_string(),
-                    f[1].parse().unwrap(),
-                    f[2].parse().unwrap(),
-                )
-            })
-        })
-        .collect();
+    let reference = common::human_word_times("clip-d.mp4").unwrap();
     let words: Vec<&str> = reference.iter().map(|r| r.0.as_str()).collect();
     let a = align_text(&clip, &words.join(" "));
     let mut errors = word_errors(&reference, &a);

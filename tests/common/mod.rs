@@ -160,3 +160,42 @@ pub fn repeated_clip(clip: &Path, transcript: &str, times: usize, dir: &Path) ->
     let text = vec![transcript.trim(); times].join(" ");
     (out, text)
 }
+
+/// The human word timings shipped with clip-d (LRS2) and clip-e (GRID): (word, start, end) in
+/// seconds; `None` for other clips or when the clips are absent.
+pub fn human_word_times(name: &str) -> Option<Vec<(String, f64, f64)>> {
+    let text = match name {
+        "clip-d.mp4" => media_text("clip-d.transcript.txt")?,
+        "clip-e.mpg" => media_text("clip-e.transcript.txt")?,
+        _ => return None,
+    };
+    let parse = |s: &str| s.parse::<f64>().ok();
+    Some(if name == "clip-e.mpg" {
+        // GRID .align: "start end word" in 1/25 000 s; "sil" is silence.
+        text.lines()
+            .filter_map(|l| {
+                let f: Vec<&str> = l.split_whitespace().collect();
+                (f.len() == 3 && f[2] != "sil")
+                    .then(|| {
+                        Some((
+                            f[2].to_string(),
+                            parse(f[0])? / 25_000.0,
+                            parse(f[1])? / 25_000.0,
+                        ))
+                    })
+                    .flatten()
+            })
+            .collect()
+    } else {
+        text.lines()
+            .skip_while(|l| !l.starts_with("WORD START END"))
+            .skip(1)
+            .filter_map(|l| {
+                let f: Vec<&str> = l.split_whitespace().collect();
+                (f.len() >= 3)
+                    .then(|| Some((f[0].to_string(), parse(f[1])?, parse(f[2])?)))
+                    .flatten()
+            })
+            .collect()
+    })
+}
