@@ -119,15 +119,27 @@ pub fn transcribe_file(
         })
         .collect();
     let mut heard = vec![false; words.len()];
-    let alignment = if english && !words.is_empty() {
+    let aligner_ran = english && !words.is_empty();
+    let mut model: Option<ModelPaths> = None;
+    let alignment = if aligner_ran {
         ctx.report(0.85, "aligning the words to the speech");
         let wrap = |source| TranscribeError::Align {
             path: media.to_path_buf(),
             source,
         };
-        let model = ModelPaths::locate().map_err(wrap)?;
-        let first =
-            align::align(&words, &audio.data, &model, &ctx.sub(0.85, 0.93)).map_err(wrap)?;
+        let paths = ModelPaths::locate().map_err(wrap)?;
+        let found = align::align(&words, &audio.data, &paths, &ctx.sub(0.85, 0.93));
+        model = Some(paths);
+        match found {
+            Ok(first) => Some(first),
+            // Too quiet to align (or nothing spoken to align): Whisper's words stay untimed.
+            Err(AlignError::Silent { .. } | AlignError::NoWords) => None,
+            Err(e) => return Err(wrap(e)),
+        }
+    } else {
+        None
+    };
+    let alignment = if let Some(first) = alignment {
         ctx.check_cancelled()?;
         ctx.report(0.93, "listening for fillers in the pauses");
         let spans: Vec<(f64, f64)> = first
@@ -137,7 +149,11 @@ pub fn transcribe_file(
             .filter_map(|w| Some((w.start?, w.end?)))
             .collect();
         let mut alignment = first;
-        for f in fillers::find(&audio.data, &spans, &model).into_iter().rev() {
+        let found = match &model {
+            Some(m) => fillers::find(&audio.data, &spans, m),
+            None => Vec::new(),
+        };
+        for f in found.into_iter().rev() {
             let at = alignment
                 .words
                 .iter()
@@ -164,7 +180,7 @@ pub fn transcribe_file(
                 }
                 _ => (None, None, None),
             };
-            let confidence = match (aligner_conf, alignment.is_some()) {
+            let confidence = match (aligner_conf, aligner_ran) {
                 (Some(c), _) => probability.min(c),
                 // No aligner for the language: Whisper's word alone.
                 (None, false) => probability,
