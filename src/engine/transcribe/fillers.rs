@@ -5,7 +5,8 @@
 //! candidate that explains the stretch best (goodness of pronunciation × the share of the
 //! stretch it covers) is kept when its goodness of pronunciation passes [`MIN_CONFIDENCE`].
 //!
-//! Works on 16 kHz samples and aligned word times; touches no files.
+//! Works on 16 kHz samples and aligned word times; touches no files. With
+//! `RETAKE_TRACE_FILLERS` set, every candidate and its scores are printed to stderr.
 
 use crate::engine::align::{self, AlignedPhone, AlignedWord, ModelPaths};
 use crate::engine::asr::windows::frame_levels;
