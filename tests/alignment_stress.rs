@@ -10,7 +10,6 @@
 mod common;
 
 use std::path::Path;
-use std::process::Command;
 
 use retake::engine::align::{align_file, Alignment};
 use retake::engine::job::JobContext;
@@ -31,7 +30,7 @@ fn write_wav(samples: &[f32], out: &Path) {
     let raw = out.with_extension("f32");
     let bytes: Vec<u8> = samples.iter().flat_map(|s| s.to_le_bytes()).collect();
     std::fs::write(&raw, bytes).unwrap();
-    ffmpeg(&[
+    common::ffmpeg(&[
         "-f",
         "f32le",
         "-ar",
@@ -42,16 +41,6 @@ fn write_wav(samples: &[f32], out: &Path) {
         raw.to_str().unwrap(),
         out.to_str().unwrap(),
     ]);
-}
-
-fn ffmpeg(args: &[&str]) {
-    let ok = Command::new("ffmpeg")
-        .args(["-v", "error", "-y"])
-        .args(args)
-        .status()
-        .unwrap()
-        .success();
-    assert!(ok, "ffmpeg {args:?}");
 }
 
 /// RMS of the loudest half of the 20 ms frames (the speech level).
@@ -151,7 +140,7 @@ fn reverb_noise_and_long_pauses_keep_every_word_timed() {
         let clean = median_error(&reference, &align(&clean_wav, &reference));
 
         let reverb = dir.path().join(format!("{name}-reverb.wav"));
-        ffmpeg(&[
+        common::ffmpeg(&[
             "-i",
             clean_wav.to_str().unwrap(),
             "-af",

@@ -22,7 +22,7 @@ fn spoken(dir: &Path, word: &str) -> (PathBuf, f64) {
     let out = dir.join(format!("{word}.wav"));
     let trim = "silenceremove=start_periods=1:start_threshold=-45dB,areverse,\
                 silenceremove=start_periods=1:start_threshold=-45dB,areverse";
-    ffmpeg(&[
+    common::ffmpeg(&[
         "-i",
         raw.to_str().unwrap(),
         "-af",
@@ -34,16 +34,6 @@ fn spoken(dir: &Path, word: &str) -> (PathBuf, f64) {
         out.to_str().unwrap(),
     ]);
     (out.clone(), duration(&out))
-}
-
-fn ffmpeg(args: &[&str]) {
-    let ok = Command::new("ffmpeg")
-        .args(["-v", "error", "-y"])
-        .args(args)
-        .status()
-        .unwrap()
-        .success();
-    assert!(ok, "ffmpeg {args:?}");
 }
 
 fn duration(path: &Path) -> f64 {
@@ -96,7 +86,7 @@ fn plant(clip: &Path, fillers: &[(PathBuf, f64)], at: &[f64], out: &Path) -> Vec
     ]);
     args.push(out.display().to_string());
     let refs: Vec<&str> = args.iter().map(String::as_str).collect();
-    ffmpeg(&refs);
+    common::ffmpeg(&refs);
     spans
 }
 

@@ -199,3 +199,14 @@ pub fn human_word_times(name: &str) -> Option<Vec<(String, f64, f64)>> {
             .collect()
     })
 }
+
+/// Run ffmpeg quietly with `args` (overwriting outputs); fails the test if it fails.
+pub fn ffmpeg(args: &[&str]) {
+    let ok = Command::new("ffmpeg")
+        .args(["-v", "error", "-y"])
+        .args(args)
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "ffmpeg {args:?}");
+}

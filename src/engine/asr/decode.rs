@@ -138,17 +138,16 @@ fn decode_once(
 /// Whisper's suppression: its list of non-speech tokens at every step, blank and
 /// end-of-text at the first, and every special or timestamp token except end-of-text.
 fn suppress(logits: &mut [f32], vocab: &Vocab, first: bool) {
-    for &id in &vocab.suppress {
-        if let Some(l) = logits.get_mut(id as usize) {
-            *l = f32::NEG_INFINITY;
-        }
-    }
-    if first {
-        for &id in &vocab.suppress_at_begin {
+    let mut mask = |ids: &[u32]| {
+        for &id in ids {
             if let Some(l) = logits.get_mut(id as usize) {
                 *l = f32::NEG_INFINITY;
             }
         }
+    };
+    mask(&vocab.suppress);
+    if first {
+        mask(&vocab.suppress_at_begin);
     }
     for l in logits.iter_mut().skip(vocab.eot as usize + 1) {
         *l = f32::NEG_INFINITY;
