@@ -37,17 +37,6 @@ fn starts(report: &serde_json::Value) -> Vec<Option<f64>> {
         .collect()
 }
 
-fn peak_mb(time_v: &str) -> f64 {
-    time_v
-        .lines()
-        .find_map(|l| {
-            l.trim()
-                .strip_prefix("Maximum resident set size (kbytes): ")
-        })
-        .and_then(|v| v.trim().parse::<f64>().ok())
-        .map_or(f64::NAN, |kb| kb / 1024.0)
-}
-
 /// Residuals of each repeat's word starts against repeat 1's, after the repeat's median
 /// offset (the concatenated repeats are the same audio, a few ms of codec padding apart):
 /// (median, 90th percentile), seconds.
@@ -85,7 +74,7 @@ fn a_long_recording_aligns_every_word_like_its_short_repeats() {
         s.len(),
         consistency.0 * 1e3,
         consistency.1 * 1e3,
-        peak_mb(&time_v)
+        common::peak_mb(&time_v)
     );
     assert_eq!(untimed, 0, "every word gets a time");
     assert!(
@@ -119,7 +108,7 @@ fn bench_long_alignment() {
         let minutes = 71.18 * times as f64 / 60.0;
         println!(
             "align peak_mb={:.0} speed_x_realtime={:.1} minutes={minutes:.1} words={} untimed={untimed}",
-            peak_mb(&time_v),
+            common::peak_mb(&time_v),
             minutes * 60.0 / wall,
             s.len()
         );

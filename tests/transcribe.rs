@@ -226,18 +226,10 @@ fn bench_transcribe_speed() {
     assert!(out.status.success(), "{}", common::stderr(&out));
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let err = common::stderr(&out);
-    let peak_kb: f64 = err
-        .lines()
-        .find_map(|l| {
-            l.trim()
-                .strip_prefix("Maximum resident set size (kbytes): ")
-        })
-        .and_then(|v| v.trim().parse().ok())
-        .unwrap_or(f64::NAN);
     println!(
         "transcribe speed_x_realtime={:.2} peak_mb={:.0}",
         report["speed_x_realtime"].as_f64().unwrap_or(f64::NAN),
-        peak_kb / 1024.0
+        common::peak_mb(&err)
     );
 }
 

@@ -210,3 +210,15 @@ pub fn ffmpeg(args: &[&str]) {
         .success();
     assert!(ok, "ffmpeg {args:?}");
 }
+
+/// Peak resident memory in MB from the stderr of `/usr/bin/time -v` (NaN when absent).
+pub fn peak_mb(time_v_stderr: &str) -> f64 {
+    time_v_stderr
+        .lines()
+        .find_map(|l| {
+            l.trim()
+                .strip_prefix("Maximum resident set size (kbytes): ")
+        })
+        .and_then(|v| v.trim().parse::<f64>().ok())
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}

@@ -14,9 +14,10 @@ use crate::engine::media::AudioReader;
 
 /// Confidence given to a word placed by this fallback.
 pub const FALLBACK_CONFIDENCE: f32 = 0.05;
-/// Longest stretch of recording warped at once (frames; longer runs are split evenly by
-/// word count first — DTW is quadratic).
-const MAX_FRAMES: usize = 6000;
+/// Longest stretch of recording warped at once (DTW is quadratic in it); the caller splits
+/// longer runs. Features beyond it are not read.
+pub const MAX_STRETCH_S: f64 = 60.0;
+const MAX_FRAMES: usize = (MAX_STRETCH_S * 100.0) as usize;
 /// Silence around the synthetic speech (samples, 300 ms).
 const PAD: usize = 4800;
 

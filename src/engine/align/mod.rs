@@ -116,9 +116,9 @@ pub fn align(
 const FALLBACK_RUN: usize = 24;
 
 /// Gives the words the aligner could not place times by [`fallback`]: each run of them is
-/// warped into the stretch between its aligned neighbours (long runs in parts of at most
-/// [`FALLBACK_RUN`] words, the stretch shared by word count). They stay in
-/// `unaligned_words`, with `timing` "fallback" and a low confidence.
+/// warped into the stretch between its aligned neighbours (a long run in parts of at most
+/// [`FALLBACK_RUN`] words and [`fallback::MAX_STRETCH_S`] of recording, the stretch shared by
+/// word count). They stay in `unaligned_words`, with `timing` "fallback" and a low confidence.
 fn place_unaligned(alignment: &mut Alignment, spoken: &[Vec<String>], audio: &[f32]) {
     let unaligned = alignment.unaligned_words.clone();
     let mut runs: Vec<Vec<usize>> = Vec::new();
@@ -141,15 +141,15 @@ fn place_unaligned(alignment: &mut Alignment, spoken: &[Vec<String>], audio: &[f
         let after = alignment.words[last + 1..].iter().find(|w| w.aligned);
         let t0 = before.and_then(|w| w.end).unwrap_or(0.0);
         let t1 = after.and_then(|w| w.start).unwrap_or(total).max(t0);
-        let parts = run.len().div_ceil(FALLBACK_RUN);
-        for (k, part) in run.chunks(FALLBACK_RUN).enumerate() {
-            let share =
-                |i: usize| t0 + (t1 - t0) * (k * FALLBACK_RUN + i) as f64 / run.len() as f64;
-            let (a, b) = if parts == 1 {
-                (t0, t1)
-            } else {
-                (share(0), share(part.len()))
-            };
+        let parts = run
+            .len()
+            .div_ceil(FALLBACK_RUN)
+            .max(((t1 - t0) / fallback::MAX_STRETCH_S).ceil() as usize)
+            .clamp(1, run.len());
+        let per_part = run.len().div_ceil(parts);
+        for (k, part) in run.chunks(per_part).enumerate() {
+            let share = |i: usize| t0 + (t1 - t0) * (k * per_part + i) as f64 / run.len() as f64;
+            let (a, b) = (share(0), share(part.len()));
             let (sa, sb) = (
                 (a * 16_000.0) as usize,
                 ((b * 16_000.0) as usize).min(audio.len()),
@@ -164,7 +164,7 @@ fn place_unaligned(alignment: &mut Alignment, spoken: &[Vec<String>], audio: &[f
             for (&wi, (s, e)) in part.iter().zip(spans) {
                 let w = &mut alignment.words[wi];
                 w.start = Some(a + s);
-                w.end = Some((a + e).min(b.max(a + s)));
+                w.end = Some(a + e);
                 w.confidence = Some(fallback::FALLBACK_CONFIDENCE);
                 w.timing = Some(Timing::Fallback);
             }

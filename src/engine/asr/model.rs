@@ -303,15 +303,7 @@ impl Whisper {
             .map(|&i| {
                 let row = out.row(i).to_vec();
                 let mut logits = vec![0f32; self.embedding.nrows()];
-                logits
-                    .par_chunks_mut(1024)
-                    .enumerate()
-                    .for_each(|(c, chunk)| {
-                        for (k, o) in chunk.iter_mut().enumerate() {
-                            let e = self.embedding.row(c * 1024 + k);
-                            *o = super::ops::dot(e.as_slice().unwrap_or(&[]), &row);
-                        }
-                    });
+                super::ops::matvec(&self.embedding, &row, &mut logits);
                 logits
             })
             .collect()

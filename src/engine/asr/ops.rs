@@ -46,7 +46,7 @@ impl Linear {
 }
 
 /// `out = W x` for one vector, output rows in parallel.
-fn matvec(w: &Array2<f32>, x: &[f32], out: &mut [f32]) {
+pub fn matvec(w: &Array2<f32>, x: &[f32], out: &mut [f32]) {
     let cols = w.ncols();
     let Some(data) = w.as_slice() else {
         for (o, row) in out.iter_mut().zip(w.outer_iter()) {

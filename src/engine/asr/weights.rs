@@ -22,6 +22,8 @@ pub struct Weights {
     path: PathBuf,
     pub spec: String,
     tensors: HashMap<String, Tensor>,
+    /// Alias → tensor name; resolved when taken (so an unused alias costs nothing).
+    aliases: HashMap<String, String>,
 }
 
 const FLOAT32: u8 = 0;
@@ -62,31 +64,33 @@ impl Weights {
             let (name, tensor) = t.map_err(damaged)?;
             tensors.insert(name, tensor);
         }
-        let aliases = r.u32().unwrap_or(0);
-        for _ in 0..aliases {
+        let count = r.u32().unwrap_or(0);
+        let mut aliases = HashMap::new();
+        for _ in 0..count {
             let (Some(alias), Some(target)) = (r.string(), r.string()) else {
                 return Err(damaged("an alias is cut short".into()));
             };
-            if let Some(t) = tensors.get(&target).cloned() {
-                tensors.insert(alias, t);
-            }
+            aliases.insert(alias, target);
         }
         Ok(Self {
             path: path.to_path_buf(),
             spec,
             tensors,
+            aliases,
         })
     }
 
     /// The tensor `name`, which must have `rank` dimensions.
     pub fn take(&mut self, name: &str, rank: usize) -> Result<Tensor, AsrError> {
-        let t = self
-            .tensors
-            .remove(name)
-            .ok_or_else(|| AsrError::ModelDamaged {
-                path: self.path.clone(),
-                detail: format!("it has no tensor {name}"),
-            })?;
+        let own = self.tensors.remove(name);
+        let aliased = || {
+            let target = self.aliases.get(name)?;
+            self.tensors.get(target).cloned()
+        };
+        let t = own.or_else(aliased).ok_or_else(|| AsrError::ModelDamaged {
+            path: self.path.clone(),
+            detail: format!("it has no tensor {name}"),
+        })?;
         if t.shape.len() != rank {
             return Err(AsrError::ModelDamaged {
                 path: self.path.clone(),
@@ -108,7 +112,7 @@ impl Weights {
     }
 
     pub fn has(&self, name: &str) -> bool {
-        self.tensors.contains_key(name)
+        self.tensors.contains_key(name) || self.aliases.contains_key(name)
     }
 
     pub fn path(&self) -> &Path {

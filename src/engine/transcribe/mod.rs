@@ -120,18 +120,15 @@ pub fn transcribe_file(
         .collect();
     let mut heard = vec![false; words.len()];
     let aligner_ran = english && !words.is_empty();
-    let mut model: Option<ModelPaths> = None;
-    let alignment = if aligner_ran {
+    let aligned = if aligner_ran {
         ctx.report(0.85, "aligning the words to the speech");
         let wrap = |source| TranscribeError::Align {
             path: media.to_path_buf(),
             source,
         };
-        let paths = ModelPaths::locate().map_err(wrap)?;
-        let found = align::align(&words, &audio.data, &paths, &ctx.sub(0.85, 0.93));
-        model = Some(paths);
-        match found {
-            Ok(first) => Some(first),
+        let model = ModelPaths::locate().map_err(wrap)?;
+        match align::align(&words, &audio.data, &model, &ctx.sub(0.85, 0.93)) {
+            Ok(first) => Some((first, model)),
             // Too quiet to align (or nothing spoken to align): Whisper's words stay untimed.
             Err(AlignError::Silent { .. } | AlignError::NoWords) => None,
             Err(e) => return Err(wrap(e)),
@@ -139,7 +136,7 @@ pub fn transcribe_file(
     } else {
         None
     };
-    let alignment = if let Some(first) = alignment {
+    let alignment = if let Some((first, model)) = aligned {
         ctx.check_cancelled()?;
         ctx.report(0.93, "listening for fillers in the pauses");
         let spans: Vec<(f64, f64)> = first
@@ -149,11 +146,7 @@ pub fn transcribe_file(
             .filter_map(|w| Some((w.start?, w.end?)))
             .collect();
         let mut alignment = first;
-        let found = match &model {
-            Some(m) => fillers::find(&audio.data, &spans, m),
-            None => Vec::new(),
-        };
-        for f in found.into_iter().rev() {
+        for f in fillers::find(&audio.data, &spans, &model).into_iter().rev() {
             let at = alignment
                 .words
                 .iter()
