@@ -83,7 +83,7 @@ fn click_delete_undo_through_the_ui() {
     let original = texts(harness.state().as_ref().unwrap());
     assert_eq!(original.len(), 53);
 
-    // Click a word: selection and playhead follow it.
+    // Click a word: the caret goes into it (keys now type) and the playhead to its start.
     harness.get_by_label("Shanghai").click();
     harness.run_steps(3);
     let app = harness.state().as_ref().unwrap();
@@ -96,18 +96,25 @@ fn click_delete_undo_through_the_ui() {
         .position(|w| w.text == "Shanghai")
         .unwrap();
     let start = app.doc.as_ref().unwrap().words()[shanghai].start.unwrap().0;
-    assert_eq!(app.selection, shanghai..shanghai + 1);
+    assert_eq!(app.editor.caret_word(), Some(shanghai));
     assert!(
         (app.transport.time_s - start).abs() < 1e-6,
         "playhead {} vs {start}",
         app.transport.time_s
     );
+    assert!(retake::app::TextEditor::has_focus(&harness.ctx));
 
+    // Escape leaves the text: single keys are commands again.
+    harness.key_press(egui::Key::Escape);
+    harness.run_steps(2);
+    assert!(!retake::app::TextEditor::has_focus(&harness.ctx));
+    harness.key_press_modifiers(egui::Modifiers::SHIFT, egui::Key::ArrowRight);
+    harness.run_steps(1);
     // Shift+Right extends to two words; the Delete key removes them.
     harness.key_press_modifiers(egui::Modifiers::SHIFT, egui::Key::ArrowRight);
     harness.run_steps(2);
     assert_eq!(
-        harness.state().as_ref().unwrap().selection,
+        harness.state().as_ref().unwrap().selection(),
         shanghai..shanghai + 2
     );
     harness.key_press(egui::Key::Delete);
@@ -153,7 +160,7 @@ fn click_delete_undo_through_the_ui() {
     assert_eq!(texts(harness.state().as_ref().unwrap()), original);
 
     // A new word where the user is: click "first" (the playhead rests there), then type
-    // "very" before it. The plan has a synthesized region, and the viewer shows a preview
+    // "very " before it. The plan has a synthesized region, and the viewer shows a preview
     // frame of it with the lower face re-rendered, first composite, then transfer.
     harness.get_all_by_label("first").next().unwrap().click();
     // The user looks at the frame before typing (2.5 s): the preview worker decodes it
@@ -176,14 +183,17 @@ fn click_delete_undo_through_the_ui() {
         harness.state().as_ref().unwrap().preview_donors_ready(),
         looked.elapsed().as_secs_f64()
     );
+    let at = texts(harness.state().as_ref().unwrap())
+        .iter()
+        .position(|w| w == "first")
+        .unwrap();
+    // Ctrl+← puts the caret at the start of "first"; typing there starts a new word.
+    harness.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::ArrowLeft);
+    harness.run_steps(1);
     let started = std::time::Instant::now();
-    // What Enter in the insert field does (the keystroke that commits the new word).
-    let at = {
-        let app = harness.state_mut().as_mut().unwrap();
-        let at = texts(app).iter().position(|w| w == "first").unwrap();
-        assert_eq!(app.insert_words(at, "very"), Ok(1));
-        at
-    };
+    common::ui::type_text(&mut harness, "very");
+    assert_eq!(texts(harness.state().as_ref().unwrap())[at], "very");
+    assert_eq!(texts(harness.state().as_ref().unwrap())[at + 1], "first");
     let mut planned = false;
     let mut first_preview = None;
     for _ in 0..1200 {
@@ -205,7 +215,7 @@ fn click_delete_undo_through_the_ui() {
         }
         // Only frames of this edit's revision count (the earlier edit rendered some too).
         let rev = app.doc.as_ref().unwrap().revision();
-        let shown = app.preview_shown.filter(|p| p.0 == rev && p.2.is_some());
+        let shown = app.preview_shown().filter(|p| p.0 == rev && p.2.is_some());
         if shown.is_some() && first_preview.is_none() {
             first_preview = Some((started.elapsed().as_secs_f64() * 1000.0, shown));
         }
@@ -220,7 +230,7 @@ fn click_delete_undo_through_the_ui() {
         .regions
         .iter()
         .any(|r| r.kind == retake::timeline::plan::RegionKind::Synthesized));
-    let shown = app.preview_shown.expect("a preview frame");
+    let shown = app.preview_shown().expect("a preview frame");
     assert_eq!(
         shown.2,
         Some(retake::engine::compose::RendererKind::Transfer),
@@ -314,7 +324,8 @@ fn click_delete_undo_through_the_ui() {
         {
             let app = harness.state_mut().as_mut().unwrap();
             let at = texts(app).iter().position(|w| w == "first").unwrap();
-            assert_eq!(app.insert_words(at, "very"), Ok(1));
+            assert_eq!(app.doc.as_mut().unwrap().insert_text(at, "very"), Ok(1));
+            app.editor.select_words(at..at + 1);
         }
         for _ in 0..2400 {
             harness.run_steps(1);
@@ -322,7 +333,7 @@ fn click_delete_undo_through_the_ui() {
             let rev = app.doc.as_ref().unwrap().revision();
             let transfer = Some(retake::engine::compose::RendererKind::Transfer);
             if app
-                .preview_shown
+                .preview_shown()
                 .is_some_and(|p| p.0 == rev && p.2 == transfer)
             {
                 break;
@@ -431,7 +442,7 @@ fn closing_with_unsaved_edits_asks_first() {
 
     {
         let app = harness.state_mut().as_mut().unwrap();
-        app.selection = 0..1;
+        app.editor.select_words(0..1);
         app.execute(retake::app::Command::DeleteSelection);
     }
     harness.run_steps(2);

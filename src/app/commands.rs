@@ -1,5 +1,7 @@
-//! Every user action as a named command with a label, a doc line and a default shortcut.
-//! Menus, the command palette and the shortcut help are generated from [`Command::ALL`].
+//! Every user action as a named command with a label, a doc line, its menu and its default
+//! shortcuts — one for when the caret is in the transcript (where plain keys type, so
+//! playback moves to chords: Ctrl+Space, Alt+J/K/L, Alt+←/→) and one for elsewhere. Menus,
+//! the command palette and the shortcut help are generated from [`Command::ALL`].
 //!
 //! Must not perform the actions (the app does); this is the single list of what exists.
 
@@ -117,6 +119,45 @@ impl Command {
         }
     }
 
+    /// The menu the command is listed in.
+    pub fn menu(self) -> &'static str {
+        use Command::*;
+        match self {
+            Open | Save | Export | TrainRenderer => "File",
+            Undo | Redo | DeleteSelection | CutSelection | PasteMove | RemoveAllFillers
+            | SelectPrevWord | SelectNextWord => "Edit",
+            PlayPause | ShuttleBack | ShuttleStop | ShuttleForward | FrameBack | FrameForward
+            | GoToStart | GoToEnd => "Play",
+            ZoomIn | ZoomOut | Palette => "View",
+        }
+    }
+
+    /// The menus in order.
+    pub const MENUS: [&'static str; 4] = ["File", "Edit", "Play", "View"];
+
+    /// The default shortcut while the caret is in the transcript: commands with a modifier
+    /// keep theirs; playback moves to chords; what the text editor does itself (arrows,
+    /// Delete, cut and paste, Home/End) has none.
+    pub fn text_shortcut(self) -> Option<KeyboardShortcut> {
+        let alt = |k| Some(KeyboardShortcut::new(Modifiers::ALT, k));
+        match self {
+            Command::PlayPause => Some(KeyboardShortcut::new(Modifiers::COMMAND, Key::Space)),
+            Command::ShuttleBack => alt(Key::J),
+            Command::ShuttleStop => alt(Key::K),
+            Command::ShuttleForward => alt(Key::L),
+            Command::FrameBack => alt(Key::ArrowLeft),
+            Command::FrameForward => alt(Key::ArrowRight),
+            Command::GoToStart
+            | Command::GoToEnd
+            | Command::DeleteSelection
+            | Command::CutSelection
+            | Command::PasteMove
+            | Command::SelectPrevWord
+            | Command::SelectNextWord => None,
+            other => other.shortcut(),
+        }
+    }
+
     pub fn shortcut(self) -> Option<KeyboardShortcut> {
         let plain = |k| Some(KeyboardShortcut::new(Modifiers::NONE, k));
         let cmd = |k| Some(KeyboardShortcut::new(Modifiers::COMMAND, k));
@@ -173,5 +214,16 @@ mod tests {
             seen.len() + 2,
             "only RemoveAllFillers and TrainRenderer have no default"
         );
+        let mut in_text = std::collections::HashSet::new();
+        for c in Command::ALL {
+            assert!(Command::MENUS.contains(&c.menu()));
+            if let Some(s) = c.text_shortcut() {
+                assert!(!s.modifiers.is_none(), "{c:?}: a plain key would type");
+                assert!(
+                    in_text.insert(format!("{s:?}")),
+                    "{c:?} shares a text shortcut"
+                );
+            }
+        }
     }
 }

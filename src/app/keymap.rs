@@ -5,8 +5,10 @@
 //! { "export": "Ctrl+Shift+E", "play_pause": "K", "zoom_in": null }
 //! ```
 //!
-//! Names are the commands' snake_case ids (the palette shows them); `null` unbinds. A bad
-//! entry is reported and skipped — the rest of the file still applies.
+//! Names are the commands' snake_case ids (the palette shows them); `null` unbinds. While
+//! the caret is in the transcript the `text.` bindings apply instead (`"text.play_pause":
+//! "Ctrl+Space"`); they need a modifier, as plain keys type there. A bad entry is reported
+//! and skipped — the rest of the file still applies.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -61,12 +63,18 @@ pub fn parse_shortcut(s: &str) -> Result<KeyboardShortcut, String> {
 #[derive(Debug, Clone)]
 pub struct Keymap {
     map: HashMap<Command, Option<KeyboardShortcut>>,
+    /// While the caret is in the transcript.
+    text: HashMap<Command, Option<KeyboardShortcut>>,
 }
 
 impl Default for Keymap {
     fn default() -> Self {
         Self {
             map: Command::ALL.iter().map(|&c| (c, c.shortcut())).collect(),
+            text: Command::ALL
+                .iter()
+                .map(|&c| (c, c.text_shortcut()))
+                .collect(),
         }
     }
 }
@@ -74,6 +82,11 @@ impl Default for Keymap {
 impl Keymap {
     pub fn shortcut(&self, c: Command) -> Option<KeyboardShortcut> {
         self.map.get(&c).copied().flatten()
+    }
+
+    /// The shortcut while the caret is in the transcript.
+    pub fn text_shortcut(&self, c: Command) -> Option<KeyboardShortcut> {
+        self.text.get(&c).copied().flatten()
     }
 
     /// Where the user's overrides live.
@@ -105,17 +118,26 @@ impl Keymap {
         let ids: HashMap<String, Command> =
             Command::ALL.iter().map(|&c| (command_id(c), c)).collect();
         for (k, v) in obj {
-            let Some(&c) = ids.get(k) else {
+            let (in_text, id) = match k.strip_prefix("text.") {
+                Some(id) => (true, id),
+                None => (false, k.as_str()),
+            };
+            let Some(&c) = ids.get(id) else {
                 problems.push(format!("{}: unknown command `{k}`", name.display()));
                 continue;
             };
+            let map = if in_text { &mut km.text } else { &mut km.map };
             match v {
                 serde_json::Value::Null => {
-                    km.map.insert(c, None);
+                    map.insert(c, None);
                 }
                 serde_json::Value::String(s) => match parse_shortcut(s) {
+                    Ok(sc) if in_text && sc.modifiers.is_none() => problems.push(format!(
+                        "{}: {k}: `{s}` would type in the transcript; use a chord (e.g. Alt+{s})",
+                        name.display()
+                    )),
                     Ok(sc) => {
-                        km.map.insert(c, Some(sc));
+                        map.insert(c, Some(sc));
                     }
                     Err(e) => problems.push(format!("{}: {k}: {e}", name.display())),
                 },
@@ -222,6 +244,19 @@ mod tests {
         assert!(problems.iter().any(|p| p.contains("shuttle_stop")));
         // Unchanged commands keep their defaults.
         assert_eq!(km.shortcut(Command::Undo), Command::Undo.shortcut());
+        let (km, problems) = Keymap::with_overrides(
+            r#"{"text.play_pause": "Alt+P", "text.frame_back": "J"}"#,
+            path,
+        );
+        assert_eq!(
+            km.text_shortcut(Command::PlayPause),
+            Some(KeyboardShortcut::new(Modifiers::ALT, Key::P))
+        );
+        assert_eq!(
+            km.shortcut(Command::PlayPause),
+            Command::PlayPause.shortcut()
+        );
+        assert!(problems[0].contains("would type"), "{problems:?}");
         let (_, bad) = Keymap::with_overrides("not json", path);
         assert!(bad[0].contains("keys.json"));
     }

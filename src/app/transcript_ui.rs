@@ -1,96 +1,170 @@
-//! The transcript panel: the edited words as a flowing text. Click a word to select it and
-//! seek to it, Shift+click to extend; the word under the playhead is highlighted; new words
-//! (not yet spoken) are shown in italics; fillers are listed as suggestions.
+//! The transcript panel: the text editor over the edited words, what its actions do to the
+//! document (each one an undoable step), the "edited" notice and the filler suggestions.
+//!
+//! Owns the glue between `text_editor` (caret and keys) and `Document` (the edit).
 
+use std::ops::Range;
+
+use super::error::AppError;
+use super::text_editor::{CutWords, EditorAction, EditorInput, TextEditor};
 use super::{Command, RetakeApp};
-use crate::transcript::detect_fillers;
+use crate::transcript::word_edit::Origin;
+use crate::transcript::{detect_fillers, Landing};
 
 pub fn transcript_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
     let Some(doc) = app.doc.as_ref() else { return };
-    let words = doc.words().to_vec();
-    let edited = doc.words().len() != doc.original_words().len()
-        || doc
-            .words()
-            .iter()
-            .zip(doc.original_words())
-            .any(|(a, b)| a != b);
-    let t = app.transport.time_s;
-    // Playing-word times: in the edited output when there is a plan of the edit.
-    let out_times: Option<Vec<[f64; 2]>> = app.edit_plan().map(|p| p.word_times.clone());
-    ui.heading("Transcript");
-    ui.horizontal(|ui| {
-        ui.label("Insert before selection:");
-        let edit = ui.add(egui::TextEdit::singleline(&mut app.insert_text).hint_text("new words"));
-        let enter = edit.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
-        if enter && !app.insert_text.trim().is_empty() {
-            let text = std::mem::take(&mut app.insert_text);
-            let at = app.selection.start;
-            match app.insert_words(at, &text) {
-                Ok(n) => app.selection = at + n..at + n,
-                Err(e) => app.status = e,
-            }
-        }
-    });
-    let mut clicked: Option<(usize, bool)> = None;
-    egui::ScrollArea::vertical()
-        .max_height(ui.available_height() - 140.0)
-        .show(ui, |ui| {
-            ui.horizontal_wrapped(|ui| {
-                ui.spacing_mut().item_spacing.x = 4.0;
-                for (i, w) in words.iter().enumerate() {
-                    let playing = match out_times.as_ref().and_then(|o| o.get(i)) {
-                        Some(o) => o[0] <= t && t < o[1],
-                        None => {
-                            matches!((w.start, w.end), (Some(s), Some(e)) if s.0 <= t && t < e.0)
-                        }
-                    };
-                    let mut text = egui::RichText::new(&w.text);
-                    if !w.is_timed() {
-                        text = text.italics().color(egui::Color32::from_rgb(230, 160, 60));
-                    }
-                    if playing {
-                        text = text.underline().strong();
-                    }
-                    let selected = app.selection.contains(&i);
-                    let r = ui.selectable_label(selected, text);
-                    if r.clicked() {
-                        clicked = Some((i, ui.input(|inp| inp.modifiers.shift)));
-                    }
-                }
-            });
-        });
-    if let Some((i, shift)) = clicked {
-        if shift && !app.selection.is_empty() {
-            app.selection = app.selection.start.min(i)..app.selection.end.max(i + 1);
-        } else {
-            app.selection = i..i + 1;
-            app.seek_word(i);
-        }
-    }
-    ui.separator();
-    if edited {
-        ui.colored_label(
-            egui::Color32::from_rgb(230, 160, 60),
-            "Edited. The viewer plays the edited output, with the lower face re-rendered \
-             (transfer) in edited regions; Export (Ctrl+E) renders it with the watermark.",
-        );
-    }
-    let revision = app.doc.as_ref().map_or(0, |d| d.revision());
+    let revision = doc.revision();
     if app.fillers.as_ref().is_none_or(|(r, _)| *r != revision) {
-        app.fillers = Some((revision, detect_fillers(&words)));
+        app.fillers = Some((revision, detect_fillers(doc.words())));
     }
     let fillers = app
         .fillers
         .as_ref()
         .map(|(_, f)| f.clone())
         .unwrap_or_default();
+    let filler_ranges: Vec<Range<usize>> = fillers.iter().map(|f| f.delete.clone()).collect();
+    ui.horizontal(|ui| {
+        ui.heading("Transcript");
+        if TextEditor::has_focus(ui.ctx()) {
+            ui.weak("typing · Esc leaves the text · Ctrl+Space plays");
+        } else {
+            ui.weak("click into the text to edit it");
+        }
+    });
+    let origins = doc.origins();
+    let input = EditorInput {
+        words: doc.words(),
+        origins: &origins,
+        facts: &doc.project.transcript.word_facts,
+        fillers: &filler_ranges,
+        playing: app.playing_word(),
+        revision,
+    };
+    let mut actions = Vec::new();
+    egui::ScrollArea::vertical()
+        .max_height(ui.available_height() - 120.0)
+        .auto_shrink([false, true])
+        .show(ui, |ui| {
+            actions = app.editor.show(ui, &input);
+        });
+    for a in actions {
+        if let Err(e) = app.apply_editor_action(ui.ctx(), a) {
+            app.report(e);
+        }
+    }
+    ui.separator();
+    if app.doc.as_ref().is_some_and(super::Document::is_edited) {
+        ui.colored_label(
+            super::text_editor::NEW_WORD,
+            "Edited. The viewer plays the edited output, with the lower face re-rendered \
+             (transfer) in edited regions; Export (Ctrl+E) renders it with the watermark.",
+        );
+    }
     ui.horizontal(|ui| {
         ui.label(format!("{} filler suggestions", fillers.len()));
         if !fillers.is_empty() && ui.button("Remove all fillers").clicked() {
             app.execute(Command::RemoveAllFillers);
         }
     });
-    for f in fillers.iter().take(6) {
+    for f in fillers.iter().take(4) {
         ui.weak(format!("“{}” — {}", f.text, f.detail));
+    }
+}
+
+impl RetakeApp {
+    fn apply_editor_action(
+        &mut self,
+        ctx: &egui::Context,
+        a: EditorAction,
+    ) -> Result<(), AppError> {
+        match a {
+            EditorAction::Splice(splice, label) => {
+                let doc = self.doc.as_mut().ok_or(AppError::NoProject("edit it"))?;
+                let changed = doc.splice(&splice, label)?;
+                let rev = doc.revision();
+                self.after_edit(Some(splice.landing));
+                if changed && !splice.tokens.is_empty() {
+                    // The viewer follows the word being typed once its plan arrives.
+                    if let Some(w) = self.editor.caret_word() {
+                        self.planning.follow = Some((rev, w));
+                    }
+                }
+            }
+            EditorAction::Cut(words) => self.cut_words(words)?,
+            EditorAction::PasteMove(at) => self.paste_cut(at)?,
+            EditorAction::Copy(text) => {
+                if !text.is_empty() {
+                    ctx.copy_text(text);
+                }
+            }
+            EditorAction::Seek(w) => self.seek_word(w),
+            EditorAction::Leave => ctx.memory_mut(|m| m.surrender_focus(TextEditor::id())),
+        }
+        Ok(())
+    }
+
+    /// The document changed: the editor re-reads the words (caret at `landing`).
+    pub(super) fn after_edit(&mut self, landing: Option<Landing>) {
+        if let Some(doc) = &self.doc {
+            self.editor.after_change(doc.words(), landing);
+        }
+    }
+
+    /// Cut edited words `range`: their text goes on the clipboard, the words wait for a
+    /// paste (a move) and leave the text — one undo step.
+    pub(super) fn cut_words(&mut self, range: Range<usize>) -> Result<(), AppError> {
+        let doc = self.doc.as_mut().ok_or(AppError::NoProject("edit it"))?;
+        let n = doc.words().len();
+        let range = range.start.min(n)..range.end.min(n);
+        if range.is_empty() {
+            return Ok(());
+        }
+        let origins = doc.origins()[range.clone()].to_vec();
+        let text = doc.words()[range.clone()]
+            .iter()
+            .map(|w| w.text.as_str())
+            .collect::<Vec<_>>()
+            .join(" ");
+        doc.replace_origins(range.clone(), Vec::new(), "Cut")?;
+        self.ctx.copy_text(text.clone());
+        self.editor.cut = Some(CutWords { text, origins });
+        self.after_edit(Some(Landing::In {
+            word: range.start,
+            offset: 0,
+        }));
+        Ok(())
+    }
+
+    /// Paste the cut words before edited word `at` (a move of spoken words, one step).
+    /// Spoken words already back in the text (undo, an earlier paste) come as new words.
+    pub(super) fn paste_cut(&mut self, at: usize) -> Result<(), AppError> {
+        let Some(cut) = self.editor.cut.clone() else {
+            return Ok(());
+        };
+        let doc = self.doc.as_mut().ok_or(AppError::NoProject("edit it"))?;
+        let used: std::collections::HashSet<usize> = doc
+            .origins()
+            .iter()
+            .filter_map(|o| match o {
+                Origin::Spoken(k) => Some(*k),
+                Origin::New(_) => None,
+            })
+            .collect();
+        let original = doc.original_words().to_vec();
+        let words: Vec<Origin> = cut
+            .origins
+            .iter()
+            .map(|o| match o {
+                Origin::Spoken(k) if used.contains(k) => {
+                    Origin::New(crate::timeline::Word::untimed(original[*k].text.clone()))
+                }
+                o => o.clone(),
+            })
+            .collect();
+        let count = words.len();
+        let at = at.min(doc.words().len());
+        doc.replace_origins(at..at, words, "Paste")?;
+        self.after_edit(Some(Landing::Gap(at + count)));
+        Ok(())
     }
 }

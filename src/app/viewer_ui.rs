@@ -33,7 +33,7 @@ pub fn viewer_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
             timecode(app.duration_s(), fps),
             app.shown_frame().map_or("–".into(), |f| f.to_string())
         ));
-        match app.preview_shown {
+        match app.preview_shown() {
             Some((_, _, Some(kind), ms)) => {
                 ui.label(format!(
                     "edited output · lower face re-rendered ({}, {ms:.0} ms)",
@@ -48,7 +48,7 @@ pub fn viewer_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
         if app.transport.rate.abs() > 1.0 {
             ui.label(format!("{:+.0}×", app.transport.rate));
         }
-        ui.weak(&app.audio.status);
+        ui.weak(&app.sound.out.status);
     });
 }
 

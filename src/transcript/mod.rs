@@ -20,8 +20,10 @@ pub mod interchange;
 pub mod ipa;
 pub mod normalize;
 pub mod numbers;
+pub mod text_view;
 pub mod viseme;
 pub mod weak_forms;
+pub mod word_edit;
 
 pub use cmudict::{CmuDict, CmuDictError};
 pub use diff::diff;
@@ -29,6 +31,7 @@ pub use edit::{EditError, EditOp, Piece, Transaction};
 pub use fillers::{detect_fillers, FillerCandidate, FillerReason};
 pub use g2p::{G2p, G2pError, OovError, OovPronouncer, Pronunciation, Source};
 pub use normalize::{sentences, spoken_words};
+pub use text_view::{Caret, Landing, Splice, TextView};
 pub use viseme::{c_vis, viseme_of, Viseme};
 
 use crate::timeline::Word;

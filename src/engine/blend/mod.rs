@@ -362,6 +362,17 @@ impl<'a> Planner<'a> {
         &self.clip
     }
 
+    /// DP cells the viseme search has computed over every plan of this planner (its piece
+    /// cache carries over between plans, so typing one more letter costs only new pieces).
+    pub fn search_cells(&self) -> u64 {
+        self.searcher.as_ref().map_or(0, Searcher::cells_computed)
+    }
+
+    /// Viseme searches started by this planner's plans so far.
+    pub fn searches_started(&self) -> u64 {
+        self.searcher.as_ref().map_or(0, Searcher::searches_started)
+    }
+
     /// The plan for the edited transcript `edited_text`.
     pub fn plan(&self, edited_text: &str, ctx: &JobContext) -> Result<Plan, PlanError> {
         let edited = crate::transcript::words_from_text(edited_text);

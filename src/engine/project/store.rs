@@ -83,6 +83,13 @@ pub struct EditsDoc {
     pub format_version: u32,
     pub text: String,
     pub words: Vec<Word>,
+    /// The edit itself (original → `words`), when the editor wrote the file: reopening then
+    /// needs no diff. Older files have none (their edit is the diff of the words).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub edit: Option<crate::transcript::Transaction>,
+    /// Spoken words shown with another case or punctuation: original index → text.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub respelled: std::collections::BTreeMap<usize, String>,
 }
 
 impl EditsDoc {
@@ -96,6 +103,21 @@ impl EditsDoc {
             format_version: FORMAT_VERSION,
             text,
             words,
+            edit: None,
+            respelled: Default::default(),
+        }
+    }
+
+    /// The edited words with the edit that made them.
+    pub fn with_edit(
+        words: Vec<Word>,
+        edit: crate::transcript::Transaction,
+        respelled: std::collections::BTreeMap<usize, String>,
+    ) -> Self {
+        Self {
+            edit: Some(edit),
+            respelled,
+            ..Self::new(words)
         }
     }
 }

@@ -35,6 +35,7 @@ pub struct Searcher {
     cache: Mutex<HashMap<PieceKey, Arc<Outcome>>>,
     generation: AtomicU64,
     cells: AtomicU64,
+    searches: AtomicU64,
 }
 
 /// Relative slack on limits so rounding in `S − φ/|W|` never hides a tie.
@@ -62,6 +63,7 @@ impl Searcher {
             cache: Mutex::new(HashMap::new()),
             generation: AtomicU64::new(0),
             cells: AtomicU64::new(0),
+            searches: AtomicU64::new(0),
         })
     }
 
@@ -76,6 +78,11 @@ impl Searcher {
     /// DP cells computed by every search on this handle so far.
     pub fn cells_computed(&self) -> u64 {
         self.cells.load(Ordering::Relaxed)
+    }
+
+    /// Searches started on this handle so far (cancelled ones included).
+    pub fn searches_started(&self) -> u64 {
+        self.searches.load(Ordering::Relaxed)
     }
 
     /// Cancel the search in flight, if any.
@@ -99,6 +106,7 @@ impl Searcher {
     pub fn search(&self, query: &Query, ctx: &JobContext) -> Result<SearchResult, SearchError> {
         let t0 = Instant::now();
         let gen = self.generation.fetch_add(1, Ordering::SeqCst) + 1;
+        self.searches.fetch_add(1, Ordering::Relaxed);
         let abort =
             || ctx.cancel_token().is_cancelled() || self.generation.load(Ordering::SeqCst) != gen;
         let m = query.len();

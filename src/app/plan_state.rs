@@ -1,0 +1,182 @@
+//! The plan of the open document's edit: the kept planner (source audio decoded once, its
+//! searcher's piece cache shared by every plan), the background plan job of the newest
+//! revision, and the finished plan. The edit goes to the planner as the document's
+//! transaction — never as text.
+//!
+//! Owns only planning state; the viewer and the audio read the finished plan.
+
+use std::sync::mpsc::Receiver;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use super::debounce::Debounce;
+use super::error::AppError;
+use super::RetakeApp;
+use crate::engine::blend::{FrameParams, PlanOptions, Planner, ProjectFaceParams};
+use crate::engine::job::JobHandle;
+use crate::engine::project::Project;
+use crate::timeline::plan::Plan;
+
+/// Changes closer together than this are one burst: planned once it pauses.
+const PLAN_DEBOUNCE: Duration = Duration::from_millis(50);
+
+pub struct PlanState {
+    /// The synthesis plan of the current edit, computed in a job after each change.
+    pub plan: Option<Plan>,
+    job: Option<JobHandle<Result<Plan, AppError>>>,
+    /// Revision the plan (or the running plan job) is for.
+    revision: Option<u64>,
+    /// Revision the finished plan is for.
+    pub done_for: Option<u64>,
+    planner: Option<Arc<Planner<'static>>>,
+    planner_rx: Option<Receiver<Result<Planner<'static>, AppError>>>,
+    debounce: Debounce,
+    /// Words just typed (revision, word): the playhead goes to them when the plan of that
+    /// revision arrives, so the viewer previews the new words.
+    pub follow: Option<(u64, usize)>,
+    /// Plans started and finished (each one a search of the new words).
+    pub plans_started: u64,
+    pub plans_finished: u64,
+}
+
+impl Default for PlanState {
+    fn default() -> Self {
+        Self {
+            plan: None,
+            job: None,
+            revision: None,
+            done_for: None,
+            planner: None,
+            planner_rx: None,
+            debounce: Debounce::new(PLAN_DEBOUNCE, Instant::now()),
+            follow: None,
+            plans_started: 0,
+            plans_finished: 0,
+        }
+    }
+}
+
+impl PlanState {
+    /// Fresh state for `project`, its planner built in the background.
+    pub fn for_project(project: &Project, repaint: egui::Context) -> Self {
+        let (tx, rx) = std::sync::mpsc::channel();
+        let project = project.clone();
+        std::thread::spawn(move || {
+            let _ = tx.send(open_planner(&project));
+            repaint.request_repaint();
+        });
+        Self {
+            planner_rx: Some(rx),
+            ..Self::default()
+        }
+    }
+}
+
+/// The project's planner with its face parameters (when the project has a face model).
+fn open_planner(project: &Project) -> Result<Planner<'static>, AppError> {
+    let face = ProjectFaceParams::load(project.dir())
+        .map_err(|e| AppError::Face {
+            dir: project.dir().to_path_buf(),
+            problem: e.to_string(),
+        })?
+        .map(|f| Arc::new(f) as Arc<dyn FrameParams + Send>);
+    Planner::open_owned(project, face, PlanOptions::default()).map_err(AppError::plan)
+}
+
+impl RetakeApp {
+    /// The plan of the current edit, when the document is edited and the plan is for the
+    /// current revision: the viewer then shows the edited output, not the source.
+    pub fn edit_plan(&self) -> Option<&Plan> {
+        let doc = self.doc.as_ref()?;
+        (doc.is_edited() && self.planning.done_for == Some(doc.revision()))
+            .then_some(self.planning.plan.as_ref())
+            .flatten()
+    }
+
+    /// Plans started and finished since the document opened.
+    pub fn plan_counts(&self) -> (u64, u64) {
+        (self.planning.plans_started, self.planning.plans_finished)
+    }
+
+    /// DP cells the planner's searcher has computed so far (its cache makes a keystroke
+    /// cost only the new pieces); `None` before the planner exists.
+    pub fn search_cells(&self) -> Option<u64> {
+        self.planning.planner.as_ref().map(|p| p.search_cells())
+    }
+
+    /// Re-plan the edit in a background job: at once for a change after a quiet spell (a
+    /// keystroke), else once the changes pause for `PLAN_DEBOUNCE` (a burst: held Delete,
+    /// repeated undo); a newer change cancels the older job (and its search).
+    pub(super) fn update_plan(&mut self, now: Instant) {
+        let p = &mut self.planning;
+        if let Some(rx) = &p.planner_rx {
+            if let Ok(r) = rx.try_recv() {
+                match r {
+                    Ok(planner) => p.planner = Some(Arc::new(planner)),
+                    Err(e) => self.errors.report(e),
+                }
+                p.planner_rx = None;
+            }
+        }
+        if p.job.as_ref().is_some_and(JobHandle::is_finished) {
+            if let Some(job) = p.job.take() {
+                match job.join() {
+                    Some(Ok(plan)) => {
+                        p.plans_finished += 1;
+                        if let Some(worker) = &self.viewer.preview {
+                            worker.prefetch(super::viewer::edited_frames(&plan));
+                        }
+                        p.plan = Some(plan);
+                        p.done_for = p.revision;
+                        if let Some((rev, word)) = p.follow {
+                            if Some(rev) == p.done_for {
+                                p.follow = None;
+                                self.seek_word(word);
+                            }
+                        }
+                    }
+                    Some(Err(AppError::Cancelled)) => {}
+                    Some(Err(e)) => {
+                        self.planning.plan = None;
+                        self.errors.report(e);
+                    }
+                    None => self.errors.report(AppError::JobStopped("plan")),
+                }
+            }
+        }
+        let Some(doc) = &self.doc else { return };
+        let rev = doc.revision();
+        let p = &mut self.planning;
+        p.debounce.observe(rev, now);
+        let due = p.debounce.due(now);
+        if p.revision == Some(rev) || !due {
+            if !due {
+                self.ctx.request_repaint_after(p.debounce.spell());
+            }
+            return;
+        }
+        // Without the planner (still loading) the plan waits for it: planning from nothing
+        // would decode the source again for every keystroke.
+        let Some(planner) = p.planner.clone() else {
+            if p.planner_rx.is_some() {
+                self.ctx.request_repaint_after(Duration::from_millis(50));
+            }
+            return;
+        };
+        if let Some(old) = p.job.take() {
+            old.cancel();
+        }
+        p.revision = Some(rev);
+        p.plans_started += 1;
+        let (edit, words) = (doc.edit().clone(), doc.words().to_vec());
+        let repaint = self.ctx.clone();
+        p.job = Some(crate::engine::job::spawn(
+            move |jc| {
+                planner
+                    .plan_transaction(&edit, &words, jc)
+                    .map_err(AppError::plan)
+            },
+            move || repaint.request_repaint(),
+        ));
+    }
+}

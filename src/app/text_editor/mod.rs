@@ -1,0 +1,341 @@
+//! The transcript as a text surface: a caret between or inside words, selection by drag,
+//! Shift+click and Shift+arrows, typing that becomes words (see `transcript::text_view` for
+//! the rules), and how words look — new words in their own style, low-confidence words
+//! underlined, fillers tinted, the word under the playhead highlighted.
+//!
+//! Owns the caret, the selection, the laid-out text and the cut words waiting to be moved;
+//! it never changes the document itself: it returns [`EditorAction`]s for the app to apply.
+//! Each visible word is also an accessibility node (a screen reader, or a UI test, can find
+//! and click it by its text).
+
+mod keys;
+
+use std::ops::Range;
+use std::sync::Arc;
+
+use egui::text::{CCursor, Galley, LayoutJob, TextFormat};
+use egui::text_selection::CCursorRange;
+use egui::{Color32, Id, Rect, Sense, Stroke};
+
+use crate::engine::project::WordFacts;
+use crate::timeline::Word;
+use crate::transcript::word_edit::Origin;
+use crate::transcript::{Caret, Landing, Splice, TextView};
+
+/// Alignment confidence below which a spoken word is underlined.
+const LOW_CONFIDENCE: f32 = 0.5;
+/// Colour of new (not yet spoken) words.
+pub const NEW_WORD: Color32 = Color32::from_rgb(230, 160, 60);
+
+/// What the editor asks the app to do.
+#[derive(Debug, Clone, PartialEq)]
+pub enum EditorAction {
+    /// Change the words (label: the undo step's name).
+    Splice(Splice, &'static str),
+    /// Cut words (remembered for a move, then deleted).
+    Cut(Range<usize>),
+    /// Move the cut words before word `k`.
+    PasteMove(usize),
+    /// Put text on the system clipboard.
+    Copy(String),
+    /// Move the playhead to word `k`.
+    Seek(usize),
+    /// Leave the text (Escape): single-key shortcuts apply again.
+    Leave,
+}
+
+/// Cut words waiting for Ctrl+V: their text (as put on the clipboard) and origins.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CutWords {
+    pub text: String,
+    pub origins: Vec<Origin>,
+}
+
+/// What the editor shows this frame.
+pub struct EditorInput<'a> {
+    pub words: &'a [Word],
+    pub origins: &'a [Origin],
+    /// Per original word (may be empty).
+    pub facts: &'a [WordFacts],
+    /// Edited words suggested as fillers.
+    pub fillers: &'a [Range<usize>],
+    /// The word under the playhead.
+    pub playing: Option<usize>,
+    pub revision: u64,
+}
+
+#[derive(Default)]
+pub struct TextEditor {
+    /// Where the selection started (characters); equals the caret's position when empty.
+    pub anchor: usize,
+    pub caret: Caret,
+    pub cut: Option<CutWords>,
+    view: TextView,
+    /// (revision, wrap width) of the laid-out text, the galley and each word's rectangle.
+    laid_out: Option<((u64, u32), Arc<Galley>, Vec<Rect>)>,
+    h_pos: Option<f32>,
+    scroll_to_caret: bool,
+}
+
+impl TextEditor {
+    pub fn id() -> Id {
+        Id::unique("transcript-text")
+    }
+
+    /// Whether the caret is in the transcript (keys type).
+    pub fn has_focus(ctx: &egui::Context) -> bool {
+        ctx.memory(|m| m.has_focus(Self::id()))
+    }
+
+    /// The selected characters.
+    pub fn selection(&self) -> Range<usize> {
+        let c = self.view.caret_pos(self.caret);
+        self.anchor.min(c)..self.anchor.max(c)
+    }
+
+    /// The selected words (whole words overlapping the selection).
+    pub fn selected_words(&self) -> Range<usize> {
+        let sel = self.selection();
+        if sel.is_empty() {
+            let k = self.view.word_for_seek(sel.start).unwrap_or(0);
+            return k..k;
+        }
+        self.view.words_in(&sel)
+    }
+
+    pub fn selected_text(&self) -> String {
+        self.view.slice(self.selection())
+    }
+
+    /// The word the caret is in or at (where typing is previewed).
+    pub fn caret_word(&self) -> Option<usize> {
+        match self.caret {
+            Caret::Gap(k) => k.checked_sub(1),
+            Caret::At(c) => self.view.word_at(c),
+        }
+    }
+
+    /// Select edited words `range` (e.g. after a click on the tracks).
+    pub fn select_words(&mut self, range: Range<usize>) {
+        self.sync(None);
+        let (a, b) = (
+            self.view.span(range.start),
+            self.view.span(range.end.max(1) - 1),
+        );
+        self.anchor = a.start;
+        self.caret = Caret::At(if range.is_empty() { a.start } else { b.end });
+    }
+
+    /// Refresh the text after the document changed (`words`), placing the caret at `landing`.
+    pub fn after_change(&mut self, words: &[Word], landing: Option<Landing>) {
+        self.view = TextView::new(words.iter().map(|w| w.text.as_str()));
+        self.laid_out = None;
+        if let Some(l) = landing {
+            self.caret = self.view.landing_pos(l);
+            self.anchor = self.view.caret_pos(self.caret);
+            self.scroll_to_caret = true;
+        }
+        self.sync(None);
+    }
+
+    /// Keep caret and anchor inside the text.
+    fn sync(&mut self, _: Option<()>) {
+        let n = self.view.len_chars();
+        self.anchor = self.anchor.min(n);
+        if let Caret::At(c) = self.caret {
+            self.caret = Caret::At(c.min(n));
+        }
+        if let Caret::Gap(k) = self.caret {
+            if k > self.view.word_count() {
+                self.caret = Caret::At(n);
+            }
+        }
+    }
+
+    /// Draw the transcript and handle pointer and keyboard; the actions for the app.
+    pub fn show(&mut self, ui: &mut egui::Ui, input: &EditorInput) -> Vec<EditorAction> {
+        let mut out = Vec::new();
+        let width = ui.available_width().max(80.0);
+        let key = (input.revision, width as u32);
+        if self.view.word_count() != input.words.len()
+            || self
+                .laid_out
+                .as_ref()
+                .is_none_or(|(k, _, _)| k.0 != input.revision)
+        {
+            self.view = TextView::new(input.words.iter().map(|w| w.text.as_str()));
+            self.sync(None);
+        }
+        if self.laid_out.as_ref().is_none_or(|(k, _, _)| *k != key) {
+            let galley = ui
+                .painter()
+                .layout_job(layout(ui, input, &self.view, width));
+            let rects = word_rects(&galley, &self.view);
+            self.laid_out = Some((key, galley, rects));
+        }
+        let Some((_, galley, rects)) = self.laid_out.clone() else {
+            return out;
+        };
+        let size = galley.size().max(egui::vec2(width, 24.0));
+        let (rect, response) = ui.allocate_exact_size(size, Sense::click_and_drag());
+        let response = ui
+            .interact(rect, Self::id(), Sense::click_and_drag())
+            .union(response);
+        response.widget_info(|| {
+            egui::WidgetInfo::labeled(egui::Role::MultilineTextInput, true, "Transcript")
+        });
+        let origin = rect.min;
+        self.pointer(ui, &response, &galley, origin, &mut out);
+        if response.has_focus() {
+            ui.memory_mut(|m| {
+                m.set_focus_lock_filter(
+                    Self::id(),
+                    egui::EventFilter {
+                        tab: true,
+                        horizontal_arrows: true,
+                        vertical_arrows: true,
+                        escape: true,
+                    },
+                )
+            });
+            let events = ui.input(|i| i.events.clone());
+            self.handle_events(&events, &galley, &mut out);
+        }
+        self.paint(ui, input, &galley, &rects, origin, response.has_focus());
+        // One accessibility node per visible word, labelled with its text.
+        let clip = ui.clip_rect();
+        for (i, (r, w)) in rects.iter().zip(input.words).enumerate() {
+            let r = r.translate(origin.to_vec2());
+            if r.intersects(clip) {
+                ui.interact(r, Self::id().with(i), Sense::hover())
+                    .widget_info(|| egui::WidgetInfo::labeled(egui::Role::Label, true, &w.text));
+            }
+        }
+        out
+    }
+
+    fn pointer(
+        &mut self,
+        ui: &egui::Ui,
+        response: &egui::Response,
+        galley: &Arc<Galley>,
+        origin: egui::Pos2,
+        out: &mut Vec<EditorAction>,
+    ) {
+        let Some(pos) = response.interact_pointer_pos() else {
+            return;
+        };
+        let c = galley.cursor_from_pos(pos - origin).index.0;
+        let shift = ui.input(|i| i.modifiers.shift);
+        if response.double_clicked() {
+            if let Some(w) = self.view.word_for_seek(c) {
+                let s = self.view.span(w);
+                self.anchor = s.start;
+                self.caret = Caret::At(s.end);
+            }
+        } else if response.clicked() || response.drag_started() {
+            response.request_focus();
+            self.move_to(c, shift);
+            if !shift && response.clicked() {
+                if let Some(w) = self.view.word_for_seek(c) {
+                    out.push(EditorAction::Seek(w));
+                }
+            }
+        } else if response.dragged() {
+            self.move_to(c, true);
+        }
+    }
+
+    fn paint(
+        &mut self,
+        ui: &egui::Ui,
+        input: &EditorInput,
+        galley: &Arc<Galley>,
+        rects: &[Rect],
+        origin: egui::Pos2,
+        focused: bool,
+    ) {
+        let painter = ui.painter();
+        if let Some(r) = input.playing.and_then(|i| rects.get(i)) {
+            let playing = Color32::from_rgba_unmultiplied(90, 140, 255, 70);
+            painter.rect_filled(r.translate(origin.to_vec2()).expand(1.0), 2.0, playing);
+        }
+        let mut galley = Arc::clone(galley);
+        let sel = self.selection();
+        if !sel.is_empty() {
+            egui::text_selection::visuals::paint_text_selection(
+                &mut galley,
+                ui.visuals(),
+                &CCursorRange::two(CCursor::new(sel.start), CCursor::new(sel.end)),
+                None,
+            );
+        }
+        painter.galley(origin, Arc::clone(&galley), ui.visuals().text_color());
+        if focused {
+            let at = self.view.caret_pos(self.caret);
+            let mut caret = galley.pos_from_cursor(CCursor::new(at));
+            if let Caret::Gap(_) = self.caret {
+                // In the gap: just before the next word, after the space.
+                caret = caret.translate(egui::vec2(-2.0, 0.0));
+            }
+            let caret = caret.translate(origin.to_vec2());
+            egui::text_selection::visuals::paint_cursor_end(painter, ui.visuals(), caret);
+            if std::mem::take(&mut self.scroll_to_caret) {
+                ui.scroll_to_rect(caret.expand(24.0), None);
+            }
+        }
+    }
+}
+
+/// The text of `view` as a layout job, each word in its style.
+fn layout(ui: &egui::Ui, input: &EditorInput, view: &TextView, width: f32) -> LayoutJob {
+    let font = egui::FontId::proportional(17.0);
+    let text = ui.visuals().text_color();
+    let plain = TextFormat::simple(font.clone(), text);
+    let mut job = LayoutJob::default();
+    job.wrap.max_width = width;
+    for (i, w) in input.words.iter().enumerate() {
+        if i > 0 {
+            job.append(" ", 0.0, plain.clone());
+        }
+        let mut f = plain.clone();
+        match input.origins.get(i) {
+            Some(Origin::Spoken(k)) => {
+                if let Some(facts) = input.facts.get(*k) {
+                    if facts.confidence < LOW_CONFIDENCE {
+                        f.underline = Stroke::new(1.5, Color32::from_rgb(210, 80, 80));
+                    }
+                }
+            }
+            _ => {
+                f.italics = true;
+                f.color = NEW_WORD;
+            }
+        }
+        if input.fillers.iter().any(|r| r.contains(&i)) {
+            f.background = Color32::from_rgba_unmultiplied(200, 170, 40, 60);
+        }
+        job.append(&w.text, 0.0, f);
+    }
+    debug_assert_eq!(job.text.chars().count(), view.len_chars());
+    job
+}
+
+/// Each word's rectangle in galley coordinates (the first row it is on).
+fn word_rects(galley: &Galley, view: &TextView) -> Vec<Rect> {
+    (0..view.word_count())
+        .map(|i| {
+            let s = view.span(i);
+            let a = galley.pos_from_cursor(CCursor::new(s.start));
+            let b = galley.pos_from_cursor(CCursor {
+                index: s.end.into(),
+                prefer_next_row: false,
+            });
+            if (a.min.y - b.min.y).abs() < 1.0 {
+                Rect::from_min_max(a.min, egui::pos2(b.max.x.max(a.min.x + 2.0), a.max.y))
+            } else {
+                Rect::from_min_size(a.min, egui::vec2(8.0, a.height()))
+            }
+        })
+        .collect()
+}
