@@ -286,7 +286,7 @@ fn click_delete_undo_through_the_ui() {
         app.export.out = dir.path().join("ui-export.mp4").display().to_string();
         app.export.consent = "test: the speaker of clip-a, internal test only".into();
         let ctx = egui::Context::default();
-        app.export.start(app.doc.as_ref().unwrap(), ctx);
+        app.export.start(app.doc.as_ref().unwrap(), None, ctx);
     }
     let mut frame_ms = Vec::new();
     while harness.state().as_ref().unwrap().export.is_running() {

@@ -1,6 +1,7 @@
 //! The module boundaries of DESIGN.md, checked on the sources: `timeline` and `transcript`
-//! are pure (no I/O, no engine), `timeline` depends on nothing of ours, and `engine` never
-//! imports the GUI toolkit.
+//! are pure (no I/O, no engine), `timeline` depends on nothing of ours, `engine` never
+//! imports the GUI toolkit, and the editor hands the engine its edit as an edit — never the
+//! transcript as text to be re-split and diffed again.
 #![allow(clippy::unwrap_used)]
 
 use std::path::{Path, PathBuf};
@@ -30,17 +31,35 @@ fn violations(module: &str, forbidden: &[&str]) -> Vec<String> {
     let mut found = Vec::new();
     for f in files {
         let text = std::fs::read_to_string(&f).unwrap();
-        for (n, line) in text.lines().enumerate() {
-            let code = line.split("//").next().unwrap_or("");
-            for bad in forbidden {
-                if code.contains(bad) {
-                    found.push(format!("{}:{}: uses {bad}", f.display(), n + 1));
-                }
+        found.extend(violations_in(&f.display().to_string(), &text, forbidden));
+    }
+    found
+}
+
+/// Lines of `text` (the file `name`) that use one of `forbidden`, outside comments.
+fn violations_in(name: &str, text: &str, forbidden: &[&str]) -> Vec<String> {
+    let mut found = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let code = line.split("//").next().unwrap_or("");
+        for bad in forbidden {
+            if code.contains(bad) {
+                found.push(format!("{name}:{}: uses {bad}", n + 1));
             }
         }
     }
     found
 }
+
+/// What the editor must not do: plan or export from text (the planner's text entry points,
+/// the text diff, a transcript re-made from text). Edits go as `Document::edit()`.
+const TEXT_PLANNING: &[&str] = &[
+    ".plan(&",
+    "blend::plan(",
+    "plan_words(",
+    "transcript::diff(",
+    "EditedTranscript::of_text",
+    "edited_text",
+];
 
 const IO: &[&str] = &[
     "std::fs",
@@ -97,6 +116,19 @@ fn gpu_depends_on_nothing_of_ours() {
         "gpu must not know the rest of retake:\n{}",
         v.join("\n")
     );
+}
+
+#[test]
+fn the_editor_plans_edits_not_text() {
+    let v = violations("app", TEXT_PLANNING);
+    assert!(
+        v.is_empty(),
+        "the editor re-plans from text:\n{}",
+        v.join("\n")
+    );
+    // The checker sees the shortcut it forbids (the editor's old plan job did exactly this).
+    let old = "let text = doc.text();\n    planner.plan(&text, jc).map_err(|e| e.to_string())";
+    assert_eq!(violations_in("old.rs", old, TEXT_PLANNING).len(), 1);
 }
 
 #[test]

@@ -8,9 +8,15 @@ use std::path::PathBuf;
 
 use crate::engine::compose::RendererKind;
 use crate::engine::export::verify::verify;
-use crate::engine::export::{export, ExportRequest, ExportSummary, LabelScope, WatermarkOptions};
+use std::sync::Arc;
+
+use crate::engine::blend::{Planner, VoiceChoice};
+use crate::engine::export::{
+    export, plan_for_export, ExportRequest, ExportSummary, LabelScope, Planned, WatermarkOptions,
+};
 use crate::engine::job::JobHandle;
 use crate::engine::watermark::{Corner, LabelOptions};
+use crate::timeline::plan::Plan;
 
 use super::document::Document;
 
@@ -121,22 +127,18 @@ impl ExportDialog {
         Ok(())
     }
 
-    /// Start the export of `doc` (the caller checked [`ready`](Self::ready)).
-    pub fn start(&mut self, doc: &Document, repaint: egui::Context) {
+    /// Start the export of `doc` (the caller checked [`ready`](Self::ready)). `planned`:
+    /// the editor's planner and its plan of the document's current revision, exported as
+    /// they are when new words are in the speaker's own voice (no second plan).
+    pub fn start(
+        &mut self,
+        doc: &Document,
+        planned: Option<(Arc<Planner<'static>>, Plan)>,
+        repaint: egui::Context,
+    ) {
         let req = ExportRequest {
-            project: doc.project.dir().to_path_buf(),
-            edited_text: doc.text(),
             out: PathBuf::from(self.out.trim()),
             renderer: self.renderer,
-            voice: match self.voice {
-                1 => crate::engine::blend::VoiceChoice::Tts {
-                    voice: doc.project.meta.language.clone(),
-                },
-                2 => crate::engine::blend::VoiceChoice::Recorded {
-                    path: PathBuf::from(self.take_path.trim()),
-                },
-                _ => crate::engine::blend::VoiceChoice::Own,
-            },
             consent: Some(self.consent.trim().to_owned()).filter(|c| !c.is_empty()),
             watermark: WatermarkOptions {
                 label: LabelOptions {
@@ -146,9 +148,35 @@ impl ExportDialog {
                 scope: self.scope,
             },
         };
+        let voice = match self.voice {
+            1 => VoiceChoice::Tts {
+                voice: doc.project.meta.language.clone(),
+            },
+            2 => VoiceChoice::Recorded {
+                path: PathBuf::from(self.take_path.trim()),
+            },
+            _ => VoiceChoice::Own,
+        };
+        let planned = planned.filter(|_| voice == VoiceChoice::Own);
+        let (project, edited) = (doc.project.clone(), doc.edited());
         self.job = Some(crate::engine::job::spawn(
             move |jc| {
-                let summary = export(&req, &jc.sub(0.0, 0.85)).map_err(|e| e.to_string())?;
+                let (planner, plan) = match planned {
+                    Some((planner, plan)) => (planner, plan),
+                    None => {
+                        let (planner, plan) =
+                            plan_for_export(&project, &edited, voice, &jc.sub(0.0, 0.1))
+                                .map_err(|e| e.to_string())?;
+                        (Arc::new(planner), plan)
+                    }
+                };
+                let planned = Planned {
+                    edited: &edited,
+                    planner: &planner,
+                    plan: &plan,
+                };
+                let summary = export(&project, planned, &req, &jc.sub(0.1, 0.85))
+                    .map_err(|e| e.to_string())?;
                 // Check the file as a viewer would: `retake verify` on what was written.
                 let verified = match verify(&summary.out, &jc.sub(0.85, 1.0)) {
                     Ok(v) if v.watermarked => {
@@ -174,12 +202,19 @@ impl ExportDialog {
         ));
     }
 
-    pub fn ui(&mut self, ctx: &egui::Context, doc: &Document) {
+    /// The dialog; `planned` gives the editor's plan of the current revision, if any.
+    pub fn ui(
+        &mut self,
+        ctx: &egui::Context,
+        doc: &Document,
+        planned: impl FnOnce() -> Option<(Arc<Planner<'static>>, Plan)>,
+    ) {
         if !self.open {
             return;
         }
         let edited = doc.is_edited();
         let mut open = self.open;
+        let mut clicked = false;
         egui::Window::new("Export video")
             .open(&mut open)
             .collapsible(false)
@@ -249,7 +284,7 @@ impl ExportDialog {
                             ui.label(why);
                         }
                         if button.clicked() {
-                            self.start(doc, ctx.clone());
+                            clicked = true;
                         }
                     });
                 }
@@ -258,5 +293,8 @@ impl ExportDialog {
                 }
             });
         self.open = open;
+        if clicked {
+            self.start(doc, planned(), ctx.clone());
+        }
     }
 }

@@ -225,7 +225,9 @@ impl RetakeApp {
             self.palette_ui(ui);
         }
         if let Some(doc) = &self.doc {
-            self.export.ui(ui.ctx(), doc);
+            let planning = &self.planning;
+            self.export
+                .ui(ui.ctx(), doc, || planning.current(doc.revision()));
         }
         if let Some(line) = self.export.poll() {
             self.status = line;

@@ -72,6 +72,18 @@ impl PlanState {
     }
 }
 
+impl PlanState {
+    /// The planner and its plan of revision `revision`, when that plan is done.
+    pub fn current(&self, revision: u64) -> Option<(Arc<Planner<'static>>, Plan)> {
+        let planner = self.planner.clone()?;
+        let plan = self
+            .plan
+            .clone()
+            .filter(|_| self.done_for == Some(revision))?;
+        Some((planner, plan))
+    }
+}
+
 /// The project's planner with its face parameters (when the project has a face model).
 fn open_planner(project: &Project) -> Result<Planner<'static>, AppError> {
     let face = ProjectFaceParams::load(project.dir())

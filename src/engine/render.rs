@@ -12,8 +12,8 @@ use crate::engine::media::{
     AudioReader, AudioSettings, MediaError, Mp4Writer, VideoReader, VideoSettings,
 };
 use crate::engine::project::{Project, ProjectError};
-use crate::timeline::Word;
 use crate::transcript;
+use crate::transcript::word_edit::EditedTranscript;
 
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
@@ -70,7 +70,7 @@ pub fn render(req: &RenderRequest, ctx: &JobContext) -> Result<RenderOutcome, Re
     let project = Project::open(&req.project)?;
     let text = read_transcript_text(&req.transcript)?;
     require_words(&req.transcript, &text)?;
-    let edited = transcript::words_from_text(&text);
+    let edited = EditedTranscript::of_text(&project.transcript.words, &text);
     crate::engine::output_guard::check_output(
         &req.out,
         crate::engine::output_guard::OutputKind::Video,
@@ -80,23 +80,36 @@ pub fn render(req: &RenderRequest, ctx: &JobContext) -> Result<RenderOutcome, Re
         ],
         Some(&req.project),
     )?;
-    if first_difference(&project.transcript.words, &edited).is_none() {
+    if !edited.is_edited() {
         let summary = reencode(project.source_path(), &req.out, ctx)?;
         crate::engine::export::remove_stale_provenance(&req.out);
         return Ok(RenderOutcome::Reencoded(summary));
     }
-    let summary = crate::engine::export::export(
+    let t = std::time::Instant::now();
+    let (planner, plan) = crate::engine::export::plan_for_export(
+        &project,
+        &edited,
+        req.voice.clone(),
+        &ctx.sub(0.0, 0.08),
+    )?;
+    let plan_s = t.elapsed().as_secs_f64();
+    let mut summary = crate::engine::export::export(
+        &project,
+        crate::engine::export::Planned {
+            edited: &edited,
+            planner: &planner,
+            plan: &plan,
+        },
         &crate::engine::export::ExportRequest {
-            project: req.project.clone(),
-            edited_text: text,
             out: req.out.clone(),
             renderer: req.renderer,
-            voice: req.voice.clone(),
             consent: req.consent.clone(),
             watermark: req.watermark.clone(),
         },
-        ctx,
+        &ctx.sub(0.08, 1.0),
     )?;
+    summary.timings.plan_s = plan_s;
+    summary.timings.total_s += plan_s;
     Ok(RenderOutcome::Exported(Box::new(summary)))
 }
 
@@ -170,20 +183,6 @@ pub fn require_words(path: &Path, text: &str) -> Result<(), RenderError> {
         });
     }
     Ok(())
-}
-
-/// Index (1-based) and text of the first word where two transcripts differ for matching.
-fn first_difference(original: &[Word], edited: &[Word]) -> Option<(usize, String, String)> {
-    let describe = |w: Option<&Word>| w.map_or("the end".to_owned(), |w| format!("\"{}\"", w.text));
-    let n = original.len().max(edited.len());
-    (0..n).find_map(|i| {
-        let (a, b) = (original.get(i), edited.get(i));
-        let same = match (a, b) {
-            (Some(a), Some(b)) => transcript::match_key(&a.text) == transcript::match_key(&b.text),
-            _ => false,
-        };
-        (!same).then(|| (i + 1, describe(a), describe(b)))
-    })
 }
 
 /// Re-encode `source` to `out` frame for frame, with its audio at the source rate.

@@ -128,7 +128,7 @@ impl TextView {
 
     /// Words overlapping character range `r` (the space after a word counts as its own).
     pub fn words_in(&self, r: &Range<usize>) -> Range<usize> {
-        let first = self.spans.partition_point(|s| s.end + 1 <= r.start);
+        let first = self.spans.partition_point(|s| s.end < r.start);
         let last = self.spans.partition_point(|s| s.start < r.end);
         first..last.max(first)
     }

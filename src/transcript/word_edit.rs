@@ -37,6 +37,55 @@ pub struct Respell {
     pub after: Option<String>,
 }
 
+/// An edited transcript as the engine takes it: the edit of the original words and the
+/// words it yields (with the user's display text). The one definition of "edited": the
+/// edit is not the identity.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EditedTranscript {
+    pub edit: Transaction,
+    pub words: Vec<Word>,
+}
+
+impl EditedTranscript {
+    /// The transcript unedited.
+    pub fn unedited(original: &[Word]) -> Self {
+        Self {
+            edit: Transaction::identity(original.len()),
+            words: original.to_vec(),
+        }
+    }
+
+    /// An edited transcript given as text (`--render --transcript`, a file): its words and
+    /// their one diff against the original.
+    pub fn of_text(original: &[Word], text: &str) -> Self {
+        let words = super::words_from_text(text);
+        Self {
+            edit: super::diff(original, &words),
+            words,
+        }
+    }
+
+    /// Whether the video changes: words deleted, moved or new (a change of case or
+    /// punctuation alone is not an edit).
+    pub fn is_edited(&self) -> bool {
+        changes_video(&self.edit)
+    }
+
+    /// The words as one line of text.
+    pub fn text(&self) -> String {
+        self.words
+            .iter()
+            .map(|w| w.text.as_str())
+            .collect::<Vec<_>>()
+            .join(" ")
+    }
+}
+
+/// Whether `edit` changes the video (the one test: not the identity).
+pub fn changes_video(edit: &Transaction) -> bool {
+    !edit.is_identity()
+}
+
 /// The origin of every edited word, in order.
 pub fn origins(edit: &Transaction) -> Vec<Origin> {
     let mut out = Vec::with_capacity(edit.target_len());

@@ -64,6 +64,9 @@ pub struct EditorInput<'a> {
     pub revision: u64,
 }
 
+/// (revision, wrap width) of the laid-out text, the galley and each word's rectangle.
+type LaidOut = ((u64, u32), Arc<Galley>, Vec<Rect>);
+
 #[derive(Default)]
 pub struct TextEditor {
     /// Where the selection started (characters); equals the caret's position when empty.
@@ -71,8 +74,7 @@ pub struct TextEditor {
     pub caret: Caret,
     pub cut: Option<CutWords>,
     view: TextView,
-    /// (revision, wrap width) of the laid-out text, the galley and each word's rectangle.
-    laid_out: Option<((u64, u32), Arc<Galley>, Vec<Rect>)>,
+    laid_out: Option<LaidOut>,
     h_pos: Option<f32>,
     scroll_to_caret: bool,
 }

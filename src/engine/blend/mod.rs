@@ -386,6 +386,15 @@ impl<'a> Planner<'a> {
         self.plan_transaction(&tx, edited, ctx)
     }
 
+    /// The plan of an edited transcript (its transaction and words).
+    pub fn plan_edit(
+        &self,
+        edited: &crate::transcript::word_edit::EditedTranscript,
+        ctx: &JobContext,
+    ) -> Result<Plan, PlanError> {
+        self.plan_transaction(&edited.edit, &edited.words, ctx)
+    }
+
     /// The plan of an explicit transaction `tx` whose target is `edited` (e.g. source words
     /// re-spoken as new words, for leave-one-out measurements).
     pub fn plan_transaction(

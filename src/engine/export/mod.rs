@@ -33,6 +33,7 @@ use crate::engine::project::{Project, ProjectError};
 use crate::engine::watermark::WatermarkError;
 use crate::gpu::{GpuContext, GpuError};
 use crate::timeline::plan::{Plan, PlanFrame, RegionKind};
+use crate::transcript::word_edit::EditedTranscript;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {
@@ -72,16 +73,40 @@ impl From<crate::engine::job::Cancelled> for ExportError {
 /// What to export.
 #[derive(Debug, Clone)]
 pub struct ExportRequest {
-    pub project: PathBuf,
-    /// The edited transcript, plain text.
-    pub edited_text: String,
     pub out: PathBuf,
     pub renderer: RendererKind,
-    /// Who speaks new words.
-    pub voice: crate::engine::blend::VoiceChoice,
     /// Who is shown and that they agreed; required when the export contains edits.
     pub consent: Option<String>,
     pub watermark: WatermarkOptions,
+}
+
+/// What an export renders: the edit of the open project and its plan, made by `planner`
+/// (whose source audio the export plays). The editor passes the plan it already previews;
+/// `--render` plans once with [`plan_for_export`].
+pub struct Planned<'a> {
+    pub edited: &'a EditedTranscript,
+    pub planner: &'a Planner<'a>,
+    pub plan: &'a Plan,
+}
+
+/// A planner for `project` (with its face parameters, and `voice` for new words) and the
+/// plan of `edited`: what [`export`] takes when the caller has no plan yet.
+pub fn plan_for_export(
+    project: &Project,
+    edited: &EditedTranscript,
+    voice: crate::engine::blend::VoiceChoice,
+    ctx: &JobContext,
+) -> Result<(Planner<'static>, Plan), ExportError> {
+    let face = crate::engine::blend::ProjectFaceParams::load(project.dir())?.map(|f| {
+        std::sync::Arc::new(f) as std::sync::Arc<dyn crate::engine::blend::FrameParams + Send>
+    });
+    let options = PlanOptions {
+        voice,
+        ..PlanOptions::default()
+    };
+    let planner = Planner::open_owned(project, face, options)?;
+    let plan = planner.plan_edit(edited, ctx)?;
+    Ok((planner, plan))
 }
 
 /// Seconds spent in each stage.
@@ -166,26 +191,32 @@ pub fn default_renderer(project_dir: &Path) -> RendererKind {
     }
 }
 
-/// Plan, render, watermark and encode `req`.
-pub fn export(req: &ExportRequest, ctx: &JobContext) -> Result<ExportSummary, ExportError> {
+/// Render, watermark and encode the planned edit of `project` to `req.out`.
+pub fn export(
+    project: &Project,
+    planned: Planned<'_>,
+    req: &ExportRequest,
+    ctx: &JobContext,
+) -> Result<ExportSummary, ExportError> {
     let t_start = Instant::now();
     let mut timings = ExportTimings::default();
-    ctx.report(0.0, "opening project");
-    let project = Project::open(&req.project)?;
+    let Planned {
+        edited,
+        planner,
+        plan,
+    } = planned;
     crate::engine::output_guard::check_output(
         &req.out,
         crate::engine::output_guard::OutputKind::Video,
         &[("source video", project.source_path())],
-        Some(&req.project),
+        Some(project.dir()),
     )?;
     let consent = req
         .consent
         .as_deref()
         .map(str::trim)
         .filter(|c| !c.is_empty());
-    let edited_words = crate::transcript::words_from_text(&req.edited_text);
-    let is_edit = !crate::transcript::diff(&project.transcript.words, &edited_words).is_identity();
-    if is_edit && consent.is_none() {
+    if edited.is_edited() && consent.is_none() {
         return Err(ExportError::ConsentRequired {
             out: req.out.clone(),
         });
@@ -195,19 +226,8 @@ pub fn export(req: &ExportRequest, ctx: &JobContext) -> Result<ExportSummary, Ex
         Err(ComposeError::NoFace { .. }) => None,
         Err(e) => return Err(e.into()),
     };
-    let track = rig.as_ref().map(|r| writer::SmoothedTrack(&r.params));
-    let params = track
-        .as_ref()
-        .map(|t| t as &dyn crate::engine::blend::FrameParams);
-    ctx.report(0.02, "planning");
-    let options = PlanOptions {
-        voice: req.voice.clone(),
-        ..PlanOptions::default()
-    };
-    let planner = Planner::open(&project, params, options)?;
-    let plan = planner.plan(&req.edited_text, &ctx.sub(0.02, 0.08))?;
-    timings.plan_s = t_start.elapsed().as_secs_f64();
-    let segments = edited_segments(&plan);
+    ctx.report(0.02, "planned");
+    let segments = edited_segments(plan);
     if !segments.is_empty() && consent.is_none() {
         return Err(ExportError::ConsentRequired {
             out: req.out.clone(),
@@ -264,11 +284,11 @@ pub fn export(req: &ExportRequest, ctx: &JobContext) -> Result<ExportSummary, Ex
         (Some(g), kind) => Some(FrameComposer::new(g, kind, w, h)?),
         (None, _) => None,
     };
-    let audio = crate::engine::voice::render(&plan, &planner.clip().audio);
+    let audio = crate::engine::voice::render(plan, &planner.clip().audio);
     let mut out = MarkedWriter::create(
         &req.out,
-        &project,
-        &plan,
+        project,
+        plan,
         &segments,
         &req.watermark,
         planner.clip().audio.is_empty(),
@@ -349,14 +369,14 @@ pub fn export(req: &ExportRequest, ctx: &JobContext) -> Result<ExportSummary, Ex
         None
     } else {
         let record = Provenance::new(provenance::Inputs {
-            project: &project,
-            edited_text: &req.edited_text,
-            plan: &plan,
+            project,
+            edited,
+            plan,
             out: &finished,
             renderer: req.renderer,
             consent: consent.unwrap_or_default(),
             watermark: &req.watermark,
-            project_id: project_id(&project),
+            project_id: project_id(project),
             synthetic_ranges: &synthetic_ranges,
         })
         .map_err(|detail| ExportError::Write {

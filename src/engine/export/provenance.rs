@@ -87,7 +87,7 @@ pub struct WatermarkInfo {
 
 pub struct Inputs<'a> {
     pub project: &'a Project,
-    pub edited_text: &'a str,
+    pub edited: &'a crate::transcript::word_edit::EditedTranscript,
     pub plan: &'a Plan,
     pub out: &'a Path,
     pub renderer: RendererKind,
@@ -174,8 +174,6 @@ fn corner_name(c: Corner) -> &'static str {
 
 impl Provenance {
     pub fn new(i: Inputs<'_>) -> Result<Self, String> {
-        let edited = crate::transcript::words_from_text(i.edited_text);
-        let tx = crate::transcript::diff(&i.project.transcript.words, &edited);
         Ok(Self {
             format: PROVENANCE_FORMAT,
             statement: "This video was synthetically edited with retake: the time ranges below contain frames whose lower face was re-rendered (and speech retimed or synthesized) from an edited transcript.",
@@ -185,8 +183,8 @@ impl Provenance {
             source: source_info(i.project),
             edit: EditInfo {
                 original_text: transcript_text(i.project),
-                edited_text: i.edited_text.trim().to_owned(),
-                operations: tx.ops(),
+                edited_text: i.edited.text(),
+                operations: i.edited.edit.ops(),
                 regions: i
                     .plan
                     .regions

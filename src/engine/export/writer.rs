@@ -4,8 +4,6 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::engine::blend::FrameParams;
-use crate::engine::face::FaceParams;
 use crate::engine::media::{
     frame_from_rgba, AudioSettings, MediaError, Mp4Writer, VideoFrame, VideoSettings,
 };
@@ -45,22 +43,6 @@ pub fn project_id(project: &Project) -> u32 {
 /// on two cores.
 const CRF: u8 = 17;
 const PRESET: &str = "veryfast";
-
-/// The smoothed expressions of a project's face parameters, for the planner.
-pub struct SmoothedTrack<'a>(pub &'a FaceParams);
-
-impl FrameParams for SmoothedTrack<'_> {
-    fn dims(&self) -> usize {
-        self.0.model.components()
-    }
-    fn expression(&self, frame: u32) -> Option<&[f32]> {
-        self.0
-            .smoothed
-            .get(frame as usize)
-            .filter(|f| f.usable)
-            .map(|f| f.expression.as_slice())
-    }
-}
 
 pub struct MarkedWriter {
     writer: Mp4Writer,

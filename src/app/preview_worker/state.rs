@@ -1,30 +1,11 @@
-//! Live preview of an edit: a worker thread that renders the planned output frame under the
-//! playhead on its own headless GPU device (`engine::compose`). An edited frame is shown
-//! first as the `composite` (no donor needed: background decode + GPU, fast), then replaced
-//! by the photoreal `transfer` frame once its donor is decoded. While idle the worker decodes
-//! the donors of the whole edited region in file order, so scrubbing through it is quick.
-//! When the project has a trained neural renderer (`retake train`), its frame then replaces
-//! the transfer frame (marked `neural` in the viewer); consecutive frames keep its recurrent
-//! history, a jump starts it afresh as at a region start.
-//! While the playhead rests, the worker decodes the source frames around it (±0.6 s), so
-//! the first preview of an edit made there needs no seek into the video. After that, while
-//! idle, it decodes a donor palette in one pass through the file: the crops of evenly spaced
-//! usable frames (at most `PALETTE_MAX`, within `PALETTE_BUDGET_BYTES`). Once it is complete,
-//! preview donors come from the palette only, so a transfer preview needs no random access
-//! into the video (exports still choose among all frames). Preview frames are
-//! a proxy at most `PROXY_MAX_SIDE` pixels on their longer side (exports render at full size).
-//! The newest request wins; results come back over a channel; the UI thread never waits.
-//!
-//! Preview frames are shown in the editor only and never leave the program, so they carry no
-//! watermark (every exported synthesized frame does).
+//! The preview worker's state on its thread: the GPU composer, decoded backgrounds around
+//! the playhead, donor crops (the palette, prefetched regions) and the policies that bound
+//! them in memory. Owns every decoded pixel of the preview; nothing here talks to egui.
 
 use std::collections::{BTreeSet, HashMap, VecDeque};
-use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{channel, Receiver, Sender, TryRecvError};
-use std::sync::Arc;
 use std::time::Instant;
 
+use super::{Msg, PreviewFrame, PreviewRequest};
 use crate::engine::compose::{
     crop_bytes, crop_frame, DonorCrop, DonorIndex, DonorPolicy, FaceRig, FrameComposer,
     FrameRequest, RendererKind,
@@ -32,63 +13,6 @@ use crate::engine::compose::{
 use crate::engine::media::{scaled_size, RgbaConverter, RgbaImage, VideoReader};
 use crate::gpu::GpuContext;
 
-/// One output frame to preview.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PreviewRequest {
-    /// Document revision of the plan this frame is from.
-    pub revision: u64,
-    /// Output frame index.
-    pub frame: u32,
-    /// Source frame shown as background.
-    pub background: u32,
-    /// Planned expression (empty: show the background as it is).
-    pub expression: Vec<f32>,
-    /// Whether the frame is in an edited region (re-rendered).
-    pub edited: bool,
-}
-
-enum Msg {
-    Frame(PreviewRequest),
-    /// Edited frames of a new plan: (background, expression) — their donors are decoded
-    /// while the worker is idle.
-    Prefetch(Vec<(u32, Vec<f32>)>),
-    /// The source frame under a paused playhead: decode the frames around it while idle
-    /// ([`warm_window`]), so an edit made there previews without a cold seek into the video
-    /// (the retimed background of an edit is a source frame near the playhead).
-    Warm(u32),
-}
-
-pub struct PreviewFrame {
-    pub revision: u64,
-    pub frame: u32,
-    pub image: egui::ColorImage,
-    /// Which renderer made the lower face (`None`: the background as it is).
-    pub renderer: Option<RendererKind>,
-    /// From taking the request to this image, milliseconds.
-    pub ms: f64,
-}
-
-pub struct PreviewWorker {
-    requests: Option<Sender<Msg>>,
-    frames: Receiver<Result<PreviewFrame, String>>,
-    thread: Option<std::thread::JoinHandle<()>>,
-    palette_ready: Arc<AtomicBool>,
-}
-
-impl Drop for PreviewWorker {
-    /// Close the channel and wait for the worker: its GPU device must be gone before the
-    /// process exits (Mesa's exit handlers crash under a thread still using it).
-    fn drop(&mut self) {
-        self.requests = None;
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
-}
-
-/// Preview frames are rendered at most this tall or wide (a proxy: the viewer scales the
-/// image to fit anyway; a quarter of the pixels of a 1080×1920 source to decode, upload,
-/// render, read back and show).
 const PROXY_MAX_SIDE: u32 = 960;
 /// Decoded backgrounds kept besides the warm window.
 const BACKGROUNDS_KEPT: usize = 8;
@@ -125,44 +49,44 @@ fn palette_frames(usable: &[u32], crop_bytes: usize) -> Vec<u32> {
 const PREFETCH_DELAY: std::time::Duration = std::time::Duration::from_millis(600);
 const DONORS_KEPT: usize = 400;
 
-struct State {
-    rig: Option<FaceRig>,
-    composite: Option<FrameComposer>,
-    transfer: Option<FrameComposer>,
-    neural: Option<FrameComposer>,
+pub(super) struct State {
+    pub(super) rig: Option<FaceRig>,
+    pub(super) composite: Option<FrameComposer>,
+    pub(super) transfer: Option<FrameComposer>,
+    pub(super) neural: Option<FrameComposer>,
     /// (revision, output frame) of the last neural frame: the next one continues its history.
-    neural_last: Option<(u64, u32)>,
-    donors: Option<DonorIndex>,
-    bg: VideoReader,
-    donor_reader: VideoReader,
+    pub(super) neural_last: Option<(u64, u32)>,
+    pub(super) donors: Option<DonorIndex>,
+    pub(super) bg: VideoReader,
+    pub(super) donor_reader: VideoReader,
     /// Reads the palette's frames forward, in one pass.
-    palette_reader: VideoReader,
+    pub(super) palette_reader: VideoReader,
     /// Palette frames still to decode, in file order.
-    palette_todo: VecDeque<u32>,
+    pub(super) palette_todo: VecDeque<u32>,
     /// Decoded palette crops (never evicted).
-    palette: HashMap<u32, DonorCrop>,
+    pub(super) palette: HashMap<u32, DonorCrop>,
     /// Backgrounds, at the proxy size.
-    conv: RgbaConverter,
+    pub(super) conv: RgbaConverter,
     /// Donor crops, at the source size.
-    donor_conv: RgbaConverter,
-    backgrounds: VecDeque<(u32, RgbaImage)>,
-    backgrounds_kept: usize,
+    pub(super) donor_conv: RgbaConverter,
+    pub(super) backgrounds: VecDeque<(u32, RgbaImage)>,
+    pub(super) backgrounds_kept: usize,
     /// Source frames still to decode around the paused playhead, in file order.
-    warm: VecDeque<u32>,
-    crops: HashMap<u32, DonorCrop>,
+    pub(super) warm: VecDeque<u32>,
+    pub(super) crops: HashMap<u32, DonorCrop>,
     /// Edited frames of the newest plan whose donors are still to be chosen (done when the
     /// prefetch is due, not on arrival: choosing them for a whole region takes tens of ms,
     /// and the first frame request of the edit comes right behind the plan).
-    prefetch_frames: Vec<(u32, Vec<f32>)>,
-    prefetch: BTreeSet<u32>,
+    pub(super) prefetch_frames: Vec<(u32, Vec<f32>)>,
+    pub(super) prefetch: BTreeSet<u32>,
     /// Donor decoding starts no earlier than this (see the loop).
-    prefetch_after: Instant,
+    pub(super) prefetch_after: Instant,
 }
 
 impl State {
     /// The worker's state, and why the neural renderer is off when the project has a model
     /// that cannot be used.
-    fn open(
+    pub(super) fn open(
         project: &std::path::Path,
         video: &std::path::Path,
     ) -> Result<(Self, Option<String>), String> {
@@ -261,7 +185,7 @@ impl State {
         Ok((state, neural_note))
     }
 
-    fn background(&mut self, i: u32) -> Result<usize, String> {
+    pub(super) fn background(&mut self, i: u32) -> Result<usize, String> {
         if let Some(k) = self.backgrounds.iter().position(|(j, _)| *j == i) {
             return Ok(k);
         }
@@ -278,7 +202,7 @@ impl State {
     }
 
     /// Queue the frames around `i` that are not decoded yet (forward, so one seek serves all).
-    fn warm_around(&mut self, i: u32) {
+    pub(super) fn warm_around(&mut self, i: u32) {
         let info = self.bg.info();
         let (pw, ph) = scaled_size(info.width, info.height, PROXY_MAX_SIDE);
         let bytes = (pw as usize) * (ph as usize) * 4;
@@ -290,7 +214,7 @@ impl State {
 
     /// A message that arrived: a frame request goes to `frame` (the newest wins); the
     /// playhead resting somewhere new makes an older, not yet rendered request stale.
-    fn absorb(&mut self, m: Msg, frame: &mut Option<PreviewRequest>) {
+    pub(super) fn absorb(&mut self, m: Msg, frame: &mut Option<PreviewRequest>) {
         match m {
             Msg::Frame(r) => *frame = Some(r),
             Msg::Prefetch(f) => self.prefetch(f),
@@ -303,7 +227,7 @@ impl State {
 
     /// Which frames may lend a preview its lower face: any, until the palette is complete;
     /// then only the palette's (decoded, so no seek).
-    fn policy(&self) -> DonorPolicy {
+    pub(super) fn policy(&self) -> DonorPolicy {
         DonorPolicy {
             allowed: self
                 .palette_complete()
@@ -312,17 +236,17 @@ impl State {
         }
     }
 
-    fn palette_complete(&self) -> bool {
+    pub(super) fn palette_complete(&self) -> bool {
         self.palette_todo.is_empty() && !self.palette.is_empty()
     }
 
-    fn donor_of(&self, req: &PreviewRequest) -> Option<u32> {
+    pub(super) fn donor_of(&self, req: &PreviewRequest) -> Option<u32> {
         let (rig, index) = (self.rig.as_ref()?, self.donors.as_ref()?);
         index.choose(rig, &req.expression, req.background, &self.policy())
     }
 
     /// Decode the next palette frame (idle work).
-    fn extend_palette(&mut self) -> Result<(), String> {
+    pub(super) fn extend_palette(&mut self) -> Result<(), String> {
         let (Some(rig), Some(i)) = (self.rig.as_ref(), self.palette_todo.pop_front()) else {
             return Ok(());
         };
@@ -334,7 +258,7 @@ impl State {
         Ok(())
     }
 
-    fn decode_donor(&mut self, d: u32) -> Result<(), String> {
+    pub(super) fn decode_donor(&mut self, d: u32) -> Result<(), String> {
         if self.crops.contains_key(&d) || self.palette.contains_key(&d) {
             return Ok(());
         }
@@ -354,7 +278,7 @@ impl State {
     }
 
     /// The frame with `kind` (`None`: background only).
-    fn render(
+    pub(super) fn render(
         &mut self,
         req: &PreviewRequest,
         kind: Option<RendererKind>,
@@ -415,21 +339,21 @@ impl State {
     }
 
     /// A new plan's edited frames: their donors are decoded from `PREFETCH_DELAY` on.
-    fn prefetch(&mut self, frames: Vec<(u32, Vec<f32>)>) {
+    pub(super) fn prefetch(&mut self, frames: Vec<(u32, Vec<f32>)>) {
         self.prefetch_after = Instant::now() + PREFETCH_DELAY;
         self.prefetch.clear();
         self.prefetch_frames = frames;
     }
 
     /// Whether donor decoding has work and may start now.
-    fn prefetch_due(&self) -> bool {
+    pub(super) fn prefetch_due(&self) -> bool {
         let waiting = !self.prefetch.is_empty() || !self.prefetch_frames.is_empty();
         waiting && Instant::now() >= self.prefetch_after
     }
 
     /// The next donor to decode, choosing the donors of the plan's frames first if that is
     /// still to do.
-    fn next_prefetch(&mut self) -> Option<u32> {
+    pub(super) fn next_prefetch(&mut self) -> Option<u32> {
         if !self.prefetch_frames.is_empty() {
             let frames = std::mem::take(&mut self.prefetch_frames);
             self.choose_prefetch(&frames);
@@ -437,7 +361,7 @@ impl State {
         self.prefetch.pop_first()
     }
 
-    fn choose_prefetch(&mut self, frames: &[(u32, Vec<f32>)]) {
+    pub(super) fn choose_prefetch(&mut self, frames: &[(u32, Vec<f32>)]) {
         let (Some(rig), Some(index)) = (self.rig.as_ref(), self.donors.as_ref()) else {
             return;
         };
@@ -451,204 +375,6 @@ impl State {
     }
 }
 
-impl PreviewWorker {
-    /// A worker for the project at `project` (its source `video`).
-    pub fn spawn(project: PathBuf, video: PathBuf, repaint: egui::Context) -> Self {
-        let (req_tx, req_rx) = channel::<Msg>();
-        let (out_tx, out_rx) = channel();
-        let palette_ready = Arc::new(AtomicBool::new(false));
-        let ready = Arc::clone(&palette_ready);
-        let thread = std::thread::spawn(move || {
-            let palette_ready = ready;
-            let mut state = match State::open(&project, &video) {
-                Ok((s, note)) => {
-                    if let Some(n) = note {
-                        let _ = out_tx.send(Err(n));
-                    }
-                    s
-                }
-                Err(e) => {
-                    let _ = out_tx.send(Err(format!("preview: {e}")));
-                    return;
-                }
-            };
-            let send = |r: Result<PreviewFrame, String>| {
-                let ok = out_tx.send(r).is_ok();
-                repaint.request_repaint();
-                ok
-            };
-            let mut pending: Option<PreviewRequest> = None;
-            loop {
-                // Take every waiting message; keep the newest frame request.
-                let mut frame = pending.take();
-                // Donor decoding waits a moment after a new plan: the first frame request of
-                // the edit comes right after it and must not queue behind a donor decode.
-                let prefetch_due = state.prefetch_due();
-                let busy = prefetch_due || !state.warm.is_empty() || !state.palette_todo.is_empty();
-                let first = if frame.is_some() || busy {
-                    match req_rx.try_recv() {
-                        Ok(m) => Some(m),
-                        Err(TryRecvError::Empty) => None,
-                        Err(TryRecvError::Disconnected) => return,
-                    }
-                } else if !state.prefetch.is_empty() || !state.prefetch_frames.is_empty() {
-                    let wait = state
-                        .prefetch_after
-                        .saturating_duration_since(Instant::now());
-                    match req_rx.recv_timeout(wait) {
-                        Ok(m) => Some(m),
-                        Err(std::sync::mpsc::RecvTimeoutError::Timeout) => None,
-                        Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => return,
-                    }
-                } else {
-                    match req_rx.recv() {
-                        Ok(m) => Some(m),
-                        Err(_) => return,
-                    }
-                };
-                for m in first.into_iter().chain(req_rx.try_iter()) {
-                    state.absorb(m, &mut frame);
-                }
-                let Some(req) = frame else {
-                    // Idle: the frames around the playhead first, then the region's donors,
-                    // then the donor palette.
-                    if let Some(i) = state.warm.pop_front() {
-                        if let Err(e) = state.background(i) {
-                            if !send(Err(format!("preview: {e}"))) {
-                                return;
-                            }
-                        }
-                    } else if let Some(d) = prefetch_due.then(|| state.next_prefetch()).flatten() {
-                        if let Err(e) = state.decode_donor(d) {
-                            if !send(Err(format!("preview: {e}"))) {
-                                return;
-                            }
-                        }
-                    } else if !state.palette_todo.is_empty() {
-                        if let Err(e) = state.extend_palette() {
-                            state.palette_todo.clear();
-                            if !send(Err(format!("preview donor palette: {e}"))) {
-                                return;
-                            }
-                        }
-                        if state.palette_complete() {
-                            palette_ready.store(true, Ordering::Release);
-                        }
-                    }
-                    continue;
-                };
-                let t0 = Instant::now();
-                if !req.edited || req.expression.is_empty() {
-                    if !send(state.render(&req, None, t0)) {
-                        return;
-                    }
-                    continue;
-                }
-                if !send(state.render(&req, Some(RendererKind::Composite), t0)) {
-                    return;
-                }
-                // The photoreal frame replaces it, unless the user has moved on.
-                for m in req_rx.try_iter() {
-                    state.absorb(m, &mut pending);
-                }
-                if pending.is_some() {
-                    continue;
-                }
-                if !send(state.render(&req, Some(RendererKind::Transfer), t0)) {
-                    return;
-                }
-                if state.neural.is_none() {
-                    continue;
-                }
-                for m in req_rx.try_iter() {
-                    state.absorb(m, &mut pending);
-                }
-                if pending.is_some() {
-                    continue;
-                }
-                if !send(state.render(&req, Some(RendererKind::Neural), t0)) {
-                    return;
-                }
-            }
-        });
-        Self {
-            requests: Some(req_tx),
-            frames: out_rx,
-            thread: Some(thread),
-            palette_ready,
-        }
-    }
-
-    fn send(&self, m: Msg) {
-        if let Some(tx) = &self.requests {
-            let _ = tx.send(m);
-        }
-    }
-
-    pub fn request(&self, req: PreviewRequest) {
-        self.send(Msg::Frame(req));
-    }
-
-    /// Decode source frame `i` while idle (the playhead rests there).
-    pub fn warm(&self, i: u32) {
-        self.send(Msg::Warm(i));
-    }
-
-    /// Decode the donors of these edited frames while idle.
-    pub fn prefetch(&self, frames: Vec<(u32, Vec<f32>)>) {
-        self.send(Msg::Prefetch(frames));
-    }
-
-    /// Whether the donor palette is decoded (transfer previews then need no seek).
-    pub fn donor_palette_ready(&self) -> bool {
-        self.palette_ready.load(Ordering::Acquire)
-    }
-
-    /// The newest finished preview since the last call, if any.
-    pub fn latest(&self) -> Option<Result<PreviewFrame, String>> {
-        self.frames.try_iter().last()
-    }
-}
-
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_palette_spreads_over_the_usable_frames_within_its_bounds() {
-        let usable: Vec<u32> = (0..600).filter(|i| i % 7 != 0).collect();
-        // Small crops: at most PALETTE_MAX frames, every other usable one.
-        let p = palette_frames(&usable, 1000);
-        assert!(
-            p.len() <= PALETTE_MAX && p.len() >= PALETTE_MAX / 2,
-            "{}",
-            p.len()
-        );
-        assert!(p.windows(2).all(|w| w[0] < w[1]));
-        assert!(p.iter().all(|i| usable.contains(i)));
-        assert!(p[0] < 5 && *p.last().unwrap() > 590);
-        // Large crops: the memory budget bounds it.
-        let big = 4 << 20;
-        let p = palette_frames(&usable, big);
-        assert!(
-            p.len() * big <= PALETTE_BUDGET_BYTES && p.len() >= 20,
-            "{}",
-            p.len()
-        );
-        assert!(palette_frames(&[], 1000).is_empty());
-        assert!(palette_frames(&usable, usize::MAX).is_empty());
-    }
-
-    #[test]
-    fn the_warm_window_spans_the_playhead_within_the_clip_and_the_memory_budget() {
-        // 0.6 s at 30 fps on each side.
-        assert_eq!(warm_window(100, 30.0, 600, 1000), 82..119);
-        // Clamped at the clip's ends.
-        assert_eq!(warm_window(3, 30.0, 600, 1000), 0..22);
-        assert_eq!(warm_window(595, 30.0, 600, 1000), 577..600);
-        // A 4K RGBA frame is 33 MB: at most 256 MB, so 3 on each side.
-        let w = warm_window(100, 30.0, 600, 3840 * 2160 * 4);
-        assert_eq!(w, 97..104);
-        assert!(w.len() * 3840 * 2160 * 4 <= WARM_BUDGET_BYTES);
-    }
-}
+#[path = "state_tests.rs"]
+mod tests;
