@@ -7,49 +7,20 @@
 
 mod common;
 
-use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+use std::process::Command;
+use std::time::Duration;
 
+use common::x11::{open_editor, start_display, usable, xdotool};
 use retake::engine::annotate::{annotate, AnnotateRequest};
 use retake::engine::job::JobContext;
 use retake::engine::project::Project;
-
-struct Killed(Child);
-
-impl Drop for Killed {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn have(tool: &str) -> bool {
-    Command::new("sh")
-        .arg("-c")
-        .arg(format!("command -v {tool}"))
-        .output()
-        .is_ok_and(|o| o.status.success())
-}
-
-fn xdotool(display: &str, args: &[&str]) -> std::process::Output {
-    Command::new("xdotool")
-        .env("DISPLAY", display)
-        .args(args)
-        .output()
-        .expect("run xdotool")
-}
 
 #[test]
 fn kill_9_during_editing_keeps_the_edit() {
     let Some(video) = common::clip("clip-d.mp4") else {
         return;
     };
-    if !have("Xvfb") || !have("xdotool") {
-        assert!(
-            std::env::var_os("RETAKE_MEDIA").is_none(),
-            "Xvfb and xdotool are needed (make setup installs them)"
-        );
-        eprintln!("\n*** SKIPPED: Xvfb or xdotool missing ***\n");
+    if !usable() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -73,63 +44,9 @@ fn kill_9_during_editing_keeps_the_edit() {
     .unwrap();
     let before = Project::open(&project).unwrap().transcript.words.len();
 
-    let display = format!(":{}", 90 + std::process::id() % 9);
-    let _xvfb = Killed(
-        Command::new("Xvfb")
-            .args([
-                display.as_str(),
-                "-screen",
-                "0",
-                "1400x900x24",
-                "-nolisten",
-                "tcp",
-            ])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("start Xvfb"),
-    );
-    std::thread::sleep(Duration::from_millis(800));
-    let home = dir.path().join("home");
-    let runtime = dir.path().join("run");
-    std::fs::create_dir_all(&home).unwrap();
-    std::fs::create_dir_all(&runtime).unwrap();
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(&runtime, std::fs::Permissions::from_mode(0o700)).unwrap();
-    }
-    let mut editor = Killed(
-        common::retake()
-            .arg("open")
-            .arg(&project)
-            .env("DISPLAY", &display)
-            .env("HOME", &home)
-            .env("XDG_RUNTIME_DIR", &runtime)
-            .env("XDG_CONFIG_HOME", home.join(".config"))
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("start the editor"),
-    );
+    let (display, _xvfb) = start_display(0);
     // Wait for the window, focus it, then select the first word and delete it.
-    let started = Instant::now();
-    let window = loop {
-        let o = xdotool(&display, &["search", "--name", "retake"]);
-        let id = String::from_utf8_lossy(&o.stdout)
-            .lines()
-            .last()
-            .map(str::to_owned);
-        if let Some(id) = id.filter(|s| !s.is_empty()) {
-            break id;
-        }
-        assert!(
-            started.elapsed() < Duration::from_secs(60),
-            "the editor window never appeared"
-        );
-        assert!(editor.0.try_wait().unwrap().is_none(), "the editor exited");
-        std::thread::sleep(Duration::from_millis(300));
-    };
+    let (mut editor, window) = open_editor(&project, &display, dir.path());
     std::thread::sleep(Duration::from_secs(3));
     xdotool(&display, &["windowfocus", "--sync", &window]);
     for key in ["shift+Right", "Delete"] {

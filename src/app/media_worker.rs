@@ -5,6 +5,8 @@
 //! Must not touch the document; it only reads the source video.
 
 use std::path::PathBuf;
+
+use crate::engine::job::JobHandle;
 use std::sync::mpsc::{channel, Receiver, Sender};
 
 use crate::engine::media::{AudioReader, RgbaConverter, VideoFrame, VideoReader};
@@ -82,14 +84,28 @@ pub struct Waveform {
     pub step_s: f64,
 }
 
-/// Compute the waveform in a thread; poll the receiver.
+/// A loading job: `work`, then a repaint.
+fn load<T: Send + 'static>(
+    work: impl FnOnce() -> Result<T, String> + Send + 'static,
+    repaint: egui::Context,
+) -> JobHandle<Result<T, String>> {
+    crate::engine::job::spawn(
+        move |_| {
+            let result = work();
+            repaint.request_repaint();
+            result
+        },
+        || {},
+    )
+}
+
+/// Compute the waveform as a job.
 pub fn spawn_waveform(
     video: PathBuf,
     repaint: egui::Context,
-) -> Receiver<Result<Waveform, String>> {
-    let (tx, rx) = channel();
-    std::thread::spawn(move || {
-        let result = (|| {
+) -> JobHandle<Result<Waveform, String>> {
+    load(
+        move || {
             let reader = AudioReader::open(&video, Some(16_000), Some(1))
                 .map_err(|e| e.to_string())?
                 .ok_or_else(|| format!("{}: no audio", video.display()))?;
@@ -103,11 +119,9 @@ pub fn spawn_waveform(
                 peaks,
                 step_s: 0.01,
             })
-        })();
-        let _ = tx.send(result);
-        repaint.request_repaint();
-    });
-    rx
+        },
+        repaint,
+    )
 }
 
 /// The source's audio at its own rate and channels (interleaved), for playback and for
@@ -123,10 +137,9 @@ pub fn spawn_source_audio(
     rate: u32,
     channels: u16,
     repaint: egui::Context,
-) -> Receiver<Result<SourceAudio, String>> {
-    let (tx, rx) = channel();
-    std::thread::spawn(move || {
-        let result = (|| {
+) -> JobHandle<Result<SourceAudio, String>> {
+    load(
+        move || {
             let reader = AudioReader::open(&video, Some(rate), Some(channels))
                 .map_err(|e| e.to_string())?
                 .ok_or_else(|| format!("{}: no audio", video.display()))?;
@@ -136,9 +149,7 @@ pub fn spawn_source_audio(
                 rate: audio.sample_rate,
                 channels: audio.channels,
             })
-        })();
-        let _ = tx.send(result);
-        repaint.request_repaint();
-    });
-    rx
+        },
+        repaint,
+    )
 }

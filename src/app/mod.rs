@@ -114,7 +114,7 @@ pub struct RetakeApp {
     viewer: viewer::Viewer,
     pub sound: playback::Sound,
     planning: plan_state::PlanState,
-    waveform_rx: Option<std::sync::mpsc::Receiver<Result<Waveform, String>>>,
+    waveform_job: Option<crate::engine::job::JobHandle<Result<Waveform, String>>>,
     pub waveform: Option<Waveform>,
     pub tracks_zoom: f64,
     /// Left edge of the tracks' window (seconds) and the playhead it last followed.
@@ -156,7 +156,7 @@ impl RetakeApp {
             viewer: viewer::Viewer::default(),
             sound: playback::Sound::open(),
             planning: plan_state::PlanState::default(),
-            waveform_rx: None,
+            waveform_job: None,
             waveform: None,
             tracks_zoom: 1.0,
             tracks_view: (0.0, f64::NAN),
@@ -253,17 +253,14 @@ impl RetakeApp {
                 self.viewer.restart_preview(d, &self.ctx);
             }
         }
-        if let Some(rx) = &self.waveform_rx {
-            if let Ok(result) = rx.try_recv() {
-                self.waveform_rx = None;
-                match result {
-                    Ok(w) => self.waveform = Some(w),
-                    Err(problem) => self.report(AppError::Media {
-                        what: "waveform",
-                        problem,
-                    }),
-                }
-            }
+        match crate::engine::job::take_finished(&mut self.waveform_job) {
+            Some(Some(Ok(w))) => self.waveform = Some(w),
+            Some(Some(Err(problem))) => self.report(AppError::Media {
+                what: "waveform",
+                problem,
+            }),
+            Some(None) => self.report(AppError::JobStopped("waveform")),
+            None => {}
         }
         self.tick_audio();
         // The plan first: a plan that just arrived has its frame under the playhead

@@ -5,7 +5,6 @@
 //!
 //! Owns only planning state; the viewer and the audio read the finished plan.
 
-use std::sync::mpsc::Receiver;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -29,7 +28,8 @@ pub struct PlanState {
     /// Revision the finished plan is for.
     pub done_for: Option<u64>,
     planner: Option<Arc<Planner<'static>>>,
-    planner_rx: Option<Receiver<Result<Planner<'static>, AppError>>>,
+    /// The planner being built (a job: a newly opened document drops, so cancels, it).
+    planner_job: Option<JobHandle<Result<Planner<'static>, AppError>>>,
     debounce: Debounce,
     /// Words just typed (revision, word): the playhead goes to them when the plan of that
     /// revision arrives, so the viewer previews the new words.
@@ -47,7 +47,7 @@ impl Default for PlanState {
             revision: None,
             done_for: None,
             planner: None,
-            planner_rx: None,
+            planner_job: None,
             debounce: Debounce::new(PLAN_DEBOUNCE, Instant::now()),
             follow: None,
             plans_started: 0,
@@ -59,14 +59,17 @@ impl Default for PlanState {
 impl PlanState {
     /// Fresh state for `project`, its planner built in the background.
     pub fn for_project(project: &Project, repaint: egui::Context) -> Self {
-        let (tx, rx) = std::sync::mpsc::channel();
         let project = project.clone();
-        std::thread::spawn(move || {
-            let _ = tx.send(open_planner(&project));
-            repaint.request_repaint();
-        });
+        let job = crate::engine::job::spawn(
+            move |_| {
+                let planner = open_planner(&project);
+                repaint.request_repaint();
+                planner
+            },
+            || {},
+        );
         Self {
-            planner_rx: Some(rx),
+            planner_job: Some(job),
             ..Self::default()
         }
     }
@@ -121,13 +124,11 @@ impl RetakeApp {
     /// repeated undo); a newer change cancels the older job (and its search).
     pub(super) fn update_plan(&mut self, now: Instant) {
         let p = &mut self.planning;
-        if let Some(rx) = &p.planner_rx {
-            if let Ok(r) = rx.try_recv() {
-                match r {
-                    Ok(planner) => p.planner = Some(Arc::new(planner)),
-                    Err(e) => self.errors.report(e),
-                }
-                p.planner_rx = None;
+        if p.planner_job.as_ref().is_some_and(JobHandle::is_finished) {
+            match p.planner_job.take().and_then(JobHandle::join) {
+                Some(Ok(planner)) => p.planner = Some(Arc::new(planner)),
+                Some(Err(e)) => self.errors.report(e),
+                None => self.errors.report(AppError::JobStopped("planner")),
             }
         }
         if p.job.as_ref().is_some_and(JobHandle::is_finished) {
@@ -170,7 +171,7 @@ impl RetakeApp {
         // Without the planner (still loading) the plan waits for it: planning from nothing
         // would decode the source again for every keystroke.
         let Some(planner) = p.planner.clone() else {
-            if p.planner_rx.is_some() {
+            if p.planner_job.is_some() {
                 self.ctx.request_repaint_after(Duration::from_millis(50));
             }
             return;

@@ -4,13 +4,13 @@
 //!
 //! Owns the audio clips and the playhead; reads the plan.
 
-use std::sync::mpsc::Receiver;
 use std::sync::Arc;
 
 use super::audio_out::AudioOut;
 use super::error::AppError;
 use super::media_worker::SourceAudio;
 use super::RetakeApp;
+use crate::engine::job::{spawn, take_finished, JobHandle};
 use crate::timeline::plan::RegionKind;
 
 /// Playback state of the viewer.
@@ -26,9 +26,9 @@ pub struct Transport {
 pub struct Sound {
     pub out: AudioOut,
     source: Option<SourceAudio>,
-    pub(super) source_rx: Option<Receiver<Result<SourceAudio, String>>>,
-    /// The edited output's audio for the plan of this revision, once rendered.
-    edit_rx: Option<(u64, Receiver<Vec<f32>>)>,
+    pub(super) source_job: Option<JobHandle<Result<SourceAudio, String>>>,
+    /// The edited output's audio for the plan of revision `.0`, being rendered.
+    edit_job: Option<(u64, JobHandle<Vec<f32>>)>,
     /// Which clip the player holds: `None` the source, `Some(rev)` the edit of `rev`.
     clip: Option<Option<u64>>,
 }
@@ -38,8 +38,8 @@ impl Sound {
         Self {
             out: AudioOut::open(),
             source: None,
-            source_rx: None,
-            edit_rx: None,
+            source_job: None,
+            edit_job: None,
             clip: None,
         }
     }
@@ -47,7 +47,7 @@ impl Sound {
     /// Forget the clips of the previous document.
     pub fn reset(&mut self) {
         self.source = None;
-        self.edit_rx = None;
+        self.edit_job = None;
         self.clip = None;
         self.out.pause();
     }
@@ -142,17 +142,14 @@ impl RetakeApp {
     /// Keep the player on the right clip (source, or the edit's audio once rendered) and in
     /// step with the transport.
     pub(super) fn tick_audio(&mut self) {
-        if let Some(rx) = &self.sound.source_rx {
-            if let Ok(r) = rx.try_recv() {
-                self.sound.source_rx = None;
-                match r {
-                    Ok(a) => self.sound.source = Some(a),
-                    Err(problem) => self.report(AppError::Media {
-                        what: "audio",
-                        problem,
-                    }),
-                }
-            }
+        match take_finished(&mut self.sound.source_job) {
+            Some(Some(Ok(a))) => self.sound.source = Some(a),
+            Some(Some(Err(problem))) => self.report(AppError::Media {
+                what: "audio",
+                problem,
+            }),
+            Some(None) => self.report(AppError::JobStopped("audio")),
+            None => {}
         }
         let want: Option<u64> = self.edit_plan().and(self.planning.done_for);
         let plan = self.edit_plan().cloned();
@@ -160,24 +157,27 @@ impl RetakeApp {
         let Some(src) = &s.source else { return };
         // Render the edit's audio off the UI thread when a new plan arrives.
         if let (Some(rev), Some(plan)) = (want, plan) {
-            if s.edit_rx.as_ref().is_none_or(|(r, _)| *r != rev) && s.clip != Some(Some(rev)) {
-                let (tx, rx) = std::sync::mpsc::channel();
+            if s.edit_job.as_ref().is_none_or(|(r, _)| *r != rev) && s.clip != Some(Some(rev)) {
                 let samples = Arc::clone(&src.samples);
                 let repaint = self.ctx.clone();
-                std::thread::spawn(move || {
-                    let _ = tx.send(crate::engine::voice::render(&plan, &samples));
-                    repaint.request_repaint();
-                });
-                s.edit_rx = Some((rev, rx));
+                // A newer plan replaces (and so cancels) the render of an older one.
+                let job = spawn(
+                    move |_| {
+                        let audio = crate::engine::voice::render(&plan, &samples);
+                        repaint.request_repaint();
+                        audio
+                    },
+                    || {},
+                );
+                s.edit_job = Some((rev, job));
             }
         }
-        if let Some((rev, rx)) = &s.edit_rx {
-            if let Ok(samples) = rx.try_recv() {
-                if want == Some(*rev) {
+        if s.edit_job.as_ref().is_some_and(|(_, j)| j.is_finished()) {
+            if let Some((rev, job)) = s.edit_job.take() {
+                if let (Some(samples), true) = (job.join(), want == Some(rev)) {
                     s.out.set_clip(Arc::new(samples), src.rate, src.channels);
-                    s.clip = Some(Some(*rev));
+                    s.clip = Some(Some(rev));
                 }
-                s.edit_rx = None;
             }
         }
         if want.is_none() && s.clip != Some(None) {

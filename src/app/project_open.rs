@@ -68,13 +68,13 @@ impl RetakeApp {
         };
         self.remember_recent(&dir);
         self.viewer = Viewer::for_document(&doc, &self.ctx);
-        self.waveform_rx = Some(media_worker::spawn_waveform(
+        self.waveform_job = Some(media_worker::spawn_waveform(
             source.clone(),
             self.ctx.clone(),
         ));
         self.waveform = None;
         self.sound.reset();
-        self.sound.source_rx = doc.project.meta.media.audio.as_ref().map(|a| {
+        self.sound.source_job = doc.project.meta.media.audio.as_ref().map(|a| {
             media_worker::spawn_source_audio(source, a.sample_rate, a.channels, self.ctx.clone())
         });
         self.transport = Transport {

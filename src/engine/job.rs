@@ -3,12 +3,14 @@
 //!
 //! The work itself receives a [`JobContext`]: it checks [`JobContext::check_cancelled`] and
 //! reports progress. The same functions run synchronously for the CLI ([`JobContext::new`])
-//! and in a thread for the GUI ([`spawn`]). Must not know about any UI toolkit: the caller
-//! passes a plain callback to be told about progress.
+//! and as a job for the GUI ([`spawn`]): on one tokio runtime shared by every job of the
+//! process, as blocking work (`spawn_blocking`: jobs are CPU and file work, not async I/O).
+//! Must not know about any UI toolkit: the caller passes a plain callback to be told about
+//! progress.
 
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
-use std::thread::JoinHandle;
+use std::sync::mpsc::{channel, Receiver};
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// Progress of a job: a fraction in `[0, 1]` and the stage it is in.
 #[derive(Debug, Clone, PartialEq)]
@@ -93,14 +95,35 @@ impl JobContext {
     }
 }
 
-/// Handle to a job running in its own thread. Dropping the handle cancels the job.
+/// Handle to a running job. Dropping the handle cancels the job.
 pub struct JobHandle<T> {
     cancel: CancelToken,
     progress: Arc<Mutex<Progress>>,
-    thread: Option<JoinHandle<T>>,
+    task: Task,
+    result: Receiver<T>,
 }
 
-/// Run `work` in a new thread. `on_progress` is called (from the job's thread) after every
+/// Where a job runs: on the runtime, or (no runtime could start) on a thread of its own.
+enum Task {
+    Runtime(tokio::task::JoinHandle<()>),
+    Thread(std::thread::JoinHandle<()>),
+}
+
+/// The runtime every job runs on (started with the first job).
+fn runtime() -> Option<&'static tokio::runtime::Runtime> {
+    static RUNTIME: OnceLock<Option<tokio::runtime::Runtime>> = OnceLock::new();
+    RUNTIME
+        .get_or_init(|| {
+            tokio::runtime::Builder::new_multi_thread()
+                .worker_threads(1)
+                .thread_name("retake-job")
+                .build()
+                .ok()
+        })
+        .as_ref()
+}
+
+/// Run `work` as a job. `on_progress` is called (from the job's thread) after every
 /// progress report, e.g. to ask the UI for a repaint.
 pub fn spawn<T: Send + 'static>(
     work: impl FnOnce(&JobContext) -> T + Send + 'static,
@@ -118,11 +141,19 @@ pub fn spawn<T: Send + 'static>(
         }
         on_progress();
     });
-    let thread = std::thread::spawn(move || work(&ctx));
+    let (tx, result) = channel();
+    let run = move || {
+        let _ = tx.send(work(&ctx));
+    };
+    let task = match runtime() {
+        Some(rt) => Task::Runtime(rt.spawn_blocking(run)),
+        None => Task::Thread(std::thread::spawn(run)),
+    };
     JobHandle {
         cancel,
         progress,
-        thread: Some(thread),
+        task,
+        result,
     }
 }
 
@@ -139,12 +170,25 @@ impl<T> JobHandle<T> {
     }
 
     pub fn is_finished(&self) -> bool {
-        self.thread.as_ref().is_none_or(|t| t.is_finished())
+        match &self.task {
+            Task::Runtime(t) => t.is_finished(),
+            Task::Thread(t) => t.is_finished(),
+        }
     }
 
-    /// Wait for the job and take its result; `None` if the job's thread panicked.
-    pub fn join(mut self) -> Option<T> {
-        self.thread.take().and_then(|t| t.join().ok())
+    /// Wait for the job and take its result; `None` if the job panicked.
+    pub fn join(self) -> Option<T> {
+        self.result.recv().ok()
+    }
+}
+
+/// The result of the job in `slot` once it has finished (the slot is emptied): `Some(None)`
+/// when the job panicked, `None` while it runs or when there is none.
+pub fn take_finished<T>(slot: &mut Option<JobHandle<T>>) -> Option<Option<T>> {
+    if slot.as_ref().is_some_and(JobHandle::is_finished) {
+        slot.take().map(JobHandle::join)
+    } else {
+        None
     }
 }
 
