@@ -99,7 +99,7 @@ fn typing_over_a_word_in_the_real_window() {
         .unwrap()
         .expect("the edit was autosaved");
     let words: Vec<&str> = saved.words.iter().map(|w| w.text.as_str()).collect();
-    assert_eq!(words[..4], ["For", "a", "short", "time."], "{words:?}");
+    assert_eq!(words[..4], ["for", "a", "short", "time."], "{words:?}");
     assert!(
         !saved.words[2].is_timed(),
         "the typed word is new (synthesized)"

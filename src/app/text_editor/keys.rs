@@ -16,15 +16,18 @@ use crate::transcript::Caret;
 const PAGE_ROWS: usize = 12;
 
 impl TextEditor {
-    /// Handle this frame's input events (the editor has keyboard focus).
+    /// Handle input events (the editor has keyboard focus) until one changes the words:
+    /// the rest wait for the next frame (`pending`), when the text has the change, since
+    /// each keystroke is read against the words as they are after the one before.
     pub(super) fn handle_events(
         &mut self,
-        events: &[Event],
+        events: Vec<Event>,
         galley: &Arc<Galley>,
         out: &mut Vec<EditorAction>,
     ) {
-        for e in events {
-            match e {
+        let mut events = events.into_iter();
+        while let Some(e) = events.next() {
+            match &e {
                 Event::Text(t) if !t.is_empty() => self.typed(t, "Type", out),
                 Event::Paste(t) => self.paste(t, out),
                 Event::Cut => self.cut(out),
@@ -36,6 +39,16 @@ impl TextEditor {
                     ..
                 } => self.key(*key, *modifiers, galley, out),
                 _ => {}
+            }
+            let changes = out.iter().any(|a| {
+                matches!(
+                    a,
+                    EditorAction::Splice(..) | EditorAction::Cut(_) | EditorAction::PasteMove(_)
+                )
+            });
+            if changes {
+                self.pending.extend(events);
+                return;
             }
         }
     }

@@ -77,6 +77,8 @@ pub struct TextEditor {
     laid_out: Option<LaidOut>,
     h_pos: Option<f32>,
     scroll_to_caret: bool,
+    /// Input events after one that changed the words, for the next frame.
+    pending: Vec<egui::Event>,
 }
 
 impl TextEditor {
@@ -200,8 +202,12 @@ impl TextEditor {
                     },
                 )
             });
-            let events = ui.input(|i| i.events.clone());
-            self.handle_events(&events, &galley, &mut out);
+            let mut events = std::mem::take(&mut self.pending);
+            events.extend(ui.input(|i| i.events.clone()));
+            self.handle_events(events, &galley, &mut out);
+            if !self.pending.is_empty() {
+                ui.ctx().request_repaint();
+            }
         }
         self.paint(ui, input, &galley, &rects, origin, response.has_focus());
         // One accessibility node per visible word, labelled with its text.
