@@ -18,7 +18,7 @@ apt_packages=(
   pkg-config clang libclang-dev cmake
   libavcodec-dev libavformat-dev libavutil-dev libswscale-dev libswresample-dev
   libavfilter-dev libavdevice-dev ffmpeg
-  mesa-vulkan-drivers xvfb xdotool
+  mesa-vulkan-drivers xvfb xdotool zenity
   espeak-ng libespeak-ng-dev
   festival festvox-kallpc16k
   libasound2-dev

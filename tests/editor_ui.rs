@@ -506,3 +506,51 @@ fn a_project_opened_once_is_one_click_away_in_the_next_session() {
         app.status
     );
 }
+
+/// A file dropped on the window, as the platform delivers it.
+#[derive(Debug)]
+struct Dropped(std::path::PathBuf);
+
+impl egui::DroppedFile for Dropped {
+    fn path(&self) -> &std::path::Path {
+        &self.0
+    }
+    fn bytes(&self) -> Result<Vec<u8>, String> {
+        std::fs::read(&self.0).map_err(|e| e.to_string())
+    }
+}
+
+/// Drag-and-drop: a project folder dropped onto the empty window opens; a dropped folder
+/// that is not a project is refused with a message naming it, and nothing opens.
+#[test]
+fn a_dropped_project_opens_and_a_dropped_stranger_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(project) = annotated("clip-e.mpg", dir.path()) else {
+        return;
+    };
+    let mut h = editor();
+    h.run_steps(2);
+    let stranger = dir.path().join("holiday photos");
+    std::fs::create_dir_all(&stranger).unwrap();
+    h.input_mut()
+        .dropped_files
+        .push(std::sync::Arc::new(Dropped(stranger.clone())));
+    h.run_steps(2);
+    let app = h.state().as_ref().unwrap();
+    assert!(app.doc.is_none());
+    assert!(
+        app.status.contains("holiday photos") && app.status.contains("not a retake project"),
+        "{}",
+        app.status
+    );
+    h.input_mut()
+        .dropped_files
+        .push(std::sync::Arc::new(Dropped(project.clone())));
+    h.run_steps(3);
+    let app = h.state().as_ref().unwrap();
+    assert!(
+        app.doc.is_some(),
+        "the dropped project opened: {}",
+        app.status
+    );
+}

@@ -59,6 +59,7 @@ fn bench_typing_latency() {
     }
     let mut typed: Vec<(u64, Instant)> = Vec::new();
     let mut latency_ms: Vec<Option<f64>> = Vec::new();
+    let mut plan_ms: Vec<Option<f64>> = Vec::new();
     let mut worker_ms = Vec::new();
     let mut last_seen = (u64::MAX, u32::MAX);
     let start = Instant::now();
@@ -70,10 +71,25 @@ fn bench_typing_latency() {
             let t = Instant::now();
             h.run_steps(1);
             typed.push((app(&h).doc.as_ref().unwrap().revision(), t));
+            if std::env::var_os("RETAKE_TRACE_PREVIEW").is_some() {
+                eprintln!("key {next} → revision {}", typed[next].0);
+            }
             latency_ms.push(None);
+            plan_ms.push(None);
             next += 1;
         } else {
             h.run_steps(1);
+        }
+        let planned = app(&h)
+            .edit_plan()
+            .and(app(&h).doc.as_ref().map(|d| d.revision()));
+        if let Some(rev) = planned {
+            let now = Instant::now();
+            for (k, (r, t)) in typed.iter().enumerate() {
+                if plan_ms[k].is_none() && rev >= *r {
+                    plan_ms[k] = Some(now.duration_since(*t).as_secs_f64() * 1000.0);
+                }
+            }
         }
         if let Some((rev, frame, Some(_), ms)) = app(&h).preview_shown() {
             if (rev, frame) != last_seen {
@@ -97,6 +113,16 @@ fn bench_typing_latency() {
     got.sort_by(f64::total_cmp);
     worker_ms.sort_by(f64::total_cmp);
     let (plans, done) = app(&h).plan_counts();
+    let mut planned: Vec<f64> = plan_ms.iter().flatten().copied().collect();
+    planned.sort_by(f64::total_cmp);
+    if !planned.is_empty() {
+        println!(
+            "key → plan of its revision: p50_ms={:.0} p95_ms={:.0} max_ms={:.0}",
+            percentile(&planned, 0.5),
+            percentile(&planned, 0.95),
+            percentile(&planned, 1.0)
+        );
+    }
     println!(
         "typing latency p50_ms={:.0} p95_ms={:.0} max_ms={:.0} keystrokes={}",
         percentile(&got, 0.5),

@@ -1,6 +1,8 @@
-//! Opening things: the Open dialog (a path field: no native file dialog dependency), and
-//! the annotate job for a video that has no project yet, with progress and cancel. New
-//! projects go to the user's data folder, never next to the source video.
+//! Opening things: the Open dialog — the system's file chooser (`rfd`: the XDG desktop
+//! portal, or zenity where no portal runs), run as a job so the window keeps drawing, with a
+//! path field as the fallback — and the annotate job for a video that has no project yet,
+//! with progress and cancel. New projects go to the user's data folder, never next to the
+//! source video.
 
 use std::path::{Path, PathBuf};
 
@@ -15,6 +17,37 @@ pub struct OpenState {
     path_text: String,
     requested: Option<PathBuf>,
     job: Option<JobHandle<Result<Project, AnnotateError>>>,
+    /// The system file chooser, while it is open.
+    chooser: Option<JobHandle<Option<PathBuf>>>,
+}
+
+/// What the system file chooser picks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Pick {
+    Video,
+    Project,
+}
+
+/// Video containers the chooser offers (FFmpeg opens more; the path field takes any).
+const VIDEO_EXTENSIONS: &[&str] = &["mp4", "mov", "m4v", "mkv", "webm", "mpg", "mpeg", "avi"];
+
+/// The system file chooser, on a job thread (it blocks until the user picks or cancels).
+fn choose(pick: Pick, repaint: egui::Context) -> JobHandle<Option<PathBuf>> {
+    job::spawn(
+        move |_| {
+            let dialog = rfd::FileDialog::new().set_title(match pick {
+                Pick::Video => "Open a video",
+                Pick::Project => "Open a retake project folder",
+            });
+            let chosen = match pick {
+                Pick::Video => dialog.add_filter("video", VIDEO_EXTENSIONS).pick_file(),
+                Pick::Project => dialog.pick_folder(),
+            };
+            repaint.request_repaint();
+            chosen
+        },
+        || {},
+    )
 }
 
 /// `$XDG_DATA_HOME/retake/projects` (default `~/.local/share/retake/projects`).
@@ -104,15 +137,42 @@ impl OpenState {
         }
     }
 
+    /// Open the system file chooser for `pick` (the Open dialog's buttons).
+    pub fn choose(&mut self, pick: Pick, ctx: &egui::Context) {
+        if self.chooser.is_none() {
+            self.chooser = Some(choose(pick, ctx.clone()));
+        }
+    }
+
     pub fn dialog_ui(&mut self, ui: &mut egui::Ui) {
+        if let Some(chosen) = job::take_finished(&mut self.chooser) {
+            if let Some(path) = chosen.flatten() {
+                self.requested = Some(path);
+                self.dialog_open = false;
+            }
+        }
         if !self.dialog_open {
             return;
         }
         let mut open = true;
+        let mut pick = None;
         egui::Window::new("Open")
             .open(&mut open)
             .show(ui.ctx(), |ui| {
-                ui.label("A project folder (NAME.retake) or a video file:");
+                ui.add_enabled_ui(self.chooser.is_none(), |ui| {
+                    ui.horizontal(|ui| {
+                        if ui.button("Choose a video…").clicked() {
+                            pick = Some(Pick::Video);
+                        }
+                        if ui.button("Choose a project folder…").clicked() {
+                            pick = Some(Pick::Project);
+                        }
+                    });
+                });
+                if self.chooser.is_some() {
+                    ui.weak("the file chooser is open…");
+                }
+                ui.label("or type the path of a project folder (NAME.retake) or a video file:");
                 let edit = ui.text_edit_singleline(&mut self.path_text);
                 let enter = edit.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
                 if ui.button("Open").clicked() || enter {
@@ -120,6 +180,9 @@ impl OpenState {
                     self.dialog_open = false;
                 }
             });
+        if let Some(p) = pick {
+            self.choose(p, ui.ctx());
+        }
         if !open {
             self.dialog_open = false;
         }

@@ -108,6 +108,16 @@ impl RetakeApp {
             .flatten()
     }
 
+    /// The newest finished plan while the document is edited, even when a newer revision is
+    /// being planned: the viewer keeps showing the edited output (a keystroke's plan takes
+    /// tens of milliseconds) instead of falling back to the source between keystrokes.
+    pub fn shown_plan(&self) -> Option<&Plan> {
+        let doc = self.doc.as_ref()?;
+        doc.is_edited()
+            .then_some(self.planning.plan.as_ref())
+            .flatten()
+    }
+
     /// Plans started and finished since the document opened.
     pub fn plan_counts(&self) -> (u64, u64) {
         (self.planning.plans_started, self.planning.plans_finished)

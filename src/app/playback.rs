@@ -59,7 +59,7 @@ impl RetakeApp {
     }
 
     pub fn duration_s(&self) -> f64 {
-        if let Some(plan) = self.edit_plan() {
+        if let Some(plan) = self.shown_plan() {
             return plan.duration_s;
         }
         self.doc

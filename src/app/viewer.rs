@@ -99,7 +99,7 @@ impl RetakeApp {
     /// The frame under the playhead: the edited output when there is a plan of the edit,
     /// else the source.
     pub(super) fn tick_viewer(&mut self) {
-        if self.edit_plan().is_some() {
+        if self.shown_plan().is_some() {
             self.tick_preview();
             return;
         }
@@ -132,7 +132,7 @@ impl RetakeApp {
     /// The edited output under the playhead: ask the preview worker for it (re-rendered in
     /// edited regions), show what it finished.
     fn tick_preview(&mut self) {
-        let (Some(plan), Some(rev)) = (self.edit_plan(), self.planning.done_for) else {
+        let (Some(plan), Some(rev)) = (self.shown_plan(), self.planning.done_for) else {
             return;
         };
         let k = ((self.transport.time_s * plan.fps).floor().max(0.0) as usize)

@@ -16,18 +16,27 @@ use crate::gpu::GpuContext;
 const PROXY_MAX_SIDE: u32 = 960;
 /// Decoded backgrounds kept besides the warm window.
 const BACKGROUNDS_KEPT: usize = 8;
-/// Seconds of source decoded on each side of a paused playhead.
-const WARM_SPAN_S: f64 = 0.6;
+/// Seconds of source decoded before and after a paused playhead. More before: typing a new
+/// word at the caret stretches the region's background over the source before it (the
+/// background of the frame under the playhead moves back with every letter), and a backward
+/// seek into long-GOP video costs about a second — a decode the worker cannot interrupt.
+const WARM_BACK_S: f64 = 2.0;
+const WARM_AHEAD_S: f64 = 0.6;
+/// How close to the warm window's edge the playhead may come before it is re-centred.
+const WARM_MARGIN_S: f64 = 0.3;
 /// Memory the warm window may take (RGBA frames); bounds the window for large videos.
 const WARM_BUDGET_BYTES: usize = 256 << 20;
 
-/// The source frames decoded around a paused playhead at `i`: `WARM_SPAN_S` on each side,
-/// fewer when that many frames of `frame_bytes` would exceed `WARM_BUDGET_BYTES`.
+/// The source frames decoded around a paused playhead at `i`: `WARM_BACK_S` before and
+/// `WARM_AHEAD_S` after, both shrunk alike when that many frames of `frame_bytes` would
+/// exceed `WARM_BUDGET_BYTES`.
 fn warm_window(i: u32, fps: f64, frames: u32, frame_bytes: usize) -> std::ops::Range<u32> {
-    let by_time = (WARM_SPAN_S * fps.max(1.0)).ceil() as usize;
-    let by_memory = (WARM_BUDGET_BYTES / frame_bytes.max(1)).saturating_sub(1) / 2;
-    let half = by_time.min(by_memory) as u32;
-    i.saturating_sub(half)..i.saturating_add(half + 1).min(frames)
+    let fps = fps.max(1.0);
+    let (back, ahead) = ((WARM_BACK_S * fps).ceil(), (WARM_AHEAD_S * fps).ceil());
+    let by_memory = (WARM_BUDGET_BYTES / frame_bytes.max(1)).saturating_sub(1) as f64;
+    let scale = (by_memory / (back + ahead)).min(1.0);
+    let (back, ahead) = ((back * scale) as u32, (ahead * scale) as u32);
+    i.saturating_sub(back)..i.saturating_add(ahead + 1).min(frames)
 }
 /// Most frames in the preview's donor palette.
 const PALETTE_MAX: usize = 240;
@@ -73,6 +82,8 @@ pub(super) struct State {
     pub(super) backgrounds_kept: usize,
     /// Source frames still to decode around the paused playhead, in file order.
     pub(super) warm: VecDeque<u32>,
+    /// The window last queued for warming (kept while the playhead stays well inside it).
+    warm_range: std::ops::Range<u32>,
     pub(super) crops: HashMap<u32, DonorCrop>,
     /// Edited frames of the newest plan whose donors are still to be chosen (done when the
     /// prefetch is due, not on arrival: choosing them for a whole region takes tens of ms,
@@ -177,6 +188,7 @@ impl State {
             backgrounds: VecDeque::new(),
             backgrounds_kept: BACKGROUNDS_KEPT,
             warm: VecDeque::new(),
+            warm_range: 0..0,
             crops: HashMap::new(),
             prefetch_frames: Vec::new(),
             prefetch: BTreeSet::new(),
@@ -189,7 +201,14 @@ impl State {
         if let Some(k) = self.backgrounds.iter().position(|(j, _)| *j == i) {
             return Ok(k);
         }
+        let t = Instant::now();
         let frame = self.bg.frame_at(i).map_err(|e| e.to_string())?;
+        trace(|| {
+            format!(
+                "decoded background {i} in {:.0} ms",
+                t.elapsed().as_secs_f64() * 1e3
+            )
+        });
         let img = self
             .conv
             .convert(&frame, PROXY_MAX_SIDE)
@@ -202,11 +221,22 @@ impl State {
     }
 
     /// Queue the frames around `i` that are not decoded yet (forward, so one seek serves all).
+    /// A playhead still well inside the last window keeps it: re-centring on every small
+    /// move (each letter typed shifts the background a few frames back) would seek back for
+    /// those few frames each time.
     pub(super) fn warm_around(&mut self, i: u32) {
         let info = self.bg.info();
+        let margin = (WARM_MARGIN_S * info.fps.max(1.0)) as u32;
+        let (r, last) = (&self.warm_range, info.frames.saturating_sub(1));
+        let inside_start = r.start == 0 || r.start + margin <= i;
+        let inside_end = r.end > last || i + margin < r.end;
+        if !r.is_empty() && r.contains(&i) && inside_start && inside_end {
+            return;
+        }
         let (pw, ph) = scaled_size(info.width, info.height, PROXY_MAX_SIDE);
         let bytes = (pw as usize) * (ph as usize) * 4;
         let window = warm_window(i, info.fps, info.frames, bytes);
+        self.warm_range = window.clone();
         self.backgrounds_kept = BACKGROUNDS_KEPT + window.len();
         let cached: BTreeSet<u32> = self.backgrounds.iter().map(|(j, _)| *j).collect();
         self.warm = window.filter(|j| !cached.contains(j)).collect();
@@ -215,6 +245,14 @@ impl State {
     /// A message that arrived: a frame request goes to `frame` (the newest wins); the
     /// playhead resting somewhere new makes an older, not yet rendered request stale.
     pub(super) fn absorb(&mut self, m: Msg, frame: &mut Option<PreviewRequest>) {
+        trace(|| match &m {
+            Msg::Frame(r) => format!(
+                "request rev {} frame {} bg {}",
+                r.revision, r.frame, r.background
+            ),
+            Msg::Prefetch(f) => format!("prefetch {} frames", f.len()),
+            Msg::Warm(i) => format!("warm {i}"),
+        });
         match m {
             Msg::Frame(r) => *frame = Some(r),
             Msg::Prefetch(f) => self.prefetch(f),
@@ -329,6 +367,14 @@ impl State {
             [bg.width as usize, bg.height as usize],
             out.as_deref().unwrap_or(&bg.pixels),
         );
+        trace(|| {
+            format!(
+                "rendered rev {} frame {} {kind:?} at {:.0} ms",
+                req.revision,
+                req.frame,
+                t0.elapsed().as_secs_f64() * 1e3
+            )
+        });
         Ok(PreviewFrame {
             revision: req.revision,
             frame: req.frame,
@@ -378,3 +424,16 @@ impl State {
 #[cfg(test)]
 #[path = "state_tests.rs"]
 mod tests;
+
+/// `RETAKE_TRACE_PREVIEW=1`: what the worker does, with timings, on stderr.
+fn trace(line: impl FnOnce() -> String) {
+    static ON: std::sync::OnceLock<Option<Instant>> = std::sync::OnceLock::new();
+    let on = ON.get_or_init(|| std::env::var_os("RETAKE_TRACE_PREVIEW").map(|_| Instant::now()));
+    if let Some(t0) = on {
+        eprintln!(
+            "preview {:8.1} ms: {}",
+            t0.elapsed().as_secs_f64() * 1e3,
+            line()
+        );
+    }
+}

@@ -28,13 +28,13 @@ fn the_palette_spreads_over_the_usable_frames_within_its_bounds() {
 
 #[test]
 fn the_warm_window_spans_the_playhead_within_the_clip_and_the_memory_budget() {
-    // 0.6 s at 30 fps on each side.
-    assert_eq!(warm_window(100, 30.0, 600, 1000), 82..119);
+    // 2 s before and 0.6 s after, at 30 fps.
+    assert_eq!(warm_window(100, 30.0, 600, 1000), 40..119);
     // Clamped at the clip's ends.
     assert_eq!(warm_window(3, 30.0, 600, 1000), 0..22);
-    assert_eq!(warm_window(595, 30.0, 600, 1000), 577..600);
-    // A 4K RGBA frame is 33 MB: at most 256 MB, so 3 on each side.
+    assert_eq!(warm_window(595, 30.0, 600, 1000), 535..600);
+    // A 4K RGBA frame is 33 MB: at most 256 MB, so 7 frames, mostly before.
     let w = warm_window(100, 30.0, 600, 3840 * 2160 * 4);
-    assert_eq!(w, 97..104);
+    assert_eq!(w, 95..102);
     assert!(w.len() * 3840 * 2160 * 4 <= WARM_BUDGET_BYTES);
 }
