@@ -79,8 +79,12 @@ impl Notifications {
         if self.list.is_empty() {
             return;
         }
-        let label = format!("⚠ {}", self.list.len());
-        if ui.button(label).on_hover_text("Problems").clicked() {
+        let label = format!("Problems ({})", self.list.len());
+        if ui
+            .button(label)
+            .on_hover_text("What went wrong, newest first")
+            .clicked()
+        {
             self.open = !self.open;
         }
         let mut open = self.open;
