@@ -72,17 +72,27 @@ pub fn align(
     model: &ModelPaths,
     ctx: &JobContext,
 ) -> Result<Alignment, AlignError> {
+    align_pcm(words, &to_i16(audio), model, ctx)
+}
+
+/// [`align`] on 16 kHz mono 16-bit samples (what the recognizer takes; half the memory of
+/// float samples, so a long recording is held only this way).
+pub fn align_pcm(
+    words: &[Word],
+    pcm: &[i16],
+    model: &ModelPaths,
+    ctx: &JobContext,
+) -> Result<Alignment, AlignError> {
     trace("start");
     ctx.report(0.0, "preparing pronunciations");
     let spoken = spoken_tokens(words);
     if spoken.iter().all(|s| s.is_empty()) {
         return Err(AlignError::NoWords);
     }
-    let peak_dbfs = loudest_window_dbfs(audio);
+    let peak_dbfs = loudest_window_dbfs(pcm);
     if peak_dbfs < SILENCE_DBFS {
         return Err(AlignError::Silent { peak_dbfs });
     }
-    let pcm = to_i16(audio);
     let flat: Vec<(usize, String)> = spoken
         .iter()
         .enumerate()
@@ -96,18 +106,18 @@ pub fn align(
     // Pass 1 only finds the pauses to cut at: default beams (narrower beams were measured
     // to fail and cost a retry), widened if they fail.
     let timed = if pcm.len() as f64 / 16_000.0 <= pass1::WHOLE_S {
-        let pieces = pass1_whole(&flat, &pcm, &additions, model)?;
+        let pieces = pass1_whole(&flat, pcm, &additions, model)?;
         ctx.check_cancelled()?;
         trace(&format!("pass 1 done, {} pieces", pieces.len()));
         ctx.report(0.3, "aligning phones (pass 2)");
-        pass2(&pieces, &flat, &pcm, &additions, model, ctx, (0.3, 1.0))?
+        pass2(&pieces, &flat, pcm, &additions, model, ctx, (0.3, 1.0))?
     } else {
-        align_long(&flat, &pcm, &additions, model, ctx)?
+        align_long(&flat, pcm, &additions, model, ctx)?
     };
     let mut alignment = result::assemble(words, &flat, timed, pcm.len() as f64 / 16_000.0);
     if !alignment.unaligned_words.is_empty() {
         ctx.report(0.99, "placing the words the aligner missed");
-        place_unaligned(&mut alignment, &spoken, audio);
+        place_unaligned(&mut alignment, &spoken, pcm);
     }
     Ok(alignment)
 }
@@ -119,7 +129,7 @@ const FALLBACK_RUN: usize = 24;
 /// warped into the stretch between its aligned neighbours (a long run in parts of at most
 /// [`FALLBACK_RUN`] words and [`fallback::MAX_STRETCH_S`] of recording, the stretch shared by
 /// word count). They stay in `unaligned_words`, with `timing` "fallback" and a low confidence.
-fn place_unaligned(alignment: &mut Alignment, spoken: &[Vec<String>], audio: &[f32]) {
+fn place_unaligned(alignment: &mut Alignment, spoken: &[Vec<String>], audio: &[i16]) {
     let unaligned = alignment.unaligned_words.clone();
     let mut runs: Vec<Vec<usize>> = Vec::new();
     for &wi in &unaligned {
@@ -157,7 +167,7 @@ fn place_unaligned(alignment: &mut Alignment, spoken: &[Vec<String>], audio: &[f
             let texts: Vec<String> = part.iter().map(|&wi| spoken[wi].join(" ")).collect();
             let Some(spans) = audio
                 .get(sa..sb.max(sa))
-                .and_then(|seg| fallback::place(&texts, seg))
+                .and_then(|seg| fallback::place(&texts, &to_f32(seg)))
             else {
                 continue;
             };
@@ -383,19 +393,30 @@ fn join_tokens(flat: &[(usize, String)]) -> String {
 const SILENCE_DBFS: f64 = -55.0;
 
 /// RMS level of the loudest 25 ms window, in dB relative to full scale.
-fn loudest_window_dbfs(audio: &[f32]) -> f64 {
-    let peak = audio
+fn loudest_window_dbfs(pcm: &[i16]) -> f64 {
+    let peak = pcm
         .chunks(400)
-        .map(|w| (w.iter().map(|s| (*s as f64).powi(2)).sum::<f64>() / w.len() as f64).sqrt())
+        .map(|w| {
+            let energy = w
+                .iter()
+                .map(|&s| (f64::from(s) / 32767.0).powi(2))
+                .sum::<f64>();
+            (energy / w.len() as f64).sqrt()
+        })
         .fold(0.0, f64::max);
     20.0 * peak.max(1e-10).log10()
 }
 
+fn sample_i16(s: f32) -> i16 {
+    (s.clamp(-1.0, 1.0) * 32767.0).round() as i16
+}
+
 fn to_i16(audio: &[f32]) -> Vec<i16> {
-    audio
-        .iter()
-        .map(|s| (s.clamp(-1.0, 1.0) * 32767.0).round() as i16)
-        .collect()
+    audio.iter().copied().map(sample_i16).collect()
+}
+
+fn to_f32(pcm: &[i16]) -> Vec<f32> {
+    pcm.iter().map(|&s| f32::from(s) / 32767.0).collect()
 }
 
 /// Pronunciations (model phone set: upper-case ARPABET without stress) for tokens PocketSphinx's
@@ -568,16 +589,18 @@ pub enum AlignFileError {
     Align { path: PathBuf, source: AlignError },
 }
 
-/// The speech of `media` as 16 kHz mono samples.
-fn speech_of(
-    media: &std::path::Path,
-) -> Result<crate::engine::media::AudioSamples, AlignFileError> {
-    crate::engine::media::AudioReader::open(media, Some(16_000), Some(1))?
+/// The speech of `media` as 16 kHz mono 16-bit samples, decoded chunk by chunk (the float
+/// samples of the whole recording are never held: an hour is 115 MB this way, not 345).
+fn speech_of(media: &std::path::Path) -> Result<Vec<i16>, AlignFileError> {
+    let mut reader = crate::engine::media::AudioReader::open(media, Some(16_000), Some(1))?
         .ok_or_else(|| AlignFileError::NoAudio {
             path: media.to_path_buf(),
-        })?
-        .read_all()
-        .map_err(Into::into)
+        })?;
+    let mut pcm = Vec::new();
+    while let Some(chunk) = reader.next_chunk()? {
+        pcm.extend(chunk.data.iter().copied().map(sample_i16));
+    }
+    Ok(pcm)
 }
 
 /// Decode the speech of `media` at 16 kHz mono and align `words` to it.
@@ -587,16 +610,16 @@ pub fn align_file(
     ctx: &JobContext,
 ) -> Result<FileAlignment, AlignFileError> {
     let started = std::time::Instant::now();
-    let audio = speech_of(media)?;
+    let pcm = speech_of(media)?;
     let wrap = |source| AlignFileError::Align {
         path: media.to_path_buf(),
         source,
     };
     let model = ModelPaths::locate().map_err(wrap)?;
-    let alignment = align(words, &audio.data, &model, ctx).map_err(wrap)?;
+    let alignment = align_pcm(words, &pcm, &model, ctx).map_err(wrap)?;
     Ok(FileAlignment {
         alignment,
-        audio_s: audio.duration_s(),
+        audio_s: pcm.len() as f64 / 16_000.0,
         elapsed_s: started.elapsed().as_secs_f64(),
     })
 }
