@@ -81,6 +81,37 @@ fn a_long_recording_aligns_every_word_like_its_short_repeats() {
         consistency.0 <= 0.010 && consistency.1 <= 0.030,
         "repeats disagree: {consistency:?} s"
     );
+    // `--json` says how every piece of pass 2 went: they cover the recording's words, in
+    // order, each with the beam it needed and its result.
+    let pieces = report["pieces"].as_array().expect("pieces in --json");
+    assert!(pieces.len() > 3, "{} pieces", pieces.len());
+    let aligned: Vec<&serde_json::Value> =
+        pieces.iter().filter(|p| p["result"] == "aligned").collect();
+    let covered: u64 = aligned
+        .iter()
+        .map(|p| p["words"][1].as_u64().unwrap() - p["words"][0].as_u64().unwrap())
+        .sum();
+    assert!(
+        covered as usize >= s.len() * 9 / 10,
+        "{covered} of {} words",
+        s.len()
+    );
+    for p in pieces {
+        assert!(
+            p["start"].as_f64().unwrap() < p["end"].as_f64().unwrap(),
+            "{p}"
+        );
+        assert!(
+            ["default", "wide", "widest"].contains(&p["beam"].as_str().unwrap()),
+            "{p}"
+        );
+    }
+    let beams: Vec<&str> = pieces.iter().filter_map(|p| p["beam"].as_str()).collect();
+    eprintln!(
+        "{} pieces, {} aligned at the default beam",
+        pieces.len(),
+        beams.iter().filter(|b| **b == "default").count()
+    );
 }
 
 /// `make bench`: clip-f repeated 8× (9.5 min), and 50× (≈ 60 min) when RETAKE_BENCH_LONG=1.

@@ -130,6 +130,7 @@ pub fn align(media: &Path, transcript: &Path, json: bool, textgrid: Option<&Path
             "words": a.words,
             "phones": a.phones,
             "unaligned_words": a.unaligned_words,
+            "pieces": result.pieces,
             "audio_s": result.audio_s,
             "speed_x_realtime": result.speed_x_realtime(),
         });

@@ -83,7 +83,18 @@ pub fn align_pcm(
     model: &ModelPaths,
     ctx: &JobContext,
 ) -> Result<Alignment, AlignError> {
+    align_reported(words, pcm, model, ctx).map(|(a, _)| a)
+}
+
+/// [`align_pcm`] with how each piece of pass 2 went (in recording order).
+pub fn align_reported(
+    words: &[Word],
+    pcm: &[i16],
+    model: &ModelPaths,
+    ctx: &JobContext,
+) -> Result<(Alignment, Vec<PieceReport>), AlignError> {
     trace("start");
+    let reports = Reports::default();
     ctx.report(0.0, "preparing pronunciations");
     let spoken = spoken_tokens(words);
     if spoken.iter().all(|s| s.is_empty()) {
@@ -110,17 +121,46 @@ pub fn align_pcm(
         ctx.check_cancelled()?;
         trace(&format!("pass 1 done, {} pieces", pieces.len()));
         ctx.report(0.3, "aligning phones (pass 2)");
-        pass2(&pieces, &flat, pcm, &additions, model, ctx, (0.3, 1.0))?
+        pass2(
+            &pieces,
+            &flat,
+            pcm,
+            &additions,
+            model,
+            ctx,
+            (0.3, 1.0),
+            &reports,
+        )?
     } else {
-        align_long(&flat, pcm, &additions, model, ctx)?
+        align_long(&flat, pcm, &additions, model, ctx, &reports)?
     };
     let mut alignment = result::assemble(words, &flat, timed, pcm.len() as f64 / 16_000.0);
     if !alignment.unaligned_words.is_empty() {
         ctx.report(0.99, "placing the words the aligner missed");
         place_unaligned(&mut alignment, &spoken, pcm);
     }
-    Ok(alignment)
+    let mut reports = reports.into_inner().unwrap_or_else(|p| p.into_inner());
+    reports.sort_by(|a, b| a.start.total_cmp(&b.start).then(a.end.total_cmp(&b.end)));
+    Ok((alignment, reports))
 }
+
+/// How one piece of the recording (pass 2) went, for diagnosing failures from `--json`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PieceReport {
+    /// Seconds of the recording.
+    pub start: f64,
+    pub end: f64,
+    /// Display words `words[0]..words[1]` of the transcript in the piece.
+    pub words: [usize; 2],
+    /// The widest beam tried: "default", "wide" or "widest".
+    pub beam: &'static str,
+    /// "aligned"; "split" (no beam aligned it; its halves are reported on their own); or
+    /// "failed" (too short to split: its words are left to the fallback).
+    pub result: &'static str,
+}
+
+/// Pass 2's piece reports, gathered from its threads.
+type Reports = std::sync::Mutex<Vec<PieceReport>>;
 
 /// Words at most warped together by the fallback (its DTW is quadratic in length).
 const FALLBACK_RUN: usize = 24;
@@ -223,6 +263,7 @@ fn pass2(
     model: &ModelPaths,
     ctx: &JobContext,
     span: (f32, f32),
+    reports: &Reports,
 ) -> Result<Vec<TimedToken>, AlignError> {
     // Counted and reported under one lock, so pieces finishing together on several threads
     // cannot report out of order (progress only goes forward).
@@ -232,7 +273,7 @@ fn pass2(
         .par_iter()
         .map(|p| {
             ctx.check_cancelled()?;
-            let r = align_piece(p, flat, pcm, additions, model, 0);
+            let r = align_piece(p, flat, pcm, additions, model, 0, reports);
             if let Ok(mut k) = done.lock() {
                 *k += 1;
                 let f = span.0 + (span.1 - span.0) * *k as f32 / n.max(1) as f32;
@@ -258,6 +299,7 @@ fn align_long(
     additions: &[(String, String)],
     model: &ModelPaths,
     ctx: &JobContext,
+    reports: &Reports,
 ) -> Result<Vec<TimedToken>, AlignError> {
     use rayon::iter::ParallelBridge;
     let total_s = pcm.len() as f64 / 16_000.0;
@@ -304,7 +346,7 @@ fn align_long(
                 .par_bridge()
                 .map(|p| {
                     ctx.check_cancelled()?;
-                    let r = align_piece(&p, flat, pcm, additions, model, 0);
+                    let r = align_piece(&p, flat, pcm, additions, model, 0, reports);
                     report(p.samples.end as f64 / 16_000.0);
                     r
                 })
@@ -520,14 +562,39 @@ fn align_piece(
     additions: &[(String, String)],
     model: &ModelPaths,
     depth: usize,
+    reports: &Reports,
 ) -> Result<Vec<TimedToken>, AlignError> {
+    let report = |beam: &'static str, result: &'static str| {
+        let words = match (
+            flat.get(piece.tokens.start),
+            piece.tokens.end.checked_sub(1),
+        ) {
+            (Some(first), Some(last)) if !piece.tokens.is_empty() => {
+                [first.0, flat.get(last).map_or(first.0, |l| l.0) + 1]
+            }
+            _ => [0, 0],
+        };
+        if let Ok(mut r) = reports.lock() {
+            r.push(PieceReport {
+                start: piece.samples.start as f64 / 16_000.0,
+                end: piece.samples.end as f64 / 16_000.0,
+                words,
+                beam,
+                result,
+            });
+        }
+    };
     let lo = piece
         .samples
         .start
         .saturating_sub((PIECE_MARGIN_S * 16_000.0) as usize);
     let hi = (piece.samples.end + (PIECE_MARGIN_S * 16_000.0) as usize).min(pcm.len());
     let text = join_tokens(&flat[piece.tokens.clone()]);
-    for beams in [Beams::DEFAULT, Beams::WIDE, Beams::WIDEST] {
+    for (beams, beam) in [
+        (Beams::DEFAULT, "default"),
+        (Beams::WIDE, "wide"),
+        (Beams::WIDEST, "widest"),
+    ] {
         let mut s = Sphinx::for_alignment(model, beams)?;
         add_words(&mut s, additions)?;
         match s.align(&text, &pcm[lo..hi]) {
@@ -539,6 +606,7 @@ fn align_piece(
                     let frame_of =
                         |sample: usize| (sample as f64 / 16_000.0 * FRAME_RATE).round() as i32;
                     let bounds = (frame_of(piece.samples.start), frame_of(piece.samples.end));
+                    report(beam, "aligned");
                     return Ok(piece
                         .tokens
                         .clone()
@@ -555,12 +623,22 @@ fn align_piece(
         }
     }
     if depth < 2 && piece.tokens.len() >= 2 && piece.samples.len() > 16_000 {
+        report("widest", "split");
         let (a, b) = piece.halves(pcm);
-        let mut out = align_piece(&a, flat, pcm, additions, model, depth + 1)?;
-        out.extend(align_piece(&b, flat, pcm, additions, model, depth + 1)?);
+        let mut out = align_piece(&a, flat, pcm, additions, model, depth + 1, reports)?;
+        out.extend(align_piece(
+            &b,
+            flat,
+            pcm,
+            additions,
+            model,
+            depth + 1,
+            reports,
+        )?);
         return Ok(out);
     }
-    // Unaligned: these tokens get no times.
+    // Unaligned: these tokens get no times from the aligner (the fallback places them).
+    report("widest", "failed");
     Ok(Vec::new())
 }
 
@@ -568,6 +646,8 @@ fn align_piece(
 #[derive(Debug, Clone)]
 pub struct FileAlignment {
     pub alignment: Alignment,
+    /// How each piece of pass 2 went.
+    pub pieces: Vec<PieceReport>,
     pub audio_s: f64,
     pub elapsed_s: f64,
 }
@@ -616,9 +696,10 @@ pub fn align_file(
         source,
     };
     let model = ModelPaths::locate().map_err(wrap)?;
-    let alignment = align_pcm(words, &pcm, &model, ctx).map_err(wrap)?;
+    let (alignment, pieces) = align_reported(words, &pcm, &model, ctx).map_err(wrap)?;
     Ok(FileAlignment {
         alignment,
+        pieces,
         audio_s: pcm.len() as f64 / 16_000.0,
         elapsed_s: started.elapsed().as_secs_f64(),
     })
