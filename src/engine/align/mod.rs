@@ -127,8 +127,7 @@ pub fn align_reported(
             pcm,
             &additions,
             model,
-            ctx,
-            (0.3, 1.0),
+            &ctx.sub(0.3, 1.0),
             &reports,
         )?
     } else {
@@ -262,7 +261,6 @@ fn pass2(
     additions: &[(String, String)],
     model: &ModelPaths,
     ctx: &JobContext,
-    span: (f32, f32),
     reports: &Reports,
 ) -> Result<Vec<TimedToken>, AlignError> {
     // Counted and reported under one lock, so pieces finishing together on several threads
@@ -276,7 +274,7 @@ fn pass2(
             let r = align_piece(p, flat, pcm, additions, model, 0, reports);
             if let Ok(mut k) = done.lock() {
                 *k += 1;
-                let f = span.0 + (span.1 - span.0) * *k as f32 / n.max(1) as f32;
+                let f = *k as f32 / n.max(1) as f32;
                 ctx.report(f, "aligning phones (pass 2)");
             }
             r
