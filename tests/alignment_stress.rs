@@ -180,6 +180,9 @@ fn reverb_noise_and_long_pauses_keep_every_word_timed() {
     assert!(failures.is_empty(), "failed: {failures:?}");
 }
 
+/// Reference word times: (word, start, end) in seconds.
+type Reference = Vec<(String, f64, f64)>;
+
 /// Speech `s` scaled by `db` (negative: quieter).
 fn level(s: &[f32], db: f32) -> Vec<f32> {
     let g = 10f32.powf(db / 20.0);
@@ -325,7 +328,7 @@ fn bench_the_whole_stress_set() {
             "aecho=0.8:0.88:60|120|250:0.4|0.3|0.2",
             reverb.to_str().unwrap(),
         ]);
-        let mut variants: Vec<(String, std::path::PathBuf, Vec<(String, f64, f64)>)> = vec![
+        let mut variants: Vec<(String, std::path::PathBuf, Reference)> = vec![
             ("reverb".into(), reverb, reference.clone()),
             (
                 "noise 10 dB".into(),
