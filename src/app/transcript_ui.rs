@@ -8,6 +8,7 @@ use std::ops::Range;
 use super::error::AppError;
 use super::text_editor::{CutWords, EditorAction, EditorInput, TextEditor};
 use super::{Command, RetakeApp};
+use crate::engine::project::WordFacts;
 use crate::transcript::word_edit::Origin;
 use crate::transcript::{detect_fillers, Landing};
 
@@ -32,10 +33,11 @@ pub fn transcript_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
         }
     });
     let origins = doc.origins();
+    let facts = word_facts_of(&doc.project.transcript);
     let input = EditorInput {
         words: doc.words(),
         origins: &origins,
-        facts: &doc.project.transcript.word_facts,
+        facts: &facts,
         fillers: &filler_ranges,
         playing: app.playing_word(),
         revision,
@@ -68,6 +70,30 @@ pub fn transcript_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
     });
     for f in fillers.iter().take(4) {
         ui.weak(format!("“{}” — {}", f.text, f.detail));
+    }
+}
+
+/// Per original word, what the editor marks: the draft transcript's facts (Whisper's
+/// confidence, fillers), else — a transcript the user gave — the aligner's verdict: a word it
+/// could not place acoustically (timed by the fallback, or not at all) is low-confidence.
+fn word_facts_of(t: &crate::engine::project::TranscriptDoc) -> Vec<WordFacts> {
+    if !t.word_facts.is_empty() {
+        return t.word_facts.clone();
+    }
+    match &t.alignment {
+        Some(a) if a.words.len() == t.words.len() => a
+            .words
+            .iter()
+            .map(|w| WordFacts {
+                confidence: if w.aligned {
+                    1.0
+                } else {
+                    w.confidence.unwrap_or(0.0)
+                },
+                filler: false,
+            })
+            .collect(),
+        _ => Vec::new(),
     }
 }
 
@@ -166,5 +192,58 @@ impl RetakeApp {
         doc.replace_origins(at..at, words, "Paste")?;
         self.after_edit(Some(Landing::Gap(at + count)));
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::align::{AlignedWord, Alignment, Timing};
+    use crate::engine::project::{TranscriptDoc, TranscriptOrigin, FORMAT_VERSION};
+
+    fn word(text: &str, aligned: bool, confidence: f32) -> AlignedWord {
+        AlignedWord {
+            text: text.into(),
+            start: Some(0.0),
+            end: Some(0.5),
+            confidence: Some(confidence),
+            pronunciation: None,
+            aligned,
+            timing: Some(if aligned {
+                Timing::Aligned
+            } else {
+                Timing::Fallback
+            }),
+        }
+    }
+
+    #[test]
+    fn a_word_the_aligner_could_not_place_is_marked_low_confidence() {
+        let mut t = TranscriptDoc {
+            format_version: FORMAT_VERSION,
+            origin: TranscriptOrigin::None,
+            text: "hello world".into(),
+            words: crate::transcript::words_from_text("hello world"),
+            alignment: Some(Alignment {
+                words: vec![word("hello", true, 0.3), word("world", false, 0.05)],
+                phones: Vec::new(),
+                unaligned_words: vec![1],
+            }),
+            language: None,
+            word_facts: Vec::new(),
+        };
+        let facts = word_facts_of(&t);
+        assert_eq!(facts.len(), 2);
+        assert!(facts[0].confidence >= 0.5, "aligned: not underlined");
+        assert!(facts[1].confidence < 0.5, "fallback: underlined");
+        // A draft transcript's own facts win.
+        t.word_facts = vec![
+            WordFacts {
+                confidence: 0.2,
+                filler: false,
+            };
+            2
+        ];
+        assert_eq!(word_facts_of(&t)[0].confidence, 0.2);
     }
 }
