@@ -84,14 +84,21 @@ fn typing_over_a_word_in_the_real_window() {
         &display,
         &["type", "--delay", "125", "--window", &window, "short"],
     );
-    // The plan and preview of the edit, and an autosave (every 3 s).
-    std::thread::sleep(Duration::from_secs(10));
+    // The plan and preview of the edit, and an autosave (every 3 s): at least 8 s, and
+    // until the viewer changed (a loaded machine plans more slowly), at most 40 s.
+    std::thread::sleep(Duration::from_secs(8));
+    let mut waited = 8;
+    let mut after = grab_rgb(&display);
+    while difference(&before, &after, (20, 40, 860, 600)) <= 1.0 && waited < 40 {
+        std::thread::sleep(Duration::from_secs(2));
+        waited += 2;
+        after = grab_rgb(&display);
+    }
     let shot = match std::env::var_os("RETAKE_UI_SHOT") {
         Some(p) => std::path::PathBuf::from(p),
         None => dir.path().join("after.png"),
     };
     screenshot(&display, &shot);
-    let after = grab_rgb(&display);
 
     let saved = Project::open(&project)
         .unwrap()
@@ -107,6 +114,6 @@ fn typing_over_a_word_in_the_real_window() {
     // The viewer (left of the transcript, above the tracks) shows another frame: the
     // playhead followed the typed word into the edited output.
     let changed = difference(&before, &after, (20, 40, 860, 600));
-    eprintln!("viewer mean pixel change after typing: {changed:.1} / 255");
+    eprintln!("viewer mean pixel change after typing: {changed:.1} / 255 (after {waited} s)");
     assert!(changed > 1.0, "the viewer did not change ({changed:.2})");
 }
