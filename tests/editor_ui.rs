@@ -9,52 +9,10 @@
 mod common;
 
 use egui_kittest::kittest::Queryable;
-use egui_kittest::Harness;
 use retake::app::RetakeApp;
-use retake::engine::annotate::{annotate, AnnotateRequest};
-use retake::engine::job::JobContext;
 
-/// The editor with `project` open.
-fn opened(project: &std::path::Path) -> Harness<'static, Option<RetakeApp>> {
-    let mut harness = editor();
-    harness.run_steps(2);
-    harness.state_mut().as_mut().unwrap().open_path(project);
-    harness.run_steps(4);
-    harness
-}
-
-/// `clip` (a file of the media folder) annotated with its automatic transcript into `dir`.
-fn annotated(clip: &str, dir: &std::path::Path) -> Option<std::path::PathBuf> {
-    let video = common::clip(clip)?;
-    let stem = clip.split('.').next().unwrap_or(clip);
-    let transcript = common::media_dir().join(format!("{stem}.transcript.auto.txt"));
-    let out = dir.join(format!("{stem}.retake"));
-    annotate(
-        &AnnotateRequest {
-            video,
-            transcript: Some(transcript),
-            out: out.clone(),
-            language: Some("en".into()),
-            replace: false,
-        },
-        &JobContext::silent(),
-    )
-    .unwrap();
-    Some(out)
-}
-
-/// The editor as the app draws it, in a 1400x900 test window.
-fn editor() -> Harness<'static, Option<RetakeApp>> {
-    Harness::builder()
-        .with_size(egui::vec2(1400.0, 900.0))
-        .build_ui_state(
-            |ui, app: &mut Option<RetakeApp>| {
-                app.get_or_insert_with(|| RetakeApp::new(ui.ctx().clone()))
-                    .ui_main(ui);
-            },
-            None,
-        )
-}
+use common::annotated;
+use common::ui::{editor, opened};
 
 /// Whether the open document has unsaved edits.
 fn is_dirty(app: &Option<RetakeApp>) -> bool {

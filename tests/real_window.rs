@@ -11,8 +11,6 @@ mod common;
 use std::time::Duration;
 
 use common::x11::{grab_rgb, open_editor, screenshot, start_display, usable, xdotool};
-use retake::engine::annotate::{annotate, AnnotateRequest};
-use retake::engine::job::JobContext;
 use retake::engine::project::Project;
 
 /// Mean absolute difference of two 1400-wide RGB grabs inside `rect` (x0, y0, x1, y1).
@@ -30,25 +28,13 @@ fn difference(a: &[u8], b: &[u8], rect: (usize, usize, usize, usize)) -> f64 {
 
 #[test]
 fn typing_over_a_word_in_the_real_window() {
-    let Some(video) = common::clip("clip-a.mp4") else {
-        return;
-    };
     if !usable() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let project = dir.path().join("clip-a.retake");
-    annotate(
-        &AnnotateRequest {
-            video,
-            transcript: Some(common::media_dir().join("clip-a.transcript.auto.txt")),
-            out: project.clone(),
-            language: Some("en".into()),
-            replace: false,
-        },
-        &JobContext::silent(),
-    )
-    .unwrap();
+    let Some(project) = common::annotated("clip-a.mp4", dir.path()) else {
+        return;
+    };
     let (display, _xvfb) = start_display(1);
     let (_editor, window) = open_editor(&project, &display, dir.path());
     std::thread::sleep(Duration::from_secs(6));

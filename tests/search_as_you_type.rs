@@ -11,7 +11,6 @@ mod common;
 use std::sync::Arc;
 
 use retake::app::Document;
-use retake::engine::annotate::{annotate, AnnotateRequest};
 use retake::engine::blend::{FrameParams, PlanOptions, Planner, ProjectFaceParams};
 use retake::engine::job::JobContext;
 use retake::engine::project::Project;
@@ -35,22 +34,10 @@ fn matches(plan: &Plan) -> Vec<MatchedRange> {
 
 #[test]
 fn each_keystroke_searches_with_the_cache_of_the_one_before() {
-    let Some(video) = common::clip("clip-a.mp4") else {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(out) = common::annotated("clip-a.mp4", dir.path()) else {
         return;
     };
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("a.retake");
-    annotate(
-        &AnnotateRequest {
-            video,
-            transcript: Some(common::media_dir().join("clip-a.transcript.auto.txt")),
-            out: out.clone(),
-            language: Some("en".into()),
-            replace: false,
-        },
-        &JobContext::silent(),
-    )
-    .unwrap();
     let project = Project::open(&out).unwrap();
     let mut doc = Document::open(project.clone()).unwrap();
     let kept = planner(&project);

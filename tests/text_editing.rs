@@ -10,31 +10,12 @@ mod common;
 use common::ui::{app, cut, opened, paste, press, texts, type_text, wait_for_plan};
 use egui::{Key, Modifiers};
 use egui_kittest::kittest::Queryable;
-use retake::engine::annotate::{annotate, AnnotateRequest};
-use retake::engine::job::JobContext;
 use retake::timeline::plan::RegionKind;
 use retake::transcript::word_edit::Origin;
 
 const CTRL: Modifiers = Modifiers::COMMAND;
 /// Generous: a debug build plans a synthesized word in a few seconds.
 const PLAN_WAIT_S: f64 = 120.0;
-
-fn clip_a_project(dir: &std::path::Path) -> Option<std::path::PathBuf> {
-    let video = common::clip("clip-a.mp4")?;
-    let out = dir.join("clip-a.retake");
-    annotate(
-        &AnnotateRequest {
-            video,
-            transcript: Some(common::media_dir().join("clip-a.transcript.auto.txt")),
-            out: out.clone(),
-            language: Some("en".into()),
-            replace: false,
-        },
-        &JobContext::silent(),
-    )
-    .unwrap();
-    Some(out)
-}
 
 /// Click word `label` (its n-th occurrence) and put the caret at its start.
 fn caret_before(h: &mut common::ui::Editor, label: &str, nth: usize) {
@@ -69,7 +50,7 @@ fn undo_redo_is_one_step(h: &mut common::ui::Editor, original: &[String], edited
 #[test]
 fn typing_replacing_deleting_moving_and_pasting_in_the_transcript() {
     let dir = tempfile::tempdir().unwrap();
-    let Some(project) = clip_a_project(dir.path()) else {
+    let Some(project) = common::annotated("clip-a.mp4", dir.path()) else {
         return;
     };
     let mut h = opened(&project);

@@ -14,8 +14,6 @@ use std::time::{Duration, Instant};
 use common::ui::{app, opened, press};
 use egui::{Key, Modifiers};
 use egui_kittest::kittest::Queryable;
-use retake::engine::annotate::{annotate, AnnotateRequest};
-use retake::engine::job::JobContext;
 
 /// 20 letters, typed as one new word.
 const WORD: &str = "supercalifragilistic";
@@ -28,22 +26,10 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 #[test]
 #[ignore = "benchmark: make bench (release)"]
 fn bench_typing_latency() {
-    let Some(video) = common::clip("clip-a.mp4") else {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(out) = common::annotated("clip-a.mp4", dir.path()) else {
         return;
     };
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("a.retake");
-    annotate(
-        &AnnotateRequest {
-            video,
-            transcript: Some(common::media_dir().join("clip-a.transcript.auto.txt")),
-            out: out.clone(),
-            language: Some("en".into()),
-            replace: false,
-        },
-        &JobContext::silent(),
-    )
-    .unwrap();
     let mut h = opened(&out);
     h.get_by_label("Shanghai").click();
     h.run_steps(1);

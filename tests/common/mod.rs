@@ -225,3 +225,24 @@ pub fn peak_mb(time_v_stderr: &str) -> f64 {
         .and_then(|v| v.trim().parse::<f64>().ok())
         .map_or(f64::NAN, |kb| kb / 1024.0)
 }
+
+/// `clip` (a file of the media folder) annotated with its automatic transcript into
+/// `dir/STEM.retake` (alignment and face tracking); `None` when the clip is missing.
+pub fn annotated(clip: &str, dir: &Path) -> Option<PathBuf> {
+    use retake::engine::annotate::{annotate, AnnotateRequest};
+    let video = self::clip(clip)?;
+    let stem = clip.split('.').next().unwrap_or(clip);
+    let out = dir.join(format!("{stem}.retake"));
+    annotate(
+        &AnnotateRequest {
+            video,
+            transcript: Some(media_dir().join(format!("{stem}.transcript.auto.txt"))),
+            out: out.clone(),
+            language: Some("en".into()),
+            replace: false,
+        },
+        &retake::engine::job::JobContext::silent(),
+    )
+    .unwrap();
+    Some(out)
+}
