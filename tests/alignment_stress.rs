@@ -71,6 +71,33 @@ fn noisy(s: &[f32], snr_db: f32) -> Vec<f32> {
         .collect()
 }
 
+/// `s` with `gap` inserted at the pauses after reference words `at` (between each and the
+/// next); the reference times moved to match.
+fn insert_at_pauses(
+    s: &[f32],
+    reference: &[(String, f64, f64)],
+    at: &[usize],
+    gap: &[f32],
+) -> (Vec<f32>, Vec<(String, f64, f64)>) {
+    let shift = gap.len() as f64 / 16_000.0;
+    let mut out = Vec::new();
+    let mut from = 0;
+    let mut moved = reference.to_vec();
+    for &w in at {
+        let cut_s = (reference[w].2 + reference[w + 1].1) / 2.0;
+        let cut = (cut_s * 16_000.0) as usize;
+        out.extend_from_slice(&s[from..cut]);
+        out.extend_from_slice(gap);
+        from = cut;
+        for r in moved.iter_mut().skip(w + 1) {
+            r.1 += shift;
+            r.2 += shift;
+        }
+    }
+    out.extend_from_slice(&s[from..]);
+    (out, moved)
+}
+
 /// `s` with 2.5 s of its own quietest 100 ms (room tone) inserted at the pauses after words
 /// `at`; the reference times moved to match.
 fn long_pauses(
@@ -84,22 +111,7 @@ fn long_pauses(
         .unwrap()
         .to_vec();
     let tone: Vec<f32> = quiet.iter().cycle().take(40_000).copied().collect();
-    let mut out = Vec::new();
-    let mut from = 0;
-    let mut reference = reference.to_vec();
-    for (k, &w) in at.iter().enumerate() {
-        let cut_s = (reference[w].2 + reference[w + 1].1) / 2.0;
-        let cut = ((cut_s - 2.5 * k as f64) * 16_000.0) as usize;
-        out.extend_from_slice(&s[from..cut]);
-        out.extend_from_slice(&tone);
-        from = cut;
-        for r in reference.iter_mut().skip(w + 1) {
-            r.1 += 2.5;
-            r.2 += 2.5;
-        }
-    }
-    out.extend_from_slice(&s[from..]);
-    (out, reference)
+    insert_at_pauses(s, reference, at, &tone)
 }
 
 fn align(path: &Path, reference: &[(String, f64, f64)]) -> Alignment {
@@ -209,28 +221,6 @@ fn music_bed(s: &[f32], snr_db: f32) -> Vec<f32> {
             x + target * 1.6 * (swell * chord * 0.8 + 0.5 * bass)
         })
         .collect()
-}
-
-/// `s` with `gap` inserted at its middle pause (the pause nearest the middle between two
-/// reference words); the reference times moved to match.
-fn insert_middle(
-    s: &[f32],
-    reference: &[(String, f64, f64)],
-    gap: &[f32],
-) -> (Vec<f32>, Vec<(String, f64, f64)>) {
-    let w = reference.len() / 2;
-    let cut_s = (reference[w].2 + reference[w + 1].1) / 2.0;
-    let cut = (cut_s * 16_000.0) as usize;
-    let shift = gap.len() as f64 / 16_000.0;
-    let mut out = s[..cut].to_vec();
-    out.extend_from_slice(gap);
-    out.extend_from_slice(&s[cut..]);
-    let mut reference = reference.to_vec();
-    for r in reference.iter_mut().skip(w + 1) {
-        r.1 += shift;
-        r.2 += shift;
-    }
-    (out, reference)
 }
 
 /// 30 s of applause-like noise: dense random claps (decaying noise bursts) over a noise floor.
@@ -360,10 +350,11 @@ fn bench_the_whole_stress_set() {
         }
         if !human {
             let silence = vec![0f32; 30 * 16_000];
-            let (s, r) = insert_middle(&clean_audio, &reference, &silence);
+            let (s, r) =
+                insert_at_pauses(&clean_audio, &reference, &[reference.len() / 2], &silence);
             variants.push(("30 s silence inserted".into(), wav("silence", &s), r));
             let noise = applause(speech_rms(&clean_audio));
-            let (s, r) = insert_middle(&clean_audio, &reference, &noise);
+            let (s, r) = insert_at_pauses(&clean_audio, &reference, &[reference.len() / 2], &noise);
             variants.push(("30 s applause inserted".into(), wav("applause", &s), r));
         }
         for (variant, path, refs) in &variants {

@@ -59,8 +59,17 @@ impl Document {
             Some(doc) => edit_of_saved(original, doc),
             None => (Transaction::identity(original.len()), Respellings::new()),
         };
-        let words =
-            word_edit::render(original, &edit, &respelled).unwrap_or_else(|_| original.clone());
+        // `edit_of_saved` only returns an edit of these original words, so this renders; were
+        // it ever not to, the document opens unedited rather than with words that disagree
+        // with its edit.
+        let (edit, respelled, words) = match word_edit::render(original, &edit, &respelled) {
+            Ok(words) => (edit, respelled, words),
+            Err(_) => (
+                Transaction::identity(original.len()),
+                Respellings::new(),
+                original.clone(),
+            ),
+        };
         Ok(Self {
             project,
             edit,

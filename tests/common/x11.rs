@@ -113,8 +113,9 @@ pub fn open_editor(project: &Path, display: &str, dir: &Path) -> (Killed, String
     (editor, window)
 }
 
-/// The whole display as a PNG at `out` (ffmpeg x11grab).
-pub fn screenshot(display: &str, out: &Path) {
+/// One frame of the display through ffmpeg's x11grab (pointer not drawn), written as
+/// `output` says; what ffmpeg wrote to stdout.
+fn grab(display: &str, output: &[&std::ffi::OsStr]) -> Vec<u8> {
     let o = Command::new("ffmpeg")
         .args([
             "-loglevel",
@@ -124,36 +125,24 @@ pub fn screenshot(display: &str, out: &Path) {
             "x11grab",
             "-draw_mouse",
             "0",
-            "-video_size",
-            "1400x900",
-            "-i",
         ])
+        .args(["-video_size", "1400x900", "-i"])
         .arg(display)
         .args(["-frames:v", "1"])
-        .arg(out)
-        .output()
-        .expect("run ffmpeg");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-}
-
-/// The whole display as RGB bytes (1400x900, row-major).
-pub fn grab_rgb(display: &str) -> Vec<u8> {
-    let o = Command::new("ffmpeg")
-        .args([
-            "-loglevel",
-            "error",
-            "-f",
-            "x11grab",
-            "-draw_mouse",
-            "0",
-            "-video_size",
-            "1400x900",
-            "-i",
-        ])
-        .arg(display)
-        .args(["-frames:v", "1", "-f", "rawvideo", "-pix_fmt", "rgb24", "-"])
+        .args(output)
         .output()
         .expect("run ffmpeg");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     o.stdout
+}
+
+/// The whole display as a PNG at `out`.
+pub fn screenshot(display: &str, out: &Path) {
+    grab(display, &[out.as_os_str()]);
+}
+
+/// The whole display as RGB bytes (1400x900, row-major).
+pub fn grab_rgb(display: &str) -> Vec<u8> {
+    let raw = ["-f", "rawvideo", "-pix_fmt", "rgb24", "-"].map(std::ffi::OsStr::new);
+    grab(display, &raw)
 }
