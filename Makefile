@@ -43,6 +43,7 @@ bench: setup
 	$(CARGO) test --release --test long_alignment -- --ignored --nocapture
 	$(CARGO) test --release --test alignment_stress -- --ignored --nocapture
 	$(CARGO) test --release --test typing_latency -- --ignored --nocapture
+	$(CARGO) test --release --test preview_on_gpu -- --ignored --nocapture
 	$(CARGO) run --release -- bench-search --text "$(abspath ../shared/paper/fried2019-text-based-editing-of-talking-head-video.md)"
 
 fmt:

@@ -31,11 +31,12 @@ pub enum Command {
     SelectNextWord,
     ZoomIn,
     ZoomOut,
+    ShowDeletions,
     Palette,
 }
 
 impl Command {
-    pub const ALL: [Command; 23] = [
+    pub const ALL: [Command; 24] = [
         Command::Open,
         Command::Save,
         Command::Export,
@@ -58,6 +59,7 @@ impl Command {
         Command::SelectNextWord,
         Command::ZoomIn,
         Command::ZoomOut,
+        Command::ShowDeletions,
         Command::Palette,
     ];
 
@@ -85,6 +87,7 @@ impl Command {
             Command::SelectNextWord => "Extend selection right",
             Command::ZoomIn => "Zoom tracks in",
             Command::ZoomOut => "Zoom tracks out",
+            Command::ShowDeletions => "Show deletions",
             Command::Palette => "Command palette",
         }
     }
@@ -115,6 +118,9 @@ impl Command {
             Command::SelectNextWord => "Extend the word selection to the right",
             Command::ZoomIn => "Show less time in the tracks",
             Command::ZoomOut => "Show more time in the tracks",
+            Command::ShowDeletions => {
+                "Show deleted words struck through in the transcript, or hide them"
+            }
             Command::Palette => "List every command and its shortcut",
         }
     }
@@ -128,7 +134,7 @@ impl Command {
             | SelectPrevWord | SelectNextWord => "Edit",
             PlayPause | ShuttleBack | ShuttleStop | ShuttleForward | FrameBack | FrameForward
             | GoToStart | GoToEnd => "Play",
-            ZoomIn | ZoomOut | Palette => "View",
+            ZoomIn | ZoomOut | ShowDeletions | Palette => "View",
         }
     }
 
@@ -191,6 +197,7 @@ impl Command {
             Command::SelectNextWord => shift(Key::ArrowRight),
             Command::ZoomIn => cmd(Key::Plus),
             Command::ZoomOut => cmd(Key::Minus),
+            Command::ShowDeletions => cmd_shift(Key::D),
             Command::Palette => cmd_shift(Key::P),
         }
     }

@@ -51,6 +51,11 @@ impl RetakeApp {
     }
 
     /// Perform a command (from a shortcut, a menu, the palette or a test).
+    /// Whether a toggle command is on (its menu item is shown selected).
+    pub fn command_checked(&self, c: Command) -> bool {
+        c == Command::ShowDeletions && self.editor.show_deletions
+    }
+
     pub fn execute(&mut self, c: Command) {
         if let Err(e) = self.try_execute(c) {
             self.report(e);
@@ -136,6 +141,7 @@ impl RetakeApp {
                 };
                 self.editor.select_words(sel);
             }
+            Command::ShowDeletions => self.editor.show_deletions ^= true,
             Command::ZoomIn => self.tracks_zoom = (self.tracks_zoom * 1.5).min(50.0),
             Command::ZoomOut => self.tracks_zoom = (self.tracks_zoom / 1.5).max(1.0),
             Command::Palette => self.palette_open = !self.palette_open,

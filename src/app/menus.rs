@@ -20,7 +20,11 @@ impl RetakeApp {
                             .map(|s| ui.ctx().format_shortcut(&s))
                             .unwrap_or_default();
                         if ui
-                            .add(egui::Button::new(c.label()).shortcut_text(shortcut))
+                            .add(
+                                egui::Button::new(c.label())
+                                    .shortcut_text(shortcut)
+                                    .selected(self.command_checked(c)),
+                            )
                             .on_hover_text(c.doc())
                             .clicked()
                         {

@@ -87,7 +87,8 @@ pub fn run(open: Option<PathBuf>) -> Result<(), AppError> {
         "retake",
         options,
         Box::new(move |cc| {
-            let mut app = RetakeApp::new(cc.egui_ctx.clone());
+            let mut app =
+                RetakeApp::new(cc.egui_ctx.clone()).with_gpu(cc.wgpu_render_state.clone());
             let (keys, problems) = keymap::Keymap::load();
             app.keymap = keys;
             if !problems.is_empty() {
@@ -141,6 +142,8 @@ pub struct RetakeApp {
     pub errors: error::Notifications,
     last_tick: Instant,
     last_autosave: Instant,
+    /// eframe's wgpu device, which the preview renders on (`None`: a device of its own).
+    gpu: Option<eframe::egui_wgpu::RenderState>,
 }
 
 impl RetakeApp {
@@ -174,7 +177,14 @@ impl RetakeApp {
             errors: error::Notifications::default(),
             last_tick: Instant::now(),
             last_autosave: Instant::now(),
+            gpu: None,
         }
+    }
+
+    /// Preview on `gpu` (the device egui draws with): frames stay on the GPU.
+    pub fn with_gpu(mut self, gpu: Option<eframe::egui_wgpu::RenderState>) -> Self {
+        self.gpu = gpu;
+        self
     }
 
     /// Show `e` in the status line and keep it in the problems list.

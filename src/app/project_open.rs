@@ -67,7 +67,7 @@ impl RetakeApp {
             format!("Opened {}", dir.display())
         };
         self.remember_recent(&dir);
-        self.viewer = Viewer::for_document(&doc, &self.ctx);
+        self.viewer = Viewer::for_document(&doc, &self.ctx, self.gpu.clone());
         self.waveform_job = Some(media_worker::spawn_waveform(
             source.clone(),
             self.ctx.clone(),

@@ -9,6 +9,8 @@ use super::error::AppError;
 use super::text_editor::{CutWords, EditorAction, EditorInput, TextEditor};
 use super::{Command, RetakeApp};
 use crate::engine::project::WordFacts;
+use crate::timeline::Word;
+use crate::transcript::deletions::deleted_runs;
 use crate::transcript::word_edit::Origin;
 use crate::transcript::{detect_fillers, Landing};
 
@@ -34,6 +36,11 @@ pub fn transcript_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
     });
     let origins = doc.origins();
     let facts = word_facts_of(&doc.project.transcript);
+    let deleted = if app.editor.show_deletions {
+        deleted_text(&origins, &doc.project.transcript.words)
+    } else {
+        Vec::new()
+    };
     let input = EditorInput {
         words: doc.words(),
         origins: &origins,
@@ -41,6 +48,7 @@ pub fn transcript_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
         fillers: &filler_ranges,
         playing: app.playing_word(),
         revision,
+        deleted: &deleted,
     };
     let mut actions = Vec::new();
     egui::ScrollArea::vertical()
@@ -193,6 +201,23 @@ impl RetakeApp {
         self.after_edit(Some(Landing::Gap(at + count)));
         Ok(())
     }
+}
+
+/// The deleted spoken words of the edit, as the text editor shows them: (edited word they
+/// are shown before, their text).
+fn deleted_text(origins: &[Origin], original: &[Word]) -> Vec<(usize, String)> {
+    deleted_runs(origins, original.len())
+        .into_iter()
+        .map(|r| {
+            let words: Vec<&str> = original
+                .get(r.original)
+                .unwrap_or_default()
+                .iter()
+                .map(|w| w.text.as_str())
+                .collect();
+            (r.before, words.join(" "))
+        })
+        .collect()
 }
 
 #[cfg(test)]

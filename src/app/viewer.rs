@@ -6,7 +6,7 @@
 
 use super::error::AppError;
 use super::media_worker::FrameSource;
-use super::preview_worker::{PreviewRequest, PreviewWorker};
+use super::preview_worker::{PreviewImage, PreviewRequest, PreviewWorker};
 use super::RetakeApp;
 use crate::engine::compose::RendererKind;
 use crate::timeline::plan::{Plan, RegionKind};
@@ -25,13 +25,24 @@ pub struct Viewer {
     /// Preview frames with a re-rendered lower face shown so far, and of them by transfer.
     pub rendered: u32,
     pub transfer: u32,
-    pub texture: Option<egui::TextureHandle>,
+    /// The texture of decoded source frames and read-back previews (egui uploads them).
+    texture: Option<egui::TextureHandle>,
+    /// What the viewer draws: that texture, or a preview texture on egui's device.
+    shown: Option<(egui::TextureId, egui::Vec2)>,
+    /// Preview frames shown from egui's device (never read back) so far.
+    pub on_gpu: u32,
     pub shown_frame: Option<u32>,
+    /// eframe's device, shared with the preview worker (`None` under a renderer without one).
+    pub gpu: Option<eframe::egui_wgpu::RenderState>,
 }
 
 impl Viewer {
-    /// Frame sources for a newly opened document.
-    pub fn for_document(doc: &super::Document, ctx: &egui::Context) -> Self {
+    /// Frame sources for a newly opened document (the preview on `gpu` when given).
+    pub fn for_document(
+        doc: &super::Document,
+        ctx: &egui::Context,
+        gpu: Option<eframe::egui_wgpu::RenderState>,
+    ) -> Self {
         let p = &doc.project;
         Self {
             frames: Some(FrameSource::spawn(
@@ -42,28 +53,52 @@ impl Viewer {
                 p.dir().to_path_buf(),
                 p.source_path().to_path_buf(),
                 ctx.clone(),
+                gpu.clone(),
             )),
+            gpu,
             ..Self::default()
         }
     }
 
     /// A new preview worker (it loads a newly trained model); the old one is joined.
     pub fn restart_preview(&mut self, doc: &super::Document, ctx: &egui::Context) {
+        // The old worker (and its textures) go first: the viewer must not draw a freed one.
+        self.preview = None;
+        self.shown = None;
         self.preview = Some(PreviewWorker::spawn(
             doc.project.dir().to_path_buf(),
             doc.project.source_path().to_path_buf(),
             ctx.clone(),
+            self.gpu.clone(),
         ));
         self.requested = None;
     }
 
-    fn set_texture(&mut self, ctx: &egui::Context, image: egui::ColorImage) {
+    /// The texture the viewer draws and its size in pixels.
+    pub fn shown_texture(&self) -> Option<(egui::TextureId, egui::Vec2)> {
+        self.shown
+    }
+
+    fn set_image(&mut self, ctx: &egui::Context, image: PreviewImage) {
         ctx.request_repaint();
-        match &mut self.texture {
-            Some(t) => t.set(image, egui::TextureOptions::LINEAR),
-            None => {
-                self.texture =
-                    Some(ctx.load_texture("video-frame", image, egui::TextureOptions::LINEAR))
+        match image {
+            PreviewImage::Gpu { texture, size } => {
+                self.on_gpu += 1;
+                self.shown = Some((texture, egui::vec2(size[0] as f32, size[1] as f32)));
+            }
+            PreviewImage::Cpu(image) => {
+                let t = match &mut self.texture {
+                    Some(t) => {
+                        t.set(image, egui::TextureOptions::LINEAR);
+                        t
+                    }
+                    None => self.texture.insert(ctx.load_texture(
+                        "video-frame",
+                        image,
+                        egui::TextureOptions::LINEAR,
+                    )),
+                };
+                self.shown = Some((t.id(), t.size_vec2()));
             }
         }
     }
@@ -78,8 +113,14 @@ impl RetakeApp {
             .is_some_and(PreviewWorker::donor_palette_ready)
     }
 
-    pub fn frame_texture(&self) -> Option<&egui::TextureHandle> {
-        self.viewer.texture.as_ref()
+    /// The texture the viewer draws and its size in pixels.
+    pub fn frame_texture(&self) -> Option<(egui::TextureId, egui::Vec2)> {
+        self.viewer.shown_texture()
+    }
+
+    /// Preview frames shown straight from egui's device (rendered there, never read back).
+    pub fn previews_on_gpu(&self) -> u32 {
+        self.viewer.on_gpu
     }
 
     pub fn shown_frame(&self) -> Option<u32> {
@@ -119,7 +160,7 @@ impl RetakeApp {
             Some(Ok(f)) => {
                 v.shown_frame = Some(f.index);
                 v.shown_preview = None;
-                v.set_texture(&self.ctx, f.image);
+                v.set_image(&self.ctx, PreviewImage::Cpu(f.image));
             }
             Some(Err(problem)) => self.report(AppError::Media {
                 what: "video",
@@ -180,7 +221,7 @@ impl RetakeApp {
                     Some(_) => v.rendered += 1,
                     None => {}
                 }
-                v.set_texture(&self.ctx, p.image);
+                v.set_image(&self.ctx, p.image);
             }
             Some(Err(problem)) => self.report(AppError::Media {
                 what: "preview",

@@ -5,10 +5,9 @@ use super::{Command, RetakeApp};
 pub fn viewer_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
     let avail = ui.available_size() - egui::vec2(0.0, 40.0);
     ui.vertical_centered(|ui| match app.frame_texture() {
-        Some(tex) => {
-            let size = tex.size_vec2();
+        Some((id, size)) => {
             let scale = (avail.x / size.x).min(avail.y / size.y).max(0.01);
-            ui.add(egui::Image::from_texture((tex.id(), size * scale)).alt_text("video frame"));
+            ui.add(egui::Image::from_texture((id, size * scale)).alt_text("video frame"));
         }
         None => {
             ui.add_space(avail.y / 2.0);

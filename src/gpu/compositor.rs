@@ -544,6 +544,72 @@ impl Compositor {
         background: &[u8],
         face: &FaceDraw<'_>,
     ) -> Result<RenderedFrame<'_>, GpuError> {
+        let (enc, target) = self.encode_composite(background, face)?;
+        let result = self.read_back(enc, &target, 4);
+        self.pool.give(target);
+        result?;
+        Ok(RenderedFrame {
+            data: &self.out,
+            width: self.width,
+            height: self.height,
+        })
+    }
+
+    /// The same composite, copied into `dest` on the GPU instead of read back: for a caller
+    /// that shows it from there (the editor's preview, on the device egui draws with).
+    /// `dest` must have this compositor's size, format `Rgba8Unorm` and `COPY_DST` usage.
+    /// Returns once the work is submitted; the queue orders it before any later use of `dest`.
+    pub fn composite_into(
+        &mut self,
+        background: &[u8],
+        face: &FaceDraw<'_>,
+        dest: &wgpu::Texture,
+    ) -> Result<(), GpuError> {
+        self.check_destination(dest)?;
+        let (mut enc, target) = self.encode_composite(background, face)?;
+        enc.copy_texture_to_texture(target.as_image_copy(), dest.as_image_copy(), target.size());
+        self.ctx.queue.submit([enc.finish()]);
+        self.pool.give(target);
+        Ok(())
+    }
+
+    /// Upload `rgba` (tightly packed RGBA8 of this compositor's size) into `dest` (as
+    /// [`Self::composite_into`]): a frame shown as it is, or one rendered on the CPU.
+    pub fn upload_into(&self, rgba: &[u8], dest: &wgpu::Texture) -> Result<(), GpuError> {
+        self.check_image("frame", rgba, self.width, self.height)?;
+        self.check_destination(dest)?;
+        self.upload(dest, rgba);
+        Ok(())
+    }
+
+    fn check_destination(&self, dest: &wgpu::Texture) -> Result<(), GpuError> {
+        let ok = dest.width() == self.width
+            && dest.height() == self.height
+            && dest.format() == COLOR
+            && dest.usage().contains(wgpu::TextureUsages::COPY_DST);
+        if ok {
+            return Ok(());
+        }
+        Err(GpuError::Destination {
+            detail: format!(
+                "{}x{} {:?} {:?}, expected {}x{} {COLOR:?} with COPY_DST",
+                dest.width(),
+                dest.height(),
+                dest.format(),
+                dest.usage(),
+                self.width,
+                self.height
+            ),
+        })
+    }
+
+    /// Encode the composite's passes; returns the encoder (not submitted) and the target
+    /// texture holding the frame once it is (give it back to the pool after use).
+    fn encode_composite(
+        &mut self,
+        background: &[u8],
+        face: &FaceDraw<'_>,
+    ) -> Result<(wgpu::CommandEncoder, wgpu::Texture), GpuError> {
         self.check_image("background frame", background, self.width, self.height)?;
         self.validate(face)?;
         let device = self.ctx.device.clone();
@@ -640,17 +706,12 @@ impl Compositor {
             let mut pass = color_pass(&mut enc, "lower-face blend", &target_view, load);
             draw(&mut pass, &self.blend, &blend_group, &mask);
         }
-        let result = self.read_back(enc, &target, 4);
-        self.pool.give(target);
+        // Handed back before the submit: safe, as every caller submits this encoder before
+        // it (holding `&mut self`) can take one again.
         self.pool.give(layer);
         self.pool.give(depth);
         self.pool.give(donor);
-        result?;
-        Ok(RenderedFrame {
-            data: &self.out,
-            width: w,
-            height: h,
-        })
+        Ok((enc, target))
     }
 
     /// The mask of `face` alone: one byte per pixel, 255 inside, 0 outside, feathered between.

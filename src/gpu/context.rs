@@ -13,6 +13,8 @@ pub enum GpuError {
     Device { detail: String },
     #[error("GPU read-back failed: {detail}")]
     Readback { detail: String },
+    #[error("texture to draw into: {detail}")]
+    Destination { detail: String },
     #[error("{what}: {got} bytes, expected {expected} ({width}x{height} RGBA8)")]
     ImageSize {
         what: &'static str,

@@ -8,6 +8,7 @@
 //! Depends only on `timeline`.
 
 pub mod cmudict;
+pub mod deletions;
 pub mod diff;
 pub mod edit;
 #[cfg(test)]

@@ -1,5 +1,8 @@
 //! Live preview of an edit: a worker thread that renders the planned output frame under the
-//! playhead on its own headless GPU device (`engine::compose`). An edited frame is shown
+//! playhead (`engine::compose`). In the editor's window it renders on eframe's own wgpu
+//! device into textures egui draws from ([`display`]: frames stay on the GPU); without one
+//! (UI tests without a GPU renderer) on a headless device of its own, read back as images.
+//! An edited frame is shown
 //! first as the `composite` (no donor needed: background decode + GPU, fast), then replaced
 //! by the photoreal `transfer` frame once its donor is decoded. While idle the worker decodes
 //! the donors of the whole edited region in file order, so scrubbing through it is quick.
@@ -52,10 +55,21 @@ enum Msg {
     Warm(u32),
 }
 
+/// A preview frame as the viewer gets it.
+pub enum PreviewImage {
+    /// Read back from the worker's own device: egui uploads it.
+    Cpu(egui::ColorImage),
+    /// Already in a texture on egui's device.
+    Gpu {
+        texture: egui::TextureId,
+        size: [usize; 2],
+    },
+}
+
 pub struct PreviewFrame {
     pub revision: u64,
     pub frame: u32,
-    pub image: egui::ColorImage,
+    pub image: PreviewImage,
     /// Which renderer made the lower face (`None`: the background as it is).
     pub renderer: Option<RendererKind>,
     /// From taking the request to this image, milliseconds.
@@ -83,20 +97,27 @@ impl Drop for PreviewWorker {
 /// Preview frames are rendered at most this tall or wide (a proxy: the viewer scales the
 /// image to fit anyway; a quarter of the pixels of a 1080×1920 source to decode, upload,
 /// render, read back and show).
+mod display;
 mod state;
 
 use state::State;
 
 impl PreviewWorker {
-    /// A worker for the project at `project` (its source `video`).
-    pub fn spawn(project: PathBuf, video: PathBuf, repaint: egui::Context) -> Self {
+    /// A worker for the project at `project` (its source `video`), rendering on `shared`
+    /// (eframe's device) when given.
+    pub fn spawn(
+        project: PathBuf,
+        video: PathBuf,
+        repaint: egui::Context,
+        shared: Option<eframe::egui_wgpu::RenderState>,
+    ) -> Self {
         let (req_tx, req_rx) = channel::<Msg>();
         let (out_tx, out_rx) = channel();
         let palette_ready = Arc::new(AtomicBool::new(false));
         let ready = Arc::clone(&palette_ready);
         let thread = std::thread::spawn(move || {
             let palette_ready = ready;
-            let mut state = match State::open(&project, &video) {
+            let mut state = match State::open(&project, &video, shared) {
                 Ok((s, note)) => {
                     if let Some(n) = note {
                         let _ = out_tx.send(Err(n));

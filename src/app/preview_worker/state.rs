@@ -1,11 +1,13 @@
 //! The preview worker's state on its thread: the GPU composer, decoded backgrounds around
 //! the playhead, donor crops (the palette, prefetched regions) and the policies that bound
-//! them in memory. Owns every decoded pixel of the preview; nothing here talks to egui.
+//! them in memory. Owns every decoded pixel of the preview; egui sees its frames either as
+//! images (a device of its own, read back) or in the [`Display`] ring on egui's device.
 
 use std::collections::{BTreeSet, HashMap, VecDeque};
 use std::time::Instant;
 
-use super::{Msg, PreviewFrame, PreviewRequest};
+use super::display::Display;
+use super::{Msg, PreviewFrame, PreviewImage, PreviewRequest};
 use crate::engine::compose::{
     crop_bytes, crop_frame, DonorCrop, DonorIndex, DonorPolicy, FaceRig, FrameComposer,
     FrameRequest, RendererKind,
@@ -92,14 +94,19 @@ pub(super) struct State {
     pub(super) prefetch: BTreeSet<u32>,
     /// Donor decoding starts no earlier than this (see the loop).
     pub(super) prefetch_after: Instant,
+    /// Textures on egui's device that frames are drawn into (`None`: read back instead).
+    display: Option<Display>,
 }
 
 impl State {
     /// The worker's state, and why the neural renderer is off when the project has a model
     /// that cannot be used.
+    /// With `shared` (eframe's device), frames are rendered on it into a [`Display`] ring;
+    /// without, on a headless device of the worker's own and read back.
     pub(super) fn open(
         project: &std::path::Path,
         video: &std::path::Path,
+        shared: Option<eframe::egui_wgpu::RenderState>,
     ) -> Result<(Self, Option<String>), String> {
         let bg = VideoReader::open(video).map_err(|e| e.to_string())?;
         let donor_reader = VideoReader::open(video).map_err(|e| e.to_string())?;
@@ -111,7 +118,14 @@ impl State {
         let mut neural_note = None;
         let (composite, transfer, neural) = match &rig {
             Some(_) => {
-                let gpu = GpuContext::headless().map_err(|e| e.to_string())?;
+                let gpu = match &shared {
+                    Some(rs) => GpuContext::shared(
+                        rs.device.clone(),
+                        rs.queue.clone(),
+                        &rs.adapter.get_info().name,
+                    ),
+                    None => GpuContext::headless().map_err(|e| e.to_string())?,
+                };
                 // Primed: the first preview of an edit must not wait for shader compilation.
                 let make = |k| {
                     let mut c = FrameComposer::new(&gpu, k, pw, ph)
@@ -193,6 +207,7 @@ impl State {
             prefetch_frames: Vec::new(),
             prefetch: BTreeSet::new(),
             prefetch_after: Instant::now(),
+            display: shared.map(|rs| Display::new(rs, pw, ph)),
         };
         Ok((state, neural_note))
     }
@@ -347,26 +362,52 @@ impl State {
             Some(RendererKind::Neural) => self.neural.as_mut(),
             None => None,
         };
-        let mut out = None;
-        if let (Some(rig), Some(composer)) = (self.rig.as_ref(), composer) {
-            let r = FrameRequest {
-                background: req.background,
-                background_rgba: &bg.pixels,
-                expression: &req.expression,
-                donor,
-            };
-            out = composer
-                .render(rig, &r)
-                .map_err(|e| e.to_string())?
-                .map(<[u8]>::to_vec);
-        }
-        let renderer = out.is_some().then_some(kind).flatten();
-        // Video frames are opaque (alpha 255), so premultiplied is the same image, without
-        // a per-pixel conversion (~8 ms at the proxy size).
-        let image = egui::ColorImage::from_rgba_premultiplied(
-            [bg.width as usize, bg.height as usize],
-            out.as_deref().unwrap_or(&bg.pixels),
-        );
+        let r = FrameRequest {
+            background: req.background,
+            background_rgba: &bg.pixels,
+            expression: &req.expression,
+            donor,
+        };
+        let (image, renderer) = match (self.display.as_mut(), self.rig.as_ref(), composer) {
+            // On egui's device: into the next texture of the ring, the background when the
+            // frame cannot be re-rendered.
+            (Some(display), rig, composer) => {
+                let mut drawn = None;
+                if let (Some(rig), Some(composer)) = (rig, composer) {
+                    let (texture, id) = display.next_slot();
+                    if composer
+                        .render_into(rig, &r, texture)
+                        .map_err(|e| e.to_string())?
+                    {
+                        drawn = Some(id);
+                    }
+                }
+                let renderer = drawn.is_some().then_some(kind).flatten();
+                let texture = match drawn {
+                    Some(id) => id,
+                    None => display.upload(&bg.pixels)?,
+                };
+                let size = display.size();
+                (PreviewImage::Gpu { texture, size }, renderer)
+            }
+            (None, rig, composer) => {
+                let mut out = None;
+                if let (Some(rig), Some(composer)) = (rig, composer) {
+                    out = composer
+                        .render(rig, &r)
+                        .map_err(|e| e.to_string())?
+                        .map(<[u8]>::to_vec);
+                }
+                let renderer = out.is_some().then_some(kind).flatten();
+                // Video frames are opaque (alpha 255), so premultiplied is the same image,
+                // without a per-pixel conversion (~8 ms at the proxy size).
+                let image = egui::ColorImage::from_rgba_premultiplied(
+                    [bg.width as usize, bg.height as usize],
+                    out.as_deref().unwrap_or(&bg.pixels),
+                );
+                (PreviewImage::Cpu(image), renderer)
+            }
+        };
         trace(|| {
             format!(
                 "rendered rev {} frame {} {kind:?} at {:.0} ms",

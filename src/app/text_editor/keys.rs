@@ -113,7 +113,7 @@ impl TextEditor {
                     1
                 };
                 let up = matches!(key, Key::ArrowUp | Key::PageUp);
-                let (mut c, mut h) = (CCursor::new(pos), self.h_pos);
+                let (mut c, mut h) = (CCursor::new(self.shown.shown_pos(pos)), self.h_pos);
                 for _ in 0..rows {
                     (c, h) = if up {
                         galley.cursor_up_one_row(&c, h)
@@ -121,17 +121,17 @@ impl TextEditor {
                         galley.cursor_down_one_row(&c, h)
                     };
                 }
-                self.move_to(c.index.0, m.shift);
+                self.move_to(self.shown.view_pos(c.index.0), m.shift);
                 self.h_pos = h;
                 return;
             }
             Key::Home | Key::End => {
-                let c = CCursor::new(pos);
+                let c = CCursor::new(self.shown.shown_pos(pos));
                 let to = match (key == Key::Home, m.command) {
                     (true, true) => 0,
                     (false, true) => self.view.len_chars(),
-                    (true, false) => galley.cursor_begin_of_row(&c).index.0,
-                    (false, false) => galley.cursor_end_of_row(&c).index.0,
+                    (true, false) => self.shown.view_pos(galley.cursor_begin_of_row(&c).index.0),
+                    (false, false) => self.shown.view_pos(galley.cursor_end_of_row(&c).index.0),
                 };
                 self.move_to(to, m.shift);
             }

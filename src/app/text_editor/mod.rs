@@ -1,7 +1,8 @@
 //! The transcript as a text surface: a caret between or inside words, selection by drag,
 //! Shift+click and Shift+arrows, typing that becomes words (see `transcript::text_view` for
 //! the rules), and how words look — new words in their own style, low-confidence words
-//! underlined, fillers tinted, the word under the playhead highlighted.
+//! underlined, fillers tinted, the word under the playhead highlighted, and with "show
+//! deletions" on the deleted spoken words struck through where they were ([`shown`]).
 //!
 //! Owns the caret, the selection, the laid-out text and the cut words waiting to be moved;
 //! it never changes the document itself: it returns [`EditorAction`]s for the app to apply.
@@ -9,6 +10,7 @@
 //! and click it by its text).
 
 mod keys;
+mod shown;
 
 use std::ops::Range;
 use std::sync::Arc;
@@ -21,6 +23,7 @@ use crate::engine::project::WordFacts;
 use crate::timeline::Word;
 use crate::transcript::word_edit::Origin;
 use crate::transcript::{Caret, Landing, Splice, TextView};
+use shown::ShownText;
 
 /// Alignment confidence below which a spoken word is underlined.
 const LOW_CONFIDENCE: f32 = 0.5;
@@ -62,10 +65,14 @@ pub struct EditorInput<'a> {
     /// The word under the playhead.
     pub playing: Option<usize>,
     pub revision: u64,
+    /// Deleted spoken words to show struck through: (edited word they are shown before,
+    /// their text), ordered; empty unless "show deletions" is on.
+    pub deleted: &'a [(usize, String)],
 }
 
-/// (revision, wrap width) of the laid-out text, the galley and each word's rectangle.
-type LaidOut = ((u64, u32), Arc<Galley>, Vec<Rect>);
+/// (revision, wrap width, deletions shown) of the laid-out text, the galley and each word's
+/// rectangle.
+type LaidOut = ((u64, u32, bool), Arc<Galley>, Vec<Rect>);
 
 #[derive(Default)]
 pub struct TextEditor {
@@ -79,6 +86,10 @@ pub struct TextEditor {
     scroll_to_caret: bool,
     /// Input events after one that changed the words, for the next frame.
     pending: Vec<egui::Event>,
+    /// Show deleted words struck through (View ▸ Show deletions).
+    pub show_deletions: bool,
+    /// The deleted text in the layout, and the position maps around it.
+    shown: ShownText,
 }
 
 impl TextEditor {
@@ -160,7 +171,7 @@ impl TextEditor {
     pub fn show(&mut self, ui: &mut egui::Ui, input: &EditorInput) -> Vec<EditorAction> {
         let mut out = Vec::new();
         let width = ui.available_width().max(80.0);
-        let key = (input.revision, width as u32);
+        let key = (input.revision, width as u32, !input.deleted.is_empty());
         if self.view.word_count() != input.words.len()
             || self
                 .laid_out
@@ -171,10 +182,11 @@ impl TextEditor {
             self.sync(None);
         }
         if self.laid_out.as_ref().is_none_or(|(k, _, _)| *k != key) {
+            self.shown = ShownText::new(&self.view, input.deleted);
             let galley = ui
                 .painter()
-                .layout_job(layout(ui, input, &self.view, width));
-            let rects = word_rects(&galley, &self.view);
+                .layout_job(layout(ui, input, &self.view, &self.shown, width));
+            let rects = word_rects(&galley, &self.view, &self.shown);
             self.laid_out = Some((key, galley, rects));
         }
         let Some((_, galley, rects)) = self.laid_out.clone() else {
@@ -233,7 +245,9 @@ impl TextEditor {
         let Some(pos) = response.interact_pointer_pos() else {
             return;
         };
-        let c = galley.cursor_from_pos(pos - origin).index.0;
+        let c = self
+            .shown
+            .view_pos(galley.cursor_from_pos(pos - origin).index.0);
         let shift = ui.input(|i| i.modifiers.shift);
         if response.double_clicked() {
             if let Some(w) = self.view.word_for_seek(c) {
@@ -274,13 +288,16 @@ impl TextEditor {
             egui::text_selection::visuals::paint_text_selection(
                 &mut galley,
                 ui.visuals(),
-                &CCursorRange::two(CCursor::new(sel.start), CCursor::new(sel.end)),
+                &CCursorRange::two(
+                    CCursor::new(self.shown.shown_pos(sel.start)),
+                    CCursor::new(self.shown.shown_pos(sel.end)),
+                ),
                 None,
             );
         }
         painter.galley(origin, Arc::clone(&galley), ui.visuals().text_color());
         if focused {
-            let at = self.view.caret_pos(self.caret);
+            let at = self.shown.shown_pos(self.view.caret_pos(self.caret));
             let mut caret = galley.pos_from_cursor(CCursor::new(at));
             if let Caret::Gap(_) = self.caret {
                 // In the gap: just before the next word, after the space.
@@ -295,16 +312,27 @@ impl TextEditor {
     }
 }
 
-/// The text of `view` as a layout job, each word in its style.
-fn layout(ui: &egui::Ui, input: &EditorInput, view: &TextView, width: f32) -> LayoutJob {
+/// The text of `view` as a layout job, each word in its style, with `shown`'s deleted text.
+fn layout(
+    ui: &egui::Ui,
+    input: &EditorInput,
+    view: &TextView,
+    shown: &ShownText,
+    width: f32,
+) -> LayoutJob {
     let font = egui::FontId::proportional(17.0);
     let text = ui.visuals().text_color();
     let plain = TextFormat::simple(font.clone(), text);
+    let mut deleted = TextFormat::simple(font.clone(), ui.visuals().weak_text_color());
+    deleted.strikethrough = Stroke::new(1.5, ui.visuals().weak_text_color());
     let mut job = LayoutJob::default();
     job.wrap.max_width = width;
     for (i, w) in input.words.iter().enumerate() {
         if i > 0 {
             job.append(" ", 0.0, plain.clone());
+        }
+        for t in shown.before_word(i) {
+            job.append(t, 0.0, deleted.clone());
         }
         let mut f = plain.clone();
         match input.origins.get(i) {
@@ -325,18 +353,24 @@ fn layout(ui: &egui::Ui, input: &EditorInput, view: &TextView, width: f32) -> La
         }
         job.append(&w.text, 0.0, f);
     }
-    debug_assert_eq!(job.text.chars().count(), view.len_chars());
+    for t in shown.before_word(input.words.len()) {
+        job.append(t, 0.0, deleted.clone());
+    }
+    debug_assert_eq!(
+        job.text.chars().count(),
+        view.len_chars() + shown.extra_chars()
+    );
     job
 }
 
 /// Each word's rectangle in galley coordinates (the first row it is on).
-fn word_rects(galley: &Galley, view: &TextView) -> Vec<Rect> {
+fn word_rects(galley: &Galley, view: &TextView, shown: &ShownText) -> Vec<Rect> {
     (0..view.word_count())
         .map(|i| {
             let s = view.span(i);
-            let a = galley.pos_from_cursor(CCursor::new(s.start));
+            let a = galley.pos_from_cursor(CCursor::new(shown.shown_pos(s.start)));
             let b = galley.pos_from_cursor(CCursor {
-                index: s.end.into(),
+                index: shown.shown_pos(s.end).into(),
                 prefer_next_row: false,
             });
             if (a.min.y - b.min.y).abs() < 1.0 {

@@ -311,6 +311,32 @@ impl FrameComposer {
         Ok(Some(stage.render(&inputs, w, h, &crop)?))
     }
 
+    /// [`Self::render`] into `dest` (a texture of this composer's size, `Rgba8Unorm`,
+    /// `COPY_DST`) instead of back to the CPU: the composite and transfer frames stay on the
+    /// GPU (no read-back), a neural frame (made on the CPU) is uploaded. Returns whether the
+    /// frame was rendered; when not, `dest` is untouched (the caller shows the background).
+    pub fn render_into(
+        &mut self,
+        rig: &FaceRig,
+        req: &FrameRequest<'_>,
+        dest: &wgpu::Texture,
+    ) -> Result<bool, ComposeError> {
+        if self.neural.is_some() {
+            let Some(rgba) = self.render(rig, req)?.map(<[u8]>::to_vec) else {
+                return Ok(false);
+            };
+            self.compositor.upload_into(&rgba, dest)?;
+            return Ok(true);
+        }
+        let Some(geometry) = self.geometry(rig, req, self.kind)? else {
+            return Ok(false);
+        };
+        let draw = geometry.draw(req);
+        self.compositor
+            .composite_into(req.background_rgba, &draw, dest)?;
+        Ok(true)
+    }
+
     /// The mask of a frame (one byte per pixel), as the renderer uses it.
     pub fn mask(
         &mut self,
