@@ -209,6 +209,14 @@ impl State {
             prefetch_after: Instant::now(),
             display: shared.map(|rs| Display::new(rs, pw, ph)),
         };
+        trace(|| {
+            let on = if state.display.is_some() {
+                "the window's device"
+            } else {
+                "a device of its own (read back)"
+            };
+            format!("preview {pw}x{ph} on {on}")
+        });
         Ok((state, neural_note))
     }
 
