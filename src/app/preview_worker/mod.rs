@@ -98,6 +98,7 @@ impl Drop for PreviewWorker {
 /// image to fit anyway; a quarter of the pixels of a 1080×1920 source to decode, upload,
 /// render, read back and show).
 mod display;
+mod render;
 mod state;
 
 use state::State;

@@ -7,10 +7,10 @@ use std::collections::{BTreeSet, HashMap, VecDeque};
 use std::time::Instant;
 
 use super::display::Display;
-use super::{Msg, PreviewFrame, PreviewImage, PreviewRequest};
+use super::{Msg, PreviewRequest};
 use crate::engine::compose::{
     crop_bytes, crop_frame, DonorCrop, DonorIndex, DonorPolicy, FaceRig, FrameComposer,
-    FrameRequest, RendererKind,
+    RendererKind,
 };
 use crate::engine::media::{scaled_size, RgbaConverter, RgbaImage, VideoReader};
 use crate::gpu::GpuContext;
@@ -95,7 +95,7 @@ pub(super) struct State {
     /// Donor decoding starts no earlier than this (see the loop).
     pub(super) prefetch_after: Instant,
     /// Textures on egui's device that frames are drawn into (`None`: read back instead).
-    display: Option<Display>,
+    pub(super) display: Option<Display>,
 }
 
 impl State {
@@ -338,101 +338,6 @@ impl State {
         Ok(())
     }
 
-    /// The frame with `kind` (`None`: background only).
-    pub(super) fn render(
-        &mut self,
-        req: &PreviewRequest,
-        kind: Option<RendererKind>,
-        t0: Instant,
-    ) -> Result<PreviewFrame, String> {
-        let slot = self.background(req.background)?;
-        let donor = match kind {
-            Some(RendererKind::Transfer | RendererKind::Neural) => match self.donor_of(req) {
-                Some(d) => {
-                    self.decode_donor(d)?;
-                    self.palette.get(&d).or_else(|| self.crops.get(&d))
-                }
-                None => None,
-            },
-            _ => None,
-        };
-        let (_, bg) = &self.backgrounds[slot];
-        if kind == Some(RendererKind::Neural) {
-            let follows = self.neural_last == Some((req.revision, req.frame.wrapping_sub(1)));
-            if let (false, Some(n)) = (follows, self.neural.as_mut()) {
-                n.reset_history();
-            }
-            self.neural_last = Some((req.revision, req.frame));
-        }
-        let composer = match kind {
-            Some(RendererKind::Composite) => self.composite.as_mut(),
-            Some(RendererKind::Transfer) => self.transfer.as_mut(),
-            Some(RendererKind::Neural) => self.neural.as_mut(),
-            None => None,
-        };
-        let r = FrameRequest {
-            background: req.background,
-            background_rgba: &bg.pixels,
-            expression: &req.expression,
-            donor,
-        };
-        let (image, renderer) = match (self.display.as_mut(), self.rig.as_ref(), composer) {
-            // On egui's device: into the next texture of the ring, the background when the
-            // frame cannot be re-rendered.
-            (Some(display), rig, composer) => {
-                let mut drawn = None;
-                if let (Some(rig), Some(composer)) = (rig, composer) {
-                    let (texture, id) = display.next_slot();
-                    if composer
-                        .render_into(rig, &r, texture)
-                        .map_err(|e| e.to_string())?
-                    {
-                        drawn = Some(id);
-                    }
-                }
-                let renderer = drawn.is_some().then_some(kind).flatten();
-                let texture = match drawn {
-                    Some(id) => id,
-                    None => display.upload(&bg.pixels)?,
-                };
-                let size = display.size();
-                (PreviewImage::Gpu { texture, size }, renderer)
-            }
-            (None, rig, composer) => {
-                let mut out = None;
-                if let (Some(rig), Some(composer)) = (rig, composer) {
-                    out = composer
-                        .render(rig, &r)
-                        .map_err(|e| e.to_string())?
-                        .map(<[u8]>::to_vec);
-                }
-                let renderer = out.is_some().then_some(kind).flatten();
-                // Video frames are opaque (alpha 255), so premultiplied is the same image,
-                // without a per-pixel conversion (~8 ms at the proxy size).
-                let image = egui::ColorImage::from_rgba_premultiplied(
-                    [bg.width as usize, bg.height as usize],
-                    out.as_deref().unwrap_or(&bg.pixels),
-                );
-                (PreviewImage::Cpu(image), renderer)
-            }
-        };
-        trace(|| {
-            format!(
-                "rendered rev {} frame {} {kind:?} at {:.0} ms",
-                req.revision,
-                req.frame,
-                t0.elapsed().as_secs_f64() * 1e3
-            )
-        });
-        Ok(PreviewFrame {
-            revision: req.revision,
-            frame: req.frame,
-            image,
-            renderer,
-            ms: t0.elapsed().as_secs_f64() * 1000.0,
-        })
-    }
-
     /// A new plan's edited frames: their donors are decoded from `PREFETCH_DELAY` on.
     pub(super) fn prefetch(&mut self, frames: Vec<(u32, Vec<f32>)>) {
         self.prefetch_after = Instant::now() + PREFETCH_DELAY;
@@ -475,7 +380,7 @@ impl State {
 mod tests;
 
 /// `RETAKE_TRACE_PREVIEW=1`: what the worker does, with timings, on stderr.
-fn trace(line: impl FnOnce() -> String) {
+pub(super) fn trace(line: impl FnOnce() -> String) {
     static ON: std::sync::OnceLock<Option<Instant>> = std::sync::OnceLock::new();
     let on = ON.get_or_init(|| std::env::var_os("RETAKE_TRACE_PREVIEW").map(|_| Instant::now()));
     if let Some(t0) = on {

@@ -134,6 +134,7 @@ pub fn align_reported(
         align_long(&flat, pcm, &additions, model, ctx, &reports)?
     };
     let mut alignment = result::assemble(words, &flat, timed, pcm.len() as f64 / 16_000.0);
+    trace("assembled");
     if !alignment.unaligned_words.is_empty() {
         ctx.report(0.99, "placing the words the aligner missed");
         place_unaligned(&mut alignment, &spoken, pcm);
@@ -404,7 +405,22 @@ fn trace(stage: &str) {
     static START: OnceLock<std::time::Instant> = OnceLock::new();
     if std::env::var_os("RETAKE_ALIGN_TRACE").is_some() {
         let t0 = START.get_or_init(std::time::Instant::now);
-        eprintln!("align trace: {:8.3} s  {stage}", t0.elapsed().as_secs_f64());
+        // Resident and peak memory so far (Linux), to see which stage grows.
+        let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+        let kb = |key: &str| {
+            status
+                .lines()
+                .find(|l| l.starts_with(key))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|v| v.parse::<u64>().ok())
+                .map_or(0, |v| v / 1024)
+        };
+        eprintln!(
+            "align trace: {:8.3} s  rss {:5} MB peak {:5} MB  {stage}",
+            t0.elapsed().as_secs_f64(),
+            kb("VmRSS:"),
+            kb("VmHWM:")
+        );
     }
 }
 
@@ -688,7 +704,9 @@ pub fn align_file(
     ctx: &JobContext,
 ) -> Result<FileAlignment, AlignFileError> {
     let started = std::time::Instant::now();
+    trace("decoding audio");
     let pcm = speech_of(media)?;
+    trace("audio decoded");
     let wrap = |source| AlignFileError::Align {
         path: media.to_path_buf(),
         source,
