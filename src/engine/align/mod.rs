@@ -19,6 +19,7 @@ mod fallback;
 mod ffi;
 mod pass1;
 mod result;
+mod samples;
 mod sphinx;
 
 pub use fallback::place as place_by_synthetic_speech;
@@ -33,6 +34,7 @@ use crate::engine::phonetics;
 use crate::timeline::Word;
 use crate::transcript::{self, G2p};
 use result::{Piece, TimedToken};
+pub use samples::Samples;
 use sphinx::{RawSegment, Sphinx, FRAME_RATE};
 
 /// Pieces of the second pass aim at this length (seconds of audio).
@@ -93,6 +95,16 @@ pub fn align_reported(
     model: &ModelPaths,
     ctx: &JobContext,
 ) -> Result<(Alignment, Vec<PieceReport>), AlignError> {
+    align_samples(words, &Samples::Memory(pcm), model, ctx)
+}
+
+/// [`align_reported`] on samples in memory or spilled to a file ([`Samples`]).
+pub fn align_samples(
+    words: &[Word],
+    pcm: &Samples,
+    model: &ModelPaths,
+    ctx: &JobContext,
+) -> Result<(Alignment, Vec<PieceReport>), AlignError> {
     trace("start");
     let reports = Reports::default();
     ctx.report(0.0, "preparing pronunciations");
@@ -100,7 +112,7 @@ pub fn align_reported(
     if spoken.iter().all(|s| s.is_empty()) {
         return Err(AlignError::NoWords);
     }
-    let peak_dbfs = loudest_window_dbfs(pcm);
+    let peak_dbfs = loudest_window_dbfs(pcm)?;
     if peak_dbfs < SILENCE_DBFS {
         return Err(AlignError::Silent { peak_dbfs });
     }
@@ -116,15 +128,17 @@ pub fn align_reported(
     ctx.report(0.05, "aligning words (pass 1)");
     // Pass 1 only finds the pauses to cut at: default beams (narrower beams were measured
     // to fail and cost a retry), widened if they fail.
-    let timed = if pcm.len() as f64 / 16_000.0 <= pass1::WHOLE_S {
-        let pieces = pass1_whole(&flat, pcm, &additions, model)?;
+    let timed = if pcm.seconds() <= pass1::WHOLE_S {
+        // A short recording is aligned from memory (at most `WHOLE_S` of samples).
+        let whole = pcm.window(0..pcm.len())?;
+        let pieces = pass1_whole(&flat, &whole, &additions, model)?;
         ctx.check_cancelled()?;
         trace(&format!("pass 1 done, {} pieces", pieces.len()));
         ctx.report(0.3, "aligning phones (pass 2)");
         pass2(
             &pieces,
             &flat,
-            pcm,
+            &Samples::Memory(&whole),
             &additions,
             model,
             &ctx.sub(0.3, 1.0),
@@ -133,11 +147,11 @@ pub fn align_reported(
     } else {
         align_long(&flat, pcm, &additions, model, ctx, &reports)?
     };
-    let mut alignment = result::assemble(words, &flat, timed, pcm.len() as f64 / 16_000.0);
+    let mut alignment = result::assemble(words, &flat, timed, pcm.seconds());
     trace("assembled");
     if !alignment.unaligned_words.is_empty() {
         ctx.report(0.99, "placing the words the aligner missed");
-        place_unaligned(&mut alignment, &spoken, pcm);
+        place_unaligned(&mut alignment, &spoken, pcm)?;
     }
     let mut reports = reports.into_inner().unwrap_or_else(|p| p.into_inner());
     reports.sort_by(|a, b| a.start.total_cmp(&b.start).then(a.end.total_cmp(&b.end)));
@@ -169,7 +183,11 @@ const FALLBACK_RUN: usize = 24;
 /// warped into the stretch between its aligned neighbours (a long run in parts of at most
 /// [`FALLBACK_RUN`] words and [`fallback::MAX_STRETCH_S`] of recording, the stretch shared by
 /// word count). They stay in `unaligned_words`, with `timing` "fallback" and a low confidence.
-fn place_unaligned(alignment: &mut Alignment, spoken: &[Vec<String>], audio: &[i16]) {
+fn place_unaligned(
+    alignment: &mut Alignment,
+    spoken: &[Vec<String>],
+    audio: &Samples,
+) -> Result<(), AlignError> {
     let unaligned = alignment.unaligned_words.clone();
     let mut runs: Vec<Vec<usize>> = Vec::new();
     for &wi in &unaligned {
@@ -184,7 +202,7 @@ fn place_unaligned(alignment: &mut Alignment, spoken: &[Vec<String>], audio: &[i
             _ => runs.push(vec![wi]),
         }
     }
-    let total = audio.len() as f64 / 16_000.0;
+    let total = audio.seconds();
     for run in runs {
         let (first, last) = (run[0], run[run.len() - 1]);
         let before = alignment.words[..first].iter().rev().find(|w| w.aligned);
@@ -205,10 +223,8 @@ fn place_unaligned(alignment: &mut Alignment, spoken: &[Vec<String>], audio: &[i
                 ((b * 16_000.0) as usize).min(audio.len()),
             );
             let texts: Vec<String> = part.iter().map(|&wi| spoken[wi].join(" ")).collect();
-            let Some(spans) = audio
-                .get(sa..sb.max(sa))
-                .and_then(|seg| fallback::place(&texts, &to_f32(seg)))
-            else {
+            let seg = audio.window(sa..sb.max(sa))?;
+            let Some(spans) = fallback::place(&texts, &to_f32(&seg)) else {
                 continue;
             };
             for (&wi, (s, e)) in part.iter().zip(spans) {
@@ -220,6 +236,7 @@ fn place_unaligned(alignment: &mut Alignment, spoken: &[Vec<String>], audio: &[i
             }
         }
     }
+    Ok(())
 }
 
 /// Pass 1 in one search over the whole (short) recording, cut into pieces at its pauses.
@@ -258,7 +275,7 @@ fn pass1_whole(
 fn pass2(
     pieces: &[Piece],
     flat: &[(usize, String)],
-    pcm: &[i16],
+    pcm: &Samples,
     additions: &[(String, String)],
     model: &ModelPaths,
     ctx: &JobContext,
@@ -294,14 +311,16 @@ fn pass2(
 /// stops, the rest is cut by voiced time.
 fn align_long(
     flat: &[(usize, String)],
-    pcm: &[i16],
+    pcm: &Samples,
     additions: &[(String, String)],
     model: &ModelPaths,
     ctx: &JobContext,
     reports: &Reports,
 ) -> Result<Vec<TimedToken>, AlignError> {
     use rayon::iter::ParallelBridge;
-    let total_s = pcm.len() as f64 / 16_000.0;
+    let total_s = pcm.seconds();
+    let prefix = pass1::voiced_prefix(pcm)?;
+    trace("voiced frames found");
     let (tx, rx) = std::sync::mpsc::channel::<Piece>();
     let cancelled = || ctx.cancel_token().is_cancelled();
     let reported = std::sync::Mutex::new(0.05f32);
@@ -325,7 +344,7 @@ fn align_long(
                     });
                 }
             };
-            let walk = pass1::walk(flat, pcm, additions, model, &cancelled, &mut send)?;
+            let walk = pass1::walk(flat, pcm, &prefix, additions, model, &cancelled, &mut send)?;
             if walk.tokens < flat.len() {
                 trace(&format!(
                     "pass 1 stopped at token {} of {}, sample {}",
@@ -333,7 +352,8 @@ fn align_long(
                     flat.len(),
                     walk.sample
                 ));
-                for p in proportional_pieces(walk.tokens..flat.len(), walk.sample..pcm.len(), pcm) {
+                let rest = walk.tokens..flat.len();
+                for p in proportional_pieces(rest, walk.sample..pcm.len(), &prefix) {
                     let _ = tx.send(p);
                 }
             }
@@ -366,10 +386,9 @@ fn align_long(
 fn proportional_pieces(
     tokens: std::ops::Range<usize>,
     samples: std::ops::Range<usize>,
-    pcm: &[i16],
+    prefix: &[f64],
 ) -> Vec<Piece> {
-    let prefix = pass1::voiced_prefix(pcm);
-    let total_voiced = pass1::voiced_between(&prefix, samples.start, samples.end).max(1e-3);
+    let total_voiced = pass1::voiced_between(prefix, samples.start, samples.end).max(1e-3);
     let count = ((samples.len() as f64 / 16_000.0) / PIECE_TARGET_S)
         .ceil()
         .max(1.0) as usize;
@@ -383,7 +402,7 @@ fn proportional_pieces(
         } else {
             a + step
         };
-        let share = pass1::voiced_between(&prefix, samples.start, b) / total_voiced;
+        let share = pass1::voiced_between(prefix, samples.start, b) / total_voiced;
         let tok_end = if k + 1 == count {
             tokens.end
         } else {
@@ -449,18 +468,19 @@ fn join_tokens(flat: &[(usize, String)]) -> String {
 const SILENCE_DBFS: f64 = -55.0;
 
 /// RMS level of the loudest 25 ms window, in dB relative to full scale.
-fn loudest_window_dbfs(pcm: &[i16]) -> f64 {
-    let peak = pcm
-        .chunks(400)
-        .map(|w| {
+fn loudest_window_dbfs(pcm: &Samples) -> Result<f64, AlignError> {
+    // The scan's windows hold whole 25 ms windows (`SCAN` is a multiple of 400).
+    let mut peak = 0.0f64;
+    pcm.scan(|block| {
+        for w in block.chunks(400) {
             let energy = w
                 .iter()
                 .map(|&s| (f64::from(s) / 32767.0).powi(2))
                 .sum::<f64>();
-            (energy / w.len() as f64).sqrt()
-        })
-        .fold(0.0, f64::max);
-    20.0 * peak.max(1e-10).log10()
+            peak = peak.max((energy / w.len() as f64).sqrt());
+        }
+    })?;
+    Ok(20.0 * peak.max(1e-10).log10())
 }
 
 fn sample_i16(s: f32) -> i16 {
@@ -572,7 +592,7 @@ fn cut_pieces(words: &[RawSegment], first_sample: usize, end_sample: usize) -> V
 fn align_piece(
     piece: &Piece,
     flat: &[(usize, String)],
-    pcm: &[i16],
+    pcm: &Samples,
     additions: &[(String, String)],
     model: &ModelPaths,
     depth: usize,
@@ -604,6 +624,7 @@ fn align_piece(
         .saturating_sub((PIECE_MARGIN_S * 16_000.0) as usize);
     let hi = (piece.samples.end + (PIECE_MARGIN_S * 16_000.0) as usize).min(pcm.len());
     let text = join_tokens(&flat[piece.tokens.clone()]);
+    let audio = pcm.window(lo..hi)?;
     for (beams, beam) in [
         (Beams::DEFAULT, "default"),
         (Beams::WIDE, "wide"),
@@ -611,7 +632,7 @@ fn align_piece(
     ] {
         let mut s = Sphinx::for_alignment(model, beams)?;
         add_words(&mut s, additions)?;
-        match s.align(&text, &pcm[lo..hi]) {
+        match s.align(&text, &audio) {
             Ok(segs) => {
                 let words = word_segments(&segs);
                 if words.len() == piece.tokens.len() {
@@ -638,7 +659,7 @@ fn align_piece(
     }
     if depth < 2 && piece.tokens.len() >= 2 && piece.samples.len() > 16_000 {
         report("widest", "split");
-        let (a, b) = piece.halves(pcm);
+        let (a, b) = piece.halves(pcm)?;
         let mut out = align_piece(&a, flat, pcm, additions, model, depth + 1, reports)?;
         out.extend(align_piece(
             &b,
@@ -683,18 +704,26 @@ pub enum AlignFileError {
     Align { path: PathBuf, source: AlignError },
 }
 
-/// The speech of `media` as 16 kHz mono 16-bit samples, decoded chunk by chunk (the float
-/// samples of the whole recording are never held: an hour is 115 MB this way, not 345).
-fn speech_of(media: &std::path::Path) -> Result<Vec<i16>, AlignFileError> {
+/// The speech of `media` as 16 kHz mono 16-bit samples, decoded chunk by chunk into a
+/// temporary file ([`samples::Spilled`]): the recording is never held in memory (an hour
+/// would be 115 MB of samples), only the windows being aligned.
+fn speech_of(media: &std::path::Path) -> Result<samples::Spilled, AlignFileError> {
     let mut reader = crate::engine::media::AudioReader::open(media, Some(16_000), Some(1))?
         .ok_or_else(|| AlignFileError::NoAudio {
             path: media.to_path_buf(),
         })?;
-    let mut pcm = Vec::new();
+    let spill_error = |e: std::io::Error| AlignFileError::Align {
+        path: media.to_path_buf(),
+        source: AlignError::Internal(format!(
+            "writing the decoded speech to a temporary file: {e}"
+        )),
+    };
+    let mut out = samples::Spilled::writer().map_err(spill_error)?;
     while let Some(chunk) = reader.next_chunk()? {
-        pcm.extend(chunk.data.iter().copied().map(sample_i16));
+        out.push(chunk.data.iter().copied().map(sample_i16))
+            .map_err(spill_error)?;
     }
-    Ok(pcm)
+    out.finish().map_err(spill_error)
 }
 
 /// Decode the speech of `media` at 16 kHz mono and align `words` to it.
@@ -705,18 +734,18 @@ pub fn align_file(
 ) -> Result<FileAlignment, AlignFileError> {
     let started = std::time::Instant::now();
     trace("decoding audio");
-    let pcm = speech_of(media)?;
+    let pcm = Samples::Spilled(speech_of(media)?);
     trace("audio decoded");
     let wrap = |source| AlignFileError::Align {
         path: media.to_path_buf(),
         source,
     };
     let model = ModelPaths::locate().map_err(wrap)?;
-    let (alignment, pieces) = align_reported(words, &pcm, &model, ctx).map_err(wrap)?;
+    let (alignment, pieces) = align_samples(words, &pcm, &model, ctx).map_err(wrap)?;
     Ok(FileAlignment {
         alignment,
         pieces,
-        audio_s: pcm.len() as f64 / 16_000.0,
+        audio_s: pcm.seconds(),
         elapsed_s: started.elapsed().as_secs_f64(),
     })
 }

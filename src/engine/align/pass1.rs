@@ -11,6 +11,7 @@
 //! recording into pieces by voiced time and pass 2's retry ladder aligns them.
 
 use super::result::shifted;
+use super::samples::Samples;
 use super::sphinx::{Beams, RawSegment, Sphinx, FRAME_RATE};
 use super::{add_words, join_tokens, word_segments, AlignError, ModelPaths, PASS1_DS};
 
@@ -33,14 +34,15 @@ pub(super) struct Walk {
 }
 
 /// Seconds of voice in each 10 ms frame's prefix (frames louder than the room by 10 dB).
-pub(super) fn voiced_prefix(pcm: &[i16]) -> Vec<f64> {
-    let levels: Vec<f64> = pcm
-        .chunks(160)
-        .map(|c| {
+pub(super) fn voiced_prefix(pcm: &Samples) -> Result<Vec<f64>, AlignError> {
+    // The scan's windows hold whole 10 ms frames (`SCAN` is a multiple of 160).
+    let mut levels: Vec<f64> = Vec::with_capacity(pcm.len() / 160 + 1);
+    pcm.scan(|block| {
+        levels.extend(block.chunks(160).map(|c| {
             let ms = c.iter().map(|&s| (s as f64).powi(2)).sum::<f64>() / c.len() as f64;
             10.0 * ms.max(1.0).log10()
-        })
-        .collect();
+        }))
+    })?;
     let mut sorted = levels.clone();
     sorted.sort_by(f64::total_cmp);
     let room = sorted.get(sorted.len() / 10).copied().unwrap_or(0.0);
@@ -53,7 +55,7 @@ pub(super) fn voiced_prefix(pcm: &[i16]) -> Vec<f64> {
         }
         prefix.push(acc);
     }
-    prefix
+    Ok(prefix)
 }
 
 /// Voiced seconds between samples `a` and `b`.
@@ -69,7 +71,8 @@ pub(super) type OnBatch<'a> = &'a mut dyn FnMut(&[RawSegment], usize, usize, usi
 /// end_sample)` receives each run of words that is final (up to an anchor), as soon as it is.
 pub(super) fn walk(
     flat: &[(usize, String)],
-    pcm: &[i16],
+    pcm: &Samples,
+    prefix: &[f64],
     additions: &[(String, String)],
     model: &ModelPaths,
     cancelled: &dyn Fn() -> bool,
@@ -77,7 +80,6 @@ pub(super) fn walk(
 ) -> Result<Walk, AlignError> {
     let n = flat.len();
     let total = pcm.len();
-    let prefix = voiced_prefix(pcm);
     let mut walk = Walk {
         tokens: 0,
         sample: 0,
@@ -94,14 +96,14 @@ pub(super) fn walk(
         let tok_end = if last {
             n
         } else {
-            let rate = (n - walk.tokens) as f64 / voiced_between(&prefix, start, total).max(1.0);
-            let est = rate * voiced_between(&prefix, start, end);
+            let rate = (n - walk.tokens) as f64 / voiced_between(prefix, start, total).max(1.0);
+            let est = rate * voiced_between(prefix, start, end);
             (walk.tokens + ((est * TOKEN_SHARE) as usize).max(LOOSE_TOKENS + 2)).min(n)
         };
         let tokens = walk.tokens..tok_end;
         let Some(words) = align_chunk(
             &join_tokens(&flat[tokens.clone()]),
-            &pcm[start..end],
+            &pcm.window(start..end)?,
             additions,
             model,
         )?
@@ -180,7 +182,7 @@ mod tests {
         for (i, s) in pcm.iter_mut().enumerate().skip(16_000).take(16_000) {
             *s = ((i as f32 * 0.07).sin() * 8000.0) as i16;
         }
-        let p = voiced_prefix(&pcm);
+        let p = voiced_prefix(&Samples::Memory(&pcm)).unwrap();
         let v = voiced_between(&p, 0, pcm.len());
         assert!((v - 1.0).abs() < 0.02, "{v}");
         assert!(voiced_between(&p, 32_000, 64_000) < 0.02);

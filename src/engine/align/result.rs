@@ -4,7 +4,9 @@
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
 
+use super::samples::Samples;
 use super::sphinx::{RawSegment, FRAME_RATE};
+use super::AlignError;
 use crate::timeline::Word;
 
 /// One display word of the transcript, timed.
@@ -78,24 +80,28 @@ pub(super) struct Piece {
 impl Piece {
     /// Two pieces: the tokens split in the middle, the audio at the quietest 50 ms window of
     /// its middle third (a pause is the likeliest place between two words).
-    pub fn halves(&self, pcm: &[i16]) -> (Piece, Piece) {
+    pub fn halves(&self, pcm: &Samples) -> Result<(Piece, Piece), AlignError> {
         let mid_tok = self.tokens.start + self.tokens.len() / 2;
         let len = self.samples.len();
         let (from, to) = (
             self.samples.start + len / 3,
             self.samples.start + 2 * len / 3,
         );
+        let audio = pcm.window(from..to)?;
         let win = 800;
         let mut best = (f64::MAX, (from + to) / 2);
-        let mut at = from;
-        while at + win <= to.min(pcm.len()) {
-            let e: f64 = pcm[at..at + win].iter().map(|&s| (s as f64).powi(2)).sum();
+        let mut at = 0;
+        while at + win <= audio.len() {
+            let e: f64 = audio[at..at + win]
+                .iter()
+                .map(|&s| (s as f64).powi(2))
+                .sum();
             if e < best.0 {
-                best = (e, at + win / 2);
+                best = (e, from + at + win / 2);
             }
             at += win / 2;
         }
-        (
+        Ok((
             Piece {
                 tokens: self.tokens.start..mid_tok,
                 samples: self.samples.start..best.1,
@@ -104,7 +110,7 @@ impl Piece {
                 tokens: mid_tok..self.tokens.end,
                 samples: best.1..self.samples.end,
             },
-        )
+        ))
     }
 }
 
