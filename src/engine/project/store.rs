@@ -4,7 +4,12 @@ use serde::{de::DeserializeOwned, Deserialize, Serialize};
 use std::io;
 use std::path::{Path, PathBuf};
 
-use super::{sha256_file, ProjectError, SourceRef};
+use super::hash::{cached_sha256, remember, sha256_with_identity};
+use super::{ProjectError, SourceRef};
+
+/// The source video's hash as last computed, with its size and modification time then
+/// (opening a project re-hashes only when they changed).
+const SOURCE_HASH_CACHE: &str = "cache/source-hash.json";
 use crate::engine::align::Alignment;
 use crate::engine::atomic;
 use crate::engine::media::MediaInfo;
@@ -164,7 +169,8 @@ impl Project {
                 });
             }
         }
-        let sha256 = sha256_file(&source_abs).map_err(|e| ProjectError::io(&source_abs, e))?;
+        let (sha256, identity) =
+            sha256_with_identity(&source_abs).map_err(|e| ProjectError::io(&source_abs, e))?;
         let size_bytes = std::fs::metadata(&source_abs)
             .map_err(|e| ProjectError::io(&source_abs, e))?
             .len();
@@ -190,6 +196,10 @@ impl Project {
             }
             return Err(e);
         }
+        // The new project's first open need not hash the source again.
+        let src = &project.meta.source;
+        let cache = dir.join(SOURCE_HASH_CACHE);
+        let _ = remember(&src.path, identity, &src.sha256, &cache);
         Ok(project)
     }
 
@@ -327,7 +337,8 @@ impl Project {
             .map_err(|e| ProjectError::io(&src.path, e))?
             .len();
         let found = if size == src.size_bytes {
-            sha256_file(&src.path).map_err(|e| ProjectError::io(&src.path, e))?
+            cached_sha256(&src.path, &self.dir.join(SOURCE_HASH_CACHE))
+                .map_err(|e| ProjectError::io(&src.path, e))?
         } else {
             format!("a file of {size} bytes instead of {}", src.size_bytes)
         };
