@@ -3,7 +3,7 @@
 //! draws from, never reading them back; what the window then shows of the edited frame is
 //! the frame the read-back path shows (the same editor without the shared device).
 //! Also, View ▸ Show deletions strikes deleted words through in place (accessibility nodes
-//! stay the edited words).
+//! stay the edited words); a double-click on one restores it.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -156,7 +156,7 @@ fn the_preview_draws_from_egui_device_the_frame_the_read_back_path_shows() {
 }
 
 #[test]
-fn show_deletions_strikes_deleted_words_through_where_they_were() {
+fn show_deletions_strikes_deleted_words_through_and_a_double_click_restores_them() {
     let dir = tempfile::tempdir().unwrap();
     let Some(project) = annotated("clip-a.mp4", dir.path()) else {
         return;
@@ -229,6 +229,30 @@ fn show_deletions_strikes_deleted_words_through_where_they_were() {
     common::ui::press(&mut h, egui::Modifiers::COMMAND, egui::Key::Z);
     h.run_steps(2);
     assert_eq!(common::ui::texts(&h), after);
+    // A double-click on it restores the deleted word, as one undo step (the harness steps
+    // a quarter second per frame: the double-click delay is widened to count its clicks).
+    h.ctx
+        .options_mut(|o| o.input_options.max_double_click_delay = 1.0);
+    h.event(egui::Event::PointerMoved(click));
+    for pressed in [true, false, true, false] {
+        h.event(egui::Event::PointerButton {
+            pos: click,
+            button: egui::PointerButton::Primary,
+            pressed,
+            modifiers: egui::Modifiers::NONE,
+        });
+        h.run_steps(1);
+    }
+    h.run_steps(1);
+    assert_eq!(common::ui::texts(&h), words, "the deleted word is back");
+    let restored = app(&h).doc.as_ref().unwrap().edit().clone();
+    assert!(
+        !retake::transcript::word_edit::changes_video(&restored),
+        "restored as the spoken word, not a new one"
+    );
+    common::ui::press(&mut h, egui::Modifiers::COMMAND, egui::Key::Z);
+    h.run_steps(2);
+    assert_eq!(common::ui::texts(&h), after, "undo deletes it again");
     // Toggling back hides it again.
     h.key_press_modifiers(
         egui::Modifiers::COMMAND | egui::Modifiers::SHIFT,

@@ -6,7 +6,7 @@
 use std::ops::Range;
 
 use super::error::AppError;
-use super::text_editor::{CutWords, EditorAction, EditorInput, TextEditor};
+use super::text_editor::{CutWords, DeletedWords, EditorAction, EditorInput, TextEditor};
 use super::{Command, RetakeApp};
 use crate::engine::project::WordFacts;
 use crate::timeline::Word;
@@ -132,6 +132,14 @@ impl RetakeApp {
                 }
             }
             EditorAction::Seek(w) => self.seek_word(w),
+            EditorAction::Restore { before, original } => {
+                let doc = self.doc.as_mut().ok_or(AppError::NoProject("edit it"))?;
+                let count = original.len();
+                let words = original.map(Origin::Spoken).collect();
+                let before = before.min(doc.words().len());
+                doc.replace_origins(before..before, words, "Restore")?;
+                self.after_edit(Some(Landing::Gap(before + count)));
+            }
             EditorAction::Leave => ctx.memory_mut(|m| m.surrender_focus(TextEditor::id())),
         }
         Ok(())
@@ -203,19 +211,22 @@ impl RetakeApp {
     }
 }
 
-/// The deleted spoken words of the edit, as the text editor shows them: (edited word they
-/// are shown before, their text).
-fn deleted_text(origins: &[Origin], original: &[Word]) -> Vec<(usize, String)> {
+/// The deleted spoken words of the edit, as the text editor shows them.
+fn deleted_text(origins: &[Origin], original: &[Word]) -> Vec<DeletedWords> {
     deleted_runs(origins, original.len())
         .into_iter()
         .map(|r| {
             let words: Vec<&str> = original
-                .get(r.original)
+                .get(r.original.clone())
                 .unwrap_or_default()
                 .iter()
                 .map(|w| w.text.as_str())
                 .collect();
-            (r.before, words.join(" "))
+            DeletedWords {
+                before: r.before,
+                original: r.original,
+                text: words.join(" "),
+            }
         })
         .collect()
 }

@@ -23,6 +23,7 @@ use crate::engine::project::WordFacts;
 use crate::timeline::Word;
 use crate::transcript::word_edit::Origin;
 use crate::transcript::{Caret, Landing, Splice, TextView};
+pub use shown::DeletedWords;
 use shown::ShownText;
 
 /// Alignment confidence below which a spoken word is underlined.
@@ -43,6 +44,11 @@ pub enum EditorAction {
     Copy(String),
     /// Move the playhead to word `k`.
     Seek(usize),
+    /// Put deleted original words `original` back, before edited word `before`.
+    Restore {
+        before: usize,
+        original: Range<usize>,
+    },
     /// Leave the text (Escape): single-key shortcuts apply again.
     Leave,
 }
@@ -65,9 +71,9 @@ pub struct EditorInput<'a> {
     /// The word under the playhead.
     pub playing: Option<usize>,
     pub revision: u64,
-    /// Deleted spoken words to show struck through: (edited word they are shown before,
-    /// their text), ordered; empty unless "show deletions" is on.
-    pub deleted: &'a [(usize, String)],
+    /// Deleted spoken words to show struck through, ordered by where; empty unless "show
+    /// deletions" is on.
+    pub deleted: &'a [DeletedWords],
 }
 
 /// (revision, wrap width, deletions shown) of the laid-out text, the galley and each word's
@@ -245,11 +251,14 @@ impl TextEditor {
         let Some(pos) = response.interact_pointer_pos() else {
             return;
         };
-        let c = self
-            .shown
-            .view_pos(galley.cursor_from_pos(pos - origin).index.0);
+        let g = galley.cursor_from_pos(pos - origin).index.0;
+        let c = self.shown.view_pos(g);
         let shift = ui.input(|i| i.modifiers.shift);
-        if response.double_clicked() {
+        if let (true, Some((before, original))) =
+            (response.double_clicked(), self.shown.deleted_at(g))
+        {
+            out.push(EditorAction::Restore { before, original });
+        } else if response.double_clicked() {
             if let Some(w) = self.view.word_for_seek(c) {
                 let s = self.view.span(w);
                 self.anchor = s.start;

@@ -1,15 +1,30 @@
 //! The text as laid out: the edited words (the [`TextView`]) and, with "show deletions" on,
 //! the deleted spoken words inserted where they were, struck through. Maps character
 //! positions both ways: caret, selection and word spans live in the view; a click into
-//! deleted text lands in the gap where it is shown.
+//! deleted text lands in the gap where it is shown (a double-click restores it).
+
+use std::ops::Range;
 
 use crate::transcript::TextView;
+
+/// Deleted spoken words as the editor shows them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DeletedWords {
+    /// The edited word they are shown before (the word count: after the last word).
+    pub before: usize,
+    /// Their original word indices.
+    pub original: Range<usize>,
+    /// Their text.
+    pub text: String,
+}
 
 /// Deleted text shown at one gap of the view.
 #[derive(Debug, Clone, PartialEq)]
 struct Insert {
     /// Edited word it is shown before (`== word count`: after the last word).
     before: usize,
+    /// The original words it shows.
+    original: Range<usize>,
     /// View position it is inserted at.
     at: usize,
     /// Its text as laid out, spaces included.
@@ -26,14 +41,14 @@ pub struct ShownText {
 }
 
 impl ShownText {
-    /// `deleted`: (gap, the deleted words' text), ordered by gap (see
-    /// `transcript::deletions`); several runs at one gap are shown one after the other.
-    pub fn new(view: &TextView, deleted: &[(usize, String)]) -> Self {
+    /// `deleted` ordered by gap (see `transcript::deletions`); several runs at one gap are
+    /// shown one after the other.
+    pub fn new(view: &TextView, deleted: &[DeletedWords]) -> Self {
         let n = view.word_count();
         let inserts = deleted
             .iter()
-            .map(|(before, words)| {
-                let before = (*before).min(n);
+            .map(|d| {
+                let (before, words) = (d.before.min(n), &d.text);
                 let (at, text, at_end) = if n == 0 {
                     (0, words.clone(), true)
                 } else if before == n {
@@ -43,6 +58,7 @@ impl ShownText {
                 };
                 Insert {
                     before,
+                    original: d.original.clone(),
                     at,
                     chars: text.chars().count(),
                     text,
@@ -76,6 +92,20 @@ impl ShownText {
             .sum::<usize>()
     }
 
+    /// The deleted words at layout position `g`, if it is inside some: (the gap they are
+    /// shown in, their original indices).
+    pub fn deleted_at(&self, g: usize) -> Option<(usize, Range<usize>)> {
+        let mut offset = 0;
+        for x in &self.inserts {
+            let start = x.at + offset;
+            if (start..start + x.chars).contains(&g) {
+                return Some((x.before, x.original.clone()));
+            }
+            offset += x.chars;
+        }
+        None
+    }
+
     /// Layout position → view position; inside deleted text, the gap it is shown in.
     pub fn view_pos(&self, g: usize) -> usize {
         let mut offset = 0;
@@ -99,8 +129,15 @@ mod tests {
 
     fn shown(words: &[&str], deleted: &[(usize, &str)]) -> (TextView, ShownText, String) {
         let view = TextView::new(words.iter().copied());
-        let deleted: Vec<(usize, String)> =
-            deleted.iter().map(|(g, t)| (*g, t.to_string())).collect();
+        let deleted: Vec<DeletedWords> = deleted
+            .iter()
+            .enumerate()
+            .map(|(i, (g, t))| DeletedWords {
+                before: *g,
+                original: i * 10..i * 10 + 1,
+                text: t.to_string(),
+            })
+            .collect();
         let s = ShownText::new(&view, &deleted);
         // The layout as the editor builds it.
         let mut text = String::new();
@@ -128,6 +165,9 @@ mod tests {
         assert_eq!(s.view_pos(2), 2, "a click on b lands before c");
         assert_eq!(s.view_pos(4), 2);
         assert_eq!(s.view_pos(5), 3);
+        assert_eq!(s.deleted_at(2), Some((1, 0..1)), "b is the deletion");
+        assert_eq!(s.deleted_at(1), None);
+        assert_eq!(s.deleted_at(4), None);
     }
 
     #[test]
