@@ -63,15 +63,14 @@ impl Display {
     }
 
     /// The slot for the next frame: its texture (to draw into) and egui's id of it.
-    pub fn next_slot(&mut self) -> (&wgpu::Texture, egui::TextureId) {
+    pub fn next_slot(&mut self) -> (wgpu::Texture, egui::TextureId) {
         let k = self.next;
         self.next = (k + 1) % self.slots.len();
-        let (t, id) = &self.slots[k];
-        (t, *id)
+        self.slots[k].clone()
     }
 
-    /// Upload `rgba` (tightly packed, this ring's size) into the next slot; its egui id.
-    pub fn upload(&mut self, rgba: &[u8]) -> Result<egui::TextureId, String> {
+    /// Upload `rgba` (tightly packed, this ring's size) into `texture`, a slot of this ring.
+    pub fn write(&self, texture: &wgpu::Texture, rgba: &[u8]) -> Result<(), String> {
         let [w, h] = self.size;
         if rgba.len() != w * h * 4 {
             return Err(format!(
@@ -79,9 +78,7 @@ impl Display {
                 rgba.len()
             ));
         }
-        let queue = self.render_state.queue.clone();
-        let (texture, id) = self.next_slot();
-        queue.write_texture(
+        self.render_state.queue.write_texture(
             texture.as_image_copy(),
             rgba,
             wgpu::TexelCopyBufferLayout {
@@ -91,7 +88,7 @@ impl Display {
             },
             texture.size(),
         );
-        Ok(id)
+        Ok(())
     }
 }
 

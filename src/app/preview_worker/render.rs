@@ -51,23 +51,19 @@ impl State {
             // On egui's device: into the next texture of the ring, the background when the
             // frame cannot be re-rendered.
             (Some(display), rig, composer) => {
-                let mut drawn = None;
-                if let (Some(rig), Some(composer)) = (rig, composer) {
-                    let (texture, id) = display.next_slot();
-                    if composer
-                        .render_into(rig, &r, texture)
-                        .map_err(|e| e.to_string())?
-                    {
-                        drawn = Some(id);
-                    }
-                }
-                let renderer = drawn.is_some().then_some(kind).flatten();
-                let texture = match drawn {
-                    Some(id) => id,
-                    None => display.upload(&bg.pixels)?,
+                let (texture, id) = display.next_slot();
+                let drawn = match (rig, composer) {
+                    (Some(rig), Some(composer)) => composer
+                        .render_into(rig, &r, &texture)
+                        .map_err(|e| e.to_string())?,
+                    _ => false,
                 };
+                if !drawn {
+                    display.write(&texture, &bg.pixels)?;
+                }
+                let renderer = drawn.then_some(kind).flatten();
                 let size = display.size();
-                (PreviewImage::Gpu { texture, size }, renderer)
+                (PreviewImage::Gpu { texture: id, size }, renderer)
             }
             (None, rig, composer) => {
                 let mut out = None;
