@@ -6,7 +6,7 @@ SHELL := /bin/bash
 export RETAKE_MEDIA ?= $(abspath ../shared/media)
 CARGO ?= cargo
 
-.PHONY: setup train-env build run test lint unit bench fmt clean
+.PHONY: setup train-env build run test lint unit bench bench-faults fmt clean
 
 setup:
 	@bash installer/setup.sh
@@ -45,6 +45,10 @@ bench: setup
 	$(CARGO) test --release --test typing_latency -- --ignored --nocapture
 	$(CARGO) test --release --test preview_on_gpu -- --ignored --nocapture
 	$(CARGO) run --release -- bench-search --text "$(abspath ../shared/paper/fried2019-text-based-editing-of-talking-head-video.md)"
+
+# The corruption search at full size (make test runs 120 of the 1200 generated cases).
+bench-faults: setup
+	RETAKE_FAULT_CASES=1200 $(CARGO) test --release --test corrupt_files -- --nocapture
 
 fmt:
 	$(CARGO) fmt

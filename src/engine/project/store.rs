@@ -219,6 +219,20 @@ impl Project {
             });
         }
         let meta: ProjectMeta = read_versioned(&meta_path)?;
+        let (sha, path) = (&meta.source.sha256, &meta.source.path);
+        let bad = if sha.len() != 64 || !sha.bytes().all(|b| b.is_ascii_hexdigit()) {
+            Some("source.sha256 is not a SHA-256 hash (64 hex digits)")
+        } else if !path.is_absolute() || path.as_os_str().len() > 4096 {
+            Some("source.path is not an absolute path of at most 4096 bytes")
+        } else {
+            None
+        };
+        if let Some(detail) = bad {
+            return Err(ProjectError::Corrupt {
+                file: meta_path,
+                detail: detail.into(),
+            });
+        }
         let transcript_path = dir.join(TRANSCRIPT_FILE);
         let transcript: TranscriptDoc = read_versioned(&transcript_path)?;
         let m = &meta.media;
@@ -373,11 +387,22 @@ struct VersionProbe {
     format_version: u32,
 }
 
+/// At most this many characters of a parser's message go into an error: serde quotes the
+/// offending value, which in a damaged file can be megabytes long.
+const DETAIL_CHARS: usize = 240;
+
+fn bounded(detail: &str) -> String {
+    match detail.char_indices().nth(DETAIL_CHARS) {
+        Some((at, _)) => format!("{}…", &detail[..at]),
+        None => detail.to_string(),
+    }
+}
+
 fn read_versioned<T: DeserializeOwned>(path: &Path) -> Result<T, ProjectError> {
     let bytes = std::fs::read(path).map_err(|e| ProjectError::io(path, e))?;
     let corrupt = |e: serde_json::Error| ProjectError::Corrupt {
         file: path.to_path_buf(),
-        detail: e.to_string(),
+        detail: bounded(&e.to_string()),
     };
     let probe: VersionProbe = serde_json::from_slice(&bytes).map_err(corrupt)?;
     if probe.format_version == 0 {
