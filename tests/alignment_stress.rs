@@ -247,7 +247,8 @@ fn applause(level_rms: f32) -> Vec<f32> {
     out.iter().map(|x| x / rms * level_rms).collect()
 }
 
-/// `input` through ffmpeg's `atempo=tempo` into `out`; the reference times scaled to match.
+/// `input` through ffmpeg's `atempo=tempo` into `out`; the reference times scaled to match
+/// and shifted by how far atempo moves the content off `t / tempo` ([`atempo_shift`]).
 fn tempo(
     input: &Path,
     out: &Path,
@@ -261,18 +262,69 @@ fn tempo(
         &format!("atempo={tempo}"),
         out.to_str().unwrap(),
     ]);
+    let shift = atempo_shift(&samples(input), &samples(out), tempo);
+    println!("atempo={tempo}: content {:+.0} ms off t/tempo", shift * 1e3);
     reference
         .iter()
-        .map(|(w, s, e)| (w.clone(), s / tempo, e / tempo))
+        .map(|(w, s, e)| (w.clone(), s / tempo + shift, e / tempo + shift))
         .collect()
+}
+
+/// Seconds by which `stretched` (`atempo=tempo` of `original`) is late against the ideal
+/// `t / tempo`: the lag, within ±50 ms in 1 ms steps, that best correlates the log-energy
+/// envelopes (1 ms hops) of the two, the original's resampled to the stretched timeline.
+/// ffmpeg's WSOLA does not keep content exactly on that line (clip-d: −19 ms at 0.9,
+/// +10 ms at 1.1), which without this counts as aligner error.
+fn atempo_shift(original: &[f32], stretched: &[f32], tempo: f64) -> f64 {
+    let env = |x: &[f32]| -> Vec<f64> {
+        x.chunks_exact(16)
+            .map(|c| (c.iter().map(|v| f64::from(*v).powi(2)).sum::<f64>() / 16.0 + 1e-9).ln())
+            .collect()
+    };
+    let (ex, ey) = (env(original), env(stretched));
+    // The original's envelope at the stretched one's hops.
+    let scaled: Vec<f64> = (0..ey.len())
+        .map(|k| k as f64 * tempo)
+        .take_while(|&t| t + 1.0 < ex.len() as f64)
+        .map(|t| {
+            let (i, f) = (t as usize, t.fract());
+            ex[i] * (1.0 - f) + ex[i + 1] * f
+        })
+        .collect();
+    let corr = |a: &[f64], b: &[f64]| {
+        let n = a.len().min(b.len()) as f64;
+        let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+        let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
+        for (x, y) in a.iter().zip(b) {
+            ab += (x - ma) * (y - mb);
+            aa += (x - ma).powi(2);
+            bb += (y - mb).powi(2);
+        }
+        ab / (aa * bb).sqrt().max(1e-12)
+    };
+    let n = scaled.len().min(ey.len());
+    let best = (-50i64..=50)
+        .map(|lag| {
+            let c = if lag >= 0 {
+                let l = lag as usize;
+                corr(&ey[l..n], &scaled[..n - l])
+            } else {
+                let l = (-lag) as usize;
+                corr(&ey[..n - l], &scaled[l..n])
+            };
+            (c, lag)
+        })
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+        .map_or(0, |(_, lag)| lag);
+    best as f64 / 1000.0
 }
 
 /// `make bench`: the whole stress set of issue 28 on clip-d and clip-e (human timings) and
 /// clip-f (71 s; its clean alignment is the reference, so the error there is agreement
 /// with the clean recording, not accuracy). Prints one line per variant; holds every word
 /// timed and ≤ 1 % without an aligned time everywhere, and the 2×-clean error on clip-d/e
-/// except where it is not met yet, printed: reverberation (clip-e 70 ms against 30 ms clean)
-/// and speech slowed by 10 % (clip-d 31 ms against 10 ms clean; clip-e holds).
+/// except where it is not met yet, printed: reverberation (clip-e 70 ms against 30 ms clean).
+/// The speed variants' references are corrected for atempo's own shift of the content.
 #[test]
 #[ignore = "benchmark: make bench"]
 fn bench_the_whole_stress_set() {
@@ -370,7 +422,7 @@ fn bench_the_whole_stress_set() {
                 if human { "" } else { " (against the clean alignment)" }
             );
             let accurate = median <= (2.0 * clean).max(0.020) + 1e-9;
-            let held = human && !["reverb", "speed -10 %"].contains(&variant.as_str());
+            let held = human && variant != "reverb";
             if untimed > 0 || unaligned as f64 > 0.01 * a.words.len() as f64 || (held && !accurate)
             {
                 failures.push(format!("{name} {variant}"));
