@@ -46,9 +46,11 @@ bench: setup
 	$(CARGO) test --release --test preview_on_gpu -- --ignored --nocapture
 	$(CARGO) run --release -- bench-search --text "$(abspath ../shared/paper/fried2019-text-based-editing-of-talking-head-video.md)"
 
-# The corruption search at full size (make test runs 120 of the 1200 generated cases).
+# The fault searches at full size (make test runs 120 of the 1200 generated corruptions and
+# 3 of the 30 kills per command).
 bench-faults: setup
 	RETAKE_FAULT_CASES=1200 $(CARGO) test --release --test corrupt_files -- --nocapture
+	RETAKE_KILLS=30 $(CARGO) test --release --test kill_anywhere -- --nocapture
 
 fmt:
 	$(CARGO) fmt

@@ -104,23 +104,39 @@ fn remove_orphaned_temps(dest: &Path) {
         return;
     };
     // Each folder is scanned once per process (a training set writes thousands of files
-    // into one folder).
-    static SCANNED: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
-    if let Ok(mut seen) = SCANNED.lock() {
-        let key = folder_of(dest).to_path_buf();
-        if seen.contains(&key) {
-            return;
-        }
-        seen.push(key);
-    }
-    let prefix = format!(".{}.tmp-", name.to_string_lossy());
-    let pid_of = |file: &str| {
-        let rest = file.strip_prefix(&prefix)?;
-        rest.split('-').next()?.parse::<u32>().ok()
+    // into one folder): the scan keeps the orphans of every name, and each destination
+    // removes its own when it is first written (a second file of the folder too).
+    static ORPHANS: std::sync::Mutex<Vec<(PathBuf, Vec<PathBuf>)>> =
+        std::sync::Mutex::new(Vec::new());
+    let Ok(mut known) = ORPHANS.lock() else {
+        return;
     };
-    for orphan in left_behind_beside(dest, pid_of) {
-        let _ = fs::remove_file(orphan);
-    }
+    let folder = folder_of(dest).to_path_buf();
+    let k = match known.iter().position(|(f, _)| *f == folder) {
+        Some(k) => k,
+        None => {
+            // `.NAME.tmp-PID-N`, as `temp_path_for` makes them.
+            let pid_of = |file: &str| {
+                let (_, tail) = file.strip_prefix('.')?.rsplit_once(".tmp-")?;
+                let (pid, n) = tail.split_once('-')?;
+                n.parse::<u64>().ok()?;
+                pid.parse::<u32>().ok()
+            };
+            known.push((folder, left_behind_beside(dest, pid_of)));
+            known.len() - 1
+        }
+    };
+    let prefix = format!(".{}.tmp-", name.to_string_lossy());
+    known[k].1.retain(|orphan| {
+        let mine = orphan
+            .file_name()
+            .and_then(|n| n.to_str())
+            .is_some_and(|n| n.starts_with(&prefix));
+        if mine {
+            let _ = fs::remove_file(orphan);
+        }
+        !mine
+    });
 }
 
 /// The folder `path` is in (`.` for a bare name).
@@ -181,6 +197,29 @@ fn sync_parent(path: &Path) {
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
+
+    #[test]
+    #[cfg(target_os = "linux")]
+    fn a_second_destination_in_a_scanned_folder_removes_its_own_orphans() {
+        let dir = tempfile::tempdir().unwrap();
+        let old = std::time::SystemTime::now() - 2 * ORPHAN_MIN_AGE;
+        // Left by a killed writer of the video; the folder is first written for another file.
+        let orphan = dir.path().join(".video.mp4.tmp-4194999-0");
+        fs::write(&orphan, b"half").unwrap();
+        File::options()
+            .write(true)
+            .open(&orphan)
+            .unwrap()
+            .set_modified(old)
+            .unwrap();
+        write_atomic(&dir.path().join("notes.json"), b"{}").unwrap();
+        assert!(orphan.exists(), "another destination's temp is not touched");
+        write_atomic(&dir.path().join("video.mp4"), b"video").unwrap();
+        assert!(
+            !orphan.exists(),
+            "the video's own orphan goes when the video is written"
+        );
+    }
 
     #[test]
     fn write_replaces_content_and_leaves_no_temp() {

@@ -1,0 +1,223 @@
+//! kill -9 at a random moment (issue 27): `retake annotate` and `retake --render` on clip-e,
+//! killed at seeded random points of a run (`RETAKE_KILLS` per command, default 3; the seed
+//! is `RETAKE_FAULT_SEED`). After each kill the destination is absent or complete (a
+//! project that opens, a video that decodes to the reference's frame count), the source
+//! video and the project's saved edits are byte-identical to before, and the same command
+//! run again succeeds and leaves nothing of the killed run behind. (`retake train` is not
+//! in the set: it needs the training environment and minutes per run.)
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use retake::engine::media::VideoReader;
+use retake::engine::project::Project;
+
+fn kills() -> usize {
+    std::env::var("RETAKE_KILLS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(3)
+}
+
+/// Fractions in 0.05..0.95 of a run, from the seed.
+fn moments(n: usize) -> Vec<f64> {
+    let mut x: u64 = std::env::var("RETAKE_FAULT_SEED")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0x5eed_2026);
+    (0..n)
+        .map(|_| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            0.05 + 0.9 * (x % 10_000) as f64 / 10_000.0
+        })
+        .collect()
+}
+
+fn quiet(mut cmd: Command) -> Command {
+    cmd.stdout(Stdio::null()).stderr(Stdio::null());
+    cmd
+}
+
+/// Run `cmd` to the end; how long it took.
+fn timed(mut cmd: Command) -> Duration {
+    let t = Instant::now();
+    let status = cmd.status().unwrap();
+    assert!(status.success(), "the reference run succeeds");
+    t.elapsed()
+}
+
+/// Start `cmd`, SIGKILL it after `after` (unless it finished first); whether it was killed.
+fn kill_after(mut cmd: Command, after: Duration) -> bool {
+    let mut child = cmd.spawn().unwrap();
+    let t = Instant::now();
+    while t.elapsed() < after {
+        if child.try_wait().unwrap().is_some() {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let killed = child.kill().is_ok();
+    let _ = child.wait();
+    killed
+}
+
+/// Names in `dir` that mention `stem` (the destination and anything staged for it).
+fn traces_of(dir: &Path, stem: &str) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(stem))
+        .collect()
+}
+
+/// Set what a killed run left for `stem` a minute into the past.
+fn age_traces(dir: &Path, stem: &str) {
+    let past = std::time::SystemTime::now() - Duration::from_secs(60);
+    for name in traces_of(dir, stem) {
+        let p = dir.join(name);
+        if p.is_file() {
+            let f = std::fs::File::options().write(true).open(&p).unwrap();
+            f.set_modified(past).unwrap();
+        }
+    }
+}
+
+fn annotate(video: &Path, transcript: &Path, out: &Path) -> Command {
+    let mut cmd = common::retake();
+    cmd.arg("annotate")
+        .arg(video)
+        .arg("--transcript")
+        .arg(transcript)
+        .arg("--out")
+        .arg(out);
+    quiet(cmd)
+}
+
+fn render(project: &Path, transcript: &Path, out: &Path) -> Command {
+    let mut cmd = common::retake();
+    cmd.args(["--render", "--project"])
+        .arg(project)
+        .arg("--transcript")
+        .arg(transcript)
+        .arg("--out")
+        .arg(out)
+        .args(["--consent", "the speaker, who agreed"]);
+    quiet(cmd)
+}
+
+fn frames(video: &Path) -> u32 {
+    VideoReader::open(video).unwrap().frame_count()
+}
+
+#[test]
+fn killed_annotates_and_renders_leave_nothing_half_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let Some(src) = common::clip("clip-e.mpg") else {
+        return;
+    };
+    let d = dir.path();
+    let video = d.join("clip-e.mpg");
+    std::fs::copy(&src, &video).unwrap();
+    let source_bytes = std::fs::read(&video).unwrap();
+    let transcript = d.join("e.txt");
+    std::fs::write(&transcript, "set white with p two soon\n").unwrap();
+
+    // annotate
+    let reference = d.join("ref.retake");
+    let full = timed(annotate(&video, &transcript, &reference));
+    let annotate_s = full.as_secs_f64();
+    let mut killed_annotates = 0;
+    for (k, f) in moments(kills()).into_iter().enumerate() {
+        let out = d.join(format!("k{k}.retake"));
+        let stem = format!("k{k}.retake");
+        let killed = kill_after(annotate(&video, &transcript, &out), full.mul_f64(f));
+        killed_annotates += usize::from(killed);
+        if out.exists() {
+            Project::open(&out).unwrap_or_else(|e| {
+                panic!("kill {k} at {f:.2} of a run: a half-written project: {e}")
+            });
+        }
+        assert_eq!(
+            std::fs::read(&video).unwrap(),
+            source_bytes,
+            "source untouched"
+        );
+        // The next run replaces a complete project only with --force; make it fresh.
+        if out.exists() {
+            std::fs::remove_dir_all(&out).unwrap();
+        }
+        assert!(annotate(&video, &transcript, &out)
+            .status()
+            .unwrap()
+            .success());
+        Project::open(&out).unwrap();
+        assert_eq!(
+            traces_of(d, &stem),
+            vec![stem.clone()],
+            "kill {k} at {f:.2}: the rerun left only its project"
+        );
+    }
+
+    // --render of an edit, with saved edits in the project
+    let mut doc = retake::app::Document::open(Project::open(&reference).unwrap()).unwrap();
+    doc.delete(2..3).unwrap();
+    doc.save().unwrap();
+    let project_files = |p: &Path| -> Vec<(PathBuf, Vec<u8>)> {
+        ["project.json", "transcript.json", "edits.json"]
+            .iter()
+            .map(|n| (p.join(n), std::fs::read(p.join(n)).unwrap()))
+            .collect()
+    };
+    let saved = project_files(&reference);
+    let edited = d.join("edited.txt");
+    std::fs::write(&edited, "set white with two soon\n").unwrap();
+    let ref_mp4 = d.join("ref.mp4");
+    let full = timed(render(&reference, &edited, &ref_mp4));
+    let want = frames(&ref_mp4);
+    let mut killed_renders = 0;
+    for (k, f) in moments(kills() + 7).into_iter().skip(7).enumerate() {
+        let out = d.join(format!("r{k}.mp4"));
+        let stem = format!("r{k}.mp4");
+        let killed = kill_after(render(&reference, &edited, &out), full.mul_f64(f));
+        killed_renders += usize::from(killed);
+        if out.exists() {
+            assert_eq!(frames(&out), want, "kill {k} at {f:.2}: a partial video");
+        }
+        assert_eq!(project_files(&reference), saved, "the project is untouched");
+        assert_eq!(
+            std::fs::read(&video).unwrap(),
+            source_bytes,
+            "source untouched"
+        );
+        if out.exists() {
+            std::fs::remove_file(&out).unwrap();
+        }
+        // The killed run's temporary file is removed by a later write once it is 30 s old
+        // (younger, it may be another namespace's live writer): age it.
+        age_traces(d, &stem);
+        assert!(render(&reference, &edited, &out)
+            .status()
+            .unwrap()
+            .success());
+        assert_eq!(frames(&out), want);
+        let mut left = traces_of(d, &stem);
+        left.retain(|n| !n.ends_with(".provenance.json"));
+        assert_eq!(
+            left,
+            vec![stem.clone()],
+            "kill {k} at {f:.2}: the rerun left only its video"
+        );
+    }
+    eprintln!(
+        "annotate ({annotate_s:.1} s a run): {killed_annotates} of {} runs killed; --render ({:.1} s): {killed_renders} of {} killed",
+        kills(),
+        full.as_secs_f64(),
+        kills()
+    );
+}
