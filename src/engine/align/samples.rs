@@ -27,9 +27,22 @@ pub struct Spilled {
 }
 
 impl Spilled {
-    /// A writer of samples to a new temporary file.
+    /// A writer of samples to a new temporary file, in `$XDG_CACHE_HOME/retake`
+    /// (`~/.cache/retake`) where that can be made — a disk, where `/tmp` may be a RAM file
+    /// system (Debian 13's default), which would only move the samples out of the
+    /// process's resident memory — else in the system's temporary folder.
     pub fn writer() -> std::io::Result<SpillWriter> {
-        let file = tempfile::tempfile()?;
+        let cache = std::env::var_os("XDG_CACHE_HOME")
+            .map(std::path::PathBuf::from)
+            .or_else(|| {
+                std::env::var_os("HOME").map(|h| std::path::PathBuf::from(h).join(".cache"))
+            })
+            .map(|c| c.join("retake"))
+            .filter(|dir| std::fs::create_dir_all(dir).is_ok());
+        let file = match cache {
+            Some(dir) => tempfile::tempfile_in(dir).or_else(|_| tempfile::tempfile())?,
+            None => tempfile::tempfile()?,
+        };
         Ok(SpillWriter {
             out: std::io::BufWriter::with_capacity(1 << 20, file),
             len: 0,
