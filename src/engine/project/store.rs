@@ -6,10 +6,6 @@ use std::path::{Path, PathBuf};
 
 use super::hash::{cached_sha256, remember, sha256_with_identity};
 use super::{ProjectError, SourceRef};
-
-/// The source video's hash as last computed, with its size and modification time then
-/// (opening a project re-hashes only when they changed).
-const SOURCE_HASH_CACHE: &str = "cache/source-hash.json";
 use crate::engine::align::Alignment;
 use crate::engine::atomic;
 use crate::engine::media::MediaInfo;
@@ -23,6 +19,9 @@ const PROJECT_FILE: &str = "project.json";
 const TRANSCRIPT_FILE: &str = "transcript.json";
 const EDITS_FILE: &str = "edits.json";
 const AUTOSAVE_FILE: &str = "cache/autosave.json";
+/// The source video's hash as last computed, with its size and modification time then
+/// (opening a project re-hashes only when they changed).
+const SOURCE_HASH_CACHE: &str = "cache/source-hash.json";
 
 /// `project.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
