@@ -37,7 +37,7 @@ pub fn transcript_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
     let origins = doc.origins();
     let facts = word_facts_of(&doc.project.transcript);
     let deleted = if app.editor.show_deletions {
-        deleted_text(&origins, &doc.project.transcript.words)
+        deleted_text(&origins, doc.original_words())
     } else {
         Vec::new()
     };
