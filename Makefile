@@ -46,11 +46,12 @@ bench: setup
 	$(CARGO) test --release --test preview_on_gpu -- --ignored --nocapture
 	$(CARGO) run --release -- bench-search --text "$(abspath ../shared/paper/fried2019-text-based-editing-of-talking-head-video.md)"
 
-# The fault searches at full size (make test runs 120 of the 1200 generated corruptions and
-# 3 of the 30 kills per command).
+# The fault searches at full size (make test runs 120 of the 1200 generated project-file
+# corruptions, 3 of the 30 kills per command and 24 of the 200 damaged clips).
 bench-faults: setup
 	RETAKE_FAULT_CASES=1200 $(CARGO) test --release --test corrupt_files -- --nocapture
 	RETAKE_KILLS=30 $(CARGO) test --release --test kill_anywhere -- --nocapture
+	RETAKE_MEDIA_CASES=200 $(CARGO) test --release --test corrupt_media -- --nocapture
 
 fmt:
 	$(CARGO) fmt
