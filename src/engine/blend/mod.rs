@@ -24,8 +24,9 @@
 //!
 //! Face parameters come through the [`FrameParams`] trait; without them the plan's
 //! expressions are empty and `expressions_available` is false. Pose T, identity α, β and
-//! illumination γ are not in the plan yet: the face model does not exist yet (γ will be
-//! interpolated across each region, T taken from `background`).
+//! illumination γ are not in the plan: the renderer takes them from the project's face store
+//! when it draws a frame (T and γ of the frame's `background`, the nearest frame with a γ;
+//! see `compose::FaceRig`).
 //!
 //! Must not decode video, render or write files; reads the source audio only through
 //! `voice`/`media` in [`Planner::open`].
