@@ -52,23 +52,6 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static ALLOCATOR: Counting = Counting;
 
-/// A small deterministic generator (xorshift), so a failing case can be replayed by seed.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        let mut x = self.0;
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
-        self.0 = x;
-        x
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
-}
-
 /// Spans of JSON scalars (numbers, strings, literals) in `text`.
 fn scalars(text: &[u8]) -> Vec<(usize, usize)> {
     let mut out = Vec::new();
@@ -115,7 +98,7 @@ const REPLACEMENTS: &[&str] = &[
 ];
 
 /// One corruption of `bytes` (`json`: the file is JSON, so value-level mutations apply).
-fn corrupt(bytes: &[u8], json: bool, rng: &mut Rng) -> (Vec<u8>, String) {
+fn corrupt(bytes: &[u8], json: bool, rng: &mut common::Rng) -> (Vec<u8>, String) {
     let mut b = bytes.to_vec();
     let kinds = if json { 5 } else { 4 };
     match rng.below(kinds) {
@@ -199,15 +182,9 @@ fn generated_corruptions_of_project_files_load_or_are_refused_by_name() {
         ("face/frames.bin", false),
         ("face/lighting.bin", false),
     ];
-    let cases: usize = std::env::var("RETAKE_FAULT_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(120);
-    let seed: u64 = std::env::var("RETAKE_FAULT_SEED")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(0x5eed_2026);
-    let mut rng = Rng(seed);
+    let cases = common::env_count("RETAKE_FAULT_CASES", 120);
+    let seed = common::fault_seed();
+    let mut rng = common::Rng(seed);
     let (mut loaded, mut refused) = (0, 0);
     let mut slowest = Duration::ZERO;
     let mut largest = 0;

@@ -12,24 +12,11 @@ use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-struct Rng(u64);
-
-impl Rng {
-    fn below(&mut self, n: usize) -> usize {
-        let mut x = self.0;
-        x ^= x << 13;
-        x ^= x >> 7;
-        x ^= x << 17;
-        self.0 = x;
-        (x % n.max(1) as u64) as usize
-    }
-}
-
 /// `bytes` damaged one way; the extension to save it with, and what was done.
-fn corrupt(bytes: &[u8], ext: &str, rng: &mut Rng) -> (Vec<u8>, String, String) {
+fn corrupt(bytes: &[u8], ext: &str, rng: &mut common::Rng) -> (Vec<u8>, String, String) {
     let mut b = bytes.to_vec();
     let len = b.len();
-    let middle = |rng: &mut Rng| len / 10 + rng.below(len * 8 / 10);
+    let middle = |rng: &mut common::Rng| len / 10 + rng.below(len * 8 / 10);
     match rng.below(4) {
         0 => {
             let at = rng.below(b.len());
@@ -117,15 +104,9 @@ fn generated_corruptions_of_real_clips_succeed_or_fail_naming_the_file() {
         let ext = name.rsplit('.').next().unwrap().to_string();
         clips.push((std::fs::read(p).unwrap(), ext, transcript));
     }
-    let cases: usize = std::env::var("RETAKE_MEDIA_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(24);
-    let seed: u64 = std::env::var("RETAKE_FAULT_SEED")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(0x5eed_2026);
-    let mut rng = Rng(seed);
+    let cases = common::env_count("RETAKE_MEDIA_CASES", 24);
+    let seed = common::fault_seed();
+    let mut rng = common::Rng(seed);
     let limit = Duration::from_secs(60);
     let (mut info_ok, mut annotated) = (0, 0);
     for case in 0..cases {

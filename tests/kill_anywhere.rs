@@ -17,25 +17,14 @@ use retake::engine::media::VideoReader;
 use retake::engine::project::Project;
 
 fn kills() -> usize {
-    std::env::var("RETAKE_KILLS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(3)
+    common::env_count("RETAKE_KILLS", 3)
 }
 
 /// Fractions in 0.05..0.95 of a run, from the seed.
 fn moments(n: usize) -> Vec<f64> {
-    let mut x: u64 = std::env::var("RETAKE_FAULT_SEED")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(0x5eed_2026);
+    let mut rng = common::Rng(common::fault_seed());
     (0..n)
-        .map(|_| {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            0.05 + 0.9 * (x % 10_000) as f64 / 10_000.0
-        })
+        .map(|_| 0.05 + 0.9 * rng.below(10_000) as f64 / 10_000.0)
         .collect()
 }
 
@@ -52,8 +41,10 @@ fn timed(mut cmd: Command) -> Duration {
     t.elapsed()
 }
 
-/// Start `cmd`, SIGKILL it after `after` (unless it finished first); whether it was killed.
+/// Start `cmd`, SIGKILL it after `after` (unless it finished first); whether the kill ended
+/// it (it may finish in the moment between the last check and the kill).
 fn kill_after(mut cmd: Command, after: Duration) -> bool {
+    use std::os::unix::process::ExitStatusExt;
     let mut child = cmd.spawn().unwrap();
     let t = Instant::now();
     while t.elapsed() < after {
@@ -62,9 +53,8 @@ fn kill_after(mut cmd: Command, after: Duration) -> bool {
         }
         std::thread::sleep(Duration::from_millis(5));
     }
-    let killed = child.kill().is_ok();
-    let _ = child.wait();
-    killed
+    let _ = child.kill();
+    child.wait().unwrap().signal() == Some(9)
 }
 
 /// Names in `dir` that mention `stem` (the destination and anything staged for it).
@@ -100,15 +90,7 @@ fn annotate(video: &Path, transcript: &Path, out: &Path) -> Command {
 }
 
 fn render(project: &Path, transcript: &Path, out: &Path) -> Command {
-    let mut cmd = common::retake();
-    cmd.args(["--render", "--project"])
-        .arg(project)
-        .arg("--transcript")
-        .arg(transcript)
-        .arg("--out")
-        .arg(out)
-        .args(["--consent", "the speaker, who agreed"]);
-    quiet(cmd)
+    quiet(common::render_cmd(project, transcript, out))
 }
 
 fn frames(video: &Path) -> u32 {

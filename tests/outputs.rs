@@ -39,15 +39,7 @@ fn annotate(video: &Path, transcript: &Path, project: &Path, force: bool) -> Out
 }
 
 fn render(project: &Path, transcript: &Path, out: &Path) -> std::process::Command {
-    let mut cmd = common::retake();
-    cmd.args(["--render", "--project"])
-        .arg(project)
-        .arg("--transcript")
-        .arg(transcript)
-        .arg("--out")
-        .arg(out)
-        .args(["--consent", "the speaker, who agreed"]);
-    cmd
+    common::render_cmd(project, transcript, out)
 }
 
 /// Exit 1 with an error line containing `what`.

@@ -17,20 +17,38 @@ use egui_kittest::Harness;
 use retake::app::RetakeApp;
 use retake::engine::compose::RendererKind;
 
-/// The editor drawn by a wgpu renderer; its preview shares that device when `shared`.
-fn editor_on_wgpu(shared: bool) -> Editor {
+/// The editor drawn by a wgpu renderer, and that renderer's device (which its preview
+/// shares when `shared`).
+fn editor_on_wgpu(shared: bool) -> (Editor, eframe::egui_wgpu::RenderState) {
     let rs = create_render_state(default_wgpu_setup(), Default::default());
     let gpu = shared.then(|| rs.clone());
-    Harness::builder()
+    let h = Harness::builder()
         .with_size(egui::vec2(1400.0, 900.0))
-        .renderer(WgpuTestRenderer::from_render_state(rs))
+        .renderer(WgpuTestRenderer::from_render_state(rs.clone()))
         .build_ui_state(
             move |ui, app: &mut Option<RetakeApp>| {
                 app.get_or_insert_with(|| RetakeApp::new(ui.ctx().clone()).with_gpu(gpu.clone()))
                     .ui_main(ui);
             },
             None,
-        )
+        );
+    (h, rs)
+}
+
+/// `clicks` primary clicks at `pos`, one frame each.
+fn click_at(h: &mut Editor, pos: egui::Pos2, clicks: usize) {
+    h.event(egui::Event::PointerMoved(pos));
+    for _ in 0..clicks {
+        for pressed in [true, false] {
+            h.event(egui::Event::PointerButton {
+                pos,
+                button: egui::PointerButton::Primary,
+                pressed,
+                modifiers: egui::Modifiers::NONE,
+            });
+            h.run_steps(1);
+        }
+    }
 }
 
 /// Type "very " before "first" once the donor palette is decoded, wait for the transfer
@@ -40,7 +58,7 @@ fn edited_frame(
     project: &std::path::Path,
     shared: bool,
 ) -> (image::RgbaImage, egui::Rect, u32, u32) {
-    let mut h = editor_on_wgpu(shared);
+    let (mut h, _) = editor_on_wgpu(shared);
     h.run_steps(2);
     app_mut(&mut h).open_path(project);
     h.run_steps(4);
@@ -210,16 +228,7 @@ fn show_deletions_strikes_deleted_words_through_and_a_double_click_restores_them
     // A click on the struck-through word puts the caret in its gap, before the next word:
     // what is typed there is a new word before it.
     let click = egui::pos2((prev.max.x + next.min.x) / 2.0, next.center().y);
-    h.event(egui::Event::PointerMoved(click));
-    for pressed in [true, false] {
-        h.event(egui::Event::PointerButton {
-            pos: click,
-            button: egui::PointerButton::Primary,
-            pressed,
-            modifiers: egui::Modifiers::NONE,
-        });
-        h.run_steps(1);
-    }
+    click_at(&mut h, click, 1);
     common::ui::type_text(&mut h, "so ");
     h.run_steps(2);
     let typed = common::ui::texts(&h);
@@ -233,16 +242,7 @@ fn show_deletions_strikes_deleted_words_through_and_a_double_click_restores_them
     // a quarter second per frame: the double-click delay is widened to count its clicks).
     h.ctx
         .options_mut(|o| o.input_options.max_double_click_delay = 1.0);
-    h.event(egui::Event::PointerMoved(click));
-    for pressed in [true, false, true, false] {
-        h.event(egui::Event::PointerButton {
-            pos: click,
-            button: egui::PointerButton::Primary,
-            pressed,
-            modifiers: egui::Modifiers::NONE,
-        });
-        h.run_steps(1);
-    }
+    click_at(&mut h, click, 2);
     h.run_steps(1);
     assert_eq!(common::ui::texts(&h), words, "the deleted word is back");
     let restored = app(&h).doc.as_ref().unwrap().edit().clone();
@@ -287,20 +287,7 @@ fn bench_preview_frame_cost_shared_vs_read_back() {
     };
     let mut rows = Vec::new();
     for shared in [true, false] {
-        let rs = create_render_state(default_wgpu_setup(), Default::default());
-        let gpu = shared.then(|| rs.clone());
-        let mut h: Editor = Harness::builder()
-            .with_size(egui::vec2(1400.0, 900.0))
-            .renderer(WgpuTestRenderer::from_render_state(rs.clone()))
-            .build_ui_state(
-                move |ui, app: &mut Option<RetakeApp>| {
-                    app.get_or_insert_with(|| {
-                        RetakeApp::new(ui.ctx().clone()).with_gpu(gpu.clone())
-                    })
-                    .ui_main(ui);
-                },
-                None,
-            );
+        let (mut h, rs) = editor_on_wgpu(shared);
         h.run_steps(2);
         app_mut(&mut h).open_path(&project);
         h.run_steps(4);

@@ -122,6 +122,8 @@ pub struct RetakeApp {
     pub tracks_view: (f64, f64),
     /// Filler suggestions and the document revision they were computed for.
     fillers: Option<(u64, Vec<crate::transcript::FillerCandidate>)>,
+    /// The deleted words as shown with "show deletions", and the revision they are of.
+    deletions: Option<(u64, Vec<text_editor::DeletedWords>)>,
     open: open_ui::OpenState,
     pub export: export_ui::ExportDialog,
     /// Training of the neural renderer, when running.
@@ -164,6 +166,7 @@ impl RetakeApp {
             tracks_zoom: 1.0,
             tracks_view: (0.0, f64::NAN),
             fillers: None,
+            deletions: None,
             open: open_ui::OpenState::default(),
             export: export_ui::ExportDialog::default(),
             train: train_ui::TrainJob::default(),

@@ -36,10 +36,13 @@ pub fn transcript_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
     });
     let origins = doc.origins();
     let facts = word_facts_of(&doc.project.transcript);
-    let deleted = if app.editor.show_deletions {
-        deleted_text(&origins, doc.original_words())
+    let deleted: &[DeletedWords] = if app.editor.show_deletions {
+        if app.deletions.as_ref().is_none_or(|(r, _)| *r != revision) {
+            app.deletions = Some((revision, deleted_text(&origins, doc.original_words())));
+        }
+        app.deletions.as_ref().map_or(&[], |(_, d)| d.as_slice())
     } else {
-        Vec::new()
+        &[]
     };
     let input = EditorInput {
         words: doc.words(),
@@ -48,7 +51,7 @@ pub fn transcript_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
         fillers: &filler_ranges,
         playing: app.playing_word(),
         revision,
-        deleted: &deleted,
+        deleted,
     };
     let mut actions = Vec::new();
     egui::ScrollArea::vertical()

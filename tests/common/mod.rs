@@ -56,6 +56,55 @@ pub fn retake() -> Command {
     Command::new(env!("CARGO_BIN_EXE_retake"))
 }
 
+/// `retake --render` of `project` with the edited `transcript` into `out`, with a consent
+/// statement.
+pub fn render_cmd(project: &Path, transcript: &Path, out: &Path) -> Command {
+    let mut cmd = retake();
+    cmd.args(["--render", "--project"])
+        .arg(project)
+        .arg("--transcript")
+        .arg(transcript)
+        .arg("--out")
+        .arg(out)
+        .args(["--consent", "the speaker, who agreed"]);
+    cmd
+}
+
+/// A seeded xorshift generator for the fault searches: a failing case replays by its seed.
+pub struct Rng(pub u64);
+
+impl Rng {
+    pub fn next(&mut self) -> u64 {
+        let mut x = self.0;
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        self.0 = x;
+        x
+    }
+
+    /// A number in `0..n` (0 when `n` is 0).
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+}
+
+/// The fault searches' seed: `RETAKE_FAULT_SEED`, else a fixed one.
+pub fn fault_seed() -> u64 {
+    std::env::var("RETAKE_FAULT_SEED")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0x5eed_2026)
+}
+
+/// The count in environment variable `name`, else `default`.
+pub fn env_count(name: &str, default: usize) -> usize {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
 pub fn run(cmd: &mut Command) -> Output {
     cmd.output().expect("run retake")
 }

@@ -58,11 +58,9 @@ pub struct SpillWriter {
 
 impl SpillWriter {
     pub fn push(&mut self, samples: impl Iterator<Item = i16>) -> std::io::Result<()> {
-        for s in samples {
-            self.out.write_all(&s.to_le_bytes())?;
-            self.len += 1;
-        }
-        Ok(())
+        let bytes: Vec<u8> = samples.flat_map(i16::to_le_bytes).collect();
+        self.len += bytes.len() / 2;
+        self.out.write_all(&bytes)
     }
 
     pub fn finish(self) -> std::io::Result<Spilled> {
