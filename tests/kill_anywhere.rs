@@ -1,7 +1,7 @@
 //! kill -9 at a random moment (issue 27): `retake annotate` and `retake --render` on clip-e,
 //! killed at seeded random points of a run (`RETAKE_KILLS` per command, default 3; the seed
 //! is `RETAKE_FAULT_SEED`). After each kill the destination is absent or complete (a
-//! project that opens, a video that decodes to the reference's frame count), the source
+//! project that opens, a video whose packet index holds the reference's frame count), the source
 //! video and the project's saved edits are byte-identical to before, and the same command
 //! run again succeeds and leaves nothing of the killed run behind. (`retake train` is not
 //! in the set: it needs the training environment and minutes per run.)
