@@ -6,7 +6,7 @@ SHELL := /bin/bash
 export RETAKE_MEDIA ?= $(abspath ../shared/media)
 CARGO ?= cargo
 
-.PHONY: setup train-env build run test lint unit bench bench-faults fmt clean
+.PHONY: setup train-env build run test lint unit bench bench-faults deb test-deb fmt clean
 
 setup:
 	@bash installer/setup.sh
@@ -52,6 +52,14 @@ bench-faults: setup
 	RETAKE_FAULT_CASES=1200 $(CARGO) test --release --test corrupt_files -- --nocapture
 	RETAKE_KILLS=30 $(CARGO) test --release --test kill_anywhere -- --nocapture
 	RETAKE_MEDIA_CASES=200 $(CARGO) test --release --test corrupt_media -- --nocapture
+
+# The package a user installs: target/debian/retake_<version>_amd64.deb (no root needed).
+deb: setup
+	@bash installer/make-deb.sh
+
+# The package on a clean Debian 12 root (debootstrap; needs root, minutes; SKIPPED without).
+test-deb: setup
+	@bash installer/test-deb.sh
 
 fmt:
 	$(CARGO) fmt

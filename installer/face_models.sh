@@ -12,7 +12,8 @@
 #   <root>/models/onnxruntime/onnxruntime/capi/libonnxruntime.so.1.32.0      (loaded by ort)
 # where <root> is the folder holding VENV_ROOT. Idempotent: every step leaves a stamp with
 # what it installed and is skipped when the stamp matches, so a second run takes < 1 s.
-# Prints the two paths engine::face reads (RETAKE_FACE_MODELS, RETAKE_ORT_DYLIB) at the end.
+# Prints where the models and the runtime are at the end (engine::data_dir finds them there in
+# a checkout; the package ships them under /usr/share/retake and /usr/lib/retake).
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -158,5 +159,5 @@ if [ ! -f "$ort_lib" ]; then
   [ -f "$ort_lib" ] || { log "error: $ort_lib not in the onnxruntime wheel"; exit 1; }
 fi
 
-printf 'RETAKE_FACE_MODELS=%s\nRETAKE_ORT_DYLIB=%s\nRETAKE_MEDIAPIPE_PYTHON=%s\n' \
+printf 'face models: %s\nonnx runtime: %s\nRETAKE_MEDIAPIPE_PYTHON=%s\n' \
   "$models" "$ort_lib" "$mp_venv/bin/python"

@@ -8,7 +8,7 @@
 //! inter-ocular distance (outer eye corners 33–263 of the reference) on every clip.
 //!
 //! Needs `installer/face_models.sh` (models, ONNX Runtime, the mediapipe venv). Paths:
-//! RETAKE_MEDIA (clips, default ../shared/media), RETAKE_FACE_MODELS / RETAKE_ORT_DYLIB (see
+//! RETAKE_MEDIA (clips, default ../shared/media), the data resolver (`engine::data_dir`, see
 //! `FacePaths::locate`), RETAKE_MEDIAPIPE_PYTHON (default .venv-mediapipe/bin/python).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 

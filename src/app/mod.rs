@@ -74,6 +74,8 @@ fn check_openable(path: &std::path::Path) -> Result<(), AppError> {
 
 /// Start the editor, optionally opening a project or video.
 pub fn run(open: Option<PathBuf>) -> Result<(), AppError> {
+    // A project's marker file (what a file manager hands over) opens its folder.
+    let open = open.map(|p| crate::engine::project::project_folder_of(&p).to_path_buf());
     if let Some(path) = &open {
         check_openable(path)?;
     }

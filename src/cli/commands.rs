@@ -221,3 +221,43 @@ pub fn fillers(transcript: &Path, json: bool) -> Result<()> {
     let text = render::read_transcript_text(transcript)?;
     print_report(&retake::engine::phonetics::fillers_report(&text), json)
 }
+
+/// `retake data`: the resolved data locations, each checked.
+pub fn data() -> Result<()> {
+    use retake::engine::data_dir::Layout;
+    use retake::engine::face::{DETECTOR_FILE, LANDMARK_FILE};
+    let layout = Layout::get();
+    outln!("{}", layout.describe());
+    let needed = [
+        layout.face_models.join(DETECTOR_FILE),
+        layout.face_models.join(LANDMARK_FILE),
+        layout.ort_dylib.clone(),
+        layout.pocketsphinx.join("en-us/en-us/mdef"),
+        layout.pocketsphinx.join("en-us/cmudict-en-us.dict"),
+        layout.whisper.join(retake::engine::asr::DEFAULT_MODEL).join("model.bin"),
+        layout.model_training.join("src/retake_train/__init__.py"),
+    ];
+    let missing: Vec<String> = needed
+        .iter()
+        .filter(|p| !p.is_file())
+        .map(|p| p.display().to_string())
+        .collect();
+    anyhow::ensure!(
+        missing.is_empty(),
+        "missing: {}; {}",
+        missing.join(", "),
+        layout.remedy()
+    );
+    outln!("all present");
+    Ok(())
+}
+
+/// `retake man-pages --out DIR`: retake.1 and retake-SUBCOMMAND.1, from the clap definitions.
+pub fn man_pages(out: &Path) -> Result<()> {
+    use clap::CommandFactory;
+    std::fs::create_dir_all(out)
+        .map_err(|e| anyhow::anyhow!("{}: cannot create the folder: {e}", out.display()))?;
+    clap_mangen::generate_to(super::Cli::command(), out)
+        .map_err(|e| anyhow::anyhow!("{}: cannot write the manual pages: {e}", out.display()))?;
+    Ok(())
+}

@@ -87,6 +87,15 @@ pub struct ExportArgs {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// Where retake's models and libraries are (installed package, RETAKE_DATA_DIR or a
+    /// development checkout), each checked; exit code 1 if one is missing.
+    Data,
+    /// Write the manual pages (retake.1 and one per subcommand) into a folder.
+    ManPages {
+        /// Folder to write into (created if missing).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
     /// Print the facts of a video: frames, fps, size, duration, codecs, audio.
     Info {
         video: PathBuf,
@@ -261,9 +270,14 @@ enum Command {
         json: bool,
     },
     /// Train the project's neural renderer (model_training/, Python) and install it in
-    /// PROJECT/renderer/; exports then use it.
+    /// PROJECT/renderer/; exports then use it. `retake train --setup` first makes the
+    /// training environment (PyTorch from PyPI, several GB; only training needs it).
     Train {
-        project: PathBuf,
+        #[arg(required_unless_present = "setup")]
+        project: Option<PathBuf>,
+        /// Make or update the training environment (~/.cache/retake/train-venv) and exit.
+        #[arg(long, conflicts_with_all = ["resume", "frames", "steps", "minutes", "json"])]
+        setup: bool,
         /// cpu-small (2 CPU cores, ~15 min), gpu-full (paper scale) or tiny (tests).
         #[arg(long, default_value = "cpu-small", value_parser = ["cpu-small", "gpu-full", "tiny"])]
         preset: String,
@@ -334,6 +348,8 @@ pub fn run() -> ExitCode {
     let cli = Cli::parse_from(with_open_shorthand(std::env::args_os().collect()));
     let result = match cli.command {
         Some(Command::Info { video, json }) => commands::info(&video, json),
+        Some(Command::Data) => commands::data(),
+        Some(Command::ManPages { out }) => commands::man_pages(&out),
         Some(Command::Annotate {
             video,
             transcript,
@@ -428,8 +444,9 @@ pub fn run() -> ExitCode {
             held_out,
             json,
         ),
+        Some(Command::Train { setup: true, .. }) => neural_cmds::train_setup_cmd(),
         Some(Command::Train {
-            project,
+            project: Some(project),
             preset,
             minutes,
             steps,
@@ -446,7 +463,11 @@ pub fn run() -> ExitCode {
             frames,
             device,
             json,
+            ..
         }),
+        Some(Command::Train { project: None, .. }) => {
+            Err(anyhow::anyhow!("train: a PROJECT is needed (or --setup)"))
+        }
         Some(Command::Eval {
             project,
             out,

@@ -122,3 +122,9 @@ pub fn eval_cmd(
     }
     Ok(())
 }
+
+pub fn train_setup_cmd() -> Result<()> {
+    let python = retake::engine::train::setup_training_env()?;
+    eprintln!("train: the training environment is ready ({})", python.display());
+    Ok(())
+}

@@ -30,7 +30,7 @@ pub enum TrainError {
     #[error(transparent)]
     Neural(#[from] NeuralError),
     #[error(
-        "{}: the training environment is missing; run `bash installer/train_venv.sh` (or set RETAKE_TRAIN_PYTHON to a Python with model_training installed)",
+        "{}: the training environment is missing; make it with `retake train --setup` (PyTorch from PyPI, several GB), or set RETAKE_TRAIN_PYTHON to a Python with model_training installed",
         python.display()
     )]
     NoPython { python: PathBuf },
@@ -106,27 +106,40 @@ pub fn trainer_python() -> PathBuf {
 
 /// The trainer's sources (`model_training/src`, holding `retake_train`), put first on the
 /// child's `PYTHONPATH` so the trainer is the one of this build even when the shared venv was
-/// last set up from another checkout: `RETAKE_MODEL_TRAINING` (the `model_training` folder), else
-/// the first found beside the executable, its parents, the current folder, or the source tree
-/// this was built from.
+/// last set up from another checkout; where the data resolver says `model_training/` is.
 pub fn trainer_source() -> Option<PathBuf> {
-    let has = |d: &Path| d.join("src/retake_train/__init__.py").is_file();
-    if let Some(d) = std::env::var_os("RETAKE_MODEL_TRAINING").map(PathBuf::from) {
-        return has(&d).then(|| d.join("src"));
+    let dir = &crate::engine::data_dir::Layout::get().model_training;
+    dir.join("src/retake_train/__init__.py")
+        .is_file()
+        .then(|| dir.join("src"))
+}
+
+/// `retake train --setup`: make (or bring up to date) the training venv at
+/// [`trainer_python`]'s place with the shipped `installer/train_venv.sh` (PyTorch from PyPI:
+/// several GB, minutes). Its messages go to this process's stderr.
+pub fn setup_training_env() -> Result<PathBuf, TrainError> {
+    let script = &crate::engine::data_dir::Layout::get().train_venv_script;
+    if !script.is_file() {
+        return Err(TrainError::Io {
+            path: script.clone(),
+            detail: format!(
+                "the training set-up script is missing; {}",
+                crate::engine::data_dir::Layout::get().remedy()
+            ),
+        });
     }
-    let mut roots: Vec<PathBuf> = Vec::new();
-    if let Ok(exe) = std::env::current_exe() {
-        roots.extend(exe.ancestors().skip(1).take(4).map(Path::to_path_buf));
+    let status = Command::new("bash")
+        .arg(script)
+        .stdout(Stdio::null())
+        .status()
+        .map_err(|e| io(script, e))?;
+    if !status.success() {
+        return Err(TrainError::Failed {
+            detail: format!("{} exited with {status}", script.display()),
+            log: script.clone(),
+        });
     }
-    if let Ok(cwd) = std::env::current_dir() {
-        roots.push(cwd);
-    }
-    roots.push(PathBuf::from(env!("CARGO_MANIFEST_DIR")));
-    roots
-        .into_iter()
-        .map(|r| r.join("model_training"))
-        .find(|d| has(d))
-        .map(|d| d.join("src"))
+    Ok(trainer_python())
 }
 
 /// Crop size of a preset.

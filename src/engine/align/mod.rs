@@ -47,7 +47,7 @@ const PIECE_MARGIN_S: f64 = 0.15;
 
 #[derive(Debug, thiserror::Error)]
 pub enum AlignError {
-    #[error("{}: PocketSphinx model file missing; run `make setup` (installer/setup.sh)", path.display())]
+    #[error("{}: PocketSphinx model file missing; {}", path.display(), crate::engine::data_dir::Layout::get().remedy())]
     ModelMissing { path: PathBuf },
     #[error("the aligner found no path through the transcript for this audio")]
     SearchFailed,

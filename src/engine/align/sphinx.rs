@@ -22,12 +22,10 @@ pub struct ModelPaths {
 }
 
 impl ModelPaths {
-    /// The model folder of the PocketSphinx sdist fetched by set-up: `RETAKE_PS_MODEL` at run
-    /// time, else the folder found at build time.
+    /// The model folder of the PocketSphinx 5.1.1 sdist, where the data resolver
+    /// ([`crate::engine::data_dir::Layout`]) says it is.
     pub fn locate() -> Result<Self, AlignError> {
-        let root = std::env::var_os("RETAKE_PS_MODEL")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| PathBuf::from(env!("RETAKE_PS_MODEL")));
+        let root = crate::engine::data_dir::Layout::get().pocketsphinx.clone();
         let paths = Self {
             hmm: root.join("en-us/en-us"),
             dict: root.join("en-us/cmudict-en-us.dict"),

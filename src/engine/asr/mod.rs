@@ -30,7 +30,7 @@ pub const DEFAULT_MODEL: &str = "base";
 
 #[derive(Debug, thiserror::Error)]
 pub enum AsrError {
-    #[error("Whisper model '{name}' is not installed (looked in {}); available: {}", dir.display(), if available.is_empty() { "none — run `make setup` (installer/setup.sh fetches base)".to_string() } else { available.join(", ") })]
+    #[error("Whisper model '{name}' is not installed (looked in {}); available: {}", dir.display(), if available.is_empty() { format!("none; {}", crate::engine::data_dir::Layout::get().remedy()) } else { available.join(", ") })]
     UnknownModel {
         name: String,
         dir: PathBuf,
@@ -80,15 +80,10 @@ pub struct Recognition {
     pub sound_s: f64,
 }
 
-/// Folder holding the Whisper models (`<name>/model.bin` …): `RETAKE_WHISPER_MODELS`, else
-/// `models/whisper` of the checkout.
+/// Folder holding the Whisper models (`<name>/model.bin` …), where the data resolver
+/// ([`crate::engine::data_dir::Layout`]) says it is.
 pub fn models_dir() -> PathBuf {
-    std::env::var_os("RETAKE_WHISPER_MODELS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            let probe = Path::new("whisper").join(DEFAULT_MODEL).join("model.bin");
-            crate::engine::models_dir::root_holding(&probe).join("models/whisper")
-        })
+    crate::engine::data_dir::Layout::get().whisper.clone()
 }
 
 /// Names of the installed models.

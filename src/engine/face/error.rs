@@ -9,16 +9,15 @@ use crate::engine::media::MediaError;
 pub enum FaceError {
     #[error(
         "{}: ONNX Runtime library not found; expected libonnxruntime.so.1.32.0 from the \
-         onnxruntime==1.32.0 wheel (run installer/face_models.sh, or set RETAKE_ORT_DYLIB)",
-        path.display()
+         onnxruntime==1.32.0 wheel; {}",
+        path.display(), crate::engine::data_dir::Layout::get().remedy()
     )]
     RuntimeMissing { path: PathBuf },
     #[error("{}: cannot load ONNX Runtime: {detail}", path.display())]
     RuntimeLoad { path: PathBuf, detail: String },
     #[error(
-        "{}: face model not found; expected the ONNX conversion of MediaPipe 0.10.21's {what} \
-         (run installer/face_models.sh, or set RETAKE_FACE_MODELS to its folder)",
-        path.display()
+        "{}: face model not found; expected the ONNX conversion of MediaPipe 0.10.21's {what}; {}",
+        path.display(), crate::engine::data_dir::Layout::get().remedy()
     )]
     ModelMissing { path: PathBuf, what: &'static str },
     #[error("{}: cannot load face model: {detail}", path.display())]

@@ -16,7 +16,7 @@ use super::FaceError;
 
 pub const DETECTOR_FILE: &str = "face_detection_short_range.onnx";
 pub const LANDMARK_FILE: &str = "face_landmark.onnx";
-pub const ORT_LIBRARY: &str = "libonnxruntime.so.1.32.0";
+pub use crate::engine::data_dir::ORT_LIBRARY;
 
 /// Where the models and the runtime library are.
 #[derive(Debug, Clone, PartialEq)]
@@ -28,21 +28,13 @@ pub struct FacePaths {
 }
 
 impl FacePaths {
-    /// `RETAKE_FACE_MODELS` and `RETAKE_ORT_DYLIB` when set; otherwise the first `models/`
-    /// folder holding the converted models among: beside the executable, its parent, the
-    /// current folder, and the source tree this was built from.
+    /// Where the data resolver ([`crate::engine::data_dir::Layout`]) says they are.
     pub fn locate() -> Self {
-        let root = crate::engine::models_dir::root_holding(&Path::new("face").join(LANDMARK_FILE));
-        let models = std::env::var_os("RETAKE_FACE_MODELS")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| root.join("models/face"));
-        let ort_dylib = std::env::var_os("RETAKE_ORT_DYLIB")
-            .map(PathBuf::from)
-            .unwrap_or_else(|| {
-                root.join("models/onnxruntime/onnxruntime/capi")
-                    .join(ORT_LIBRARY)
-            });
-        Self { models, ort_dylib }
+        let layout = crate::engine::data_dir::Layout::get();
+        Self {
+            models: layout.face_models.clone(),
+            ort_dylib: layout.ort_dylib.clone(),
+        }
     }
 }
 
@@ -205,6 +197,6 @@ mod tests {
             msg.contains("/nonexistent/libonnxruntime.so.1.32.0"),
             "{msg}"
         );
-        assert!(msg.contains("installer/face_models.sh"), "{msg}");
+        assert!(msg.contains("make setup"), "{msg}");
     }
 }

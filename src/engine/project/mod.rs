@@ -14,5 +14,6 @@ mod store;
 pub use error::ProjectError;
 pub use hash::{sha256_file, SourceRef};
 pub use store::{
-    EditsDoc, Project, ProjectMeta, TranscriptDoc, TranscriptOrigin, WordFacts, FORMAT_VERSION,
+    project_folder_of, EditsDoc, Project, ProjectMeta, TranscriptDoc, TranscriptOrigin, WordFacts,
+    FORMAT_VERSION, OPEN_MARKER,
 };

@@ -22,6 +22,21 @@ const AUTOSAVE_FILE: &str = "cache/autosave.json";
 /// The source video's hash as last computed, with its size and modification time then
 /// (opening a project re-hashes only when they changed).
 const SOURCE_HASH_CACHE: &str = "cache/source-hash.json";
+/// A small file in every project folder that file managers open with retake (its own MIME
+/// type, `application/x-retake-project`, in the package's shared-mime-info entry), since a
+/// folder opens as a folder.
+pub const OPEN_MARKER: &str = "open.retake-project";
+
+/// The project folder `path` names: the folder around it when it is a project's
+/// [`OPEN_MARKER`] (or any `*.retake-project` file), else `path` itself.
+pub fn project_folder_of(path: &Path) -> &Path {
+    let is_marker = path.extension().is_some_and(|e| e == "retake-project") && !path.is_dir();
+    match path.parent() {
+        Some(parent) if is_marker && !parent.as_os_str().is_empty() => parent,
+        Some(_) if is_marker => Path::new("."),
+        _ => path,
+    }
+}
 
 /// `project.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -286,6 +301,12 @@ impl Project {
             &self.transcript,
             &mut before_rename,
         )?;
+        let marker = self.dir.join(OPEN_MARKER);
+        if !marker.exists() {
+            let text = "This file opens the retake project around it (the folder is the project).\n";
+            atomic::write_atomic(&marker, text.as_bytes())
+                .map_err(|e| ProjectError::io(&marker, e))?;
+        }
         // project.json last: a folder with it is a complete project.
         write_json(&self.dir.join(PROJECT_FILE), &self.meta, &mut before_rename)
     }
