@@ -90,6 +90,7 @@ for page in "$man_tmp"/*.1; do
 done
 
 install -m 0644 installer/deb/copyright "$stage/usr/share/doc/retake/copyright"
+install -D -m 0644 installer/deb/lintian-overrides "$stage/usr/share/lintian/overrides/retake"
 {
   printf 'retake (%s) unstable; urgency=medium\n\n' "$version"
   printf '  * Package of retake %s, built from git %s.\n\n' "$version" \
@@ -135,7 +136,7 @@ Description: text-based editor for talking-head video
  The package holds the editor and its command line (retake --render),
  the face tracking models, ONNX Runtime, the PocketSphinx aligner model
  and the Whisper base transcription model. Training the optional neural
- renderer needs PyTorch from PyPI: `retake train --setup` makes that
+ renderer needs PyTorch from PyPI: "retake train --setup" makes that
  environment in the user's cache.
 EOF
 (cd "$stage" && find usr -type f -print0 | sort -z | xargs -0 md5sum) > "$stage/DEBIAN/md5sums"

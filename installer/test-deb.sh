@@ -45,7 +45,7 @@ deb="$(bash installer/make-deb.sh | tail -n 1)"
 log "package: $deb, $(du -h "$deb" | cut -f1); installed size $(dpkg-deb -f "$deb" Installed-Size) KiB"
 
 # 1. lintian and the desktop entry.
-lint="$(lintian --no-tag-display-limit "$deb" 2>&1 || true)"
+lint="$(lintian --tag-display-limit 0 --show-overrides "$deb" 2>&1 || true)"
 printf '%s\n' "$lint" | sed 's/^/lintian: /' >&2
 if printf '%s\n' "$lint" | grep -q '^E: '; then fail "lintian reports errors"; fi
 desktop-file-validate installer/deb/retake.desktop || fail "retake.desktop does not validate"

@@ -221,3 +221,24 @@ fn annotate_progress_never_goes_back() {
     }
     assert_eq!(seen.last().map(|p| p.0), Some(1.0));
 }
+
+/// Every project holds the file a file manager opens with retake, and that file names the
+/// project folder around it.
+#[test]
+fn a_project_holds_its_open_marker_which_names_the_project() {
+    use retake::engine::project::{project_folder_of, OPEN_MARKER};
+    let dir = tempfile::tempdir().unwrap();
+    let Some(source) = copy_of_clip(dir.path()) else {
+        return;
+    };
+    let project = make_project(dir.path(), &source);
+    let marker = project.join(OPEN_MARKER);
+    assert!(marker.is_file(), "{} missing", marker.display());
+    assert_eq!(project_folder_of(&marker), project.as_path());
+    assert_eq!(project_folder_of(&project), project.as_path());
+    assert_eq!(project_folder_of(&source), source.as_path());
+    assert_eq!(
+        Project::open(project_folder_of(&marker)).unwrap().dir(),
+        project.as_path()
+    );
+}

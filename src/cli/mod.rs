@@ -454,6 +454,7 @@ pub fn run() -> ExitCode {
             frames,
             device,
             json,
+            setup: false,
         }) => neural_cmds::train_cmd(neural_cmds::TrainArgs {
             project,
             preset,
@@ -463,7 +464,6 @@ pub fn run() -> ExitCode {
             frames,
             device,
             json,
-            ..
         }),
         Some(Command::Train { project: None, .. }) => {
             Err(anyhow::anyhow!("train: a PROJECT is needed (or --setup)"))

@@ -118,7 +118,7 @@ impl Layout {
     pub fn remedy(&self) -> String {
         match &self.origin {
             Origin::Env(dir) => format!(
-                "RETAKE_DATA_DIR ({}) should hold it in the installed layout (docs/setup.md)",
+                "RETAKE_DATA_DIR ({}) should hold it, in the installed layout (docs/packaging.md)",
                 dir.display()
             ),
             Origin::Installed(_) => "the retake package installs it; reinstall the package \
