@@ -114,7 +114,7 @@ shlibs="$(cd "$shlib_work" && dpkg-shlibdeps -O -l"$stage/usr/lib/retake/onnxrun
 rm -rf "$shlib_work"
 [ -n "$shlibs" ] || { log "dpkg-shlibdeps found no dependencies"; exit 1; }
 # Loaded at run time with dlopen or run as programs, so not seen by dpkg-shlibdeps.
-runtime="libvulkan1, mesa-vulkan-drivers | vulkan-icd, libx11-6, libxcursor1, libxi6, libxrandr2, libxkbcommon0, libxkbcommon-x11-0, libwayland-client0, libwayland-cursor0, libegl1, espeak-ng"
+runtime="libvulkan1, mesa-vulkan-drivers | vulkan-icd, libgl1-mesa-dri, libx11-6, libxcursor1, libxi6, libxrandr2, libxkbcommon0, libxkbcommon-x11-0, libwayland-client0, libwayland-cursor0, libegl1, espeak-ng"
 
 installed_kb="$(du -sk --exclude=DEBIAN "$stage" | cut -f1)"
 cat > "$stage/DEBIAN/control" <<EOF
