@@ -136,3 +136,39 @@ fn the_checker_catches_a_violation() {
     // The engine does use ffmpeg: the same scan must report it, or the checks above prove nothing.
     assert!(!violations("engine", &["ffmpeg"]).is_empty());
 }
+
+/// The code of `text` before its unit tests (`#[cfg(test)]`): what the build links.
+fn code_before_tests(text: &str) -> &str {
+    text.find("#[cfg(test)]").map_or(text, |at| &text[..at])
+}
+
+/// Lines of the file `src/<file>` (its non-test code) that name one of `forbidden`.
+fn file_violations(file: &str, forbidden: &[&str]) -> Vec<String> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("src").join(file);
+    let text = std::fs::read_to_string(&path).unwrap();
+    violations_in(file, code_before_tests(&text), forbidden)
+}
+
+/// Import cycles broken by moving the shared part out: `search/stats.rs` (numbers) does not
+/// know `search/plot.rs` (pictures of them; `stats_files.rs` writes both), and
+/// `transcript/ipa.rs` (the IPA feature mapping) does not know `transcript/viseme.rs` (the
+/// ARPABET table that dispatches to it; the `Viseme` type lives in `viseme_class.rs`).
+#[test]
+fn stats_and_plot_and_ipa_and_viseme_do_not_import_each_other() {
+    let rules: [(&str, &[&str]); 2] = [
+        ("engine/search/stats.rs", &["plot::", "stats_files::"]),
+        ("transcript/ipa.rs", &["viseme::"]),
+    ];
+    for (file, forbidden) in rules {
+        let v = file_violations(file, forbidden);
+        assert!(v.is_empty(), "import cycle again:\n{}", v.join("\n"));
+    }
+    // The rules see the imports they forbid, and skip unit tests.
+    let old_stats = "(dir.join(MATCH_PNG), super::plot::exact_match_png(stats)?),";
+    assert_eq!(violations_in("stats.rs", old_stats, &["plot::"]).len(), 1);
+    let old_ipa = "use super::viseme::Viseme;\n#[cfg(test)]\nuse super::viseme::x;";
+    assert_eq!(
+        violations_in("ipa.rs", code_before_tests(old_ipa), &["viseme::"]).len(),
+        1
+    );
+}

@@ -234,7 +234,10 @@ pub fn data() -> Result<()> {
         layout.ort_dylib.clone(),
         layout.pocketsphinx.join("en-us/en-us/mdef"),
         layout.pocketsphinx.join("en-us/cmudict-en-us.dict"),
-        layout.whisper.join(retake::engine::asr::DEFAULT_MODEL).join("model.bin"),
+        layout
+            .whisper
+            .join(retake::engine::asr::DEFAULT_MODEL)
+            .join("model.bin"),
         layout.model_training.join("src/retake_train/__init__.py"),
     ];
     let missing: Vec<String> = needed

@@ -125,6 +125,9 @@ pub fn eval_cmd(
 
 pub fn train_setup_cmd() -> Result<()> {
     let python = retake::engine::train::setup_training_env()?;
-    eprintln!("train: the training environment is ready ({})", python.display());
+    eprintln!(
+        "train: the training environment is ready ({})",
+        python.display()
+    );
     Ok(())
 }

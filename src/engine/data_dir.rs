@@ -61,7 +61,10 @@ impl Layout {
         static LAYOUT: OnceLock<Layout> = OnceLock::new();
         LAYOUT.get_or_init(|| {
             let exe = std::env::current_exe().ok();
-            Self::resolve(std::env::var_os("RETAKE_DATA_DIR").map(PathBuf::from), exe.as_deref())
+            Self::resolve(
+                std::env::var_os("RETAKE_DATA_DIR").map(PathBuf::from),
+                exe.as_deref(),
+            )
         })
     }
 
@@ -105,7 +108,9 @@ impl Layout {
         };
         Layout {
             face_models: models.join("face"),
-            ort_dylib: models.join("onnxruntime/onnxruntime/capi").join(ORT_LIBRARY),
+            ort_dylib: models
+                .join("onnxruntime/onnxruntime/capi")
+                .join(ORT_LIBRARY),
             pocketsphinx,
             whisper: models.join("whisper"),
             model_training: root.join("model_training"),
@@ -180,7 +185,10 @@ mod tests {
         let l = Layout::resolve(Some("/opt/rd".into()), Some(Path::new("/usr/bin/retake")));
         assert_eq!(l.origin, Origin::Env("/opt/rd".into()));
         assert_eq!(l.face_models, Path::new("/opt/rd/face"));
-        assert_eq!(l.ort_dylib, Path::new("/opt/rd/onnxruntime").join(ORT_LIBRARY));
+        assert_eq!(
+            l.ort_dylib,
+            Path::new("/opt/rd/onnxruntime").join(ORT_LIBRARY)
+        );
         assert_eq!(l.pocketsphinx, Path::new("/opt/rd/pocketsphinx"));
         assert!(l.remedy().contains("/opt/rd"));
     }
@@ -200,10 +208,16 @@ mod tests {
         assert_eq!(l.face_models, share.join("face"));
         assert_eq!(
             l.ort_dylib,
-            t.path().join("usr/lib/retake/onnxruntime").join(ORT_LIBRARY)
+            t.path()
+                .join("usr/lib/retake/onnxruntime")
+                .join(ORT_LIBRARY)
         );
         for p in [&l.face_models, &l.ort_dylib, &l.pocketsphinx, &l.whisper] {
-            assert!(p.starts_with(t.path()), "{} outside the prefix", p.display());
+            assert!(
+                p.starts_with(t.path()),
+                "{} outside the prefix",
+                p.display()
+            );
         }
         assert!(l.remedy().contains("reinstall"));
     }

@@ -28,7 +28,7 @@
 //!
 //! This module is pure: it never runs espeak-ng (the engine does, through `g2p`'s trait).
 
-use super::viseme::Viseme;
+use super::viseme_class::Viseme;
 
 pub use super::english_ipa::arpabet_from_english_ipa;
 

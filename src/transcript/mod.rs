@@ -23,6 +23,7 @@ pub mod normalize;
 pub mod numbers;
 pub mod text_view;
 pub mod viseme;
+pub mod viseme_class;
 pub mod weak_forms;
 pub mod word_edit;
 

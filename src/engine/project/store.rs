@@ -303,7 +303,8 @@ impl Project {
         )?;
         let marker = self.dir.join(OPEN_MARKER);
         if !marker.exists() {
-            let text = "This file opens the retake project around it (the folder is the project).\n";
+            let text =
+                "This file opens the retake project around it (the folder is the project).\n";
             atomic::write_atomic(&marker, text.as_bytes())
                 .map_err(|e| ProjectError::io(&marker, e))?;
         }

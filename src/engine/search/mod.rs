@@ -43,7 +43,7 @@
 //! cancellation), [`result`], [`plain`] (the straightforward DP, the benchmark's baseline),
 //! [`stats`] (Appendix A: `corpus-stats`), [`bench`] (the synthetic 1-hour benchmark).
 //!
-//! Must not do file I/O, except [`stats::write_corpus_stats`], which writes the
+//! Must not do file I/O, except [`write_corpus_stats`], which writes the
 //! corpus-stats report into the folder it is given.
 
 pub mod bench;
@@ -56,6 +56,7 @@ pub mod query;
 pub mod result;
 pub mod searcher;
 pub mod stats;
+mod stats_files;
 
 #[cfg(test)]
 mod brute;
@@ -68,7 +69,8 @@ pub use cost::SearchParams;
 pub use query::{parse_durations, typical_duration, DurationModel, Query, QueryPhone};
 pub use result::{SearchResult, SearchStats, Segment};
 pub use searcher::{search, Searcher};
-pub use stats::{corpus_stats, write_corpus_stats, CorpusStats, StatsOptions};
+pub use stats::{corpus_stats, CorpusStats, StatsOptions};
+pub use stats_files::{write_corpus_stats, DURATION_PNG, MATCH_PNG, STATS_JSON};
 
 /// What can go wrong in a search or a corpus-stats run.
 #[derive(Debug, thiserror::Error)]

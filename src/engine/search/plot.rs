@@ -3,7 +3,7 @@
 //! from `epaint_default_fonts` through plotters' `ab_glyph` backend, so no system font
 //! library is needed at run time.
 //!
-//! Must not write files: it returns PNG bytes for `stats::write_corpus_stats`.
+//! Must not write files: it returns PNG bytes for `stats_files::write_corpus_stats`.
 
 use std::sync::OnceLock;
 

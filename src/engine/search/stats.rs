@@ -7,18 +7,14 @@
 //! of sampling, every window is counted, so the probability is exact for a uniformly drawn
 //! window. Windows never span a silence (`sp`), like search matches.
 //!
-//! Computation only; [`write_corpus_stats`] is the one function of the search module that
-//! writes files (JSON and PNG plots into the folder it is given, atomically).
+//! Computation only; `stats_files::write_corpus_stats` writes the JSON and the plots.
 
 use std::collections::HashMap;
 use std::fmt;
-use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
 use super::corpus::Corpus;
-use super::SearchError;
-use crate::engine::atomic::write_atomic;
 use crate::transcript::viseme::{viseme_of, Viseme};
 
 /// Options of the corpus statistics.
@@ -174,35 +170,6 @@ pub fn corpus_stats(corpus: &Corpus, opts: &StatsOptions) -> CorpusStats {
     }
 }
 
-/// File names written by [`write_corpus_stats`].
-pub const STATS_JSON: &str = "corpus-stats.json";
-pub const MATCH_PNG: &str = "exact-match.png";
-pub const DURATION_PNG: &str = "viseme-durations.png";
-
-/// Write `corpus-stats.json`, `exact-match.png` and `viseme-durations.png` into `dir`
-/// (created if missing), each atomically. Returns the paths written.
-pub fn write_corpus_stats(stats: &CorpusStats, dir: &Path) -> Result<Vec<PathBuf>, SearchError> {
-    let io = |path: &Path| {
-        let path = path.to_path_buf();
-        move |source| SearchError::Write { path, source }
-    };
-    std::fs::create_dir_all(dir).map_err(io(dir))?;
-    let json = serde_json::to_vec_pretty(stats)
-        .map_err(|e| SearchError::Internal(format!("cannot serialize the statistics: {e}")))?;
-    let files = [
-        (dir.join(STATS_JSON), json),
-        (dir.join(MATCH_PNG), super::plot::exact_match_png(stats)?),
-        (
-            dir.join(DURATION_PNG),
-            super::plot::viseme_durations_png(stats)?,
-        ),
-    ];
-    for (path, bytes) in &files {
-        write_atomic(path, bytes).map_err(io(path))?;
-    }
-    Ok(files.into_iter().map(|(p, _)| p).collect())
-}
-
 impl fmt::Display for CorpusStats {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
@@ -245,6 +212,7 @@ impl fmt::Display for CorpusStats {
 #[cfg(test)]
 mod tests {
     use super::super::corpus::CorpusPhone;
+    use super::super::stats_files::write_corpus_stats;
     use super::*;
 
     fn corpus(labels: &str) -> Corpus {
