@@ -150,11 +150,27 @@ fn file_violations(file: &str, forbidden: &[&str]) -> Vec<String> {
 }
 
 /// Import cycles broken by moving the shared part out: `search/stats.rs` (numbers) does not
-/// know `search/plot.rs` (pictures of them; `stats_files.rs` writes both), and
+/// know `search/plot.rs` (pictures of them; `stats_files.rs` writes both),
 /// `transcript/ipa.rs` (the IPA feature mapping) does not know `transcript/viseme.rs` (the
-/// ARPABET table that dispatches to it; the `Viseme` type lives in `viseme_class.rs`).
+/// ARPABET table that dispatches to it; the `Viseme` type lives in `viseme_class.rs`), and
+/// `engine/neural/` (the generator at run time) does not know `engine/compose/` (which runs
+/// it; the training set that renders with `compose` lives in `engine/train/`).
 #[test]
-fn stats_and_plot_and_ipa_and_viseme_do_not_import_each_other() {
+fn the_three_old_import_cycles_stay_broken() {
+    let neural = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/engine/neural");
+    for f in rust_files(&neural) {
+        let text = std::fs::read_to_string(&f).unwrap();
+        let v = violations_in(
+            &f.display().to_string(),
+            code_before_tests(&text),
+            &["compose::", "train::"],
+        );
+        assert!(
+            v.is_empty(),
+            "neural imports compose again:\n{}",
+            v.join("\n")
+        );
+    }
     let rules: [(&str, &[&str]); 2] = [
         ("engine/search/stats.rs", &["plot::", "stats_files::"]),
         ("transcript/ipa.rs", &["viseme::"]),
@@ -166,6 +182,8 @@ fn stats_and_plot_and_ipa_and_viseme_do_not_import_each_other() {
     // The rules see the imports they forbid, and skip unit tests.
     let old_stats = "(dir.join(MATCH_PNG), super::plot::exact_match_png(stats)?),";
     assert_eq!(violations_in("stats.rs", old_stats, &["plot::"]).len(), 1);
+    let old_crop = "use crate::engine::compose::{FaceRig, Posed};";
+    assert_eq!(violations_in("crop.rs", old_crop, &["compose::"]).len(), 1);
     let old_ipa = "use super::viseme::Viseme;\n#[cfg(test)]\nuse super::viseme::x;";
     assert_eq!(
         violations_in("ipa.rs", code_before_tests(old_ipa), &["viseme::"]).len(),

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use retake::engine::compose::{FaceRig, RendererKind};
-use retake::engine::export::reenact::{reenact, ReenactError, ReenactOptions};
+use retake::engine::eval::reenact::{reenact, ReenactError, ReenactOptions};
 use retake::engine::export::verify::verify;
 use retake::engine::export::{LabelScope, MarkedWriter, OutputSpec, WatermarkOptions};
 use retake::engine::render::{self, RenderOutcome, RenderRequest};

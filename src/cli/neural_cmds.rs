@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use retake::engine::eval::{evaluate, EvalOptions};
-use retake::engine::neural::training_set::{export_training_set, TrainingSetOptions};
+use retake::engine::train::training_set::{export_training_set, TrainingSetOptions};
 use retake::engine::train::{train, TrainOptions};
 
 use super::export_cmds::parse_range;

@@ -104,6 +104,14 @@ pub struct FaceRig {
 }
 
 impl FaceRig {
+    /// The neural renderer's crop box of source frame `frame` (its smoothed pose, neutral
+    /// expression); `None` without a usable face.
+    pub fn crop_box(&self, frame: u32) -> Option<CropBox> {
+        let pose = self.pose(frame)?;
+        let neutral = Posed::new(&self.params.model, &self.topology, pose, &[]);
+        CropBox::around(&neutral.pixels)
+    }
+
     /// The rig of a project folder (`DIR/face/`).
     pub fn load(project_dir: &Path) -> Result<Self, ComposeError> {
         let dir = project_dir.join("face");
@@ -282,7 +290,7 @@ impl FrameComposer {
         // The neural renderer's inputs: the shaded composite r_t and the transfer image x_t
         // (the donor's real lower face on the target geometry), both cropped by one box.
         let transfer_geometry = self.geometry(rig, req, RendererKind::Transfer)?;
-        let crop = CropBox::of_frame(rig, req.background).map(|c| c.scaled(self.scale));
+        let crop = rig.crop_box(req.background).map(|c| c.scaled(self.scale));
         let (Some(crop), Some(transfer_geometry)) = (crop, transfer_geometry) else {
             self.reset_history();
             return Ok(None);

@@ -8,6 +8,7 @@
 //! neural, with the visible "AI-edited" label) into the report folder.
 
 mod metrics;
+pub mod reenact;
 mod strip;
 
 use std::collections::{BTreeMap, HashMap};
@@ -19,13 +20,13 @@ pub use metrics::{lip_aperture, psnr, ssim};
 pub use strip::{Strip, TILE};
 
 use crate::engine::compose::{bounds_of, ComposeError, FaceRig, RendererKind, OUTER_LIPS};
-use crate::engine::export::reenact::{reenact, ReenactError, ReenactOptions};
 use crate::engine::face::{FaceModels, FacePaths, FaceTracker, RgbView, TrackMode, TrackerOptions};
 use crate::engine::job::JobContext;
-use crate::engine::neural::training_set::{held_out_from, DEFAULT_HELD_OUT};
 use crate::engine::neural::{sample, CropBox};
 use crate::engine::project::{Project, ProjectError};
+use crate::engine::train::training_set::{held_out_from, DEFAULT_HELD_OUT};
 use crate::gpu::{GpuContext, GpuError};
+use reenact::{reenact, ReenactError, ReenactOptions};
 
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {
@@ -121,7 +122,7 @@ fn aperture(tracker: &mut FaceTracker, i: u32, rgba: &[u8], w: u32, h: u32) -> O
 
 /// The strip tile of frame `i`: its lower face, a little wider than the model's crop.
 fn tile_of(rig: &FaceRig, i: u32, rgba: &[u8], w: u32, h: u32) -> Option<Vec<u8>> {
-    let c = CropBox::of_frame(rig, i)?;
+    let c = rig.crop_box(i)?;
     let grow = 0.15 * c.size;
     let b = CropBox {
         x0: c.x0 - grow,

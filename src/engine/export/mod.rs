@@ -9,7 +9,6 @@
 //! of an edit without a consent statement. Must not know about the CLI or the GUI.
 
 mod provenance;
-pub mod reenact;
 mod source;
 pub mod verify;
 mod writer;

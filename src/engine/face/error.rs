@@ -7,14 +7,8 @@ use crate::engine::media::MediaError;
 
 #[derive(Debug, thiserror::Error)]
 pub enum FaceError {
-    #[error(
-        "{}: ONNX Runtime library not found; expected libonnxruntime.so.1.32.0 from the \
-         onnxruntime==1.32.0 wheel; {}",
-        path.display(), crate::engine::data_dir::Layout::get().remedy()
-    )]
-    RuntimeMissing { path: PathBuf },
-    #[error("{}: cannot load ONNX Runtime: {detail}", path.display())]
-    RuntimeLoad { path: PathBuf, detail: String },
+    #[error(transparent)]
+    Runtime(#[from] crate::engine::onnx_runtime::OrtError),
     #[error(
         "{}: face model not found; expected the ONNX conversion of MediaPipe 0.10.21's {what}; {}",
         path.display(), crate::engine::data_dir::Layout::get().remedy()

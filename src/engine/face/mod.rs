@@ -41,9 +41,7 @@ pub use lighting::{
     fit_lighting, sample_rgb, sh_basis, shading, vertex_normals, Lighting, Observation, SH_COEFFS,
 };
 pub use mesh::{triangulate, triangulate_points, INNER_LIPS, LEFT_EYE, RIGHT_EYE};
-pub use model::{
-    ort_environment, FaceModels, FacePaths, DETECTOR_FILE, LANDMARK_FILE, ORT_LIBRARY,
-};
+pub use model::{FaceModels, FacePaths, DETECTOR_FILE, LANDMARK_FILE, ORT_LIBRARY};
 pub use rect::NormRect;
 pub use store::{FaceParams, FORMAT_VERSION, FRAMES_FILE, LIGHTING_FILE, MODEL_FILE};
 pub use track::{fit_frames, fit_lighting_video, fit_video, FaceTrackResult, FitVideoOptions};

@@ -1,12 +1,10 @@
 //! The two ONNX models (MediaPipe 0.10.21's short-range face detector and 468-point face
 //! mesh, converted by `installer/face_models.sh`) and the ONNX Runtime they run on.
 //!
-//! ONNX Runtime is loaded dynamically (ort `load-dynamic`) once per process with
-//! `ort::init_from`, which reports a missing library as an error instead of panicking; every
-//! later [`FaceModels::load`] shares that environment. Knows nothing about video or ROIs.
+//! ONNX Runtime is the process's one environment (`engine::onnx_runtime`); every
+//! [`FaceModels::load`] shares it. Knows nothing about video or ROIs.
 
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
 use ort::environment::Environment;
 use ort::session::Session;
@@ -36,28 +34,6 @@ impl FacePaths {
             ort_dylib: layout.ort_dylib.clone(),
         }
     }
-}
-
-/// The process's ONNX Runtime environment (one per process, shared by every model: face
-/// tracking and the neural renderer), created on first use from `dylib`.
-pub fn ort_environment(dylib: &Path) -> Result<Environment, FaceError> {
-    static ENV: OnceLock<Result<Environment, String>> = OnceLock::new();
-    if !dylib.is_file() && ENV.get().is_none() {
-        return Err(FaceError::RuntimeMissing {
-            path: dylib.to_path_buf(),
-        });
-    }
-    let env = ENV.get_or_init(|| {
-        let builder = ort::init_from(dylib).map_err(|e| e.to_string())?;
-        builder
-            .with_name("retake-face")
-            .build()
-            .map_err(|e| e.to_string())
-    });
-    env.clone().map_err(|detail| FaceError::RuntimeLoad {
-        path: dylib.to_path_buf(),
-        detail,
-    })
 }
 
 /// One ONNX model with a single float input of a fixed NHWC shape.
@@ -155,7 +131,7 @@ impl FaceModels {
     /// Load the models from `paths`, initialising ONNX Runtime on first use. `threads` is
     /// ONNX Runtime's intra-op thread count per model (1 keeps a core free for decoding).
     pub fn load(paths: &FacePaths, threads: usize) -> Result<Self, FaceError> {
-        let env = ort_environment(&paths.ort_dylib)?;
+        let env = crate::engine::onnx_runtime::environment(&paths.ort_dylib)?;
         let detector = Model::load(
             &env,
             paths.models.join(DETECTOR_FILE),

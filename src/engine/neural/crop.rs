@@ -8,8 +8,6 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::engine::compose::{FaceRig, Posed};
-
 /// Landmarks under the nose (top edge of the lower-face mask).
 const UNDER_NOSE: [usize; 4] = [327, 2, 98, 1];
 /// The box is this much larger than the lower face (ring beyond the jaw, under the nose).
@@ -25,20 +23,14 @@ pub struct CropBox {
 }
 
 impl CropBox {
-    /// The box of source frame `frame` (its smoothed pose); `None` without a usable face.
-    pub fn of_frame(rig: &FaceRig, frame: u32) -> Option<Self> {
-        let pose = rig.pose(frame)?;
-        let neutral = Posed::new(&rig.params.model, &rig.topology, pose, &[]);
-        Self::around(&neutral)
-    }
-
-    /// The box around a posed shape's ring beyond the jaw and the points under its nose.
-    pub fn around(posed: &Posed) -> Option<Self> {
-        let ring = posed
-            .pixels
+    /// The box around a posed shape's ring beyond the jaw and the points under its nose;
+    /// `pixels` are the shape's target pixels, landmarks then ring (`compose::Posed::pixels`;
+    /// `compose::FaceRig::crop_box` gives a source frame's box).
+    pub fn around(pixels: &[[f64; 3]]) -> Option<Self> {
+        let ring = pixels
             .get(crate::engine::face::NUM_LANDMARKS..)
             .unwrap_or(&[]);
-        let nose = UNDER_NOSE.iter().filter_map(|&i| posed.pixels.get(i));
+        let nose = UNDER_NOSE.iter().filter_map(|&i| pixels.get(i));
         let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
         for p in ring.iter().chain(nose) {
             for k in 0..2 {

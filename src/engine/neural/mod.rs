@@ -1,9 +1,6 @@
-//! The neural face renderer of sec. 3.5 at run time, and the training set it learns from.
-//!
-//! * [`training_set`] — `retake export-training-set`: per frame the composite r_i and the
-//!   transfer image x_t made by the same `gpu` code as at synthesis time, the real frame f_i,
-//!   the mouth weight mask m_i and the blend mask, all cropped by [`CropBox`], with a
-//!   manifest (`model_training/CONTRACT.md`).
+//! The neural face renderer of sec. 3.5 at run time. The training set it learns from is
+//! `engine::train::training_set` (it renders with `compose`, which uses this module, so it
+//! lives above both); the crop both share is [`CropBox`].
 //! * [`NeuralModel`] — the trained generator (`PROJECT/renderer/model.onnx` + `model.json`)
 //!   through ONNX Runtime, checked against the contract and the project's source video.
 //! * [`Recurrent`] — runs it over a region, feeding back its own last two outputs.
@@ -16,7 +13,6 @@ mod contract;
 mod crop;
 mod mouth;
 mod runner;
-pub mod training_set;
 
 use std::path::{Path, PathBuf};
 

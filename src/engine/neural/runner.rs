@@ -11,7 +11,7 @@ use ort::value::TensorRef;
 
 use super::contract::{Sidecar, HISTORY, INPUT_CHANNELS};
 use super::NeuralError;
-use crate::engine::face::{ort_environment, FacePaths};
+use crate::engine::onnx_runtime;
 
 /// A loaded, checked generator.
 pub struct NeuralModel {
@@ -51,8 +51,8 @@ impl NeuralModel {
                 detail: "the ONNX model named by model.json is missing".into(),
             });
         }
-        let dylib = FacePaths::locate().ort_dylib;
-        let env = ort_environment(&dylib).map_err(|e| NeuralError::Runtime(e.to_string()))?;
+        let env = onnx_runtime::environment(&onnx_runtime::library())
+            .map_err(|e| NeuralError::Runtime(e.to_string()))?;
         let load_err = |e: String| NeuralError::Io {
             path: onnx.clone(),
             detail: format!("ONNX Runtime cannot load it: {e}"),

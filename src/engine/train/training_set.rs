@@ -5,7 +5,7 @@
 //! `transfer` renderer: a donor frame's real lower face on the same geometry; the donor is
 //! a training frame at least a second away, the rule `reenact` and `eval` use, so the
 //! network never sees the answer in its input). Every image is cropped by
-//! [`CropBox::of_frame`]. Layout and fields: `model_training/CONTRACT.md` §1.
+//! `FaceRig::crop_box`. Layout and fields: `model_training/CONTRACT.md` §1.
 //!
 //! The last part of the clip (default 20 %) is held out: marked `held_out` in the manifest,
 //! never a training frame.
@@ -16,13 +16,13 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use super::{mouth_mask, sample, CropBox, HISTORY};
 use crate::engine::compose::{
     collect_crops, ComposeError, DonorIndex, DonorPolicy, FaceRig, FrameComposer, FrameRequest,
     RendererKind, OUTER_LIPS,
 };
 use crate::engine::job::JobContext;
 use crate::engine::media::{MediaError, RgbaConverter, VideoReader};
+use crate::engine::neural::{mouth_mask, sample, CropBox, HISTORY};
 use crate::engine::project::{Project, ProjectError};
 use crate::gpu::{GpuContext, GpuError};
 
@@ -227,7 +227,7 @@ pub fn export_training_set(
         let fit = rig.params.smoothed.get(i as usize).filter(|f| f.usable);
         let donor = donor_of[(i - range.start) as usize].and_then(|d| crops.get(&d));
         let (Some(fit), Some(crop), Some(observed), Some(donor)) =
-            (fit, CropBox::of_frame(&rig, i), rig.observed(i), donor)
+            (fit, rig.crop_box(i), rig.observed(i), donor)
         else {
             skipped += 1;
             continue;

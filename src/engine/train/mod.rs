@@ -1,5 +1,5 @@
 //! `retake train` and the editor's "Train renderer": the project's training set exported by
-//! `engine::neural::training_set`, the Python trainer (`model_training/`, in its own venv
+//! [`training_set`], the Python trainer (`model_training/`, in its own venv
 //! made by `installer/train_venv.sh`) run as a child process whose JSON progress lines
 //! (`model_training/CONTRACT.md` §3) drive the job's progress, and the exported model
 //! checked against the contract before it is installed as `PROJECT/renderer/model.json`.
@@ -12,11 +12,13 @@ use std::process::{Command, Stdio};
 use serde::Serialize;
 
 use crate::engine::job::JobContext;
-use crate::engine::neural::training_set::{
-    export_training_set, TrainingSetError, TrainingSetOptions, MANIFEST_FILE, MANIFEST_VERSION,
-};
+pub mod training_set;
+
 use crate::engine::neural::{self, NeuralError, RENDERER_DIR, SIDECAR_FILE};
 use crate::engine::project::{Project, ProjectError};
+use training_set::{
+    export_training_set, TrainingSetError, TrainingSetOptions, MANIFEST_FILE, MANIFEST_VERSION,
+};
 
 /// Presets of `model_training` (its `config.py`) and the crop size each trains at.
 pub const PRESETS: [(&str, u32); 3] = [("cpu-small", 128), ("gpu-full", 256), ("tiny", 32)];
