@@ -4,7 +4,7 @@
 //! ONNX Runtime is the process's one environment (`engine::onnx_runtime`); every
 //! [`FaceModels::load`] shares it. Knows nothing about video or ROIs.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use ort::environment::Environment;
 use ort::session::Session;
