@@ -2,9 +2,9 @@
 //! clip-e (GRID), both with human word timings, made reverberant (ffmpeg `aecho`), noisy
 //! (white noise and 50 Hz hum at 10 dB SNR) and with two pauses lengthened to 2.5 s. On
 //! every variant: no word without a time and at most 1 % of words without an aligned time;
-//! on the noisy and paused variants the median word-boundary error is at most twice the clean
-//! recording's (floor 20 ms). Reverb does not meet that yet (clip-e: 70 ms against 30 ms
-//! clean): its error is printed, not held.
+//! on every variant the median word-boundary error is at most twice the clean recording's
+//! (floor 20 ms). Reverb meets it through the aligner's WPE front end (`align/dereverb.rs`):
+//! clip-e 30 ms with echoes (70 ms without the front end), clip-d 10 ms (20 ms).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
@@ -182,9 +182,7 @@ fn reverb_noise_and_long_pauses_keep_every_word_timed() {
                 clean * 1e3
             );
             let accurate = median <= (2.0 * clean).max(0.020) + 1e-9;
-            let held = variant != "reverb";
-            if untimed > 0 || unaligned as f64 > 0.01 * a.words.len() as f64 || (held && !accurate)
-            {
+            if untimed > 0 || unaligned as f64 > 0.01 * a.words.len() as f64 || !accurate {
                 failures.push(format!("{name} {variant}"));
             }
         }
@@ -322,8 +320,7 @@ fn atempo_shift(original: &[f32], stretched: &[f32], tempo: f64) -> f64 {
 /// `make bench`: the whole stress set of issue 28 on clip-d and clip-e (human timings) and
 /// clip-f (71 s; its clean alignment is the reference, so the error there is agreement
 /// with the clean recording, not accuracy). Prints one line per variant; holds every word
-/// timed and ≤ 1 % without an aligned time everywhere, and the 2×-clean error on clip-d/e
-/// except where it is not met yet, printed: reverberation (clip-e 70 ms against 30 ms clean).
+/// timed and ≤ 1 % without an aligned time everywhere, and the 2×-clean error on clip-d/e.
 /// The speed variants' references are corrected for atempo's own shift of the content.
 #[test]
 #[ignore = "benchmark: make bench"]
@@ -422,8 +419,7 @@ fn bench_the_whole_stress_set() {
                 if human { "" } else { " (against the clean alignment)" }
             );
             let accurate = median <= (2.0 * clean).max(0.020) + 1e-9;
-            let held = human && variant != "reverb";
-            if untimed > 0 || unaligned as f64 > 0.01 * a.words.len() as f64 || (held && !accurate)
+            if untimed > 0 || unaligned as f64 > 0.01 * a.words.len() as f64 || (human && !accurate)
             {
                 failures.push(format!("{name} {variant}"));
             }

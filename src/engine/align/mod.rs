@@ -15,6 +15,7 @@
 //!
 //! Must not write files; the caller stores the result in the project.
 
+mod dereverb;
 mod fallback;
 mod ffi;
 mod pass1;
@@ -116,6 +117,22 @@ pub fn align_samples(
     if peak_dbfs < SILENCE_DBFS {
         return Err(AlignError::Silent { peak_dbfs });
     }
+    // A reverberant room's tails cleaned off first (a dry recording is left as it is).
+    let (front, cleaned) = dereverb::front_end(pcm)?;
+    trace(&format!(
+        "dereverb: band gain {:.2} dB, {}",
+        front.band_gain_db,
+        if front.applied {
+            "applied"
+        } else {
+            "not needed"
+        }
+    ));
+    let pcm: &Samples = match &cleaned {
+        Some(c) => c,
+        None => pcm,
+    };
+    ctx.check_cancelled()?;
     let flat: Vec<(usize, String)> = spoken
         .iter()
         .enumerate()
