@@ -139,6 +139,7 @@ pub fn dereverberate(x: &[f64]) -> (Vec<f64>, f64) {
 }
 
 /// One bin's frames dereverberated.
+#[allow(clippy::needless_range_loop)] // matrix code reads clearest with indices
 fn wpe_bin(y: &[C64]) -> Vec<C64> {
     let n = y.len();
     let mean = y.iter().map(|v| v.norm_sqr()).sum::<f64>() / n.max(1) as f64;
@@ -197,6 +198,7 @@ fn wpe_bin(y: &[C64]) -> Vec<C64> {
 
 /// Solve R c = r for a Hermitian positive (semi)definite R by Cholesky, with a little
 /// diagonal loading when it is singular; `None` if it stays singular.
+#[allow(clippy::needless_range_loop)] // matrix code reads clearest with indices
 fn solve_hermitian(r: [[C64; TAPS]; TAPS], b: [C64; TAPS]) -> Option<[C64; TAPS]> {
     let trace: f64 = (0..TAPS).map(|i| r[i][i].re).sum();
     for loading in [0.0, 1e-9, 1e-6] {
@@ -212,7 +214,7 @@ fn solve_hermitian(r: [[C64; TAPS]; TAPS], b: [C64; TAPS]) -> Option<[C64; TAPS]
                     s = s - l[i][k] * l[j][k].conj();
                 }
                 if i == j {
-                    if !(s.re > 1e-300) || !s.re.is_finite() {
+                    if s.re.is_nan() || s.re <= 1e-300 || s.re.is_infinite() {
                         ok = false;
                         break 'outer;
                     }
