@@ -133,8 +133,8 @@ impl Layout {
         }
     }
 
-    /// Every data file's path, one per line, for `retake info --data` style diagnostics and
-    /// the packaging test.
+    /// Every data location, one per line (what `retake data` prints; the packaging test
+    /// checks the origin line).
     pub fn describe(&self) -> String {
         let origin = match &self.origin {
             Origin::Env(d) => format!("RETAKE_DATA_DIR {}", d.display()),
