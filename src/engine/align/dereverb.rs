@@ -14,7 +14,7 @@
 //! Detector: the band energy (250–4000 Hz) removed, in dB. Dry, noisy and paused speech of
 //! the clips lose 0.2–0.7 dB; echoes and synthetic rooms (t60 0.4–0.8 s) 1.3–2.5 dB. The
 //! recording is cleaned when its first block loses at least [`THRESHOLD_DB`], so a dry
-//! recording costs one block's analysis. Long recordings are cleaned block by block (60 s,
+//! recording costs one block's analysis; recordings under 2 s are never cleaned. Long recordings are cleaned block by block (60 s,
 //! with a second of context each side), so memory does not grow with the length.
 //!
 //! Parameters measured on clip-d and clip-e (human word timings) with ffmpeg's `aecho` and
@@ -43,6 +43,10 @@ const BAND: std::ops::RangeInclusive<usize> = 8..=128;
 /// Samples per block, and the context read on each side.
 const BLOCK: usize = 60 * 16_000;
 const CONTEXT: usize = 16_000;
+/// Shorter recordings are left as they are: under 2 s (125 frames, about four times the
+/// taps) the predictor fits the speech itself, and the detector sees 3–9 dB "removed" from
+/// dry snippets (the filler search aligns such snippets).
+const MIN_SAMPLES: usize = 2 * 16_000;
 
 /// What the front end did.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -56,7 +60,7 @@ pub struct Dereverb {
 /// (spilled like a long decode); `None` leaves the recording as it is.
 pub fn front_end(pcm: &Samples) -> Result<(Dereverb, Option<Samples<'static>>), AlignError> {
     let blocks: Vec<usize> = (0..pcm.len()).step_by(BLOCK).collect();
-    let Some(&first) = blocks.first() else {
+    let Some(&first) = blocks.first().filter(|_| pcm.len() >= MIN_SAMPLES) else {
         return Ok((
             Dereverb {
                 band_gain_db: 0.0,
@@ -497,6 +501,14 @@ mod tests {
         let (_, gain) = dereverberate(&dry);
         assert!(gain < THRESHOLD_DB, "gain {gain:.2} dB on dry bursts");
         let pcm: Vec<i16> = dry.iter().map(|v| (v * 32_768.0) as i16).collect();
+        let (report, cleaned) = front_end(&Samples::Memory(&pcm)).unwrap();
+        assert!(!report.applied && cleaned.is_none(), "{report:?}");
+    }
+
+    #[test]
+    fn a_short_snippet_is_left_alone_even_when_echoed() {
+        let wet = echoed(&bursts(1.5), &[0.06, 0.12, 0.25], &[0.4, 0.3, 0.2]);
+        let pcm: Vec<i16> = wet.iter().map(|v| (v * 32_768.0) as i16).collect();
         let (report, cleaned) = front_end(&Samples::Memory(&pcm)).unwrap();
         assert!(!report.applied && cleaned.is_none(), "{report:?}");
     }
