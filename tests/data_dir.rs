@@ -67,6 +67,6 @@ fn man_pages_come_from_the_command_definitions() {
     );
     let main = std::fs::read_to_string(dir.path().join("retake.1")).unwrap();
     assert!(main.contains(".TH retake"), "{main}");
-    let render = std::fs::read_to_string(dir.path().join("retake-train.1")).unwrap();
-    assert!(render.contains("\\-\\-setup"), "{render}");
+    let train = std::fs::read_to_string(dir.path().join("retake-train.1")).unwrap();
+    assert!(train.contains("\\-\\-setup"), "{train}");
 }

@@ -11,11 +11,13 @@
 //! louder than the input in any time–frequency cell (without them the predictor put energy
 //! into the pauses of clean speech, and the aligner stretched words into them).
 //!
-//! Detector: the band energy (250–4000 Hz) removed, in dB. Dry, noisy and paused speech of
-//! the clips lose 0.2–0.7 dB; echoes and synthetic rooms (t60 0.4–0.8 s) 1.3–2.5 dB. The
-//! recording is cleaned when its first block loses at least [`THRESHOLD_DB`], so a dry
-//! recording costs one block's analysis; recordings under 2 s are never cleaned. Long recordings are cleaned block by block (60 s,
-//! with a second of context each side), so memory does not grow with the length.
+//! Detector: the band energy (250–4000 Hz) removed, in dB. Measured with this code: dry,
+//! noisy and paused speech of the clips lose 0.14–0.40 dB; `aecho` echoes 1.6–1.8 dB,
+//! synthetic rooms (t60 0.4–0.8 s, with and without noise) 1.15–1.56 dB, a mild room
+//! (t60 0.3 s) 0.77–0.85 dB. The recording is cleaned when its first block loses at least
+//! [`THRESHOLD_DB`], so a dry recording costs one block's analysis (about 0.7 s on 2 cores);
+//! recordings under 2 s are never cleaned. Long recordings are cleaned block by block
+//! (60 s, with a second of context each side), so memory does not grow with the length.
 //!
 //! Parameters measured on clip-d and clip-e (human word timings) with ffmpeg's `aecho` and
 //! synthetic rooms: clip-e with echoes 70 → 30 ms median boundary error, clip-d 20 → 10 ms,

@@ -5,6 +5,8 @@
 //! checked against the contract before it is installed as `PROJECT/renderer/model.json`.
 //! Cancelling kills the trainer; its checkpoint stays, so `resume` continues.
 
+pub mod training_set;
+
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -12,8 +14,6 @@ use std::process::{Command, Stdio};
 use serde::Serialize;
 
 use crate::engine::job::JobContext;
-pub mod training_set;
-
 use crate::engine::neural::{self, NeuralError, RENDERER_DIR, SIDECAR_FILE};
 use crate::engine::project::{Project, ProjectError};
 use training_set::{
@@ -136,9 +136,11 @@ pub fn setup_training_env() -> Result<PathBuf, TrainError> {
         .status()
         .map_err(|e| io(script, e))?;
     if !status.success() {
-        return Err(TrainError::Failed {
-            detail: format!("{} exited with {status}", script.display()),
-            log: script.clone(),
+        return Err(TrainError::Io {
+            path: script.clone(),
+            detail: format!(
+                "making the training environment failed ({status}; its messages are above)"
+            ),
         });
     }
     Ok(trainer_python())
