@@ -137,6 +137,7 @@ impl ExportDialog {
         repaint: egui::Context,
     ) {
         let req = ExportRequest {
+            reencode_all: false,
             out: PathBuf::from(self.out.trim()),
             renderer: self.renderer,
             consent: Some(self.consent.trim().to_owned()).filter(|c| !c.is_empty()),

@@ -117,14 +117,29 @@ pub fn render_cmd(
         renderer,
         consent: export.consent.clone(),
         watermark: watermark_options(export)?,
+        reencode_all: export.reencode_all,
     };
     match render::render(&req, &ctx)? {
-        RenderOutcome::Reencoded(s) => {
+        RenderOutcome::Unedited(s) => {
             eprintln!(
-                "render: wrote {} ({} frames, transcript unedited: re-encoded source, no synthesized frames)",
+                "render: wrote {} ({} frames, transcript unedited, no synthesized frames)",
                 s.out.display(),
                 s.frames
             );
+            print_video_report(&s.video);
+            if json {
+                outln!(
+                    "{}",
+                    serde_json::to_string_pretty(&serde_json::json!({
+                        "out": s.out,
+                        "frames": s.frames,
+                        "synthesized_frames": 0,
+                        "video": s.video,
+                        "copied_s": s.video.copied_s,
+                        "reencoded_s": s.video.reencoded_s,
+                    }))?
+                );
+            }
         }
         RenderOutcome::Exported(s) => {
             let ranges: Vec<String> = s
@@ -148,12 +163,38 @@ pub fn render_cmd(
                 s.timings.encode_s,
                 s.timings.total_s,
             );
+            print_video_report(&s.video);
             if json {
-                outln!("{}", serde_json::to_string_pretty(&s)?);
+                let mut value = serde_json::to_value(&s)?;
+                if let Some(map) = value.as_object_mut() {
+                    map.insert("copied_s".into(), s.video.copied_s.into());
+                    map.insert("reencoded_s".into(), s.video.reencoded_s.into());
+                }
+                outln!("{}", serde_json::to_string_pretty(&value)?);
             }
         }
     }
     Ok(())
+}
+
+/// Which output seconds were copied and which re-encoded, and why more was re-encoded.
+fn print_video_report(v: &retake::engine::export::VideoReport) {
+    let ranges = |r: &[[f64; 2]]| {
+        r.iter()
+            .map(|x| format!("{:.2}–{:.2} s", x[0], x[1]))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    eprintln!(
+        "render: video {:.2} s copied [{}], {:.2} s re-encoded [{}]",
+        v.copied_s,
+        ranges(&v.copied_ranges),
+        v.reencoded_s,
+        ranges(&v.reencoded_ranges)
+    );
+    if let Some(note) = &v.note {
+        eprintln!("retake: note: {note}");
+    }
 }
 
 pub fn verify_cmd(file: &Path, json: bool) -> Result<()> {

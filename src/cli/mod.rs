@@ -83,6 +83,10 @@ pub struct ExportArgs {
     /// Where the label is shown: synthesized (edited frames only) or whole (every frame).
     #[arg(long, default_value = "synthesized", value_parser = ["synthesized", "whole"])]
     label_scope: String,
+    /// Decode and re-encode every frame (H.264), instead of copying the source's unedited
+    /// GOPs as they are (smart rendering, the default for H.264 and HEVC sources).
+    #[arg(long)]
+    pub reencode_all: bool,
 }
 
 #[derive(Subcommand, Debug)]

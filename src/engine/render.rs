@@ -7,11 +7,14 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::engine::export::VideoReport;
 use crate::engine::job::{Cancelled, JobContext};
 use crate::engine::media::{
-    AudioReader, AudioSettings, MediaError, Mp4Writer, VideoReader, VideoSettings,
+    AudioReader, AudioSettings, CopySource, MediaError, Mp4Writer, ReaderFeed, SpliceSettings,
+    SplicedMp4Writer, VideoReader, VideoSettings,
 };
 use crate::engine::project::{Project, ProjectError};
+use crate::timeline::copy_ranges::{counts, split, Piece};
 use crate::transcript;
 use crate::transcript::word_edit::EditedTranscript;
 
@@ -43,13 +46,15 @@ pub struct RenderRequest {
     /// Required when the transcript is edited.
     pub consent: Option<String>,
     pub watermark: crate::engine::export::WatermarkOptions,
+    /// Re-encode every frame instead of copying unedited GOPs.
+    pub reencode_all: bool,
 }
 
 /// What a render did.
 #[derive(Debug, Clone, PartialEq)]
 pub enum RenderOutcome {
-    /// The transcript was unedited: the source re-encoded.
-    Reencoded(RenderSummary),
+    /// The transcript was unedited: the source's video copied (or re-encoded).
+    Unedited(RenderSummary),
     /// An edit, exported with its watermark.
     Exported(Box<crate::engine::export::ExportSummary>),
 }
@@ -60,6 +65,8 @@ pub struct RenderSummary {
     pub out: PathBuf,
     pub frames: u32,
     pub audio_samples: usize,
+    /// What was copied and what re-encoded.
+    pub video: VideoReport,
 }
 
 /// Quality of re-encoded (copied) footage: visually lossless H.264.
@@ -81,9 +88,9 @@ pub fn render(req: &RenderRequest, ctx: &JobContext) -> Result<RenderOutcome, Re
         Some(&req.project),
     )?;
     if !edited.is_edited() {
-        let summary = reencode(project.source_path(), &req.out, ctx)?;
+        let summary = copy_unedited(project.source_path(), &req.out, req.reencode_all, ctx)?;
         crate::engine::export::remove_stale_provenance(&req.out);
-        return Ok(RenderOutcome::Reencoded(summary));
+        return Ok(RenderOutcome::Unedited(summary));
     }
     let t = std::time::Instant::now();
     let (planner, plan) = crate::engine::export::plan_for_export(
@@ -105,6 +112,7 @@ pub fn render(req: &RenderRequest, ctx: &JobContext) -> Result<RenderOutcome, Re
             renderer: req.renderer,
             consent: req.consent.clone(),
             watermark: req.watermark.clone(),
+            reencode_all: req.reencode_all,
         },
         &ctx.sub(0.08, 1.0),
     )?;
@@ -185,8 +193,114 @@ pub fn require_words(path: &Path, text: &str) -> Result<(), RenderError> {
     Ok(())
 }
 
+/// The unedited `source` as `out`: its video packets copied (a stream copy, with any frames
+/// before the first startable keyframe of a trimmed file re-encoded), its audio encoded as
+/// AAC. Sources whose video cannot be copied, and `reencode_all`, re-encode every frame.
+pub fn copy_unedited(
+    source: &Path,
+    out: &Path,
+    reencode_all: bool,
+    ctx: &JobContext,
+) -> Result<RenderSummary, RenderError> {
+    let full = |note: String| -> Result<RenderSummary, RenderError> {
+        let mut summary = reencode(source, out, ctx)?;
+        summary.video.note = Some(note);
+        Ok(summary)
+    };
+    if reencode_all {
+        return full("--reencode-all: every frame re-encoded".into());
+    }
+    let mut copy = match CopySource::open(source)? {
+        Ok(c) => c,
+        Err(why) => {
+            return full(format!(
+                "{}: {why}, so its packets cannot be copied; every frame re-encoded",
+                source.display()
+            ))
+        }
+    };
+    let frames = copy.info().frames;
+    let fps = copy.info().fps;
+    let shown: Vec<Option<u32>> = (0..frames).map(Some).collect();
+    let pieces = split(&shown, copy.key_points(), frames);
+    if counts(&pieces).0 == 0 {
+        return full("no keyframe a copy can start from; every frame re-encoded".into());
+    }
+    match write_copy(source, out, &mut copy, &pieces, ctx) {
+        Ok(audio_samples) => Ok(RenderSummary {
+            out: out.to_path_buf(),
+            frames,
+            audio_samples,
+            video: VideoReport::of_pieces(&pieces, fps, None),
+        }),
+        Err(RenderError::Media(e @ MediaError::StreamCopy { .. })) => {
+            full(format!("stream copy stopped ({e}); every frame re-encoded"))
+        }
+        Err(e) => Err(e),
+    }
+}
+
+fn write_copy(
+    source: &Path,
+    out: &Path,
+    copy: &mut CopySource,
+    pieces: &[Piece],
+    ctx: &JobContext,
+) -> Result<usize, RenderError> {
+    let audio = AudioReader::open(source, None, None)?.map(|a| {
+        let settings = AudioSettings {
+            sample_rate: a.out_rate(),
+            channels: a.out_channels(),
+            bit_rate: 96_000 * a.out_channels() as usize,
+        };
+        (
+            settings,
+            Box::new(ReaderFeed::new(a)) as Box<dyn crate::engine::media::AudioFeed>,
+        )
+    });
+    let (rate, channels) = audio
+        .as_ref()
+        .map_or((0, 1), |(s, _)| (s.sample_rate, s.channels));
+    let mut writer = SplicedMp4Writer::create(
+        out,
+        copy,
+        SpliceSettings {
+            audio,
+            metadata: vec![(
+                "comment".into(),
+                "retake: source video copied, no synthesized frames".into(),
+            )],
+        },
+    )?;
+    let mut video = VideoReader::open(source)?;
+    let total = copy.info().frames.max(1) as f32;
+    for piece in pieces {
+        ctx.check_cancelled()?;
+        match *piece {
+            Piece::Copy { source: s, len, .. } => writer.copy(copy, s, len)?,
+            Piece::Encode { out: first, len } => {
+                writer.begin_encode()?;
+                for i in first..first + len {
+                    writer.send_frame(&video.frame_at(i as u32)?)?;
+                }
+                writer.end_encode()?;
+            }
+        }
+        ctx.report(piece.out_range().end as f32 / total, "copying");
+    }
+    let frames = writer.frames();
+    ctx.report(1.0, "finishing");
+    writer.finish()?;
+    let samples = crate::timeline::plan::audio_samples_for_frames(
+        frames as u64,
+        rate,
+        copy.info().fps_rational,
+    );
+    Ok(samples as usize * (channels > 0) as usize)
+}
+
 /// Re-encode `source` to `out` frame for frame, with its audio at the source rate.
-pub fn reencode(source: &Path, out: &Path, ctx: &JobContext) -> Result<RenderSummary, RenderError> {
+fn reencode(source: &Path, out: &Path, ctx: &JobContext) -> Result<RenderSummary, RenderError> {
     let mut video = VideoReader::open(source)?;
     let info = video.info().clone();
     let mut audio = AudioReader::open(source, None, None)?;
@@ -247,5 +361,6 @@ pub fn reencode(source: &Path, out: &Path, ctx: &JobContext) -> Result<RenderSum
         out,
         frames,
         audio_samples,
+        video: VideoReport::full(frames as usize, info.fps, String::new()),
     })
 }

@@ -8,7 +8,9 @@
 //! There is no way to export an edited frame without the label and the mark, and no export
 //! of an edit without a consent statement. Must not know about the CLI or the GUI.
 
+mod frames;
 mod provenance;
+mod smart;
 mod source;
 pub mod verify;
 mod writer;
@@ -18,12 +20,14 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 pub use provenance::{provenance_path, Provenance, Reenactment, PROVENANCE_FORMAT};
-pub use writer::{project_id, LabelScope, MarkedWriter, OutputSpec, WatermarkOptions};
+pub use smart::{VideoMode, VideoReport};
+pub use writer::{
+    export_tags, project_id, LabelScope, MarkedWriter, Marker, OutputSpec, WatermarkOptions,
+};
 
 use crate::engine::blend::{PlanError, PlanOptions, Planner};
 use crate::engine::compose::{
-    collect_crops, ComposeError, DonorIndex, DonorPolicy, FaceRig, FrameComposer, FrameRequest,
-    RendererKind,
+    collect_crops, ComposeError, DonorIndex, DonorPolicy, FaceRig, FrameComposer, RendererKind,
 };
 use crate::engine::face::FaceError;
 use crate::engine::job::JobContext;
@@ -77,6 +81,8 @@ pub struct ExportRequest {
     /// Who is shown and that they agreed; required when the export contains edits.
     pub consent: Option<String>,
     pub watermark: WatermarkOptions,
+    /// Re-encode every frame instead of copying unedited GOPs (smart rendering).
+    pub reencode_all: bool,
 }
 
 /// What an export renders: the edit of the open project and its plan, made by `planner`
@@ -138,6 +144,8 @@ pub struct ExportSummary {
     pub synthetic_ranges: Vec<[f64; 2]>,
     pub renderer: RendererKind,
     pub adapter: Option<String>,
+    /// What was copied and what re-encoded.
+    pub video: VideoReport,
     pub timings: ExportTimings,
 }
 
@@ -273,7 +281,7 @@ pub fn export(
         true => None,
         false => Some(GpuContext::headless()?),
     };
-    let mut composer = match (&gpu, req.renderer) {
+    let composer = match (&gpu, req.renderer) {
         (Some(g), RendererKind::Neural) => {
             let model =
                 crate::engine::neural::load_for_project(project.dir(), &project.meta.source.sha256)
@@ -284,74 +292,72 @@ pub fn export(
         (None, _) => None,
     };
     let audio = crate::engine::voice::render(plan, &planner.clip().audio);
-    let mut out = MarkedWriter::create(
-        &req.out,
-        project,
-        plan,
-        &segments,
-        &req.watermark,
-        planner.clip().audio.is_empty(),
-    )?;
-    let mut frames = source::BackgroundFrames::open(project.source_path())?;
+    let silent = planner.clip().audio.is_empty();
+    let marker = Marker::new(w, h, project, segments.len(), &req.watermark)?;
     let mut in_segment = vec![None; plan.frames.len()];
     for (s, &(a, b)) in segments.iter().enumerate() {
         in_segment[a..b].iter_mut().for_each(|x| *x = Some(s));
     }
-    let mut kept = 0u32;
-    let total = plan.frames.len().max(1);
-    for (k, f) in plan.frames.iter().enumerate() {
-        ctx.check_cancelled()?;
-        let bg = frames.frame(f.background.0)?;
-        match (in_segment[k], rig, composer.as_mut()) {
-            (Some(segment), Some(rig), Some(composer)) => {
-                if k == 0 || in_segment[k - 1] != Some(segment) {
-                    composer.reset_history();
+    let mut maker = frames::FrameMaker {
+        frames: source::BackgroundFrames::open(project.source_path())?,
+        rig,
+        composer,
+        donor_of,
+        crops,
+        in_segment,
+        marker: &marker,
+        kept: 0,
+        render_s: 0.0,
+        watermark_s: 0.0,
+    };
+    let path = smart::choose(
+        project.source_path(),
+        plan,
+        &maker.in_segment,
+        req.reencode_all,
+        marker.labels_whole_video(),
+    )?;
+    let (finished, video) = match path {
+        smart::VideoPath::Smart { mut source, pieces } => {
+            let output = smart::SmartOutput {
+                out: &req.out,
+                tags: export_tags(&req.out, project, plan.fps, &segments),
+                audio: (!silent && plan.sample_rate > 0).then_some((
+                    crate::engine::media::AudioSettings {
+                        sample_rate: plan.sample_rate,
+                        channels: plan.channels,
+                        bit_rate: 96_000 * plan.channels as usize,
+                    },
+                    audio.as_slice(),
+                )),
+                size: (w, h),
+            };
+            match smart::write(output, &mut source, &pieces, &mut maker, plan, ctx) {
+                Ok(out) => (out, VideoReport::of_pieces(&pieces, plan.fps, None)),
+                Err(ExportError::Media(e @ MediaError::StreamCopy { .. })) => {
+                    // The source's packets were not what the copy expected: the old way.
+                    let note = format!("smart rendering stopped ({e}); every frame re-encoded");
+                    maker.kept = 0;
+                    let out = write_full(
+                        project, plan, &segments, req, &mut maker, &audio, silent, ctx,
+                    )?;
+                    (out, VideoReport::full(plan.frames.len(), plan.fps, note))
                 }
-                let rgba = frames.rgba(f.background.0)?;
-                let t = Instant::now();
-                let req_frame = FrameRequest {
-                    background: f.background.0,
-                    background_rgba: rgba,
-                    expression: &f.expression,
-                    donor: donor_of[k].and_then(|d| crops.get(&d)),
-                };
-                let rendered = if f.expression.is_empty() {
-                    None
-                } else {
-                    composer.render(rig, &req_frame)?.map(<[u8]>::to_vec)
-                };
-                timings.render_s += t.elapsed().as_secs_f64();
-                let mut pixels = match rendered {
-                    Some(p) => p,
-                    None => {
-                        kept += 1;
-                        rgba.to_vec()
-                    }
-                };
-                let t = Instant::now();
-                out.mark(&mut pixels, segment)?;
-                timings.watermark_s += t.elapsed().as_secs_f64();
-                out.send_rgba(&pixels, w, h)?;
-            }
-            _ => {
-                if out.labels_whole_video() {
-                    let mut pixels = frames.rgba(f.background.0)?.to_vec();
-                    let t = Instant::now();
-                    out.label_only(&mut pixels)?;
-                    timings.watermark_s += t.elapsed().as_secs_f64();
-                    out.send_rgba(&pixels, w, h)?;
-                } else {
-                    out.send_frame(&bg)?;
-                }
+                Err(e) => return Err(e),
             }
         }
-        out.send_audio_until(&audio, k + 1)?;
-        if k % 10 == 0 {
-            ctx.report(0.15 + 0.83 * k as f32 / total as f32, "rendering");
+        smart::VideoPath::Full { note } => {
+            let out = write_full(
+                project, plan, &segments, req, &mut maker, &audio, silent, ctx,
+            )?;
+            (out, VideoReport::full(plan.frames.len(), plan.fps, note))
         }
-    }
+    };
+    timings.render_s = maker.render_s;
+    timings.watermark_s = maker.watermark_s;
+    let kept = maker.kept;
+    let composer = maker.composer.take();
     ctx.report(0.98, "finishing");
-    let finished = out.finish(&audio)?;
     timings.total_s = t_start.elapsed().as_secs_f64();
     timings.encode_s = (timings.total_s
         - timings.plan_s
@@ -396,6 +402,36 @@ pub fn export(
         synthetic_ranges,
         renderer: req.renderer,
         adapter: composer.map(|mut c| c.compositor_mut().adapter().to_owned()),
+        video,
         timings,
     })
+}
+
+/// Every output frame made and encoded (H.264), with the audio interleaved.
+#[allow(clippy::too_many_arguments)]
+fn write_full(
+    project: &Project,
+    plan: &Plan,
+    segments: &[(usize, usize)],
+    req: &ExportRequest,
+    maker: &mut frames::FrameMaker<'_>,
+    audio: &[f32],
+    silent: bool,
+    ctx: &JobContext,
+) -> Result<PathBuf, ExportError> {
+    let (w, h) = (project.meta.media.width, project.meta.media.height);
+    let mut out = MarkedWriter::create(&req.out, project, plan, segments, &req.watermark, silent)?;
+    let total = plan.frames.len().max(1);
+    for k in 0..plan.frames.len() {
+        ctx.check_cancelled()?;
+        match maker.make(plan, k)? {
+            frames::Made::Source(frame) => out.send_frame(&frame)?,
+            frames::Made::Rgba(pixels) => out.send_rgba(&pixels, w, h)?,
+        }
+        out.send_audio_until(audio, k + 1)?;
+        if k % 10 == 0 {
+            ctx.report(0.15 + 0.83 * k as f32 / total as f32, "rendering");
+        }
+    }
+    Ok(out.finish(audio)?)
 }

@@ -44,11 +44,108 @@ pub fn project_id(project: &Project) -> u32 {
 const CRF: u8 = 17;
 const PRESET: &str = "veryfast";
 
-pub struct MarkedWriter {
-    writer: Mp4Writer,
+/// The watermark of an export: the visible label and one invisible mark per synthesized
+/// segment. The only way frames get marked.
+pub struct Marker {
     label: Label,
     marks: Vec<InvisibleMark>,
     scope: LabelScope,
+}
+
+impl Marker {
+    pub fn new(
+        width: u32,
+        height: u32,
+        project: &Project,
+        segments: usize,
+        options: &WatermarkOptions,
+    ) -> Result<Self, WatermarkError> {
+        let id = project_id(project);
+        let marks = (0..segments)
+            .map(|s| {
+                InvisibleMark::new(
+                    width,
+                    height,
+                    Payload {
+                        project_id: id,
+                        segment: s.min(u16::MAX as usize) as u16,
+                    },
+                )
+            })
+            .collect();
+        Ok(Self {
+            label: Label::new(width, height, &options.label)?,
+            marks,
+            scope: options.scope,
+        })
+    }
+
+    pub fn labels_whole_video(&self) -> bool {
+        self.scope == LabelScope::WholeVideo
+    }
+
+    /// Label and invisible mark of segment `segment` on an edited frame.
+    pub fn mark(&self, rgba: &mut [u8], segment: usize) -> Result<(), WatermarkError> {
+        match self.marks.get(segment) {
+            Some(mark) => mark_synthesized_frame(rgba, &self.label, mark),
+            None => Err(WatermarkError::NoSuchSegment {
+                segment,
+                segments: self.marks.len(),
+            }),
+        }
+    }
+
+    /// The label alone (whole-video scope, on frames that are not edited).
+    pub fn label_only(&self, rgba: &mut [u8]) -> Result<(), WatermarkError> {
+        self.label.draw(rgba)
+    }
+}
+
+/// The MP4 tags of an export to `out`: synthetic or not, the synthetic ranges, the source
+/// hash, the project id and the provenance file's name.
+pub fn export_tags(
+    out: &Path,
+    project: &Project,
+    fps: f64,
+    segments: &[(usize, usize)],
+) -> Vec<(String, String)> {
+    let synthetic = !segments.is_empty();
+    let mut tags = vec![(
+        "comment".to_owned(),
+        if synthetic {
+            format!(
+                "AI-edited: synthetically edited with retake {} (contains synthesized frames; see the provenance file)",
+                env!("CARGO_PKG_VERSION")
+            )
+        } else {
+            "retake: source video, no synthesized frames".to_owned()
+        },
+    )];
+    if synthetic {
+        tags.push(("retake_synthetic".into(), "1".into()));
+        tags.push(("retake_synthetic_ranges".into(), ranges_tag(fps, segments)));
+        tags.push((
+            "retake_source_sha256".into(),
+            project.meta.source.sha256.clone(),
+        ));
+        tags.push((
+            "retake_project_id".into(),
+            format!("{:08x}", project_id(project)),
+        ));
+        tags.push((
+            "retake_provenance".into(),
+            super::provenance_path(out)
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+        ));
+    }
+    tags
+}
+
+pub struct MarkedWriter {
+    writer: Mp4Writer,
+    marker: Marker,
     fps: crate::timeline::Rational,
     sample_rate: u32,
     channels: usize,
@@ -104,37 +201,7 @@ impl MarkedWriter {
         let segments = spec.segments;
         let fps = spec.fps.num as f64 / spec.fps.den.max(1) as f64;
         let (w, h) = (spec.width & !1, spec.height & !1);
-        let synthetic = !segments.is_empty();
-        let mut tags = vec![(
-            "comment".to_owned(),
-            if synthetic {
-                format!(
-                    "AI-edited: synthetically edited with retake {} (contains synthesized frames; see the provenance file)",
-                    env!("CARGO_PKG_VERSION")
-                )
-            } else {
-                "retake: re-encoded source, no synthesized frames".to_owned()
-            },
-        )];
-        if synthetic {
-            tags.push(("retake_synthetic".into(), "1".into()));
-            tags.push(("retake_synthetic_ranges".into(), ranges_tag(fps, segments)));
-            tags.push((
-                "retake_source_sha256".into(),
-                project.meta.source.sha256.clone(),
-            ));
-            tags.push((
-                "retake_project_id".into(),
-                format!("{:08x}", project_id(project)),
-            ));
-            tags.push((
-                "retake_provenance".into(),
-                super::provenance_path(out)
-                    .file_name()
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
-            ));
-        }
+        let tags = export_tags(out, project, fps, segments);
         let audio = spec.audio.map(|(rate, channels)| AudioSettings {
             sample_rate: rate,
             channels,
@@ -152,25 +219,10 @@ impl MarkedWriter {
             audio,
             tags,
         )?;
-        let id = project_id(project);
-        let marks = (0..segments.len())
-            .map(|s| {
-                InvisibleMark::new(
-                    spec.width,
-                    spec.height,
-                    Payload {
-                        project_id: id,
-                        segment: s.min(u16::MAX as usize) as u16,
-                    },
-                )
-            })
-            .collect();
         let (sample_rate, channels) = spec.audio.unwrap_or((0, 1));
         Ok(Self {
             writer,
-            label: Label::new(spec.width, spec.height, &options.label)?,
-            marks,
-            scope: options.scope,
+            marker: Marker::new(spec.width, spec.height, project, segments.len(), options)?,
             fps: spec.fps,
             sample_rate,
             channels: channels.max(1) as usize,
@@ -179,24 +231,22 @@ impl MarkedWriter {
         })
     }
 
+    pub fn marker(&self) -> &Marker {
+        &self.marker
+    }
+
     pub fn labels_whole_video(&self) -> bool {
-        self.scope == LabelScope::WholeVideo
+        self.marker.labels_whole_video()
     }
 
     /// Label and invisible mark of segment `segment` on an edited frame.
     pub fn mark(&self, rgba: &mut [u8], segment: usize) -> Result<(), WatermarkError> {
-        match self.marks.get(segment) {
-            Some(mark) => mark_synthesized_frame(rgba, &self.label, mark),
-            None => Err(WatermarkError::NoSuchSegment {
-                segment,
-                segments: self.marks.len(),
-            }),
-        }
+        self.marker.mark(rgba, segment)
     }
 
     /// The label alone (whole-video scope, on frames that are not edited).
     pub fn label_only(&self, rgba: &mut [u8]) -> Result<(), WatermarkError> {
-        self.label.draw(rgba)
+        self.marker.label_only(rgba)
     }
 
     pub fn send_rgba(&mut self, rgba: &[u8], w: u32, h: u32) -> Result<(), MediaError> {

@@ -5,10 +5,11 @@
 //! in the destination folder and only renamed into place by [`Mp4Writer::finish`]; an error
 //! or a dropped writer leaves no partial output.
 
-use ff::util::channel_layout::ChannelLayout;
 use ffmpeg_next as ff;
 use std::path::{Path, PathBuf};
 
+use super::aac_track::AacTrack;
+use super::yuv::ToYuv420;
 use super::MediaError;
 use crate::engine::atomic::PendingFile;
 use crate::timeline::Rational;
@@ -30,22 +31,10 @@ pub struct AudioSettings {
     pub bit_rate: usize,
 }
 
-struct AudioOut {
-    encoder: ff::encoder::Audio,
-    stream_index: usize,
-    channels: usize,
-    frame_size: usize,
-    /// Samples waiting for a full encoder frame, one buffer per channel.
-    fifo: Vec<Vec<f32>>,
-    next_pts: i64,
-}
-
 struct VideoOut {
     encoder: ff::encoder::Video,
     stream_index: usize,
-    scaler: Option<ff::software::scaling::Context>,
-    /// Format and size of the frames `scaler` converts.
-    source_key: (ff::format::Pixel, u32, u32),
+    to_yuv: ToYuv420,
 }
 
 /// Streams are opened at the first video frame (its colour tags go into the stream), so
@@ -58,7 +47,7 @@ pub struct Mp4Writer {
     audio_settings: Option<AudioSettings>,
     metadata: Vec<(String, String)>,
     video: Option<VideoOut>,
-    audio: Option<AudioOut>,
+    audio: Option<AacTrack>,
     early_audio: Vec<f32>,
     next_video_pts: i64,
 }
@@ -115,40 +104,8 @@ impl Mp4Writer {
         let Some(v) = self.video.as_mut() else {
             return Err(MediaError::encode(&dest, "video stream not open"));
         };
-        // Frames may change format mid-stream (decoded source frames between rendered RGBA
-        // ones): convert each with a scaler for its own format and size.
-        let (tw, th) = (self.video_settings.width, self.video_settings.height);
-        let key = (frame.format(), frame.width(), frame.height());
-        if key != v.source_key {
-            v.scaler = if key == (ff::format::Pixel::YUV420P, tw, th) {
-                None
-            } else {
-                Some(
-                    ff::software::scaling::Context::get(
-                        key.0,
-                        key.1,
-                        key.2,
-                        ff::format::Pixel::YUV420P,
-                        tw,
-                        th,
-                        ff::software::scaling::Flags::BICUBIC,
-                    )
-                    .map_err(|e| MediaError::encode(&dest, format!("pixel conversion: {e}")))?,
-                )
-            };
-            v.source_key = key;
-        }
-        let mut converted;
-        let source = if let Some(scaler) = v.scaler.as_mut() {
-            converted = ff::frame::Video::empty();
-            scaler
-                .run(frame, &mut converted)
-                .map_err(|e| MediaError::encode(&dest, format!("pixel conversion: {e}")))?;
-            &mut converted
-        } else {
-            converted = frame.clone();
-            &mut converted
-        };
+        let mut converted = v.to_yuv.convert(frame, &dest)?;
+        let source = &mut converted;
         source.set_pts(Some(self.next_video_pts));
         source.set_kind(ff::picture::Type::None);
         self.next_video_pts += 1;
@@ -170,10 +127,7 @@ impl Mp4Writer {
             self.early_audio.extend_from_slice(interleaved);
             return Ok(());
         };
-        for (i, s) in interleaved.iter().enumerate() {
-            a.fifo[i % a.channels].push(*s);
-        }
-        self.encode_audio_frames(false)
+        a.send(&mut self.output, interleaved, &self.dest)
     }
 
     /// Flush the encoders, finish the file and move it into place.
@@ -184,13 +138,9 @@ impl Mp4Writer {
                 "no video frames were written",
             ));
         }
-        self.encode_audio_frames(true)?;
         if let Some(a) = self.audio.as_mut() {
-            a.encoder
-                .send_eof()
-                .map_err(|e| MediaError::encode(&self.dest, e))?;
+            a.finish(&mut self.output, &self.dest)?;
         }
-        self.drain_audio()?;
         if let Some(v) = self.video.as_mut() {
             v.encoder
                 .send_eof()
@@ -248,34 +198,14 @@ impl Mp4Writer {
         stream.set_time_base(tb);
         let video_index = stream.index();
 
-        let needs_scaling = first.format() != ff::format::Pixel::YUV420P
-            || first.width() != s.width
-            || first.height() != s.height;
-        let scaler = if needs_scaling {
-            Some(
-                ff::software::scaling::Context::get(
-                    first.format(),
-                    first.width(),
-                    first.height(),
-                    ff::format::Pixel::YUV420P,
-                    s.width,
-                    s.height,
-                    ff::software::scaling::Flags::BICUBIC,
-                )
-                .map_err(|e| MediaError::encode(&dest, format!("pixel conversion: {e}")))?,
-            )
-        } else {
-            None
-        };
         self.video = Some(VideoOut {
             encoder,
             stream_index: video_index,
-            source_key: (first.format(), first.width(), first.height()),
-            scaler,
+            to_yuv: ToYuv420::new(s.width, s.height),
         });
 
         if let Some(a) = self.audio_settings.clone() {
-            self.audio = Some(self.open_audio(&a, global_header)?);
+            self.audio = Some(AacTrack::open(&mut self.output, &a, &dest)?);
         }
 
         let mut meta = ff::Dictionary::new();
@@ -296,83 +226,6 @@ impl Mp4Writer {
         Ok(())
     }
 
-    fn open_audio(
-        &mut self,
-        a: &AudioSettings,
-        global_header: bool,
-    ) -> Result<AudioOut, MediaError> {
-        let dest = self.dest.clone();
-        let codec = ff::encoder::find(ff::codec::Id::AAC)
-            .ok_or_else(|| MediaError::encode(&dest, "FFmpeg was built without an AAC encoder"))?;
-        let mut ctx = ff::codec::context::Context::new_with_codec(codec)
-            .encoder()
-            .audio()
-            .map_err(|e| MediaError::encode(&dest, e))?;
-        let layout = ChannelLayout::default(i32::from(a.channels));
-        ctx.set_rate(a.sample_rate as i32);
-        ctx.set_channel_layout(layout);
-        ctx.set_format(ff::format::Sample::F32(ff::format::sample::Type::Planar));
-        ctx.set_bit_rate(a.bit_rate);
-        ctx.set_time_base(ff::Rational::new(1, a.sample_rate as i32));
-        if global_header {
-            ctx.set_flags(ff::codec::Flags::GLOBAL_HEADER);
-        }
-        let encoder = ctx
-            .open_as(codec)
-            .map_err(|e| MediaError::encode(&dest, format!("opening the AAC encoder: {e}")))?;
-        let frame_size = (encoder.frame_size() as usize).max(1);
-        let mut stream = self
-            .output
-            .add_stream(codec)
-            .map_err(|e| MediaError::encode(&dest, e))?;
-        stream.set_parameters(&encoder);
-        stream.set_time_base(ff::Rational::new(1, a.sample_rate as i32));
-        Ok(AudioOut {
-            encoder,
-            stream_index: stream.index(),
-            channels: a.channels as usize,
-            frame_size,
-            fifo: vec![Vec::new(); a.channels as usize],
-            next_pts: 0,
-        })
-    }
-
-    fn encode_audio_frames(&mut self, flush: bool) -> Result<(), MediaError> {
-        let dest = self.dest.clone();
-        loop {
-            let Some(a) = self.audio.as_mut() else {
-                return Ok(());
-            };
-            let available = a.fifo.first().map_or(0, Vec::len);
-            let n = if available >= a.frame_size {
-                a.frame_size
-            } else if flush && available > 0 {
-                available
-            } else {
-                return Ok(());
-            };
-            let layout = ChannelLayout::default(a.channels as i32);
-            let mut frame = ff::frame::Audio::new(
-                ff::format::Sample::F32(ff::format::sample::Type::Planar),
-                n,
-                layout,
-            );
-            frame.set_rate(a.encoder.rate());
-            for (ch, buf) in a.fifo.iter_mut().enumerate() {
-                let plane = frame.data_mut(ch);
-                for (dst, s) in plane.chunks_exact_mut(4).zip(buf.drain(..n)) {
-                    dst.copy_from_slice(&s.to_ne_bytes());
-                }
-            }
-            frame.set_pts(Some(a.next_pts));
-            a.next_pts += n as i64;
-            a.encoder
-                .send_frame(&frame)
-                .map_err(|e| MediaError::encode(&dest, e))?;
-            self.drain_audio()?;
-        }
-    }
-
     fn drain_video(&mut self) -> Result<(), MediaError> {
         let Some(v) = self.video.as_mut() else {
             return Ok(());
@@ -389,28 +242,6 @@ impl Mp4Writer {
             packet.set_stream(index);
             // Without a duration the MP4 muxer drops the last frame's length.
             packet.set_duration(1);
-            packet.rescale_ts(enc_tb, stream_tb);
-            packet
-                .write_interleaved(&mut self.output)
-                .map_err(|e| MediaError::encode(&self.dest, e))?;
-        }
-        Ok(())
-    }
-
-    fn drain_audio(&mut self) -> Result<(), MediaError> {
-        let Some(a) = self.audio.as_mut() else {
-            return Ok(());
-        };
-        let enc_tb = a.encoder.time_base();
-        let index = a.stream_index;
-        let stream_tb = self
-            .output
-            .stream(index)
-            .map(|s| s.time_base())
-            .unwrap_or(enc_tb);
-        let mut packet = ff::Packet::empty();
-        while a.encoder.receive_packet(&mut packet).is_ok() {
-            packet.set_stream(index);
             packet.rescale_ts(enc_tb, stream_tb);
             packet
                 .write_interleaved(&mut self.output)

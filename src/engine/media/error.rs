@@ -28,6 +28,10 @@ pub enum MediaError {
     },
     #[error("{}: cannot write video: {detail}", path.display())]
     Encode { path: PathBuf, detail: String },
+    /// The source's packets are not what stream copying expected (the export falls back to
+    /// re-encoding everything).
+    #[error("{}: cannot stream-copy its video: {detail}", path.display())]
+    StreamCopy { path: PathBuf, detail: String },
     #[error("{}: {source}", path.display())]
     Io {
         path: PathBuf,

@@ -17,6 +17,9 @@ use super::MediaError;
 pub struct FrameTable {
     pts: Vec<i64>,
     keyframes: Vec<i64>,
+    /// How far decoding runs ahead of display: max over packets of (decode position −
+    /// display position).
+    reorder_depth: usize,
 }
 
 impl FrameTable {
@@ -73,15 +76,26 @@ impl FrameTable {
                 ),
             ));
         }
+        let decode_order = pts.clone();
         pts.sort_unstable();
         pts.dedup();
+        let reorder_depth = decode_order
+            .iter()
+            .enumerate()
+            .map(|(j, ts)| j.saturating_sub(pts.binary_search(ts).unwrap_or(j)))
+            .max()
+            .unwrap_or(0);
         keyframes.sort_unstable();
         keyframes.dedup();
         if keyframes.first().is_none_or(|&k| k > pts[0]) {
             // Streams that do not flag keyframes: the first frame is always decodable.
             keyframes.insert(0, pts[0]);
         }
-        Ok(Self { pts, keyframes })
+        Ok(Self {
+            pts,
+            keyframes,
+            reorder_depth,
+        })
     }
 
     pub fn len(&self) -> usize {
@@ -95,6 +109,24 @@ impl FrameTable {
     /// Presentation timestamp of frame `i`.
     pub fn pts(&self, i: usize) -> Option<i64> {
         self.pts.get(i).copied()
+    }
+
+    /// Max over packets of (decode position − display position): how far decoding runs
+    /// ahead of display (2 for x264's default B-pyramid).
+    pub fn reorder_depth(&self) -> usize {
+        self.reorder_depth
+    }
+
+    /// Timestamps of the keyframes (including hidden pre-roll ones), ascending.
+    pub fn keyframe_pts(&self) -> &[i64] {
+        &self.keyframes
+    }
+
+    /// The frame duration in time-base units when every frame lasts the same, else `None`
+    /// (variable frame rate).
+    pub fn constant_frame_duration(&self) -> Option<i64> {
+        let d = self.pts.get(1)? - self.pts.first()?;
+        (d > 0 && self.pts.windows(2).all(|w| w[1] - w[0] == d)).then_some(d)
     }
 
     /// Index of the frame with exactly this timestamp.

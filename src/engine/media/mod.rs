@@ -5,21 +5,30 @@
 //! one `i64` per frame). Decoders and encoders follow the codecs' send/receive shape. Must not
 //! know about projects, transcripts or the GUI, and must never write to a source file.
 
+mod aac_track;
 mod audio;
+mod codec_record;
+mod copy_source;
 mod encode;
 mod error;
 mod index;
+mod nal;
 mod packet_flags;
 mod probe;
 mod rgba;
+mod splice;
 mod video;
+mod yuv;
 
 pub use audio::{AudioReader, AudioSamples};
+pub use copy_source::CopySource;
 pub use encode::{AudioSettings, Mp4Writer, VideoSettings};
 pub use error::MediaError;
 pub use index::FrameTable;
+pub use nal::NalCodec;
 pub use probe::{container_tags, probe, AudioInfo, MediaInfo};
 pub use rgba::{frame_from_rgba, scaled_size, RgbaConverter, RgbaImage};
+pub use splice::{AudioFeed, BufferFeed, ReaderFeed, SpliceSettings, SplicedMp4Writer};
 pub use video::VideoReader;
 
 /// Re-exported so callers can name frames without depending on ffmpeg-next themselves.

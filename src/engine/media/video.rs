@@ -225,7 +225,7 @@ impl VideoReader {
 }
 
 /// `ts` in time base `from`, converted to time base `to`, rounded down.
-fn rescale(ts: i64, from: ff::Rational, to: ff::Rational) -> i64 {
+pub(crate) fn rescale(ts: i64, from: ff::Rational, to: ff::Rational) -> i64 {
     let num = ts as i128 * from.numerator() as i128 * to.denominator() as i128;
     let den = from.denominator() as i128 * to.numerator() as i128;
     if den == 0 {

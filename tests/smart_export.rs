@@ -1,0 +1,378 @@
+//! Smart rendering (issue 23, acceptance 2, 3 and 5) on the real clips: a one-word insertion
+//! before the middle word is exported by copying the unedited GOPs and re-encoding the rest.
+//! Each output decodes without one FFmpeg error; its frame count and duration are the plan's;
+//! every copied frame decodes bit-identical to the source frame the plan shows there, and every
+//! re-encoded frame that is not synthesized is that source frame within encoding loss; the
+//! audio is the full re-encode's audio, sample for sample (so A/V sync at every splice is the
+//! full path's); `retake verify` finds the synthesized seconds and nothing in the copies.
+//! H.264 (clip-b, keyframes every 250 frames), HEVC with open GOPs (clip-a, CRA keyframes with
+//! leading pictures), one keyframe (clip-c: re-encoded whole, with a note), MPEG-1 (clip-e:
+//! the old path, with a note), the unedited render (a stream copy) and a stream-copied trim
+//! that starts mid-GOP. Speed is `make bench` (`benches/smart_export.rs`).
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use retake::engine::blend::VoiceChoice;
+use retake::engine::job::JobContext;
+use retake::engine::media::{AudioReader, VideoFrame, VideoReader};
+use retake::engine::project::Project;
+use retake::transcript::word_edit::EditedTranscript;
+
+/// The clip's automatic transcript with "really" inserted before its middle word.
+fn one_word_insertion(text: &str) -> String {
+    let mut words: Vec<&str> = text.split_whitespace().collect();
+    let middle = words.len() / 2;
+    words.insert(middle, "really");
+    words.join(" ")
+}
+
+fn xdg() {
+    let d = std::env::temp_dir().join("retake-xdg");
+    let _ = std::fs::create_dir_all(&d);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o700));
+    }
+    std::env::set_var("XDG_RUNTIME_DIR", d);
+}
+
+/// `retake --render --json` of `text`; the summary.
+fn render(project: &Path, text: &str, out: &Path, extra: &[&str]) -> serde_json::Value {
+    xdg();
+    let t = out.with_extension("txt");
+    std::fs::write(&t, text).unwrap();
+    let o = common::run(
+        common::render_cmd(project, &t, out)
+            .arg("--json")
+            .args(extra),
+    );
+    assert!(
+        o.status.success(),
+        "render {}: {}",
+        out.display(),
+        common::stderr(&o)
+    );
+    eprintln!(
+        "{}",
+        common::stderr(&o)
+            .lines()
+            .filter(|l| !l.contains('%'))
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+/// FFmpeg's complaints when decoding all of `path` (empty when it is valid).
+fn decode_errors(path: &Path) -> String {
+    let o = Command::new("ffmpeg")
+        .args(["-v", "error", "-i"])
+        .arg(path)
+        .args(["-f", "null", "-"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "ffmpeg failed on {}", path.display());
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn frames_of(path: &Path) -> Vec<VideoFrame> {
+    let mut r = VideoReader::open(path).unwrap();
+    let mut out = Vec::new();
+    while let Some((_, f)) = r.next_frame().unwrap() {
+        out.push(f);
+    }
+    out
+}
+
+/// The source frame each output frame of the edit shows.
+fn plan_backgrounds(project: &Path, text: &str) -> Vec<u32> {
+    let p = Project::open(project).unwrap();
+    let edited = EditedTranscript::of_text(&p.transcript.words, text);
+    let (_, plan) = retake::engine::export::plan_for_export(
+        &p,
+        &edited,
+        VoiceChoice::Own,
+        &JobContext::silent(),
+    )
+    .unwrap();
+    plan.frames.iter().map(|f| f.background.0).collect()
+}
+
+fn ranges(v: &serde_json::Value) -> Vec<[f64; 2]> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|r| [r[0].as_f64().unwrap(), r[1].as_f64().unwrap()])
+        .collect()
+}
+
+fn frame_ranges(secs: &[[f64; 2]], fps: f64) -> Vec<std::ops::Range<usize>> {
+    secs.iter()
+        .map(|r| (r[0] * fps).round() as usize..(r[1] * fps).round() as usize)
+        .collect()
+}
+
+fn overlap(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
+    let mut s = 0.0;
+    for x in a {
+        for y in b {
+            s += (x[1].min(y[1]) - x[0].max(y[0])).max(0.0);
+        }
+    }
+    s
+}
+
+fn verify(path: &Path) -> serde_json::Value {
+    let o = common::run(common::retake().arg("verify").arg(path).arg("--json"));
+    assert!(o.status.success(), "verify: {}", common::stderr(&o));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+fn audio(path: &Path) -> Vec<f32> {
+    AudioReader::open(path, None, None)
+        .unwrap()
+        .expect("an audio track")
+        .read_all()
+        .unwrap()
+        .data
+}
+
+/// Everything acceptance 2 and 3 ask of a smart-rendered one-word insertion in `clip`.
+fn check_smart_insertion(clip: &str, max_reencoded_s: f64) {
+    let Some(video) = common::clip(clip) else {
+        eprintln!("{clip} missing; skipped");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let project = common::annotated(clip, dir.path()).unwrap();
+    let stem = clip.split('.').next().unwrap();
+    let text =
+        one_word_insertion(&common::media_text(&format!("{stem}.transcript.auto.txt")).unwrap());
+    let out = dir.path().join("smart.mp4");
+    let summary = render(&project, &text, &out, &[]);
+    let v = &summary["video"];
+    assert_eq!(v["mode"], "smart", "{clip}: {v}");
+    let fps = retake::engine::media::probe(&video).unwrap().fps;
+    let frames = summary["frames"].as_u64().unwrap() as usize;
+    let (copied_s, reencoded_s) = (
+        v["copied_s"].as_f64().unwrap(),
+        v["reencoded_s"].as_f64().unwrap(),
+    );
+    assert_eq!(summary["copied_s"], v["copied_s"]);
+    assert!((copied_s + reencoded_s - frames as f64 / fps).abs() < 1e-6);
+    assert!(
+        copied_s > 0.0 && reencoded_s <= max_reencoded_s,
+        "{clip}: {v}"
+    );
+
+    // Valid, the plan's length.
+    let errors = decode_errors(&out);
+    assert!(errors.is_empty(), "{clip}: ffmpeg says\n{errors}");
+    let info = retake::engine::media::probe(&out).unwrap();
+    assert_eq!(info.frames as usize, frames, "{clip}: frames");
+    assert!((info.video_duration_s - frames as f64 / fps).abs() < 1e-6);
+
+    // Copied frames bit-exact; re-encoded unsynthesized frames the right source frames.
+    let shown = plan_backgrounds(&project, &text);
+    assert_eq!(shown.len(), frames);
+    let got = frames_of(&out);
+    let source = frames_of(&video);
+    assert_eq!(got.len(), frames);
+    let copied = frame_ranges(&ranges(&v["copied_ranges"]), fps);
+    let mut exact = 0;
+    for r in &copied {
+        for k in r.clone() {
+            let s = &source[shown[k] as usize];
+            assert_eq!(
+                common::frame_digest(&got[k]),
+                common::frame_digest(s),
+                "{clip}: copied output frame {k} is not source frame {}",
+                shown[k]
+            );
+            exact += 1;
+        }
+    }
+    let synthetic = ranges(&summary["synthetic_ranges"]);
+    let synth_frames = frame_ranges(&synthetic, fps);
+    let mut worst = f64::INFINITY;
+    for r in frame_ranges(&ranges(&v["reencoded_ranges"]), fps) {
+        for k in r {
+            if synth_frames.iter().any(|s| s.contains(&k)) {
+                continue;
+            }
+            let (sse, n) = common::psnr_sse(&got[k], &source[shown[k] as usize]);
+            worst = worst.min(common::psnr_from(sse, n));
+        }
+    }
+    eprintln!("{clip}: {exact} copied frames bit-exact; re-encoded source frames ≥ {worst:.1} dB");
+    assert!(
+        worst >= 35.0,
+        "{clip}: a re-encoded frame at {worst:.1} dB: the wrong frame?"
+    );
+
+    // The audio is the full re-encode's, so the splices keep its sync.
+    let full = dir.path().join("full.mp4");
+    let full_summary = render(&project, &text, &full, &["--reencode-all"]);
+    assert_eq!(full_summary["video"]["mode"], "full");
+    let (a, b) = (audio(&out), audio(&full));
+    assert_eq!(a.len(), b.len(), "{clip}: audio lengths");
+    let diff = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0f32, f32::max);
+    assert!(
+        diff < 1e-4,
+        "{clip}: audio differs from the full re-encode by {diff}"
+    );
+
+    // The mark: every synthesized second found, nothing in the copied parts.
+    let found = ranges(&verify(&out)["synthetic_ranges"]);
+    let total: f64 = synthetic.iter().map(|r| r[1] - r[0]).sum();
+    let hit = overlap(&synthetic, &found);
+    let in_copies = overlap(&ranges(&v["copied_ranges"]), &found);
+    eprintln!(
+        "{clip}: verify found {hit:.2} of {total:.2} synthesized s; {in_copies:.2} s in copies"
+    );
+    assert!(
+        hit >= 0.99 * total,
+        "{clip}: {hit:.2} of {total:.2} s found"
+    );
+    assert!(
+        in_copies <= 0.1,
+        "{clip}: {in_copies:.2} s of marks found in copied frames"
+    );
+}
+
+#[test]
+fn h264_insertion_copies_unedited_gops_bit_exact() {
+    // clip-b: 30 s, keyframes every 250 frames (8.3 s): at most two GOPs re-encoded.
+    check_smart_insertion("clip-b.mp4", 2.0 * 250.0 / 30.0 + 0.5);
+}
+
+#[test]
+fn hevc_open_gop_insertion_copies_around_cra_keyframes() {
+    // clip-a: 20 s 1080x1920 HEVC, CRA keyframes every 250 frames with a leading picture.
+    check_smart_insertion("clip-a.mp4", 2.0 * 250.0 / 30.0 + 0.5);
+}
+
+#[test]
+fn sources_that_cannot_be_copied_are_re_encoded_with_a_note() {
+    let dir = tempfile::tempdir().unwrap();
+    for (clip, why) in [
+        ("clip-c.mp4", "no whole GOP"),
+        ("clip-e.mpg", "not H.264 or HEVC"),
+    ] {
+        let Some(project) = common::annotated(clip, dir.path()) else {
+            continue;
+        };
+        let stem = clip.split('.').next().unwrap();
+        let text = one_word_insertion(
+            &common::media_text(&format!("{stem}.transcript.auto.txt")).unwrap(),
+        );
+        let out = dir.path().join(format!("{stem}.mp4"));
+        let s = render(&project, &text, &out, &[]);
+        assert_eq!(s["video"]["mode"], "full", "{clip}");
+        let note = s["video"]["note"].as_str().unwrap();
+        assert!(note.contains(why), "{clip}: {note}");
+        assert_eq!(s["copied_s"], 0.0);
+        assert!(decode_errors(&out).is_empty());
+        assert_eq!(
+            retake::engine::media::probe(&out).unwrap().frames as u64,
+            s["frames"].as_u64().unwrap()
+        );
+    }
+}
+
+/// The unedited render of `video` annotated in `dir`: output path and summary.
+fn unedited(clip_path: &Path, text: &str, dir: &Path, name: &str) -> (PathBuf, serde_json::Value) {
+    use retake::engine::annotate::{annotate, AnnotateRequest};
+    let t = dir.join(format!("{name}-t.txt"));
+    std::fs::write(&t, text).unwrap();
+    let project = dir.join(format!("{name}.retake"));
+    annotate(
+        &AnnotateRequest {
+            video: clip_path.to_path_buf(),
+            transcript: Some(t),
+            out: project.clone(),
+            language: Some("en".into()),
+            replace: false,
+        },
+        &JobContext::silent(),
+    )
+    .unwrap();
+    let text = Project::open(&project)
+        .unwrap()
+        .transcript
+        .words
+        .iter()
+        .map(|w| w.text.clone())
+        .collect::<Vec<_>>()
+        .join(" ");
+    let out = dir.join(format!("{name}.mp4"));
+    let s = render(&project, &text, &out, &[]);
+    (out, s)
+}
+
+#[test]
+fn an_unedited_render_is_a_stream_copy_even_of_a_trim_starting_mid_gop() {
+    let (Some(b), Some(f)) = (common::clip("clip-b.mp4"), common::clip("clip-f.mp4")) else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let text = common::media_text("clip-b.transcript.auto.txt").unwrap();
+    let (out, s) = unedited(&b, &text, dir.path(), "b");
+    assert_eq!(s["video"]["mode"], "smart");
+    assert_eq!(s["reencoded_s"], 0.0, "{s}");
+    assert!(decode_errors(&out).is_empty());
+    let (got, want) = (frames_of(&out), frames_of(&b));
+    assert_eq!(got.len(), want.len());
+    assert!(got
+        .iter()
+        .zip(&want)
+        .all(|(x, y)| common::frame_digest(x) == common::frame_digest(y)));
+
+    // A lossless trim whose first shown frame is not a keyframe (the pre-roll is marked
+    // discard): the frames up to the first keyframe are re-encoded, the rest copied.
+    let trimmed = dir.path().join("trimmed.mp4");
+    common::ffmpeg(&[
+        "-v",
+        "error",
+        "-y",
+        "-ss",
+        "3.3",
+        "-i",
+        f.to_str().unwrap(),
+        "-t",
+        "20",
+        "-c",
+        "copy",
+        trimmed.to_str().unwrap(),
+    ]);
+    let text = common::media_text("clip-f.transcript.auto.txt").unwrap();
+    let words: Vec<&str> = text.split_whitespace().collect();
+    let (out, s) = unedited(&trimmed, &words[8..60].join(" "), dir.path(), "trim");
+    let v = &s["video"];
+    assert_eq!(v["mode"], "smart", "{s}");
+    let re = v["reencoded_s"].as_f64().unwrap();
+    assert!(re > 0.0 && re <= 10.0, "{s}");
+    let errors = decode_errors(&out);
+    assert!(errors.is_empty(), "trimmed: {errors}");
+    let (got, want) = (frames_of(&out), frames_of(&trimmed));
+    assert_eq!(got.len(), want.len());
+    let fps = retake::engine::media::probe(&trimmed).unwrap().fps;
+    for r in frame_ranges(&ranges(&v["copied_ranges"]), fps) {
+        for k in r {
+            assert_eq!(
+                common::frame_digest(&got[k]),
+                common::frame_digest(&want[k]),
+                "frame {k}"
+            );
+        }
+    }
+}
