@@ -39,6 +39,7 @@ bench: setup
 	$(CARGO) test --release --test alignment -- --ignored --nocapture
 	$(CARGO) test --release --test face_reference -- --ignored --nocapture
 	$(CARGO) test --release --test export -- --ignored --nocapture
+	$(CARGO) test --release --test smart_export -- --ignored --nocapture
 	$(CARGO) test --release --test transcribe -- --ignored --nocapture
 	$(CARGO) test --release --test long_alignment -- --ignored --nocapture
 	$(CARGO) test --release --test alignment_stress -- --ignored --nocapture

@@ -8,7 +8,7 @@
 //! H.264 (clip-b, keyframes every 250 frames), HEVC with open GOPs (clip-a, CRA keyframes with
 //! leading pictures), one keyframe (clip-c: re-encoded whole, with a note), MPEG-1 (clip-e:
 //! the old path, with a note), the unedited render (a stream copy) and a stream-copied trim
-//! that starts mid-GOP. Speed is `make bench` (`benches/smart_export.rs`).
+//! that starts mid-GOP. Speed is `make bench` (`smart_export_speed`, ignored here).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
@@ -375,4 +375,73 @@ fn an_unedited_render_is_a_stream_copy_even_of_a_trim_starting_mid_gop() {
             );
         }
     }
+}
+
+/// Seconds `cmd` took (it must succeed).
+fn timed(cmd: &mut Command) -> f64 {
+    let t = std::time::Instant::now();
+    let o = cmd.output().unwrap();
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    t.elapsed().as_secs_f64()
+}
+
+/// One-word insertion before the middle word exported with smart rendering against
+/// `ffmpeg -c:v libx264 -preset medium -crf 18 -c:a aac` of the whole clip, in the same run.
+fn speed_case(name: &str, video: &Path, text: &str, dir: &Path) -> (f64, f64) {
+    use retake::engine::annotate::{annotate, AnnotateRequest};
+    let t = dir.join(format!("{name}-t.txt"));
+    std::fs::write(&t, text).unwrap();
+    let project = dir.join(format!("{name}.retake"));
+    annotate(
+        &AnnotateRequest {
+            video: video.to_path_buf(),
+            transcript: Some(t),
+            out: project.clone(),
+            language: Some("en".into()),
+            replace: false,
+        },
+        &JobContext::silent(),
+    )
+    .unwrap();
+    let edited = dir.join(format!("{name}-edit.txt"));
+    std::fs::write(&edited, one_word_insertion(text)).unwrap();
+    xdg();
+    let out = dir.join(format!("{name}-smart.mp4"));
+    let smart = timed(&mut common::render_cmd(&project, &edited, &out));
+    let baseline = timed(
+        Command::new("ffmpeg")
+            .args(["-v", "error", "-y", "-i"])
+            .arg(video)
+            .args([
+                "-c:v", "libx264", "-preset", "medium", "-crf", "18", "-c:a", "aac",
+            ])
+            .arg(dir.join(format!("{name}-ffmpeg.mp4"))),
+    );
+    let o = common::run(common::retake().arg("info").arg(&out).arg("--json"));
+    assert!(o.status.success());
+    eprintln!(
+        "{name}: smart export {smart:.2} s, ffmpeg libx264 medium CRF 18 of the whole clip {baseline:.2} s, ratio {:.3}",
+        smart / baseline
+    );
+    (smart, baseline)
+}
+
+/// `make bench`: acceptance 1 of issue 23 (times printed, not asserted).
+#[test]
+#[ignore = "benchmark: make bench"]
+fn smart_export_speed() {
+    let (Some(f), Some(a)) = (common::clip("clip-f.mp4"), common::clip("clip-a.mp4")) else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let f_text = common::media_text("clip-f.transcript.auto.txt").unwrap();
+    let a_text = common::media_text("clip-a.transcript.auto.txt").unwrap();
+    let (f_smart, _) = speed_case("clip-f", &f, &f_text, dir.path());
+    speed_case("clip-a", &a, &a_text, dir.path());
+    let (long, long_text) = common::repeated_clip(&f, &f_text, 8, dir.path());
+    let (long_smart, _) = speed_case("clip-f-8x", &long, &long_text, dir.path());
+    eprintln!(
+        "clip-f 8x (9.5 min): smart export {long_smart:.2} s against {f_smart:.2} s for the 71 s clip ({:.2}x for 8x the length)",
+        long_smart / f_smart
+    );
 }

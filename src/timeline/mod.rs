@@ -4,6 +4,7 @@
 //! about codecs, files or the GPU. Everything here is cheap to test exhaustively.
 
 pub mod copy_ranges;
+pub mod nle_clips;
 pub mod output_map;
 pub mod plan;
 pub mod time;
