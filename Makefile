@@ -6,7 +6,7 @@ SHELL := /bin/bash
 export RETAKE_MEDIA ?= $(abspath ../shared/media)
 CARGO ?= cargo
 
-.PHONY: setup train-env build run test lint unit bench bench-faults deb test-deb fmt clean
+.PHONY: setup train-env nle-env build run test lint unit bench bench-faults deb test-deb fmt clean
 
 setup:
 	@bash installer/setup.sh
@@ -16,6 +16,10 @@ setup:
 TRAIN_PYTHON = $(shell bash installer/train_venv.sh | tail -n 1)
 train-env:
 	@bash installer/train_venv.sh >/dev/null
+
+# OpenTimelineIO and its FCPXML/EDL adapters, for the timeline-export tests (pinned, PyPI).
+nle-env:
+	@bash installer/nle_venv.sh >/dev/null
 
 build: setup
 	$(CARGO) build --release
@@ -28,7 +32,7 @@ lint: setup
 	$(CARGO) fmt --check
 	$(CARGO) clippy --all-targets -- -D warnings
 
-unit: setup train-env
+unit: setup train-env nle-env
 	$(CARGO) test
 	cd model_training && "$(TRAIN_PYTHON)" -m pytest -q tests
 

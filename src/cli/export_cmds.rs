@@ -177,6 +177,79 @@ pub fn render_cmd(
     Ok(())
 }
 
+pub struct TimelineArgs {
+    pub project: PathBuf,
+    pub transcript: PathBuf,
+    pub format: Option<String>,
+    pub out: PathBuf,
+    pub relative: bool,
+    pub export: super::ExportArgs,
+    pub json: bool,
+}
+
+pub fn timeline_cmd(args: TimelineArgs) -> Result<()> {
+    use retake::engine::nle::{export_timeline, NleFormat, TimelineRequest};
+    let format_name = args.format.clone().or_else(|| {
+        args.out
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_owned)
+    });
+    let format = format_name
+        .as_deref()
+        .and_then(NleFormat::parse)
+        .with_context(|| {
+            format!(
+                "{}: say which timeline format with --format otio|fcpxml|edl (or name the file .otio, .fcpxml or .edl)",
+                args.out.display()
+            )
+        })?;
+    let ctx = stderr_context("timeline");
+    let project = retake::engine::project::Project::open(&args.project)?;
+    let text = render::read_transcript_text(&args.transcript)?;
+    render::require_words(&args.transcript, &text)?;
+    let edited =
+        retake::transcript::word_edit::EditedTranscript::of_text(&project.transcript.words, &text);
+    let voice =
+        retake::engine::blend::VoiceChoice::from_arg(&args.export.voice, &project.meta.language)?;
+    let (planner, plan) =
+        retake::engine::export::plan_for_export(&project, &edited, voice, &ctx.sub(0.0, 0.1))?;
+    let renderer = args
+        .export
+        .renderer
+        .unwrap_or_else(|| retake::engine::export::default_renderer(&args.project));
+    let summary = export_timeline(
+        &project,
+        retake::engine::export::Planned {
+            edited: &edited,
+            planner: &planner,
+            plan: &plan,
+        },
+        &TimelineRequest {
+            out: args.out.clone(),
+            format,
+            relative: args.relative,
+            renderer,
+            consent: args.export.consent.clone(),
+            watermark: watermark_options(&args.export)?,
+        },
+        &ctx.sub(0.1, 1.0),
+    )?;
+    eprintln!(
+        "timeline: wrote {} ({}, {} clips, {} frames, {:.2} s; {} synthesized region file(s), watermarked)",
+        summary.out.display(),
+        format.extension(),
+        summary.clips,
+        summary.frames,
+        summary.duration_s,
+        summary.regions.len()
+    );
+    if args.json {
+        outln!("{}", serde_json::to_string_pretty(&summary)?);
+    }
+    Ok(())
+}
+
 /// Which output seconds were copied and which re-encoded, and why more was re-encoded.
 fn print_video_report(v: &retake::engine::export::VideoReport) {
     let ranges = |r: &[[f64; 2]]| {

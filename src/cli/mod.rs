@@ -255,6 +255,29 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The edit as a timeline for an NLE (Premiere, Resolve, Final Cut): the source file
+    /// with frame-exact in/out points, and each synthesized region as a watermarked media
+    /// file (with its provenance) beside the timeline. OpenTimelineIO, FCPXML 1.8 or CMX3600.
+    Timeline {
+        project: PathBuf,
+        /// The edited transcript (plain text, SRT, WebVTT or Whisper JSON).
+        #[arg(long)]
+        transcript: PathBuf,
+        /// otio, fcpxml or edl (default: from the --out extension).
+        #[arg(long, value_parser = ["otio", "fcpxml", "edl"])]
+        format: Option<String>,
+        /// The timeline file; region media are written beside it.
+        #[arg(long)]
+        out: PathBuf,
+        /// Reference media relative to the timeline's folder (a timeline that travels with
+        /// its media folder) instead of by absolute file URL.
+        #[arg(long)]
+        relative: bool,
+        #[command(flatten)]
+        export: ExportArgs,
+        #[arg(long)]
+        json: bool,
+    },
     /// Write the neural renderer's training set: per frame the composite, the transfer image,
     /// the real frame, the mouth weight mask and the blend mask, cropped, with a manifest (the
     /// last 20 % of the clip is marked held out).
@@ -433,6 +456,23 @@ pub fn run() -> ExitCode {
             json,
         }),
         Some(Command::Verify { file, json }) => export_cmds::verify_cmd(&file, json),
+        Some(Command::Timeline {
+            project,
+            transcript,
+            format,
+            out,
+            relative,
+            export,
+            json,
+        }) => export_cmds::timeline_cmd(export_cmds::TimelineArgs {
+            project,
+            transcript,
+            format,
+            out,
+            relative,
+            export,
+            json,
+        }),
         Some(Command::ExportTrainingSet {
             project,
             dir,

@@ -17,6 +17,7 @@ pub mod face;
 pub mod job;
 pub mod media;
 pub mod neural;
+pub mod nle;
 pub mod onnx_runtime;
 pub mod output_guard;
 pub mod phonetics;

@@ -3,25 +3,31 @@
 //! with the label and mark inside them. Shared by the full re-encode and smart rendering,
 //! so both paths produce the same pixels.
 
-use std::collections::HashMap;
+use std::collections::{BTreeSet, HashMap};
 use std::time::Instant;
 
 use super::source::BackgroundFrames;
 use super::writer::Marker;
 use super::ExportError;
-use crate::engine::compose::{DonorCrop, FaceRig, FrameComposer, FrameRequest};
+use crate::engine::compose::{
+    collect_crops, ComposeError, DonorCrop, DonorIndex, DonorPolicy, FaceRig, FrameComposer,
+    FrameRequest, RendererKind,
+};
+use crate::engine::job::JobContext;
 use crate::engine::media::VideoFrame;
+use crate::engine::project::Project;
+use crate::gpu::GpuContext;
 use crate::timeline::plan::Plan;
 
 /// A made frame, ready for an encoder.
-pub(super) enum Made {
+pub(crate) enum Made {
     /// The decoded source frame, unchanged.
     Source(VideoFrame),
     /// Rendered or labelled RGBA8 pixels.
     Rgba(Vec<u8>),
 }
 
-pub(super) struct FrameMaker<'a> {
+pub(crate) struct FrameMaker<'a> {
     pub frames: BackgroundFrames,
     pub rig: Option<&'a FaceRig>,
     pub composer: Option<FrameComposer>,
@@ -34,9 +40,83 @@ pub(super) struct FrameMaker<'a> {
     pub kept: u32,
     pub render_s: f64,
     pub watermark_s: f64,
+    /// Seconds spent choosing and decoding donor frames.
+    pub donors_s: f64,
 }
 
-impl FrameMaker<'_> {
+impl<'a> FrameMaker<'a> {
+    /// The maker of `plan`'s frames, whose synthesized `segments` `renderer` draws: donors
+    /// chosen and decoded (transfer and neural), the GPU compositor opened when there is
+    /// something to render.
+    pub fn new(
+        project: &Project,
+        rig: Option<&'a FaceRig>,
+        marker: &'a Marker,
+        plan: &Plan,
+        segments: &[(usize, usize)],
+        renderer: RendererKind,
+        ctx: &JobContext,
+    ) -> Result<Self, ExportError> {
+        let (w, h) = (project.meta.media.width, project.meta.media.height);
+        // Donors for transfer (and neural, whose input includes the transfer image): one
+        // per edited frame, decoded once in file order.
+        let t = Instant::now();
+        let mut donor_of = vec![None; plan.frames.len()];
+        let mut crops = HashMap::new();
+        let wants_donors = matches!(renderer, RendererKind::Transfer | RendererKind::Neural);
+        if let (Some(rig), true) = (rig, wants_donors) {
+            let index = DonorIndex::new(rig);
+            let mut needed = BTreeSet::new();
+            for &(a, b) in segments {
+                for (k, f) in plan.frames.iter().enumerate().take(b).skip(a) {
+                    if f.expression.is_empty() {
+                        continue;
+                    }
+                    let d =
+                        index.choose(rig, &f.expression, f.background.0, &DonorPolicy::default());
+                    donor_of[k] = d;
+                    needed.extend(d);
+                }
+            }
+            crops = collect_crops(project.source_path(), rig, &needed, &ctx.sub(0.1, 0.15))?;
+            ctx.check_cancelled()?;
+        }
+        let donors_s = t.elapsed().as_secs_f64();
+        let gpu = match segments.is_empty() {
+            true => None,
+            false => Some(GpuContext::headless()?),
+        };
+        let composer = match (&gpu, renderer) {
+            (Some(g), RendererKind::Neural) => {
+                let model = crate::engine::neural::load_for_project(
+                    project.dir(),
+                    &project.meta.source.sha256,
+                )
+                .map_err(ComposeError::from)?;
+                Some(FrameComposer::with_neural(g, model, w, h)?)
+            }
+            (Some(g), kind) => Some(FrameComposer::new(g, kind, w, h)?),
+            (None, _) => None,
+        };
+        let mut in_segment = vec![None; plan.frames.len()];
+        for (s, &(a, b)) in segments.iter().enumerate() {
+            in_segment[a..b].iter_mut().for_each(|x| *x = Some(s));
+        }
+        Ok(Self {
+            frames: BackgroundFrames::open(project.source_path())?,
+            rig,
+            composer,
+            donor_of,
+            crops,
+            in_segment,
+            marker,
+            kept: 0,
+            render_s: 0.0,
+            watermark_s: 0.0,
+            donors_s,
+        })
+    }
+
     /// Output frame `k` of `plan`.
     pub fn make(&mut self, plan: &Plan, k: usize) -> Result<Made, ExportError> {
         let Some(f) = plan.frames.get(k) else {

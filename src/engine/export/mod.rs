@@ -15,26 +15,26 @@ mod source;
 pub mod verify;
 mod writer;
 
-use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-pub use provenance::{provenance_path, Provenance, Reenactment, PROVENANCE_FORMAT};
+pub(crate) use frames::{FrameMaker, Made};
+pub use provenance::{
+    provenance_path, Inputs as ProvenanceInputs, Provenance, Reenactment, PROVENANCE_FORMAT,
+};
 pub use smart::{VideoMode, VideoReport};
 pub use writer::{
     export_tags, project_id, LabelScope, MarkedWriter, Marker, OutputSpec, WatermarkOptions,
 };
 
 use crate::engine::blend::{PlanError, PlanOptions, Planner};
-use crate::engine::compose::{
-    collect_crops, ComposeError, DonorIndex, DonorPolicy, FaceRig, FrameComposer, RendererKind,
-};
+use crate::engine::compose::{ComposeError, FaceRig, RendererKind};
 use crate::engine::face::FaceError;
 use crate::engine::job::JobContext;
 use crate::engine::media::MediaError;
 use crate::engine::project::{Project, ProjectError};
 use crate::engine::watermark::WatermarkError;
-use crate::gpu::{GpuContext, GpuError};
+use crate::gpu::GpuError;
 use crate::timeline::plan::{Plan, PlanFrame, RegionKind};
 use crate::transcript::word_edit::EditedTranscript;
 
@@ -228,11 +228,6 @@ pub fn export(
             out: req.out.clone(),
         });
     }
-    let rig = match FaceRig::load(project.dir()) {
-        Ok(r) => Some(r),
-        Err(ComposeError::NoFace { .. }) => None,
-        Err(e) => return Err(e.into()),
-    };
     ctx.report(0.02, "planned");
     let segments = edited_segments(plan);
     if !segments.is_empty() && consent.is_none() {
@@ -240,76 +235,21 @@ pub fn export(
             out: req.out.clone(),
         });
     }
-    let rig = match (&rig, segments.is_empty()) {
-        (Some(r), _) => Some(r),
-        (None, true) => None,
-        (None, false) => {
-            return Err(ComposeError::NoFace {
-                dir: project.dir().to_path_buf(),
-            }
-            .into())
-        }
-    };
-    let media = &project.meta.media;
-    let (w, h) = (media.width, media.height);
-
-    // Donors for transfer (and neural, whose input includes the transfer image): one per
-    // edited frame, decoded once in file order.
-    let t = Instant::now();
-    let mut donor_of = vec![None; plan.frames.len()];
-    let mut crops = Default::default();
-    let wants_donors = matches!(req.renderer, RendererKind::Transfer | RendererKind::Neural);
-    if let (Some(rig), true) = (rig, wants_donors) {
-        let index = DonorIndex::new(rig);
-        let mut needed = BTreeSet::new();
-        for &(a, b) in &segments {
-            for (k, f) in plan.frames.iter().enumerate().take(b).skip(a) {
-                if f.expression.is_empty() {
-                    continue;
-                }
-                let d = index.choose(rig, &f.expression, f.background.0, &DonorPolicy::default());
-                donor_of[k] = d;
-                needed.extend(d);
-            }
-        }
-        crops = collect_crops(project.source_path(), rig, &needed, &ctx.sub(0.1, 0.15))?;
-        ctx.check_cancelled()?;
-    }
-    timings.donors_s = t.elapsed().as_secs_f64();
-
-    let gpu = match segments.is_empty() {
-        true => None,
-        false => Some(GpuContext::headless()?),
-    };
-    let composer = match (&gpu, req.renderer) {
-        (Some(g), RendererKind::Neural) => {
-            let model =
-                crate::engine::neural::load_for_project(project.dir(), &project.meta.source.sha256)
-                    .map_err(ComposeError::from)?;
-            Some(FrameComposer::with_neural(g, model, w, h)?)
-        }
-        (Some(g), kind) => Some(FrameComposer::new(g, kind, w, h)?),
-        (None, _) => None,
-    };
+    let rig = load_rig(project, &segments)?;
+    let (w, h) = (project.meta.media.width, project.meta.media.height);
+    let marker = Marker::new(w, h, project, segments.len(), &req.watermark)?;
+    let mut maker = frames::FrameMaker::new(
+        project,
+        rig.as_ref(),
+        &marker,
+        plan,
+        &segments,
+        req.renderer,
+        ctx,
+    )?;
+    timings.donors_s = maker.donors_s;
     let audio = crate::engine::voice::render(plan, &planner.clip().audio);
     let silent = planner.clip().audio.is_empty();
-    let marker = Marker::new(w, h, project, segments.len(), &req.watermark)?;
-    let mut in_segment = vec![None; plan.frames.len()];
-    for (s, &(a, b)) in segments.iter().enumerate() {
-        in_segment[a..b].iter_mut().for_each(|x| *x = Some(s));
-    }
-    let mut maker = frames::FrameMaker {
-        frames: source::BackgroundFrames::open(project.source_path())?,
-        rig,
-        composer,
-        donor_of,
-        crops,
-        in_segment,
-        marker: &marker,
-        kept: 0,
-        render_s: 0.0,
-        watermark_s: 0.0,
-    };
     let path = smart::choose(
         project.source_path(),
         plan,
@@ -405,6 +345,18 @@ pub fn export(
         video,
         timings,
     })
+}
+
+/// The face rig of `project`, required when the edit has synthesized `segments`.
+pub(crate) fn load_rig(
+    project: &Project,
+    segments: &[(usize, usize)],
+) -> Result<Option<FaceRig>, ExportError> {
+    match FaceRig::load(project.dir()) {
+        Ok(r) => Ok(Some(r)),
+        Err(ComposeError::NoFace { .. }) if segments.is_empty() => Ok(None),
+        Err(e) => Err(e.into()),
+    }
 }
 
 /// Every output frame made and encoded (H.264), with the audio interleaved.

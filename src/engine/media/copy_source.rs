@@ -1,5 +1,7 @@
 //! A source video whose packets an export can copy (smart rendering): H.264 or HEVC in an
-//! MP4/MOV, 8-bit 4:2:0, constant frame rate. Opening it checks that and finds, at every
+//! MP4/MOV, 8-bit 4:2:0. Output frames are timed by their order at the stream's average rate,
+//! as the full re-encode times them, so a timestamp gap in the source (a concatenation's
+//! joins) does not stop the copy. Opening it checks that and finds, at every
 //! keyframe, what it starts (IDR, CRA or neither) and where its leading pictures begin;
 //! [`CopySource::copy_packets`] then hands over the packets of a run of frames in decode
 //! order, checking that they are exactly those frames.
@@ -68,20 +70,6 @@ impl CopySource {
             Ok(f) => f,
             Err(e) => return Ok(Err(e)),
         };
-        let Some(duration) = table.constant_frame_duration() else {
-            return Ok(Err("its frame rate is variable".into()));
-        };
-        let fps_duration = rescale(
-            1,
-            ff::Rational::new(info.fps_rational.den as i32, info.fps_rational.num as i32),
-            time_base,
-        );
-        if (duration - fps_duration).abs() > 1 {
-            return Ok(Err(format!(
-                "its frames last {duration} time-base units, not 1/{} s",
-                info.fps
-            )));
-        }
         drop(params);
         let mut source = Self {
             path: path.to_path_buf(),

@@ -122,13 +122,6 @@ impl FrameTable {
         &self.keyframes
     }
 
-    /// The frame duration in time-base units when every frame lasts the same, else `None`
-    /// (variable frame rate).
-    pub fn constant_frame_duration(&self) -> Option<i64> {
-        let d = self.pts.get(1)? - self.pts.first()?;
-        (d > 0 && self.pts.windows(2).all(|w| w[1] - w[0] == d)).then_some(d)
-    }
-
     /// Index of the frame with exactly this timestamp.
     pub fn index_of(&self, pts: i64) -> Option<usize> {
         self.pts.binary_search(&pts).ok()
