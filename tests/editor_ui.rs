@@ -276,6 +276,31 @@ fn click_delete_undo_through_the_ui() {
     assert!(result.contains("verify: watermark found"), "{result}");
     assert!(pct(0.95) < 100.0, "the UI thread waited on the export");
 
+    // The same edit as a timeline for an NLE, from the same dialog.
+    {
+        let app = harness.state_mut().as_mut().unwrap();
+        app.export.timeline = Some(retake::engine::nle::NleFormat::Otio);
+        app.export.out = dir.path().join("ui-export.otio").display().to_string();
+        assert_eq!(app.export.ready(true), Ok(()));
+        let ctx = egui::Context::default();
+        app.export.start(app.doc.as_ref().unwrap(), None, ctx);
+    }
+    while !harness.state_mut().as_mut().unwrap().export.poll_done() {
+        harness.run_steps(1);
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let result = harness
+        .state()
+        .as_ref()
+        .unwrap()
+        .export
+        .last_result
+        .clone()
+        .unwrap_or_default();
+    assert!(result.contains("every region watermarked"), "{result}");
+    assert!(dir.path().join("ui-export.otio").exists());
+    harness.state_mut().as_mut().unwrap().export.timeline = None;
+
     if let Some(path) = std::env::var_os("RETAKE_UI_SHOT") {
         // The shot shows both kinds of region: the deletion above (copied) and "very" typed
         // before "first" (synthesized), once its photoreal preview frame is in the viewer.

@@ -1,8 +1,9 @@
-//! The export dialog: where to write, which renderer, the form of the watermark (never
-//! whether), and the consent statement without which an edit is not exported. Runs
-//! `engine::export::export` — the same function as `retake --render` — as a cancellable job
-//! with progress, then checks the written file with `retake verify`'s function and shows the
-//! result.
+//! The export dialog: what to write (an MP4, or a timeline for an NLE), where, which
+//! renderer, the form of the watermark (never whether), and the consent statement without
+//! which an edit is not exported. Runs `engine::export::export` — the same function as
+//! `retake --render` — or `engine::nle::export_timeline` — the same as `retake timeline` — as
+//! a cancellable job with progress, then checks what was written with `retake verify`'s
+//! function and shows the result.
 
 use std::path::PathBuf;
 
@@ -15,6 +16,7 @@ use crate::engine::export::{
     export, plan_for_export, ExportRequest, ExportSummary, LabelScope, Planned, WatermarkOptions,
 };
 use crate::engine::job::JobHandle;
+use crate::engine::nle::{export_timeline, NleFormat, TimelineRequest};
 use crate::engine::watermark::{Corner, LabelOptions};
 use crate::timeline::plan::Plan;
 
@@ -33,7 +35,9 @@ pub struct ExportDialog {
     pub take_path: String,
     pub corner: Corner,
     pub scope: LabelScope,
-    job: Option<JobHandle<Result<(ExportSummary, String), String>>>,
+    /// `None`: an MP4; `Some(format)`: a timeline for an NLE.
+    pub timeline: Option<NleFormat>,
+    job: Option<JobHandle<Result<String, String>>>,
     pub last_result: Option<String>,
 }
 
@@ -49,6 +53,7 @@ impl Default for ExportDialog {
             take_path: String::new(),
             corner: Corner::BottomRight,
             scope: LabelScope::Synthesized,
+            timeline: None,
             job: None,
             last_result: None,
         }
@@ -61,6 +66,19 @@ const CORNERS: [(Corner, &str); 4] = [
     (Corner::BottomLeft, "bottom left"),
     (Corner::BottomRight, "bottom right"),
 ];
+
+/// The status line of a finished MP4 export.
+fn summary_line(s: &ExportSummary, verified: &str) -> String {
+    format!(
+        "exported {} ({} frames, {} synthesized and watermarked; {:.1} s copied, {:.1} s re-encoded) in {:.1} s; {verified}",
+        s.out.display(),
+        s.frames,
+        s.synthesized_frames,
+        s.video.copied_s,
+        s.video.reencoded_s,
+        s.timings.total_s
+    )
+}
 
 impl ExportDialog {
     /// Open the dialog, proposing `NAME-edited.mp4` beside the project.
@@ -97,13 +115,7 @@ impl ExportDialog {
             return None;
         }
         let line = match self.job.take()?.join() {
-            Some(Ok((s, verified))) => format!(
-                "exported {} ({} frames, {} synthesized and watermarked) in {:.1} s; {verified}",
-                s.out.display(),
-                s.frames,
-                s.synthesized_frames,
-                s.timings.total_s
-            ),
+            Some(Ok(line)) => line,
             Some(Err(e)) => format!("export failed: {e}"),
             None => "export stopped unexpectedly".into(),
         };
@@ -120,6 +132,19 @@ impl ExportDialog {
     pub fn ready(&self, edited: bool) -> Result<(), &'static str> {
         if self.out.trim().is_empty() {
             return Err("choose where to write the video");
+        }
+        let ext = std::path::Path::new(self.out.trim())
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        match self.timeline {
+            Some(f) if ext.as_deref() != Some(f.extension()) => {
+                return Err("a timeline's name ends in .otio, .fcpxml or .edl, as its format")
+            }
+            None if !matches!(ext.as_deref(), Some("mp4" | "m4v" | "mov")) => {
+                return Err("a video's name ends in .mp4, .m4v or .mov")
+            }
+            _ => {}
         }
         if edited && self.consent.trim().is_empty() {
             return Err("an edit is exported only with a consent statement");
@@ -160,6 +185,14 @@ impl ExportDialog {
         };
         let planned = planned.filter(|_| voice == VoiceChoice::Own);
         let (project, edited) = (doc.project.clone(), doc.edited());
+        let timeline = self.timeline.map(|format| TimelineRequest {
+            out: req.out.clone(),
+            format,
+            relative: false,
+            renderer: req.renderer,
+            consent: req.consent.clone(),
+            watermark: req.watermark.clone(),
+        });
         self.job = Some(crate::engine::job::spawn(
             move |jc| {
                 let (planner, plan) = match planned {
@@ -176,6 +209,27 @@ impl ExportDialog {
                     planner: &planner,
                     plan: &plan,
                 };
+                if let Some(treq) = timeline {
+                    let s = export_timeline(&project, planned, &treq, &jc.sub(0.1, 0.9))
+                        .map_err(|e| e.to_string())?;
+                    let mut unmarked = 0;
+                    for r in &s.regions {
+                        if !verify(r, &jc.sub(0.9, 1.0)).is_ok_and(|v| v.watermarked) {
+                            unmarked += 1;
+                        }
+                    }
+                    return Ok(format!(
+                        "wrote timeline {} ({} clips, {:.2} s) and {} synthesized region file(s) beside it; verify: {}",
+                        s.out.display(),
+                        s.clips,
+                        s.duration_s,
+                        s.regions.len(),
+                        match unmarked {
+                            0 => "every region watermarked".to_owned(),
+                            n => format!("{n} region(s) WITHOUT A WATERMARK FOUND — please report this"),
+                        }
+                    ));
+                }
                 let summary = export(&project, planned, &req, &jc.sub(0.1, 0.85))
                     .map_err(|e| e.to_string())?;
                 // Check the file as a viewer would: `retake verify` on what was written.
@@ -197,7 +251,7 @@ impl ExportDialog {
                     ),
                     Err(e) => format!("verify failed: {e}"),
                 };
-                Ok((summary, verified))
+                Ok(summary_line(&summary, &verified))
             },
             move || repaint.request_repaint(),
         ));
@@ -221,6 +275,34 @@ impl ExportDialog {
             .collapsible(false)
             .resizable(false)
             .show(ctx, |ui| {
+                ui.horizontal(|ui| {
+                    ui.label("Write");
+                    let before = self.timeline;
+                    if ui.radio(self.timeline.is_none(), "MP4").clicked() {
+                        self.timeline = None;
+                    }
+                    if ui.radio(self.timeline.is_some(), "Timeline for an NLE").clicked()
+                        && self.timeline.is_none()
+                    {
+                        self.timeline = Some(NleFormat::Fcpxml);
+                    }
+                    if self.timeline.is_some() {
+                        for (f, name) in [
+                            (NleFormat::Fcpxml, "FCPXML"),
+                            (NleFormat::Otio, "OTIO"),
+                            (NleFormat::Edl, "EDL"),
+                        ] {
+                            ui.radio_value(&mut self.timeline, Some(f), name);
+                        }
+                    }
+                    if self.timeline != before {
+                        let ext = self.timeline.map_or("mp4", NleFormat::extension);
+                        self.out = PathBuf::from(self.out.trim())
+                            .with_extension(ext)
+                            .display()
+                            .to_string();
+                    }
+                });
                 ui.horizontal(|ui| {
                     ui.label("Write to");
                     ui.add(egui::TextEdit::singleline(&mut self.out).desired_width(360.0));
