@@ -255,7 +255,7 @@ fn write_copy(
         };
         (
             settings,
-            Box::new(ReaderFeed::new(a)) as Box<dyn crate::engine::media::AudioFeed>,
+            Box::new(ReaderFeed::new(a)) as Box<dyn crate::engine::media::AudioFeed + Send>,
         )
     });
     let (rate, channels) = audio

@@ -27,6 +27,17 @@ pub(crate) enum Made {
     Rgba(Vec<u8>),
 }
 
+/// The synthesized segment of each of `frames` output frames.
+pub(crate) fn frame_segments(frames: usize, segments: &[(usize, usize)]) -> Vec<Option<usize>> {
+    let mut in_segment = vec![None; frames];
+    for (s, &(a, b)) in segments.iter().enumerate() {
+        if let Some(run) = in_segment.get_mut(a..b) {
+            run.iter_mut().for_each(|x| *x = Some(s));
+        }
+    }
+    in_segment
+}
+
 pub(crate) struct FrameMaker<'a> {
     pub frames: BackgroundFrames,
     pub rig: Option<&'a FaceRig>,
@@ -98,10 +109,7 @@ impl<'a> FrameMaker<'a> {
             (Some(g), kind) => Some(FrameComposer::new(g, kind, w, h)?),
             (None, _) => None,
         };
-        let mut in_segment = vec![None; plan.frames.len()];
-        for (s, &(a, b)) in segments.iter().enumerate() {
-            in_segment[a..b].iter_mut().for_each(|x| *x = Some(s));
-        }
+        let in_segment = frame_segments(plan.frames.len(), segments);
         Ok(Self {
             frames: BackgroundFrames::open(project.source_path())?,
             rig,

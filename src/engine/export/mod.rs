@@ -238,6 +238,37 @@ pub fn export(
     let rig = load_rig(project, &segments)?;
     let (w, h) = (project.meta.media.width, project.meta.media.height);
     let marker = Marker::new(w, h, project, segments.len(), &req.watermark)?;
+    let audio: std::sync::Arc<[f32]> =
+        crate::engine::voice::render(plan, &planner.clip().audio).into();
+    let silent = planner.clip().audio.is_empty();
+    let path = smart::choose(
+        project.source_path(),
+        plan,
+        &frames::frame_segments(plan.frames.len(), &segments),
+        req.reencode_all,
+        marker.labels_whole_video(),
+    )?;
+    // The smart writer starts encoding the audio on its own thread at once, while the donors
+    // are decoded and the GPU is set up.
+    let smart = match path {
+        smart::VideoPath::Smart { source, pieces } => {
+            let output = smart::SmartOutput {
+                out: &req.out,
+                tags: export_tags(&req.out, project, plan.fps, &segments),
+                audio: (!silent && plan.sample_rate > 0).then_some((
+                    crate::engine::media::AudioSettings {
+                        sample_rate: plan.sample_rate,
+                        channels: plan.channels,
+                        bit_rate: 96_000 * plan.channels as usize,
+                    },
+                    audio.clone(),
+                )),
+            };
+            let writer = smart::open_writer(output, &source)?;
+            Ok((writer, source, pieces))
+        }
+        smart::VideoPath::Full { note } => Err(note),
+    };
     let mut maker = frames::FrameMaker::new(
         project,
         rig.as_ref(),
@@ -248,31 +279,9 @@ pub fn export(
         ctx,
     )?;
     timings.donors_s = maker.donors_s;
-    let audio = crate::engine::voice::render(plan, &planner.clip().audio);
-    let silent = planner.clip().audio.is_empty();
-    let path = smart::choose(
-        project.source_path(),
-        plan,
-        &maker.in_segment,
-        req.reencode_all,
-        marker.labels_whole_video(),
-    )?;
-    let (finished, video) = match path {
-        smart::VideoPath::Smart { mut source, pieces } => {
-            let output = smart::SmartOutput {
-                out: &req.out,
-                tags: export_tags(&req.out, project, plan.fps, &segments),
-                audio: (!silent && plan.sample_rate > 0).then_some((
-                    crate::engine::media::AudioSettings {
-                        sample_rate: plan.sample_rate,
-                        channels: plan.channels,
-                        bit_rate: 96_000 * plan.channels as usize,
-                    },
-                    audio.as_slice(),
-                )),
-                size: (w, h),
-            };
-            match smart::write(output, &mut source, &pieces, &mut maker, plan, ctx) {
+    let (finished, video) = match smart {
+        Ok((writer, mut source, pieces)) => {
+            match smart::write(writer, &mut source, &pieces, &mut maker, plan, (w, h), ctx) {
                 Ok(out) => (out, VideoReport::of_pieces(&pieces, plan.fps, None)),
                 Err(ExportError::Media(e @ MediaError::StreamCopy { .. })) => {
                     // The source's packets were not what the copy expected: the old way.
@@ -286,7 +295,7 @@ pub fn export(
                 Err(e) => return Err(e),
             }
         }
-        smart::VideoPath::Full { note } => {
+        Err(note) => {
             let out = write_full(
                 project, plan, &segments, req, &mut maker, &audio, silent, ctx,
             )?;

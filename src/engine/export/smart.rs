@@ -147,36 +147,42 @@ pub(super) struct SmartOutput<'a> {
     pub out: &'a Path,
     pub tags: Vec<(String, String)>,
     /// Interleaved planned audio and its settings, when the output has sound.
-    pub audio: Option<(AudioSettings, &'a [f32])>,
-    pub size: (u32, u32),
+    pub audio: Option<(AudioSettings, std::sync::Arc<[f32]>)>,
 }
 
-/// Write `pieces`: copies from `source`, the rest made by `maker`.
-pub(super) fn write(
+/// The writer of a smart export (its audio starts encoding on its own thread now).
+pub(super) fn open_writer(
     output: SmartOutput<'_>,
-    source: &mut CopySource,
-    pieces: &[Piece],
-    maker: &mut FrameMaker<'_>,
-    plan: &Plan,
-    ctx: &JobContext,
-) -> Result<PathBuf, ExportError> {
+    source: &CopySource,
+) -> Result<SplicedMp4Writer, ExportError> {
     let audio = output.audio.map(|(settings, data)| {
         let feed = BufferFeed::new(data, settings.channels);
         (
             settings,
-            Box::new(feed) as Box<dyn crate::engine::media::AudioFeed + '_>,
+            Box::new(feed) as Box<dyn crate::engine::media::AudioFeed + Send>,
         )
     });
-    let mut writer = SplicedMp4Writer::create(
+    Ok(SplicedMp4Writer::create(
         output.out,
         source,
         SpliceSettings {
             audio,
             metadata: output.tags,
         },
-    )?;
+    )?)
+}
+
+/// Write `pieces` with `writer`: copies from `source`, the rest made by `maker`.
+pub(super) fn write(
+    mut writer: SplicedMp4Writer,
+    source: &mut CopySource,
+    pieces: &[Piece],
+    maker: &mut FrameMaker<'_>,
+    plan: &Plan,
+    (w, h): (u32, u32),
+    ctx: &JobContext,
+) -> Result<PathBuf, ExportError> {
     let total = plan.frames.len().max(1) as f32;
-    let (w, h) = output.size;
     for piece in pieces {
         ctx.check_cancelled()?;
         match *piece {
@@ -203,7 +209,7 @@ pub(super) fn write(
     }
     if writer.frames() != plan.frames.len() {
         return Err(MediaError::StreamCopy {
-            path: output.out.to_path_buf(),
+            path: writer.dest().to_path_buf(),
             detail: format!(
                 "{} frames written for a plan of {}",
                 writer.frames(),

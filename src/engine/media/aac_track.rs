@@ -99,6 +99,51 @@ impl AacTrack {
         flush: bool,
         dest: &Path,
     ) -> Result<(), MediaError> {
+        let (index, enc_tb) = (self.stream_index, self.encoder.time_base());
+        let stream_tb = output
+            .stream(index)
+            .map(|s| s.time_base())
+            .unwrap_or(enc_tb);
+        self.encode_frames_to(flush, dest, &mut |mut packet| {
+            packet.set_stream(index);
+            packet.rescale_ts(enc_tb, stream_tb);
+            packet
+                .write_interleaved(output)
+                .map_err(|e| MediaError::encode(dest, e))?;
+            Ok(true)
+        })
+        .map(|_| ())
+    }
+
+    fn drain(
+        &mut self,
+        output: &mut ff::format::context::Output,
+        dest: &Path,
+    ) -> Result<(), MediaError> {
+        let (index, enc_tb) = (self.stream_index, self.encoder.time_base());
+        let stream_tb = output
+            .stream(index)
+            .map(|s| s.time_base())
+            .unwrap_or(enc_tb);
+        self.drain_to(&mut |mut packet| {
+            packet.set_stream(index);
+            packet.rescale_ts(enc_tb, stream_tb);
+            packet
+                .write_interleaved(output)
+                .map_err(|e| MediaError::encode(dest, e))?;
+            Ok(true)
+        })
+        .map(|_| ())
+    }
+
+    /// Encode the full frames waiting (and the rest when `flush`), each packet to `sink`
+    /// (which returns false to stop). Returns false when the sink stopped.
+    fn encode_frames_to(
+        &mut self,
+        flush: bool,
+        dest: &Path,
+        sink: &mut dyn FnMut(ff::Packet) -> Result<bool, MediaError>,
+    ) -> Result<bool, MediaError> {
         loop {
             let available = self.fifo.first().map_or(0, Vec::len);
             let n = if available >= self.frame_size {
@@ -106,7 +151,7 @@ impl AacTrack {
             } else if flush && available > 0 {
                 available
             } else {
-                return Ok(());
+                return Ok(true);
             };
             let layout = ChannelLayout::default(self.channels as i32);
             let mut frame = ff::frame::Audio::new(
@@ -126,29 +171,150 @@ impl AacTrack {
             self.encoder
                 .send_frame(&frame)
                 .map_err(|e| MediaError::encode(dest, e))?;
-            self.drain(output, dest)?;
+            if !self.drain_to(sink)? {
+                return Ok(false);
+            }
         }
     }
 
-    fn drain(
+    fn drain_to(
         &mut self,
-        output: &mut ff::format::context::Output,
-        dest: &Path,
-    ) -> Result<(), MediaError> {
-        let enc_tb = self.encoder.time_base();
-        let index = self.stream_index;
-        let stream_tb = output
-            .stream(index)
-            .map(|s| s.time_base())
-            .unwrap_or(enc_tb);
+        sink: &mut dyn FnMut(ff::Packet) -> Result<bool, MediaError>,
+    ) -> Result<bool, MediaError> {
         let mut packet = ff::Packet::empty();
         while self.encoder.receive_packet(&mut packet).is_ok() {
-            packet.set_stream(index);
-            packet.rescale_ts(enc_tb, stream_tb);
+            if !sink(std::mem::replace(&mut packet, ff::Packet::empty()))? {
+                return Ok(false);
+            }
+        }
+        Ok(true)
+    }
+}
+
+/// Packets the worker has encoded, or why it stopped.
+type Encoded = Result<ff::Packet, MediaError>;
+
+/// Most packets (~1024 samples each) the worker runs ahead of the muxer: about 95 s of
+/// 44.1 kHz audio, under 2 MB.
+const AHEAD: usize = 4096;
+
+/// Samples the worker takes from its feed at a time (per channel).
+const CHUNK: u64 = 1 << 16;
+
+/// The AAC track of an output, encoded on its own thread from an [`AudioFeed`] while the
+/// caller copies and encodes video: the muxer takes the packets as the video reaches them.
+pub(crate) struct AudioWorker {
+    stream_index: usize,
+    time_base: ff::Rational,
+    rx: std::sync::mpsc::Receiver<Encoded>,
+    pending: Option<ff::Packet>,
+    done: bool,
+    handle: Option<std::thread::JoinHandle<()>>,
+}
+
+impl AudioWorker {
+    /// Add the track to `output` (before its header) and start encoding `feed`.
+    pub(crate) fn spawn(
+        output: &mut ff::format::context::Output,
+        a: &AudioSettings,
+        dest: &Path,
+        mut feed: Box<dyn super::AudioFeed + Send>,
+    ) -> Result<Self, MediaError> {
+        let mut track = AacTrack::open(output, a, dest)?;
+        let time_base = track.encoder.time_base();
+        let stream_index = track.stream_index;
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Encoded>(AHEAD);
+        let path = dest.to_path_buf();
+        let handle = std::thread::Builder::new()
+            .name("retake-audio".into())
+            .spawn(move || {
+                let mut send = |p: ff::Packet| Ok(tx.send(Ok(p)).is_ok());
+                let mut run = || -> Result<(), MediaError> {
+                    let mut taken = 0u64;
+                    loop {
+                        let samples = feed.take_until(taken + CHUNK)?;
+                        if samples.is_empty() {
+                            break;
+                        }
+                        taken += (samples.len() / track.channels.max(1)) as u64;
+                        for (i, s) in samples.iter().enumerate() {
+                            track.fifo[i % track.channels].push(*s);
+                        }
+                        if !track.encode_frames_to(false, &path, &mut send)? {
+                            return Ok(()); // the writer went away
+                        }
+                    }
+                    track.encode_frames_to(true, &path, &mut send)?;
+                    track
+                        .encoder
+                        .send_eof()
+                        .map_err(|e| MediaError::encode(&path, e))?;
+                    track.drain_to(&mut send)?;
+                    Ok(())
+                };
+                if let Err(e) = run() {
+                    let _ = tx.send(Err(e));
+                }
+            })
+            .map_err(|e| MediaError::encode(dest, format!("starting the audio encoder: {e}")))?;
+        Ok(Self {
+            stream_index,
+            time_base,
+            rx,
+            pending: None,
+            done: false,
+            handle: Some(handle),
+        })
+    }
+
+    /// Mux every packet that starts before sample `until` (all of them for `u64::MAX`).
+    pub(crate) fn write_until(
+        &mut self,
+        output: &mut ff::format::context::Output,
+        until: u64,
+        dest: &Path,
+    ) -> Result<(), MediaError> {
+        let stream_tb = output
+            .stream(self.stream_index)
+            .map(|s| s.time_base())
+            .unwrap_or(self.time_base);
+        loop {
+            let packet = match self.pending.take() {
+                Some(p) => p,
+                None if self.done => return Ok(()),
+                None => match self.rx.recv() {
+                    Ok(Ok(p)) => p,
+                    Ok(Err(e)) => return Err(e),
+                    Err(_) => {
+                        self.done = true;
+                        return Ok(());
+                    }
+                },
+            };
+            if packet.pts().is_some_and(|t| t >= 0 && t as u64 >= until) {
+                self.pending = Some(packet);
+                return Ok(());
+            }
+            let mut packet = packet;
+            packet.set_stream(self.stream_index);
+            packet.rescale_ts(self.time_base, stream_tb);
             packet
                 .write_interleaved(output)
                 .map_err(|e| MediaError::encode(dest, e))?;
         }
-        Ok(())
+    }
+}
+
+impl Drop for AudioWorker {
+    fn drop(&mut self) {
+        // Unblock a worker waiting on a full channel, then wait for it.
+        while self.rx.try_recv().is_ok() {}
+        drop(std::mem::replace(
+            &mut self.rx,
+            std::sync::mpsc::sync_channel(0).1,
+        ));
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
     }
 }

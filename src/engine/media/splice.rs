@@ -19,7 +19,7 @@
 use ffmpeg_next as ff;
 use std::path::{Path, PathBuf};
 
-use super::aac_track::AacTrack;
+use super::aac_track::AudioWorker;
 use super::nal::{annexb_units, cra_as_bla, length_prefixed, NalCodec, SampleFormat};
 use super::yuv::ToYuv420;
 use super::{AudioReader, AudioSettings, CopySource, MediaError};
@@ -38,14 +38,14 @@ pub trait AudioFeed {
 }
 
 /// Audio already in memory (an export's planned audio).
-pub struct BufferFeed<'a> {
-    data: &'a [f32],
+pub struct BufferFeed {
+    data: std::sync::Arc<[f32]>,
     channels: usize,
     taken: usize,
 }
 
-impl<'a> BufferFeed<'a> {
-    pub fn new(data: &'a [f32], channels: u16) -> Self {
+impl BufferFeed {
+    pub fn new(data: std::sync::Arc<[f32]>, channels: u16) -> Self {
         Self {
             data,
             channels: channels.max(1) as usize,
@@ -54,7 +54,7 @@ impl<'a> BufferFeed<'a> {
     }
 }
 
-impl AudioFeed for BufferFeed<'_> {
+impl AudioFeed for BufferFeed {
     fn take_until(&mut self, until: u64) -> Result<Vec<f32>, MediaError> {
         let end = (until as usize)
             .saturating_mul(self.channels)
@@ -102,7 +102,7 @@ impl AudioFeed for ReaderFeed {
 fn encoder_for(codec: NalCodec) -> (&'static str, u8, &'static str) {
     match codec {
         NalCodec::H264 => ("libx264", 17, "superfast"),
-        NalCodec::Hevc => ("libx265", 20, "superfast"),
+        NalCodec::Hevc => ("libx265", 20, "ultrafast"),
     }
 }
 
@@ -114,12 +114,13 @@ struct PieceEncoder {
 }
 
 /// What the writer needs besides the source.
-pub struct SpliceSettings<'a> {
-    pub audio: Option<(AudioSettings, Box<dyn AudioFeed + 'a>)>,
+pub struct SpliceSettings {
+    /// The audio, encoded (AAC) on a thread of its own as the video is written.
+    pub audio: Option<(AudioSettings, Box<dyn AudioFeed + Send>)>,
     pub metadata: Vec<(String, String)>,
 }
 
-pub struct SplicedMp4Writer<'a> {
+pub struct SplicedMp4Writer {
     pending: PendingFile,
     dest: PathBuf,
     output: ff::format::context::Output,
@@ -136,17 +137,17 @@ pub struct SplicedMp4Writer<'a> {
     placed: usize,
     /// Pieces written so far.
     pieces: usize,
-    audio: Option<(AacTrack, Box<dyn AudioFeed + 'a>, u32)>,
+    audio: Option<(AudioWorker, u32)>,
     encoder: Option<PieceEncoder>,
     encoding: bool,
 }
 
-impl<'a> SplicedMp4Writer<'a> {
+impl SplicedMp4Writer {
     /// Prepare writing `dest` with `source`'s video stream format.
     pub fn create(
         dest: &Path,
         source: &CopySource,
-        settings: SpliceSettings<'a>,
+        settings: SpliceSettings,
     ) -> Result<Self, MediaError> {
         super::init();
         let pending = PendingFile::new(dest).map_err(|e| MediaError::Io {
@@ -171,7 +172,10 @@ impl<'a> SplicedMp4Writer<'a> {
             stream.index()
         };
         let audio = match settings.audio {
-            Some((a, feed)) => Some((AacTrack::open(&mut output, &a, dest)?, feed, a.sample_rate)),
+            Some((a, feed)) => Some((
+                AudioWorker::spawn(&mut output, &a, dest, feed)?,
+                a.sample_rate,
+            )),
             None => None,
         };
         let mut meta = ff::Dictionary::new();
@@ -201,6 +205,11 @@ impl<'a> SplicedMp4Writer<'a> {
             encoder: None,
             encoding: false,
         })
+    }
+
+    /// The file being written.
+    pub fn dest(&self) -> &Path {
+        &self.dest
     }
 
     /// Output frames written by finished pieces.
@@ -329,12 +338,8 @@ impl<'a> SplicedMp4Writer<'a> {
             ));
         }
         let dest = self.dest.clone();
-        if let Some((track, feed, _)) = self.audio.as_mut() {
-            let rest = feed.take_until(u64::MAX)?;
-            if !rest.is_empty() {
-                track.send(&mut self.output, &rest, &dest)?;
-            }
-            track.finish(&mut self.output, &dest)?;
+        if let Some((worker, _)) = self.audio.as_mut() {
+            worker.write_until(&mut self.output, u64::MAX, &dest)?;
         }
         self.output
             .write_trailer()
@@ -444,17 +449,11 @@ impl<'a> SplicedMp4Writer<'a> {
     }
 
     fn feed_audio(&mut self) -> Result<(), MediaError> {
-        let dest = self.dest.clone();
         let frames = self.written.max(0) as u64;
-        let fps = self.fps;
-        let Some((track, feed, rate)) = self.audio.as_mut() else {
+        let Some((worker, rate)) = self.audio.as_mut() else {
             return Ok(());
         };
-        let until = audio_samples_for_frames(frames, *rate, fps);
-        let samples = feed.take_until(until)?;
-        if samples.is_empty() {
-            return Ok(());
-        }
-        track.send(&mut self.output, &samples, &dest)
+        let until = audio_samples_for_frames(frames, *rate, self.fps);
+        worker.write_until(&mut self.output, until, &self.dest)
     }
 }
