@@ -30,20 +30,9 @@ fn one_word_insertion(text: &str) -> String {
     words.join(" ")
 }
 
-fn xdg() {
-    let d = std::env::temp_dir().join("retake-xdg");
-    let _ = std::fs::create_dir_all(&d);
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::PermissionsExt;
-        let _ = std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o700));
-    }
-    std::env::set_var("XDG_RUNTIME_DIR", d);
-}
-
 /// `retake --render --json` of `text`; the summary.
 fn render(project: &Path, text: &str, out: &Path, extra: &[&str]) -> serde_json::Value {
-    xdg();
+    common::xdg_runtime();
     let t = out.with_extension("txt");
     std::fs::write(&t, text).unwrap();
     let o = common::run(
@@ -291,21 +280,7 @@ fn sources_that_cannot_be_copied_are_re_encoded_with_a_note() {
 
 /// The unedited render of `video` annotated in `dir`: output path and summary.
 fn unedited(clip_path: &Path, text: &str, dir: &Path, name: &str) -> (PathBuf, serde_json::Value) {
-    use retake::engine::annotate::{annotate, AnnotateRequest};
-    let t = dir.join(format!("{name}-t.txt"));
-    std::fs::write(&t, text).unwrap();
-    let project = dir.join(format!("{name}.retake"));
-    annotate(
-        &AnnotateRequest {
-            video: clip_path.to_path_buf(),
-            transcript: Some(t),
-            out: project.clone(),
-            language: Some("en".into()),
-            replace: false,
-        },
-        &JobContext::silent(),
-    )
-    .unwrap();
+    let project = common::annotate_video(clip_path, text, dir, name);
     let text = Project::open(&project)
         .unwrap()
         .transcript
@@ -388,24 +363,10 @@ fn timed(cmd: &mut Command) -> f64 {
 /// One-word insertion before the middle word exported with smart rendering against
 /// `ffmpeg -c:v libx264 -preset medium -crf 18 -c:a aac` of the whole clip, in the same run.
 fn speed_case(name: &str, video: &Path, text: &str, dir: &Path) -> (f64, f64) {
-    use retake::engine::annotate::{annotate, AnnotateRequest};
-    let t = dir.join(format!("{name}-t.txt"));
-    std::fs::write(&t, text).unwrap();
-    let project = dir.join(format!("{name}.retake"));
-    annotate(
-        &AnnotateRequest {
-            video: video.to_path_buf(),
-            transcript: Some(t),
-            out: project.clone(),
-            language: Some("en".into()),
-            replace: false,
-        },
-        &JobContext::silent(),
-    )
-    .unwrap();
+    let project = common::annotate_video(video, text, dir, name);
     let edited = dir.join(format!("{name}-edit.txt"));
     std::fs::write(&edited, one_word_insertion(text)).unwrap();
-    xdg();
+    common::xdg_runtime();
     let out = dir.join(format!("{name}-smart.mp4"));
     let smart = timed(&mut common::render_cmd(&project, &edited, &out));
     let baseline = timed(

@@ -327,20 +327,7 @@ fn ntsc_rates_are_exact_in_fcpxml_and_otio() {
         ntsc.to_str().unwrap(),
     ]);
     let text = common::media_text("clip-b.transcript.auto.txt").unwrap();
-    let t = dir.path().join("t.txt");
-    std::fs::write(&t, &text).unwrap();
-    let project = dir.path().join("n.retake");
-    retake::engine::annotate::annotate(
-        &retake::engine::annotate::AnnotateRequest {
-            video: ntsc.clone(),
-            transcript: Some(t),
-            out: project.clone(),
-            language: Some("en".into()),
-            replace: false,
-        },
-        &JobContext::silent(),
-    )
-    .unwrap();
+    let project = common::annotate_video(&ntsc, &text, dir.path(), "n");
     let edit = one_insertion_one_deletion(&text);
     let (expected, frames) = expected_clips(&project, &edit);
     let file = dir.path().join("n.fcpxml");

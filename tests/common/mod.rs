@@ -295,3 +295,35 @@ pub fn annotated(clip: &str, dir: &Path) -> Option<PathBuf> {
     .unwrap();
     Some(out)
 }
+
+/// `video` annotated with the transcript `text` into `dir/NAME.retake`.
+pub fn annotate_video(video: &Path, text: &str, dir: &Path, name: &str) -> PathBuf {
+    use retake::engine::annotate::{annotate, AnnotateRequest};
+    let t = dir.join(format!("{name}-transcript.txt"));
+    std::fs::write(&t, text).unwrap();
+    let project = dir.join(format!("{name}.retake"));
+    annotate(
+        &AnnotateRequest {
+            video: video.to_path_buf(),
+            transcript: Some(t),
+            out: project.clone(),
+            language: Some("en".into()),
+            replace: false,
+        },
+        &retake::engine::job::JobContext::silent(),
+    )
+    .unwrap();
+    project
+}
+
+/// A private `XDG_RUNTIME_DIR` for the GPU's and audio's libraries in test processes.
+pub fn xdg_runtime() {
+    let d = std::env::temp_dir().join("retake-xdg");
+    let _ = std::fs::create_dir_all(&d);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let _ = std::fs::set_permissions(&d, std::fs::Permissions::from_mode(0o700));
+    }
+    std::env::set_var("XDG_RUNTIME_DIR", d);
+}

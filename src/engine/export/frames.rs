@@ -27,6 +27,28 @@ pub(crate) enum Made {
     Rgba(Vec<u8>),
 }
 
+/// The GPU compositor of `renderer`, when there are synthesized `segments` to render.
+fn open_composer(
+    project: &Project,
+    segments: &[(usize, usize)],
+    renderer: RendererKind,
+    (w, h): (u32, u32),
+) -> Result<Option<FrameComposer>, ExportError> {
+    if segments.is_empty() {
+        return Ok(None);
+    }
+    let gpu = GpuContext::headless()?;
+    Ok(Some(match renderer {
+        RendererKind::Neural => {
+            let model =
+                crate::engine::neural::load_for_project(project.dir(), &project.meta.source.sha256)
+                    .map_err(ComposeError::from)?;
+            FrameComposer::with_neural(&gpu, model, w, h)?
+        }
+        kind => FrameComposer::new(&gpu, kind, w, h)?,
+    }))
+}
+
 /// The synthesized segment of each of `frames` output frames.
 pub(crate) fn frame_segments(frames: usize, segments: &[(usize, usize)]) -> Vec<Option<usize>> {
     let mut in_segment = vec![None; frames];
@@ -70,14 +92,14 @@ impl<'a> FrameMaker<'a> {
     ) -> Result<Self, ExportError> {
         let (w, h) = (project.meta.media.width, project.meta.media.height);
         // Donors for transfer (and neural, whose input includes the transfer image): one
-        // per edited frame, decoded once in file order.
+        // per edited frame, decoded once in file order — on a thread of their own while the
+        // GPU is set up here.
         let t = Instant::now();
         let mut donor_of = vec![None; plan.frames.len()];
-        let mut crops = HashMap::new();
+        let mut needed = BTreeSet::new();
         let wants_donors = matches!(renderer, RendererKind::Transfer | RendererKind::Neural);
         if let (Some(rig), true) = (rig, wants_donors) {
             let index = DonorIndex::new(rig);
-            let mut needed = BTreeSet::new();
             for &(a, b) in segments {
                 for (k, f) in plan.frames.iter().enumerate().take(b).skip(a) {
                     if f.expression.is_empty() {
@@ -89,26 +111,28 @@ impl<'a> FrameMaker<'a> {
                     needed.extend(d);
                 }
             }
-            crops = collect_crops(project.source_path(), rig, &needed, &ctx.sub(0.1, 0.15))?;
-            ctx.check_cancelled()?;
         }
-        let donors_s = t.elapsed().as_secs_f64();
-        let gpu = match segments.is_empty() {
-            true => None,
-            false => Some(GpuContext::headless()?),
-        };
-        let composer = match (&gpu, renderer) {
-            (Some(g), RendererKind::Neural) => {
-                let model = crate::engine::neural::load_for_project(
-                    project.dir(),
-                    &project.meta.source.sha256,
-                )
-                .map_err(ComposeError::from)?;
-                Some(FrameComposer::with_neural(g, model, w, h)?)
-            }
-            (Some(g), kind) => Some(FrameComposer::new(g, kind, w, h)?),
-            (None, _) => None,
-        };
+        let donor_ctx = ctx.sub(0.1, 0.15);
+        let (crops, composer, donors_s) = std::thread::scope(|scope| {
+            let donors = scope.spawn(|| -> Result<(HashMap<u32, DonorCrop>, f64), ExportError> {
+                let crops = match rig {
+                    Some(rig) if !needed.is_empty() => {
+                        collect_crops(project.source_path(), rig, &needed, &donor_ctx)?
+                    }
+                    _ => HashMap::new(),
+                };
+                Ok((crops, t.elapsed().as_secs_f64()))
+            });
+            let composer = open_composer(project, segments, renderer, (w, h));
+            let donors = donors.join().unwrap_or_else(|_| {
+                Err(ExportError::Write {
+                    path: project.source_path().to_path_buf(),
+                    detail: "the donor frames' decoder stopped unexpectedly".into(),
+                })
+            });
+            donors.and_then(|(crops, s)| Ok((crops, composer?, s)))
+        })?;
+        ctx.check_cancelled()?;
         let in_segment = frame_segments(plan.frames.len(), segments);
         Ok(Self {
             frames: BackgroundFrames::open(project.source_path())?,

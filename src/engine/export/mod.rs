@@ -218,23 +218,9 @@ pub fn export(
         &[("source video", project.source_path())],
         Some(project.dir()),
     )?;
-    let consent = req
-        .consent
-        .as_deref()
-        .map(str::trim)
-        .filter(|c| !c.is_empty());
-    if edited.is_edited() && consent.is_none() {
-        return Err(ExportError::ConsentRequired {
-            out: req.out.clone(),
-        });
-    }
-    ctx.report(0.02, "planned");
     let segments = edited_segments(plan);
-    if !segments.is_empty() && consent.is_none() {
-        return Err(ExportError::ConsentRequired {
-            out: req.out.clone(),
-        });
-    }
+    let consent = required_consent(req.consent.as_deref(), edited, &segments, &req.out)?;
+    ctx.report(0.02, "planned");
     let rig = load_rig(project, &segments)?;
     let (w, h) = (project.meta.media.width, project.meta.media.height);
     let marker = Marker::new(w, h, project, segments.len(), &req.watermark)?;
@@ -354,6 +340,23 @@ pub fn export(
         video,
         timings,
     })
+}
+
+/// The consent statement (trimmed), which an edit, or an output with synthesized
+/// `segments`, cannot be written without.
+pub(crate) fn required_consent<'a>(
+    consent: Option<&'a str>,
+    edited: &EditedTranscript,
+    segments: &[(usize, usize)],
+    out: &Path,
+) -> Result<Option<&'a str>, ExportError> {
+    let consent = consent.map(str::trim).filter(|c| !c.is_empty());
+    if (edited.is_edited() || !segments.is_empty()) && consent.is_none() {
+        return Err(ExportError::ConsentRequired {
+            out: out.to_path_buf(),
+        });
+    }
+    Ok(consent)
 }
 
 /// The face rig of `project`, required when the edit has synthesized `segments`.

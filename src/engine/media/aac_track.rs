@@ -99,20 +99,8 @@ impl AacTrack {
         flush: bool,
         dest: &Path,
     ) -> Result<(), MediaError> {
-        let (index, enc_tb) = (self.stream_index, self.encoder.time_base());
-        let stream_tb = output
-            .stream(index)
-            .map(|s| s.time_base())
-            .unwrap_or(enc_tb);
-        self.encode_frames_to(flush, dest, &mut |mut packet| {
-            packet.set_stream(index);
-            packet.rescale_ts(enc_tb, stream_tb);
-            packet
-                .write_interleaved(output)
-                .map_err(|e| MediaError::encode(dest, e))?;
-            Ok(true)
-        })
-        .map(|_| ())
+        let mut sink = self.muxer(output, dest);
+        self.encode_frames_to(flush, dest, &mut sink).map(|_| ())
     }
 
     fn drain(
@@ -120,20 +108,29 @@ impl AacTrack {
         output: &mut ff::format::context::Output,
         dest: &Path,
     ) -> Result<(), MediaError> {
+        let mut sink = self.muxer(output, dest);
+        self.drain_to(&mut sink).map(|_| ())
+    }
+
+    /// A packet sink that muxes into `output` (rescaled to the track's stream time base).
+    fn muxer<'o>(
+        &self,
+        output: &'o mut ff::format::context::Output,
+        dest: &'o Path,
+    ) -> impl FnMut(ff::Packet) -> Result<bool, MediaError> + 'o {
         let (index, enc_tb) = (self.stream_index, self.encoder.time_base());
         let stream_tb = output
             .stream(index)
             .map(|s| s.time_base())
             .unwrap_or(enc_tb);
-        self.drain_to(&mut |mut packet| {
+        move |mut packet: ff::Packet| {
             packet.set_stream(index);
             packet.rescale_ts(enc_tb, stream_tb);
             packet
                 .write_interleaved(output)
                 .map_err(|e| MediaError::encode(dest, e))?;
             Ok(true)
-        })
-        .map(|_| ())
+        }
     }
 
     /// Encode the full frames waiting (and the rest when `flush`), each packet to `sink`

@@ -24,7 +24,7 @@ use crate::engine::export::{
     edited_segments, FrameMaker, Made, MarkedWriter, Marker, OutputSpec, Planned, Provenance,
     ProvenanceInputs, WatermarkOptions,
 };
-use crate::engine::export::{project_id, ExportError};
+use crate::engine::export::{project_id, required_consent, ExportError};
 use crate::engine::job::JobContext;
 use crate::engine::project::Project;
 use crate::timeline::nle_clips::{clips, Shown};
@@ -119,17 +119,8 @@ pub fn export_timeline(
         &[("source video", project.source_path())],
         Some(project.dir()),
     )?;
-    let consent = req
-        .consent
-        .as_deref()
-        .map(str::trim)
-        .filter(|c| !c.is_empty());
     let segments = edited_segments(plan);
-    if (edited.is_edited() || !segments.is_empty()) && consent.is_none() {
-        return Err(ExportError::ConsentRequired {
-            out: req.out.clone(),
-        });
-    }
+    let consent = required_consent(req.consent.as_deref(), edited, &segments, &req.out)?;
     let out_abs = absolute(&req.out);
     let folder = out_abs
         .parent()
