@@ -69,11 +69,12 @@ fn decode_errors(path: &Path) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
-fn frames_of(path: &Path) -> Vec<VideoFrame> {
+/// The digest of every frame of `path`, in order (frames are not kept: 1080p clips are GBs).
+fn digests_of(path: &Path) -> Vec<u64> {
     let mut r = VideoReader::open(path).unwrap();
     let mut out = Vec::new();
     while let Some((_, f)) = r.next_frame().unwrap() {
-        out.push(f);
+        out.push(common::frame_digest(&f));
     }
     out
 }
@@ -169,17 +170,15 @@ fn check_smart_insertion(clip: &str, max_reencoded_s: f64) {
     // Copied frames bit-exact; re-encoded unsynthesized frames the right source frames.
     let shown = plan_backgrounds(&project, &text);
     assert_eq!(shown.len(), frames);
-    let got = frames_of(&out);
-    let source = frames_of(&video);
+    let got = digests_of(&out);
+    let source = digests_of(&video);
     assert_eq!(got.len(), frames);
     let copied = frame_ranges(&ranges(&v["copied_ranges"]), fps);
     let mut exact = 0;
     for r in &copied {
         for k in r.clone() {
-            let s = &source[shown[k] as usize];
             assert_eq!(
-                common::frame_digest(&got[k]),
-                common::frame_digest(s),
+                got[k], source[shown[k] as usize],
                 "{clip}: copied output frame {k} is not source frame {}",
                 shown[k]
             );
@@ -188,15 +187,22 @@ fn check_smart_insertion(clip: &str, max_reencoded_s: f64) {
     }
     let synthetic = ranges(&summary["synthetic_ranges"]);
     let synth_frames = frame_ranges(&synthetic, fps);
+    let reencoded = frame_ranges(&ranges(&v["reencoded_ranges"]), fps);
     let mut worst = f64::INFINITY;
-    for r in frame_ranges(&ranges(&v["reencoded_ranges"]), fps) {
-        for k in r {
-            if synth_frames.iter().any(|s| s.contains(&k)) {
-                continue;
-            }
-            let (sse, n) = common::psnr_sse(&got[k], &source[shown[k] as usize]);
-            worst = worst.min(common::psnr_from(sse, n));
+    let (mut outs, mut sources) = (
+        VideoReader::open(&out).unwrap(),
+        VideoReader::open(&video).unwrap(),
+    );
+    for k in reencoded.into_iter().flatten() {
+        if synth_frames.iter().any(|s| s.contains(&k)) {
+            continue;
         }
+        let (a, b): (VideoFrame, VideoFrame) = (
+            outs.frame_at(k as u32).unwrap(),
+            sources.frame_at(shown[k]).unwrap(),
+        );
+        let (sse, n) = common::psnr_sse(&a, &b);
+        worst = worst.min(common::psnr_from(sse, n));
     }
     eprintln!("{clip}: {exact} copied frames bit-exact; re-encoded source frames ≥ {worst:.1} dB");
     assert!(
@@ -305,12 +311,11 @@ fn an_unedited_render_is_a_stream_copy_even_of_a_trim_starting_mid_gop() {
     assert_eq!(s["video"]["mode"], "smart");
     assert_eq!(s["reencoded_s"], 0.0, "{s}");
     assert!(decode_errors(&out).is_empty());
-    let (got, want) = (frames_of(&out), frames_of(&b));
-    assert_eq!(got.len(), want.len());
-    assert!(got
-        .iter()
-        .zip(&want)
-        .all(|(x, y)| common::frame_digest(x) == common::frame_digest(y)));
+    assert_eq!(
+        digests_of(&out),
+        digests_of(&b),
+        "a stream copy is bit-exact"
+    );
 
     // A lossless trim whose first shown frame is not a keyframe (the pre-roll is marked
     // discard): the frames up to the first keyframe are re-encoded, the rest copied.
@@ -338,16 +343,12 @@ fn an_unedited_render_is_a_stream_copy_even_of_a_trim_starting_mid_gop() {
     assert!(re > 0.0 && re <= 10.0, "{s}");
     let errors = decode_errors(&out);
     assert!(errors.is_empty(), "trimmed: {errors}");
-    let (got, want) = (frames_of(&out), frames_of(&trimmed));
+    let (got, want) = (digests_of(&out), digests_of(&trimmed));
     assert_eq!(got.len(), want.len());
     let fps = retake::engine::media::probe(&trimmed).unwrap().fps;
     for r in frame_ranges(&ranges(&v["copied_ranges"]), fps) {
         for k in r {
-            assert_eq!(
-                common::frame_digest(&got[k]),
-                common::frame_digest(&want[k]),
-                "frame {k}"
-            );
+            assert_eq!(got[k], want[k], "frame {k}");
         }
     }
 }

@@ -272,7 +272,9 @@ fn write_copy(
             )],
         },
     )?;
-    let mut video = VideoReader::open(source)?;
+    // Opened only when a piece must be encoded (a trim starting mid-GOP): opening indexes
+    // the whole file.
+    let mut video: Option<VideoReader> = None;
     let total = copy.info().frames.max(1) as f32;
     for piece in pieces {
         ctx.check_cancelled()?;
@@ -280,8 +282,12 @@ fn write_copy(
             Piece::Copy { source: s, len, .. } => writer.copy(copy, s, len)?,
             Piece::Encode { out: first, len } => {
                 writer.begin_encode()?;
+                let reader = match video.as_mut() {
+                    Some(r) => r,
+                    None => video.insert(VideoReader::open(source)?),
+                };
                 for i in first..first + len {
-                    writer.send_frame(&video.frame_at(i as u32)?)?;
+                    writer.send_frame(&reader.frame_at(i as u32)?)?;
                 }
                 writer.end_encode()?;
             }

@@ -135,8 +135,6 @@ pub struct SplicedMp4Writer {
     written: i64,
     /// Output frames placed by finished pieces.
     placed: usize,
-    /// Pieces written so far.
-    pieces: usize,
     audio: Option<(AudioWorker, u32)>,
     encoder: Option<PieceEncoder>,
     encoding: bool,
@@ -200,7 +198,6 @@ impl SplicedMp4Writer {
             delay: source.reorder_depth().max(MIN_DELAY) as i64,
             written: 0,
             placed: 0,
-            pieces: 0,
             audio,
             encoder: None,
             encoding: false,
@@ -256,7 +253,6 @@ impl SplicedMp4Writer {
             self.write_video(&bytes, pts, packet.is_key())
         })?;
         self.placed += len;
-        self.pieces += 1;
         Ok(())
     }
 
@@ -323,7 +319,6 @@ impl SplicedMp4Writer {
             None => 0,
         };
         self.placed += frames;
-        self.pieces += 1;
         self.encoding = false;
         Ok(())
     }

@@ -173,6 +173,12 @@ pub fn export_timeline(
         for (s, &(a, b)) in segments.iter().enumerate() {
             ctx.check_cancelled()?;
             let path = folder.join(format!("{stem}.synthesized-{:02}.mp4", s + 1));
+            crate::engine::output_guard::check_output(
+                &path,
+                crate::engine::output_guard::OutputKind::Video,
+                &[("source video", project.source_path())],
+                Some(project.dir()),
+            )?;
             let len = b - a;
             let mut writer = MarkedWriter::with_spec(
                 &path,
