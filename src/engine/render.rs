@@ -210,7 +210,11 @@ pub fn copy_unedited(
     if reencode_all {
         return full("--reencode-all: every frame re-encoded".into());
     }
-    let mut copy = match CopySource::open(source)? {
+    let opened = match CopySource::open(source) {
+        Err(MediaError::StreamCopy { detail, .. }) => Ok(Err(detail)),
+        other => other,
+    };
+    let mut copy = match opened? {
         Ok(c) => c,
         Err(why) => {
             return full(format!(

@@ -69,7 +69,12 @@ pub(super) fn choose(
                 .into(),
         });
     }
-    let source = match CopySource::open(source_path)? {
+    let opened = match CopySource::open(source_path) {
+        // Its keyframes were not where the index said: the old way, not an error.
+        Err(MediaError::StreamCopy { detail, .. }) => Ok(Err(detail)),
+        other => other,
+    };
+    let source = match opened? {
         Ok(s) => s,
         Err(why) => {
             return Ok(VideoPath::Full {
