@@ -37,6 +37,10 @@ pub struct ExportDialog {
     pub scope: LabelScope,
     /// `None`: an MP4; `Some(format)`: a timeline for an NLE.
     pub timeline: Option<NleFormat>,
+    /// A timeline's media referenced relative to its folder.
+    pub relative: bool,
+    /// Re-encode every frame of an MP4 instead of copying unedited GOPs.
+    pub reencode_all: bool,
     job: Option<JobHandle<Result<String, String>>>,
     pub last_result: Option<String>,
 }
@@ -54,6 +58,8 @@ impl Default for ExportDialog {
             corner: Corner::BottomRight,
             scope: LabelScope::Synthesized,
             timeline: None,
+            relative: false,
+            reencode_all: false,
             job: None,
             last_result: None,
         }
@@ -162,7 +168,7 @@ impl ExportDialog {
         repaint: egui::Context,
     ) {
         let req = ExportRequest {
-            reencode_all: false,
+            reencode_all: self.reencode_all,
             out: PathBuf::from(self.out.trim()),
             renderer: self.renderer,
             consent: Some(self.consent.trim().to_owned()).filter(|c| !c.is_empty()),
@@ -188,7 +194,7 @@ impl ExportDialog {
         let timeline = self.timeline.map(|format| TimelineRequest {
             out: req.out.clone(),
             format,
-            relative: false,
+            relative: self.relative,
             renderer: req.renderer,
             consent: req.consent.clone(),
             watermark: req.watermark.clone(),
@@ -295,6 +301,10 @@ impl ExportDialog {
                             ui.radio_value(&mut self.timeline, Some(f), name);
                         }
                     }
+                    match self.timeline {
+                        Some(_) => ui.checkbox(&mut self.relative, "relative paths"),
+                        None => ui.checkbox(&mut self.reencode_all, "re-encode every frame"),
+                    };
                     if self.timeline != before {
                         let ext = self.timeline.map_or("mp4", NleFormat::extension);
                         self.out = PathBuf::from(self.out.trim())
