@@ -16,11 +16,8 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use retake::engine::blend::VoiceChoice;
-use retake::engine::job::JobContext;
 use retake::engine::media::{AudioReader, VideoFrame, VideoReader};
 use retake::engine::project::Project;
-use retake::transcript::word_edit::EditedTranscript;
 
 /// The clip's automatic transcript with "really" inserted before its middle word.
 fn one_word_insertion(text: &str) -> String {
@@ -81,15 +78,7 @@ fn digests_of(path: &Path) -> Vec<u64> {
 
 /// The source frame each output frame of the edit shows.
 fn plan_backgrounds(project: &Path, text: &str) -> Vec<u32> {
-    let p = Project::open(project).unwrap();
-    let edited = EditedTranscript::of_text(&p.transcript.words, text);
-    let (_, plan) = retake::engine::export::plan_for_export(
-        &p,
-        &edited,
-        VoiceChoice::Own,
-        &JobContext::silent(),
-    )
-    .unwrap();
+    let plan = common::plan_of(project, text);
     plan.frames.iter().map(|f| f.background.0).collect()
 }
 

@@ -13,11 +13,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use retake::engine::blend::VoiceChoice;
-use retake::engine::job::JobContext;
-use retake::engine::project::Project;
 use retake::timeline::plan::RegionKind;
-use retake::transcript::word_edit::EditedTranscript;
 
 const READER: &str = r#"
 import json, sys
@@ -72,15 +68,7 @@ fn nle_python() -> Option<PathBuf> {
 
 /// What a timeline should hold: per clip (synthesized?, media start, length).
 fn expected_clips(project: &Path, text: &str) -> (Vec<(bool, u32, usize)>, usize) {
-    let p = Project::open(project).unwrap();
-    let edited = EditedTranscript::of_text(&p.transcript.words, text);
-    let (_, plan) = retake::engine::export::plan_for_export(
-        &p,
-        &edited,
-        VoiceChoice::Own,
-        &JobContext::silent(),
-    )
-    .unwrap();
+    let plan = common::plan_of(project, text);
     let synthesized = |k: usize| {
         plan.frames[k]
             .region

@@ -202,11 +202,7 @@ pub fn copy_unedited(
     reencode_all: bool,
     ctx: &JobContext,
 ) -> Result<RenderSummary, RenderError> {
-    let full = |note: String| -> Result<RenderSummary, RenderError> {
-        let mut summary = reencode(source, out, ctx)?;
-        summary.video.note = Some(note);
-        Ok(summary)
-    };
+    let full = |note: String| reencode(source, out, note, ctx);
     if reencode_all {
         return full("--reencode-all: every frame re-encoded".into());
     }
@@ -251,20 +247,20 @@ fn write_copy(
     pieces: &[Piece],
     ctx: &JobContext,
 ) -> Result<usize, RenderError> {
+    let mut taken = None;
     let audio = AudioReader::open(source, None, None)?.map(|a| {
         let settings = AudioSettings {
             sample_rate: a.out_rate(),
             channels: a.out_channels(),
             bit_rate: 96_000 * a.out_channels() as usize,
         };
+        let feed = ReaderFeed::new(a);
+        taken = Some(feed.taken());
         (
             settings,
-            Box::new(ReaderFeed::new(a)) as Box<dyn crate::engine::media::AudioFeed + Send>,
+            Box::new(feed) as Box<dyn crate::engine::media::AudioFeed + Send>,
         )
     });
-    let (rate, channels) = audio
-        .as_ref()
-        .map_or((0, 1), |(s, _)| (s.sample_rate, s.channels));
     let mut writer = SplicedMp4Writer::create(
         out,
         copy,
@@ -298,19 +294,20 @@ fn write_copy(
         }
         ctx.report(piece.out_range().end as f32 / total, "copying");
     }
-    let frames = writer.frames();
     ctx.report(1.0, "finishing");
     writer.finish()?;
-    let samples = crate::timeline::plan::audio_samples_for_frames(
-        frames as u64,
-        rate,
-        copy.info().fps_rational,
-    );
-    Ok(samples as usize * (channels > 0) as usize)
+    // Every sample was taken: finishing waits for the encoder's last packet.
+    Ok(taken.map_or(0, |t| t.load(std::sync::atomic::Ordering::Relaxed) as usize))
 }
 
-/// Re-encode `source` to `out` frame for frame, with its audio at the source rate.
-fn reencode(source: &Path, out: &Path, ctx: &JobContext) -> Result<RenderSummary, RenderError> {
+/// Re-encode `source` to `out` frame for frame, with its audio at the source rate; `note`
+/// says why it was not copied.
+fn reencode(
+    source: &Path,
+    out: &Path,
+    note: String,
+    ctx: &JobContext,
+) -> Result<RenderSummary, RenderError> {
     let mut video = VideoReader::open(source)?;
     let info = video.info().clone();
     let mut audio = AudioReader::open(source, None, None)?;
@@ -371,6 +368,6 @@ fn reencode(source: &Path, out: &Path, ctx: &JobContext) -> Result<RenderSummary
         out,
         frames,
         audio_samples,
-        video: VideoReport::full(frames as usize, info.fps, String::new()),
+        video: VideoReport::full(frames as usize, info.fps, note),
     })
 }

@@ -327,3 +327,18 @@ pub fn xdg_runtime() {
     }
     std::env::set_var("XDG_RUNTIME_DIR", d);
 }
+
+/// The plan `retake --render` makes of `text` (own voice) on `project`.
+pub fn plan_of(project: &Path, text: &str) -> retake::timeline::plan::Plan {
+    let p = retake::engine::project::Project::open(project).unwrap();
+    let edited =
+        retake::transcript::word_edit::EditedTranscript::of_text(&p.transcript.words, text);
+    let (_, plan) = retake::engine::export::plan_for_export(
+        &p,
+        &edited,
+        retake::engine::blend::VoiceChoice::Own,
+        &retake::engine::job::JobContext::silent(),
+    )
+    .unwrap();
+    plan
+}

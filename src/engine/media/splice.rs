@@ -70,6 +70,8 @@ pub struct ReaderFeed {
     reader: AudioReader,
     pending: Vec<f32>,
     done: bool,
+    /// Samples (per channel) handed to the encoder so far.
+    taken: std::sync::Arc<std::sync::atomic::AtomicU64>,
 }
 
 impl ReaderFeed {
@@ -78,7 +80,14 @@ impl ReaderFeed {
             reader,
             pending: Vec::new(),
             done: false,
+            taken: Default::default(),
         }
+    }
+
+    /// A counter of the samples (per channel) this feed has handed out, readable after the
+    /// feed moved to the encoder's thread.
+    pub fn taken(&self) -> std::sync::Arc<std::sync::atomic::AtomicU64> {
+        self.taken.clone()
     }
 }
 
@@ -93,6 +102,8 @@ impl AudioFeed for ReaderFeed {
             }
         }
         let n = want.min(self.pending.len());
+        self.taken
+            .fetch_add((n / channels) as u64, std::sync::atomic::Ordering::Relaxed);
         Ok(self.pending.drain(..n).collect())
     }
 }
