@@ -3,8 +3,9 @@
 //! Each output decodes without one FFmpeg error; its frame count and duration are the plan's;
 //! every copied frame decodes bit-identical to the source frame the plan shows there, and every
 //! re-encoded frame that is not synthesized is that source frame within encoding loss; the
-//! audio is the full re-encode's audio, sample for sample (so A/V sync at every splice is the
-//! full path's); `retake verify` finds the synthesized seconds and nothing in the copies.
+//! audio is copied where unedited (the source's decoded samples exactly) and encoded around
+//! each edit, every join within the grid shift (< half an audio frame) of the full re-encode's
+//! timing; `retake verify` finds the synthesized seconds and nothing in the copies.
 //! H.264 (clip-b, keyframes every 250 frames), HEVC with open GOPs (clip-a, CRA keyframes with
 //! leading pictures), one keyframe (clip-c: re-encoded whole, with a note), MPEG-1 (clip-e:
 //! the old path, with a note), the unedited render (a stream copy) and a stream-copied trim
@@ -112,13 +113,152 @@ fn verify(path: &Path) -> serde_json::Value {
     serde_json::from_slice(&o.stdout).unwrap()
 }
 
-fn audio(path: &Path) -> Vec<f32> {
-    AudioReader::open(path, None, None)
+/// The audio of `path` at its own rate: (interleaved samples, channels).
+fn audio(path: &Path) -> (Vec<f32>, usize) {
+    let a = AudioReader::open(path, None, None)
         .unwrap()
         .expect("an audio track")
         .read_all()
+        .unwrap();
+    (a.data, a.channels as usize)
+}
+
+fn mono(x: &[f32], ch: usize) -> Vec<f32> {
+    x.chunks_exact(ch)
+        .map(|f| f.iter().sum::<f32>() / ch as f32)
+        .collect()
+}
+
+/// The lag (samples, within ±`max_lag`) of `b` against `a` over `a[at..at + len]` that
+/// maximizes their correlation, and that correlation (normalized); `None` in silence.
+fn lag_at(a: &[f32], b: &[f32], at: usize, len: usize, max_lag: i64) -> Option<(i64, f64)> {
+    let at = at.max(max_lag as usize);
+    if at + len + max_lag as usize > a.len().min(b.len()) {
+        return None;
+    }
+    let energy = |x: &[f32]| x.iter().map(|v| (*v as f64).powi(2)).sum::<f64>();
+    let ea = energy(&a[at..at + len]);
+    if ea < 1e-3 * len as f64 * 1e-3 {
+        return None;
+    }
+    let mut best = (0i64, f64::MIN);
+    for lag in -max_lag..=max_lag {
+        let s = (at as i64 + lag) as usize;
+        let acc: f64 = a[at..at + len]
+            .iter()
+            .zip(&b[s..s + len])
+            .map(|(x, y)| *x as f64 * *y as f64)
+            .sum();
+        let r = acc / (ea * energy(&b[s..s + len])).sqrt().max(1e-12);
+        if r > best.1 {
+            best = (lag, r);
+        }
+    }
+    Some(best)
+}
+
+/// The sound of a smart export: copied where unedited, and there the source's own
+/// decoded samples exactly; every join and every encoded piece within the report's
+/// grid shift (under half an audio frame) of the full re-encode's timing, which is the
+/// plan's; the length the plan's within one packet.
+fn check_audio(
+    clip: &str,
+    video: &Path,
+    out: &Path,
+    summary: &serde_json::Value,
+    project: &Path,
+    text: &str,
+    dir: &Path,
+) {
+    let au = &summary["video"]["audio"];
+    assert!(au["note"].is_null(), "{clip}: audio not copied: {au}");
+    let runs: Vec<[i64; 3]> = au["copied_runs"]
+        .as_array()
         .unwrap()
-        .data
+        .iter()
+        .map(|r| {
+            let v: Vec<i64> = r
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_i64().unwrap())
+                .collect();
+            [v[0], v[1], v[2]]
+        })
+        .collect();
+    assert!(!runs.is_empty(), "{clip}: {au}");
+    let full = dir.join("full.mp4");
+    let full_summary = render(project, text, &full, &["--reencode-all"]);
+    assert_eq!(full_summary["video"]["mode"], "full");
+    let ((a, ch), (b, _), (src, _)) = (audio(out), audio(&full), audio(video));
+    let info = retake::engine::media::probe(out).unwrap();
+    let rate = info.audio.as_ref().unwrap().sample_rate as f64;
+    let packet = if info.audio.as_ref().unwrap().codec.contains("mp3") {
+        1152
+    } else {
+        1024
+    };
+    assert!(
+        (a.len() / ch).abs_diff(b.len() / ch) <= packet,
+        "{clip}: audio {} samples against the plan's {}",
+        a.len() / ch,
+        b.len() / ch
+    );
+    // Copied stretches (but their first packet, which overlaps an encoded one) are the
+    // source's decoded samples: bit for bit but for AAC's noise substitution, whose random
+    // generator runs on from the encoded packets (differences around 1e-6).
+    let (mut exact, mut checked_samples) = (0usize, 0usize);
+    let mut worst_snr = f64::INFINITY;
+    for &[o0, o1, s0] in &runs {
+        let from = (o0 + packet as i64).max(0);
+        let to = (o1 - packet as i64).min((a.len() / ch) as i64);
+        let (mut signal, mut noise) = (0f64, 0f64);
+        for i in from..to {
+            let s = i - o0 + s0;
+            for c in 0..ch {
+                let (x, y) = (a[i as usize * ch + c], src[s as usize * ch + c]);
+                signal += (y as f64).powi(2);
+                noise += (x as f64 - y as f64).powi(2);
+                exact += usize::from(x == y);
+                checked_samples += 1;
+            }
+        }
+        if to > from {
+            worst_snr = worst_snr.min(10.0 * (signal / noise.max(1e-30)).log10());
+        }
+    }
+    assert!(
+        worst_snr >= 50.0,
+        "{clip}: a copied audio stretch is only {worst_snr:.1} dB from the source's"
+    );
+    // Every join and the middle of every encoded piece: timed as the plan says (a window
+    // across a join holds two shifts, so its best correlation is lower than 1).
+    let max_shift = (au["max_shift_ms"].as_f64().unwrap() * rate / 1000.0).ceil() as i64;
+    assert!(max_shift <= packet as i64 / 2, "{clip}: {au}");
+    let (ma, mb) = (mono(&a, ch), mono(&b, ch));
+    let mut points: Vec<f64> = Vec::new();
+    for r in ranges(&au["encoded_ranges"]) {
+        points.extend([r[0], (r[0] + r[1]) / 2.0, r[1]]);
+    }
+    let window = (0.1 * rate) as usize;
+    let mut checked = 0;
+    for t in points {
+        let at = ((t * rate) as usize).saturating_sub(window / 2);
+        let Some((lag, r)) = lag_at(&mb, &ma, at, window, packet as i64) else {
+            continue;
+        };
+        assert!(
+            lag.abs() <= max_shift + 2 && r > 0.5,
+            "{clip}: at {t:.3} s the audio is {lag} samples off the plan (correlation {r:.3}; grid shift ≤ {max_shift})"
+        );
+        checked += 1;
+    }
+    eprintln!(
+        "{clip}: audio {:.2} s copied ({exact} of {checked_samples} samples bit-exact, ≥ {worst_snr:.1} dB), {:.2} s encoded; {checked} joins within {max_shift} samples of the plan",
+        au["copied_s"].as_f64().unwrap(),
+        au["encoded_s"].as_f64().unwrap()
+    );
+    assert!(exact > 0 && checked > 0, "{clip}: nothing checked");
 }
 
 /// Everything acceptance 2 and 3 ask of a smart-rendered one-word insertion in `clip`.
@@ -130,9 +270,22 @@ fn check_smart_insertion(clip: &str, max_reencoded_s: f64) {
     let dir = tempfile::tempdir().unwrap();
     let project = common::annotated(clip, dir.path()).unwrap();
     let stem = clip.split('.').next().unwrap();
-    let text =
-        one_word_insertion(&common::media_text(&format!("{stem}.transcript.auto.txt")).unwrap());
-    let out = dir.path().join("smart.mp4");
+    let text = common::media_text(&format!("{stem}.transcript.auto.txt")).unwrap();
+    check_insertion_in(clip, &video, &project, &text, dir.path(), max_reencoded_s);
+}
+
+/// [`check_smart_insertion`] of `video` (annotated as `project` with `transcript`).
+fn check_insertion_in(
+    clip: &str,
+    video: &Path,
+    project: &Path,
+    transcript: &str,
+    dir: &Path,
+    max_reencoded_s: f64,
+) {
+    let (video, project) = (video.to_path_buf(), project.to_path_buf());
+    let text = one_word_insertion(transcript);
+    let out = dir.join("smart.mp4");
     let summary = render(&project, &text, &out, &[]);
     let v = &summary["video"];
     assert_eq!(v["mode"], "smart", "{clip}: {v}");
@@ -199,21 +352,7 @@ fn check_smart_insertion(clip: &str, max_reencoded_s: f64) {
         "{clip}: a re-encoded frame at {worst:.1} dB: the wrong frame?"
     );
 
-    // The audio is the full re-encode's, so the splices keep its sync.
-    let full = dir.path().join("full.mp4");
-    let full_summary = render(&project, &text, &full, &["--reencode-all"]);
-    assert_eq!(full_summary["video"]["mode"], "full");
-    let (a, b) = (audio(&out), audio(&full));
-    assert_eq!(a.len(), b.len(), "{clip}: audio lengths");
-    let diff = a
-        .iter()
-        .zip(&b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0f32, f32::max);
-    assert!(
-        diff < 1e-4,
-        "{clip}: audio differs from the full re-encode by {diff}"
-    );
+    check_audio(clip, &video, &out, &summary, &project, &text, dir);
 
     // The mark: every synthesized second found, nothing in the copied parts.
     let found = ranges(&verify(&out)["synthetic_ranges"]);
@@ -237,6 +376,48 @@ fn check_smart_insertion(clip: &str, max_reencoded_s: f64) {
 fn h264_insertion_copies_unedited_gops_bit_exact() {
     // clip-b: 30 s, keyframes every 250 frames (8.3 s): at most two GOPs re-encoded.
     check_smart_insertion("clip-b.mp4", 2.0 * 250.0 / 30.0 + 0.5);
+}
+
+/// MP3 audio (MPEG-1 Layer III with a bit reservoir, as LAME writes it): clip-b with its
+/// sound re-encoded so. The first frame copied after each encoded piece is rebuilt to stand
+/// alone; the copies stay bit-exact.
+#[test]
+fn mp3_audio_is_copied_across_its_bit_reservoir() {
+    let Some(b) = common::clip("clip-b.mp4") else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let video = dir.path().join("clip-b-mp3.mp4");
+    let ok = Command::new("ffmpeg")
+        .args(["-v", "error", "-y", "-i"])
+        .arg(&b)
+        .args([
+            "-c:v",
+            "copy",
+            "-c:a",
+            "libmp3lame",
+            "-b:a",
+            "128k",
+            "-ar",
+            "44100",
+            "-ac",
+            "2",
+        ])
+        .arg(&video)
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "ffmpeg could not make the MP3 variant");
+    let text = common::media_text("clip-b.transcript.auto.txt").unwrap();
+    let project = common::annotate_video(&video, &text, dir.path(), "clip-b-mp3");
+    check_insertion_in(
+        "clip-b (MP3)",
+        &video,
+        &project,
+        &text,
+        dir.path(),
+        2.0 * 250.0 / 30.0 + 0.5,
+    );
 }
 
 #[test]
@@ -304,6 +485,13 @@ fn an_unedited_render_is_a_stream_copy_even_of_a_trim_starting_mid_gop() {
         digests_of(&out),
         digests_of(&b),
         "a stream copy is bit-exact"
+    );
+    // Its sound is the source's packets: the same samples (the last packet plays out whole).
+    let ((got, _), (want, ch)) = (audio(&out), audio(&b));
+    assert!(got.len() >= want.len() && got.len() - want.len() <= 1024 * ch);
+    assert!(
+        got[..want.len()] == want[..],
+        "the copied audio decodes differently"
     );
 
     // A lossless trim whose first shown frame is not a keyframe (the pre-roll is marked

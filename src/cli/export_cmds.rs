@@ -148,7 +148,7 @@ pub fn render_cmd(
                 .map(|r| format!("{:.2}–{:.2} s", r[0], r[1]))
                 .collect();
             eprintln!(
-                "render: wrote {} ({} frames, {:.2} s; {} synthesized frames [{}], watermarked; renderer {}; provenance {}); plan {:.1} s, donors {:.1} s, GPU {:.1} s, watermark {:.1} s, decode+encode {:.1} s, total {:.1} s",
+                "render: wrote {} ({} frames, {:.2} s; {} synthesized frames [{}], watermarked; renderer {}; provenance {}); plan {:.1} s, sources {:.1} s, donors {:.1} s, GPU {:.1} s, watermark {:.1} s, decode+encode {:.1} s, total {:.1} s",
                 s.out.display(),
                 s.frames,
                 s.duration_s,
@@ -157,6 +157,7 @@ pub fn render_cmd(
                 s.renderer.name(),
                 s.provenance.as_ref().map_or("none".into(), |p| p.display().to_string()),
                 s.timings.plan_s,
+                s.timings.sources_s,
                 s.timings.donors_s,
                 s.timings.render_s,
                 s.timings.watermark_s,
@@ -266,6 +267,16 @@ fn print_video_report(v: &retake::engine::export::VideoReport) {
         ranges(&v.reencoded_ranges)
     );
     if let Some(note) = &v.note {
+        eprintln!("retake: note: {note}");
+    }
+    let a = &v.audio;
+    if a.copied_s > 0.0 {
+        eprintln!(
+            "render: audio {:.2} s copied, {:.2} s encoded (moved ≤ {:.1} ms onto the packet grid)",
+            a.copied_s, a.encoded_s, a.max_shift_ms
+        );
+    }
+    if let Some(note) = &a.note {
         eprintln!("retake: note: {note}");
     }
 }

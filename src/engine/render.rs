@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use crate::engine::export::VideoReport;
 use crate::engine::job::{Cancelled, JobContext};
 use crate::engine::media::{
-    AudioReader, AudioSettings, CopySource, MediaError, Mp4Writer, ReaderFeed, SpliceSettings,
-    SplicedMp4Writer, VideoReader, VideoSettings,
+    AudioPackets, AudioReader, AudioSettings, AudioSplice, CopySource, MediaError, Mp4Writer,
+    ReaderFeed, SpliceAudio, SpliceSettings, SplicedMp4Writer, VideoReader, VideoSettings,
 };
 use crate::engine::project::{Project, ProjectError};
 use crate::timeline::copy_ranges::{counts, split, Piece};
@@ -54,7 +54,7 @@ pub struct RenderRequest {
 #[derive(Debug, Clone, PartialEq)]
 pub enum RenderOutcome {
     /// The transcript was unedited: the source's video copied (or re-encoded).
-    Unedited(RenderSummary),
+    Unedited(Box<RenderSummary>),
     /// An edit, exported with its watermark.
     Exported(Box<crate::engine::export::ExportSummary>),
 }
@@ -90,7 +90,7 @@ pub fn render(req: &RenderRequest, ctx: &JobContext) -> Result<RenderOutcome, Re
     if !edited.is_edited() {
         let summary = copy_unedited(project.source_path(), &req.out, req.reencode_all, ctx)?;
         crate::engine::export::remove_stale_provenance(&req.out);
-        return Ok(RenderOutcome::Unedited(summary));
+        return Ok(RenderOutcome::Unedited(Box::new(summary)));
     }
     let t = std::time::Instant::now();
     let (planner, plan) = crate::engine::export::plan_for_export(
@@ -240,6 +240,26 @@ pub fn copy_unedited(
     }
 }
 
+/// The source's audio packets copied whole, when its codec and packets allow.
+fn copied_audio(
+    source: &Path,
+    info: Option<&crate::engine::media::AudioInfo>,
+) -> Result<Option<AudioSplice>, RenderError> {
+    let Some(info) = info else {
+        return Ok(None);
+    };
+    let packets = match AudioPackets::open(source, info.sample_rate, info.channels) {
+        Ok(Ok(p)) => p,
+        Ok(Err(_)) | Err(MediaError::StreamCopy { .. }) => return Ok(None),
+        Err(e) => return Err(e.into()),
+    };
+    Ok(packets.whole_run().map(|run| AudioSplice {
+        packets,
+        runs: vec![run],
+        audio: Vec::new().into(),
+    }))
+}
+
 fn write_copy(
     source: &Path,
     out: &Path,
@@ -248,19 +268,26 @@ fn write_copy(
     ctx: &JobContext,
 ) -> Result<usize, RenderError> {
     let mut taken = None;
-    let audio = AudioReader::open(source, None, None)?.map(|a| {
-        let settings = AudioSettings {
-            sample_rate: a.out_rate(),
-            channels: a.out_channels(),
-            bit_rate: 96_000 * a.out_channels() as usize,
-        };
-        let feed = ReaderFeed::new(a);
-        taken = Some(feed.taken());
-        (
-            settings,
-            Box::new(feed) as Box<dyn crate::engine::media::AudioFeed + Send>,
-        )
-    });
+    let mut copied = 0u64;
+    let audio = match copied_audio(source, copy.info().audio.as_ref())? {
+        Some(splice) => {
+            copied = splice.packets.samples();
+            Some(SpliceAudio::Copy(Box::new(splice)))
+        }
+        None => AudioReader::open(source, None, None)?.map(|a| {
+            let settings = AudioSettings {
+                sample_rate: a.out_rate(),
+                channels: a.out_channels(),
+                bit_rate: 96_000 * a.out_channels() as usize,
+            };
+            let feed = ReaderFeed::new(a);
+            taken = Some(feed.taken());
+            SpliceAudio::Encode(
+                settings,
+                Box::new(feed) as Box<dyn crate::engine::media::AudioFeed + Send>,
+            )
+        }),
+    };
     let mut writer = SplicedMp4Writer::create(
         out,
         copy,
@@ -297,7 +324,9 @@ fn write_copy(
     ctx.report(1.0, "finishing");
     writer.finish()?;
     // Every sample was taken: finishing waits for the encoder's last packet.
-    Ok(taken.map_or(0, |t| t.load(std::sync::atomic::Ordering::Relaxed) as usize))
+    Ok(taken.map_or(copied as usize, |t| {
+        t.load(std::sync::atomic::Ordering::Relaxed) as usize
+    }))
 }
 
 /// Re-encode `source` to `out` frame for frame, with its audio at the source rate; `note`

@@ -3,6 +3,7 @@
 //! Must not do I/O, must not depend on any other module of this crate, and must not know
 //! about codecs, files or the GPU. Everything here is cheap to test exhaustively.
 
+pub mod audio_copy;
 pub mod copy_ranges;
 pub mod nle_clips;
 pub mod output_map;

@@ -286,14 +286,14 @@ impl State {
         }
     }
 
-    /// Which frames may lend a preview its lower face: any, until the palette is complete;
-    /// then only the palette's (decoded, so no seek).
+    /// Which frames may lend a preview its lower face: the export's (near the edit), until
+    /// the palette is complete; then only the palette's (decoded, so no seek).
     pub(super) fn policy(&self) -> DonorPolicy {
         DonorPolicy {
             allowed: self
                 .palette_complete()
                 .then(|| self.palette.keys().copied().collect()),
-            ..DonorPolicy::default()
+            ..DonorPolicy::near_edit(self.bg.info().fps)
         }
     }
 

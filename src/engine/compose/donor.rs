@@ -19,7 +19,15 @@ pub struct DonorPolicy {
     pub min_gap_frames: u32,
     /// When set, only these source frames may be donors.
     pub allowed: Option<BTreeSet<u32>>,
+    /// When set, donors come from at most this many frames before or after the frame being
+    /// rendered, if any there has a usable face (else from anywhere).
+    pub within: Option<u32>,
 }
+
+/// How far from an edit an export looks for donors: a minute either side. The speaker's
+/// light, framing and look are most alike near the edit, and an export of a one-word edit
+/// then decodes and searches the same few GOPs however long the video is.
+pub const EXPORT_DONOR_WINDOW_S: f64 = 60.0;
 
 impl DonorPolicy {
     /// Self-reenactment's no-leak rule (`reenact`, `eval`, the neural training set): donors
@@ -28,6 +36,15 @@ impl DonorPolicy {
         Self {
             min_gap_frames: fps.round().max(1.0) as u32,
             allowed,
+            within: None,
+        }
+    }
+
+    /// An export's rule: any frame within [`EXPORT_DONOR_WINDOW_S`] of the edited frame.
+    pub fn near_edit(fps: f64) -> Self {
+        Self {
+            within: Some((fps.max(1.0) * EXPORT_DONOR_WINDOW_S).round() as u32),
+            ..Self::default()
         }
     }
 }
@@ -83,10 +100,32 @@ impl DonorIndex {
         at: u32,
         policy: &DonorPolicy,
     ) -> Option<u32> {
+        if let Some(w) = policy.within {
+            let near = DonorPolicy {
+                within: None,
+                ..policy.clone()
+            };
+            let found = self.best(rig, expression, at, &near, |i| i.abs_diff(at) <= w);
+            if found.is_some() {
+                return found;
+            }
+        }
+        self.best(rig, expression, at, policy, |_| true)
+    }
+
+    fn best(
+        &self,
+        rig: &FaceRig,
+        expression: &[f32],
+        at: u32,
+        policy: &DonorPolicy,
+        near: impl Fn(u32) -> bool,
+    ) -> Option<u32> {
         let want = descriptor(rig, expression);
         let rot = rig.pose(at).map(|p| p.rotation).unwrap_or_default();
         self.frames
             .iter()
+            .filter(|(i, _, _)| near(*i))
             .filter(|(i, _, _)| i.abs_diff(at) >= policy.min_gap_frames)
             .filter(|(i, _, _)| policy.allowed.as_ref().is_none_or(|a| a.contains(i)))
             .map(|(i, d, r)| {

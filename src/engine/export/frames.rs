@@ -100,13 +100,13 @@ impl<'a> FrameMaker<'a> {
         let wants_donors = matches!(renderer, RendererKind::Transfer | RendererKind::Neural);
         if let (Some(rig), true) = (rig, wants_donors) {
             let index = DonorIndex::new(rig);
+            let policy = DonorPolicy::near_edit(plan.source_fps.as_f64());
             for &(a, b) in segments {
                 for (k, f) in plan.frames.iter().enumerate().take(b).skip(a) {
                     if f.expression.is_empty() {
                         continue;
                     }
-                    let d =
-                        index.choose(rig, &f.expression, f.background.0, &DonorPolicy::default());
+                    let d = index.choose(rig, &f.expression, f.background.0, &policy);
                     donor_of[k] = d;
                     needed.extend(d);
                 }

@@ -22,7 +22,7 @@ pub(crate) use frames::{FrameMaker, Made};
 pub use provenance::{
     provenance_path, Inputs as ProvenanceInputs, Provenance, Reenactment, PROVENANCE_FORMAT,
 };
-pub use smart::{VideoMode, VideoReport};
+pub use smart::{AudioReport, VideoMode, VideoReport};
 pub use writer::{
     export_tags, project_id, LabelScope, MarkedWriter, Marker, OutputSpec, WatermarkOptions,
 };
@@ -123,6 +123,9 @@ pub struct ExportTimings {
     pub render_s: f64,
     /// Label and invisible mark.
     pub watermark_s: f64,
+    /// Opening the source for copying (its keyframes and audio packets) and the audio's
+    /// plan.
+    pub sources_s: f64,
     /// Decoding, encoding and muxing (everything else in the frame loop).
     pub encode_s: f64,
     pub total_s: f64,
@@ -227,6 +230,7 @@ pub fn export(
     let audio: std::sync::Arc<[f32]> =
         crate::engine::voice::render(plan, &planner.clip().audio).into();
     let silent = planner.clip().audio.is_empty();
+    let t_sources = Instant::now();
     let path = smart::choose(
         project.source_path(),
         plan,
@@ -236,20 +240,45 @@ pub fn export(
     )?;
     // The smart writer starts encoding the audio on its own thread at once, while the donors
     // are decoded and the GPU is set up.
+    let mut audio_report = smart::AudioReport::default();
     let smart = match path {
         smart::VideoPath::Smart { source, pieces } => {
-            let output = smart::SmartOutput {
-                out: &req.out,
-                tags: export_tags(&req.out, project, plan.fps, &segments),
-                audio: (!silent && plan.sample_rate > 0).then_some((
+            let has_sound = !silent && plan.sample_rate > 0;
+            let encode_all = |audio: &std::sync::Arc<[f32]>| {
+                smart::SmartAudio::Encode(
                     crate::engine::media::AudioSettings {
                         sample_rate: plan.sample_rate,
                         channels: plan.channels,
                         bit_rate: 96_000 * plan.channels as usize,
                     },
                     audio.clone(),
-                )),
+                )
             };
+            let sound = if !has_sound {
+                None
+            } else {
+                match smart::splice_audio(project.source_path(), plan, &planner.clip().audio)? {
+                    Ok((splice, report)) => {
+                        audio_report = report;
+                        Some(smart::SmartAudio::Copy(Box::new(splice)))
+                    }
+                    Err(why) => {
+                        audio_report.encoded_s =
+                            plan.audio_samples as f64 / f64::from(plan.sample_rate.max(1));
+                        audio_report.note = Some(format!(
+                            "the audio was encoded whole (AAC): {}: {why}",
+                            project.source_path().display()
+                        ));
+                        Some(encode_all(&audio))
+                    }
+                }
+            };
+            let output = smart::SmartOutput {
+                out: &req.out,
+                tags: export_tags(&req.out, project, plan.fps, &segments),
+                audio: sound,
+            };
+            timings.sources_s = t_sources.elapsed().as_secs_f64();
             let writer = smart::open_writer(output, &source)?;
             Ok((writer, source, pieces))
         }
@@ -268,7 +297,11 @@ pub fn export(
     let (finished, video) = match smart {
         Ok((writer, mut source, pieces)) => {
             match smart::write(writer, &mut source, &pieces, &mut maker, plan, (w, h), ctx) {
-                Ok(out) => (out, VideoReport::of_pieces(&pieces, plan.fps, None)),
+                Ok(out) => {
+                    let mut report = VideoReport::of_pieces(&pieces, plan.fps, None);
+                    report.audio = audio_report;
+                    (out, report)
+                }
                 Err(ExportError::Media(e @ MediaError::StreamCopy { .. })) => {
                     // The source's packets were not what the copy expected: the old way.
                     let note = format!("smart rendering stopped ({e}); every frame re-encoded");
@@ -296,6 +329,7 @@ pub fn export(
     timings.total_s = t_start.elapsed().as_secs_f64();
     timings.encode_s = (timings.total_s
         - timings.plan_s
+        - timings.sources_s
         - timings.donors_s
         - timings.render_s
         - timings.watermark_s)

@@ -12,10 +12,12 @@ use super::frames::{FrameMaker, Made};
 use super::ExportError;
 use crate::engine::job::JobContext;
 use crate::engine::media::{
-    AudioSettings, BufferFeed, CopySource, MediaError, SpliceSettings, SplicedMp4Writer,
+    AudioPackets, AudioSettings, AudioSplice, BufferFeed, CopySource, MediaError, SpliceAudio,
+    SpliceSettings, SplicedMp4Writer,
 };
-use crate::timeline::copy_ranges::{counts, split, Piece};
-use crate::timeline::plan::Plan;
+use crate::timeline::audio_copy::{align_to_packets, split, AudioRun};
+use crate::timeline::copy_ranges::{self, counts, Piece};
+use crate::timeline::plan::{AudioSource, Plan};
 
 /// How the video of an export was written.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -37,6 +39,24 @@ pub struct VideoReport {
     pub reencoded_ranges: Vec<[f64; 2]>,
     /// Why the export re-encoded everything, or more than the edit's GOPs.
     pub note: Option<String>,
+    /// What happened to the sound.
+    pub audio: AudioReport,
+}
+
+/// What smart rendering copied and encoded of the audio, in output seconds.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct AudioReport {
+    pub copied_s: f64,
+    pub encoded_s: f64,
+    /// The most any stretch of source audio was moved against its video to put its
+    /// packets on the output's grid (under half a packet).
+    pub max_shift_ms: f64,
+    /// Why the audio was encoded whole.
+    pub note: Option<String>,
+    /// Each copied stretch: `[output start, output end, source start]`, in samples.
+    pub copied_runs: Vec<[i64; 3]>,
+    /// Each encoded stretch, output seconds.
+    pub encoded_ranges: Vec<[f64; 2]>,
 }
 
 /// The path an export takes.
@@ -91,7 +111,7 @@ pub(super) fn choose(
         .zip(in_segment)
         .map(|(f, s)| s.is_none().then_some(f.background.0))
         .collect();
-    let pieces = split(&shown, source.key_points(), source.info().frames);
+    let pieces = copy_ranges::split(&shown, source.key_points(), source.info().frames);
     if counts(&pieces).0 == 0 {
         let keys: Vec<String> = source
             .key_points()
@@ -131,6 +151,7 @@ impl VideoReport {
                 .map(|p| secs(p.out_range()))
                 .collect(),
             note,
+            audio: AudioReport::default(),
         }
     }
 
@@ -143,29 +164,129 @@ impl VideoReport {
             copied_ranges: Vec::new(),
             reencoded_ranges: vec![[0.0, frames as f64 / fps]],
             note: Some(note),
+            audio: AudioReport::default(),
         }
     }
+}
+
+/// How a smart export writes its sound.
+pub(super) enum SmartAudio {
+    /// All of the planned audio (interleaved) encoded as AAC.
+    Encode(AudioSettings, std::sync::Arc<[f32]>),
+    /// The source's packets where unedited.
+    Copy(Box<AudioSplice>),
 }
 
 /// What the smart writer needs.
 pub(super) struct SmartOutput<'a> {
     pub out: &'a Path,
     pub tags: Vec<(String, String)>,
-    /// Interleaved planned audio and its settings, when the output has sound.
-    pub audio: Option<(AudioSettings, std::sync::Arc<[f32]>)>,
+    /// The sound, when the output has sound.
+    pub audio: Option<SmartAudio>,
 }
 
-/// The writer of a smart export (its audio starts encoding on its own thread now).
+/// The audio of `plan` as copies of `source_path`'s packets and encoded pieces, or why
+/// it must be encoded whole. `clip_audio` is the source's decoded audio (the plan's rate
+/// and channels).
+pub(super) fn splice_audio(
+    source_path: &Path,
+    plan: &Plan,
+    clip_audio: &[f32],
+) -> Result<Result<(AudioSplice, AudioReport), String>, ExportError> {
+    let packets = match AudioPackets::open(source_path, plan.sample_rate, plan.channels) {
+        Ok(Ok(p)) => p,
+        Ok(Err(why)) => return Ok(Err(why)),
+        // Packets not as the index said: encode the audio instead.
+        Err(MediaError::StreamCopy { detail, .. }) => return Ok(Err(detail)),
+        Err(e) => return Err(e.into()),
+    };
+    let n = packets.frame();
+    let first = packets.first();
+    let aligned = align_to_packets(&plan.audio, n, first, |s| packets.packet_start(s as i64));
+    let runs = split(
+        &aligned,
+        plan.audio_samples,
+        n,
+        first,
+        1,
+        MIN_AUDIO_COPY,
+        |s| packets.has(s),
+    );
+    let rate = f64::from(plan.sample_rate.max(1));
+    let secs = |packets: usize| packets as f64 * n as f64 / rate;
+    let max_shift = plan
+        .audio
+        .iter()
+        .zip(&aligned)
+        .filter_map(|(p, q)| match (&p.source, &q.source) {
+            (AudioSource::Source { start: a }, AudioSource::Source { start: b }) => {
+                Some(a.abs_diff(*b))
+            }
+            _ => None,
+        })
+        .max()
+        .unwrap_or(0);
+    let mut shifted = plan.clone();
+    shifted.audio = aligned;
+    let audio: std::sync::Arc<[f32]> = crate::engine::voice::render(&shifted, clip_audio).into();
+    let splice = AudioSplice {
+        packets,
+        runs,
+        audio,
+    };
+    let (copied, encoded) = splice.counts();
+    if copied == 0 {
+        return Ok(Err("no stretch of it is unedited".into()));
+    }
+    let n_i = n as i64;
+    let report = AudioReport {
+        copied_s: secs(copied),
+        encoded_s: secs(encoded),
+        max_shift_ms: max_shift as f64 * 1000.0 / rate,
+        note: None,
+        copied_runs: splice
+            .runs
+            .iter()
+            .filter_map(|r| match *r {
+                AudioRun::Copy { out, source, count } => {
+                    Some([out, out + count as i64 * n_i, source])
+                }
+                AudioRun::Encode { .. } => None,
+            })
+            .collect(),
+        encoded_ranges: splice
+            .runs
+            .iter()
+            .filter_map(|r| match *r {
+                AudioRun::Encode { out, count } => Some([
+                    out.max(0) as f64 / rate,
+                    (out + count as i64 * n_i) as f64 / rate,
+                ]),
+                AudioRun::Copy { .. } => None,
+            })
+            .collect(),
+    };
+    Ok(Ok((splice, report)))
+}
+
+/// The shortest stretch of source audio worth copying between two encoded pieces
+/// (packets; ~0.2 s).
+const MIN_AUDIO_COPY: usize = 8;
+
+/// The writer of a smart export (its audio starts on its own thread now).
 pub(super) fn open_writer(
     output: SmartOutput<'_>,
     source: &CopySource,
 ) -> Result<SplicedMp4Writer, ExportError> {
-    let audio = output.audio.map(|(settings, data)| {
-        let feed = BufferFeed::new(data, settings.channels);
-        (
-            settings,
-            Box::new(feed) as Box<dyn crate::engine::media::AudioFeed + Send>,
-        )
+    let audio = output.audio.map(|a| match a {
+        SmartAudio::Encode(settings, data) => {
+            let feed = BufferFeed::new(data, settings.channels);
+            SpliceAudio::Encode(
+                settings,
+                Box::new(feed) as Box<dyn crate::engine::media::AudioFeed + Send>,
+            )
+        }
+        SmartAudio::Copy(splice) => SpliceAudio::Copy(splice),
     });
     Ok(SplicedMp4Writer::create(
         output.out,

@@ -209,6 +209,13 @@ pub(crate) struct AudioWorker {
     handle: Option<std::thread::JoinHandle<()>>,
 }
 
+/// What an audio thread runs: it hands each packet to the sink it is given (which says
+/// false when the writer went away).
+type Produce = Box<
+    dyn FnOnce(&mut dyn FnMut(ff::Packet) -> Result<bool, MediaError>) -> Result<(), MediaError>
+        + Send,
+>;
+
 impl AudioWorker {
     /// Add the track to `output` (before its header) and start encoding `feed`.
     pub(crate) fn spawn(
@@ -220,36 +227,71 @@ impl AudioWorker {
         let mut track = AacTrack::open(output, a, dest)?;
         let time_base = track.encoder.time_base();
         let stream_index = track.stream_index;
-        let (tx, rx) = std::sync::mpsc::sync_channel::<Encoded>(AHEAD);
         let path = dest.to_path_buf();
+        let produce: Produce = Box::new(move |send| {
+            let mut taken = 0u64;
+            loop {
+                let samples = feed.take_until(taken + CHUNK)?;
+                if samples.is_empty() {
+                    break;
+                }
+                taken += (samples.len() / track.channels.max(1)) as u64;
+                for (i, s) in samples.iter().enumerate() {
+                    track.fifo[i % track.channels].push(*s);
+                }
+                if !track.encode_frames_to(false, &path, send)? {
+                    return Ok(()); // the writer went away
+                }
+            }
+            track.encode_frames_to(true, &path, send)?;
+            track
+                .encoder
+                .send_eof()
+                .map_err(|e| MediaError::encode(&path, e))?;
+            track.drain_to(send)?;
+            Ok(())
+        });
+        Self::start(stream_index, time_base, produce, dest)
+    }
+
+    /// Add a track with the source's audio format to `output` (before its header) and start
+    /// writing `splice`'s copied and encoded packets.
+    pub(crate) fn copying(
+        output: &mut ff::format::context::Output,
+        splice: super::audio_splice::AudioSplice,
+        dest: &Path,
+    ) -> Result<Self, MediaError> {
+        let params = splice
+            .packets
+            .parameters()
+            .ok_or_else(|| MediaError::encode(dest, "the source's audio stream went away"))?;
+        let time_base = ff::Rational::new(1, splice.packets.sample_rate() as i32);
+        let stream_index = {
+            let mut stream = output
+                .add_stream(None::<ff::Codec>)
+                .map_err(|e| MediaError::encode(dest, e))?;
+            stream.set_parameters(params);
+            super::codec_record::clear_codec_tag(&mut stream);
+            stream.set_time_base(time_base);
+            stream.index()
+        };
+        let path = dest.to_path_buf();
+        let produce: Produce = Box::new(move |send| splice.produce(&path, send));
+        Self::start(stream_index, time_base, produce, dest)
+    }
+
+    fn start(
+        stream_index: usize,
+        time_base: ff::Rational,
+        produce: Produce,
+        dest: &Path,
+    ) -> Result<Self, MediaError> {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Encoded>(AHEAD);
         let handle = std::thread::Builder::new()
             .name("retake-audio".into())
             .spawn(move || {
                 let mut send = |p: ff::Packet| Ok(tx.send(Ok(p)).is_ok());
-                let mut run = || -> Result<(), MediaError> {
-                    let mut taken = 0u64;
-                    loop {
-                        let samples = feed.take_until(taken + CHUNK)?;
-                        if samples.is_empty() {
-                            break;
-                        }
-                        taken += (samples.len() / track.channels.max(1)) as u64;
-                        for (i, s) in samples.iter().enumerate() {
-                            track.fifo[i % track.channels].push(*s);
-                        }
-                        if !track.encode_frames_to(false, &path, &mut send)? {
-                            return Ok(()); // the writer went away
-                        }
-                    }
-                    track.encode_frames_to(true, &path, &mut send)?;
-                    track
-                        .encoder
-                        .send_eof()
-                        .map_err(|e| MediaError::encode(&path, e))?;
-                    track.drain_to(&mut send)?;
-                    Ok(())
-                };
-                if let Err(e) = run() {
+                if let Err(e) = produce(&mut send) {
                     let _ = tx.send(Err(e));
                 }
             })

@@ -7,11 +7,14 @@
 
 mod aac_track;
 mod audio;
+mod audio_packets;
+mod audio_splice;
 mod codec_record;
 mod copy_source;
 mod encode;
 mod error;
 mod index;
+mod mp3_frame;
 mod nal;
 mod packet_flags;
 mod probe;
@@ -21,6 +24,8 @@ mod video;
 mod yuv;
 
 pub use audio::{AudioReader, AudioSamples};
+pub use audio_packets::{AudioPackets, SpliceCodec};
+pub use audio_splice::AudioSplice;
 pub use copy_source::CopySource;
 pub use encode::{AudioSettings, Mp4Writer, VideoSettings};
 pub use error::MediaError;
@@ -28,7 +33,9 @@ pub use index::FrameTable;
 pub use nal::NalCodec;
 pub use probe::{container_tags, probe, AudioInfo, MediaInfo};
 pub use rgba::{frame_from_rgba, scaled_size, RgbaConverter, RgbaImage};
-pub use splice::{AudioFeed, BufferFeed, ReaderFeed, SpliceSettings, SplicedMp4Writer};
+pub use splice::{
+    AudioFeed, BufferFeed, ReaderFeed, SpliceAudio, SpliceSettings, SplicedMp4Writer,
+};
 pub use video::VideoReader;
 
 /// Re-exported so callers can name frames without depending on ffmpeg-next themselves.

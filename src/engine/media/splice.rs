@@ -124,10 +124,17 @@ struct PieceEncoder {
     received: i64,
 }
 
+/// The audio of a spliced output, written on a thread of its own as the video is.
+pub enum SpliceAudio {
+    /// Encoded (AAC) from a feed.
+    Encode(AudioSettings, Box<dyn AudioFeed + Send>),
+    /// The source's packets where unedited, the rest encoded in the source's codec.
+    Copy(Box<super::audio_splice::AudioSplice>),
+}
+
 /// What the writer needs besides the source.
 pub struct SpliceSettings {
-    /// The audio, encoded (AAC) on a thread of its own as the video is written.
-    pub audio: Option<(AudioSettings, Box<dyn AudioFeed + Send>)>,
+    pub audio: Option<SpliceAudio>,
     pub metadata: Vec<(String, String)>,
 }
 
@@ -181,10 +188,14 @@ impl SplicedMp4Writer {
             stream.index()
         };
         let audio = match settings.audio {
-            Some((a, feed)) => Some((
+            Some(SpliceAudio::Encode(a, feed)) => Some((
                 AudioWorker::spawn(&mut output, &a, dest, feed)?,
                 a.sample_rate,
             )),
+            Some(SpliceAudio::Copy(splice)) => {
+                let rate = splice.packets.sample_rate();
+                Some((AudioWorker::copying(&mut output, *splice, dest)?, rate))
+            }
             None => None,
         };
         let mut meta = ff::Dictionary::new();
