@@ -256,7 +256,7 @@ fn copied_audio(
     Ok(packets.whole_run().map(|run| AudioSplice {
         packets,
         runs: vec![run],
-        audio: Vec::new().into(),
+        spans: Vec::new(),
     }))
 }
 

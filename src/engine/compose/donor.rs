@@ -82,11 +82,33 @@ fn descriptor(rig: &FaceRig, expression: &[f32]) -> Vec<f32> {
 
 impl DonorIndex {
     pub fn new(rig: &FaceRig) -> Self {
+        Self::of(rig, |_| true)
+    }
+
+    /// The index of the frames a policy with `within = Some(window)` can pick for frames
+    /// rendered at `centres` (all frames when none of those has a usable face, the
+    /// policy's fallback).
+    pub fn near(rig: &FaceRig, centres: &BTreeSet<u32>, window: u32) -> Self {
+        let near = |i: u32| {
+            centres
+                .range(i.saturating_sub(window)..=i.saturating_add(window))
+                .next()
+                .is_some()
+        };
+        let index = Self::of(rig, near);
+        if index.frames.is_empty() {
+            Self::new(rig)
+        } else {
+            index
+        }
+    }
+
+    fn of(rig: &FaceRig, keep: impl Fn(u32) -> bool) -> Self {
         let frames = rig
             .params
             .fits
             .iter()
-            .filter(|f| f.usable)
+            .filter(|f| f.usable && keep(f.index))
             .map(|f| (f.index, descriptor(rig, &f.expression), f.pose.rotation))
             .collect();
         Self { frames }

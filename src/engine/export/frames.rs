@@ -99,8 +99,14 @@ impl<'a> FrameMaker<'a> {
         let mut needed = BTreeSet::new();
         let wants_donors = matches!(renderer, RendererKind::Transfer | RendererKind::Neural);
         if let (Some(rig), true) = (rig, wants_donors) {
-            let index = DonorIndex::new(rig);
             let policy = DonorPolicy::near_edit(plan.source_fps.as_f64());
+            let centres: BTreeSet<u32> = segments
+                .iter()
+                .flat_map(|&(a, b)| plan.frames[a..b.min(plan.frames.len())].iter())
+                .map(|f| f.background.0)
+                .collect();
+            // Only the frames the window can reach are indexed.
+            let index = DonorIndex::near(rig, &centres, policy.within.unwrap_or(u32::MAX));
             for &(a, b) in segments {
                 for (k, f) in plan.frames.iter().enumerate().take(b).skip(a) {
                     if f.expression.is_empty() {

@@ -227,8 +227,14 @@ pub fn export(
     let rig = load_rig(project, &segments)?;
     let (w, h) = (project.meta.media.width, project.meta.media.height);
     let marker = Marker::new(w, h, project, segments.len(), &req.watermark)?;
-    let audio: std::sync::Arc<[f32]> =
-        crate::engine::voice::render(plan, &planner.clip().audio).into();
+    // The plan's audio whole, rendered only where it is encoded whole (a smart export that
+    // copies the sound renders just the pieces around its edits).
+    let audio_cell: std::cell::OnceCell<std::sync::Arc<[f32]>> = std::cell::OnceCell::new();
+    let whole_audio = || {
+        audio_cell
+            .get_or_init(|| crate::engine::voice::render(plan, &planner.clip().audio).into())
+            .clone()
+    };
     let silent = planner.clip().audio.is_empty();
     let t_sources = Instant::now();
     let path = smart::choose(
@@ -244,14 +250,14 @@ pub fn export(
     let smart = match path {
         smart::VideoPath::Smart { source, pieces } => {
             let has_sound = !silent && plan.sample_rate > 0;
-            let encode_all = |audio: &std::sync::Arc<[f32]>| {
+            let encode_all = |audio: std::sync::Arc<[f32]>| {
                 smart::SmartAudio::Encode(
                     crate::engine::media::AudioSettings {
                         sample_rate: plan.sample_rate,
                         channels: plan.channels,
                         bit_rate: 96_000 * plan.channels as usize,
                     },
-                    audio.clone(),
+                    audio,
                 )
             };
             let sound = if !has_sound {
@@ -269,7 +275,7 @@ pub fn export(
                             "the audio was encoded whole (AAC): {}: {why}",
                             project.source_path().display()
                         ));
-                        Some(encode_all(&audio))
+                        Some(encode_all(whole_audio()))
                     }
                 }
             };
@@ -307,7 +313,14 @@ pub fn export(
                     let note = format!("smart rendering stopped ({e}); every frame re-encoded");
                     maker.kept = 0;
                     let out = write_full(
-                        project, plan, &segments, req, &mut maker, &audio, silent, ctx,
+                        project,
+                        plan,
+                        &segments,
+                        req,
+                        &mut maker,
+                        &whole_audio(),
+                        silent,
+                        ctx,
                     )?;
                     (out, VideoReport::full(plan.frames.len(), plan.fps, note))
                 }
@@ -316,7 +329,14 @@ pub fn export(
         }
         Err(note) => {
             let out = write_full(
-                project, plan, &segments, req, &mut maker, &audio, silent, ctx,
+                project,
+                plan,
+                &segments,
+                req,
+                &mut maker,
+                &whole_audio(),
+                silent,
+                ctx,
             )?;
             (out, VideoReport::full(plan.frames.len(), plan.fps, note))
         }

@@ -12,8 +12,8 @@ use super::frames::{FrameMaker, Made};
 use super::ExportError;
 use crate::engine::job::JobContext;
 use crate::engine::media::{
-    AudioPackets, AudioSettings, AudioSplice, BufferFeed, CopySource, MediaError, SpliceAudio,
-    SpliceSettings, SplicedMp4Writer,
+    span_for, AudioPackets, AudioSettings, AudioSplice, BufferFeed, CopySource, MediaError,
+    SpliceAudio, SpliceSettings, SplicedMp4Writer,
 };
 use crate::timeline::audio_copy::{align_to_packets, split, AudioRun};
 use crate::timeline::copy_ranges::{self, counts, Piece};
@@ -228,11 +228,24 @@ pub(super) fn splice_audio(
         .unwrap_or(0);
     let mut shifted = plan.clone();
     shifted.audio = aligned;
-    let audio: std::sync::Arc<[f32]> = crate::engine::voice::render(&shifted, clip_audio).into();
+    let spans = runs
+        .iter()
+        .filter_map(|r| match *r {
+            AudioRun::Encode { out, count } => {
+                let (a, b) = span_for(out, count, n);
+                let a = a.max(0);
+                let b = b.min(plan.audio_samples as i64).max(a);
+                let data =
+                    crate::engine::voice::render_span(&shifted, clip_audio, a as u64, b as u64);
+                Some((a, std::sync::Arc::<[f32]>::from(data)))
+            }
+            AudioRun::Copy { .. } => None,
+        })
+        .collect();
     let splice = AudioSplice {
         packets,
         runs,
-        audio,
+        spans,
     };
     let (copied, encoded) = splice.counts();
     if copied == 0 {

@@ -136,9 +136,7 @@ impl AudioPackets {
             }
         }
         let codec = match (codec, mp3_rate) {
-            (SpliceCodec::Mp3 { bit_rate: 0 }, Some(r)) => {
-                SpliceCodec::Mp3 { bit_rate: r }
-            }
+            (SpliceCodec::Mp3 { bit_rate: 0 }, Some(r)) => SpliceCodec::Mp3 { bit_rate: r },
             (c, _) => c,
         };
         if entries.windows(2).any(|w| w[1].pts <= w[0].pts) {

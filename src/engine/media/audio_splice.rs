@@ -24,12 +24,28 @@ const WARM_UP: usize = 2;
 /// Packets read from the source at a time during a copy.
 const CHUNK: usize = 256;
 
+/// The most priming delay an encoder may have for [`AudioSplice::span_for`]'s spans
+/// (FFmpeg's AAC: 1024; LAME: 1105).
+const MAX_DELAY: i64 = 4096;
+
 /// Everything the audio thread needs to write a spliced track.
 pub struct AudioSplice {
     pub packets: AudioPackets,
     pub runs: Vec<AudioRun>,
-    /// The planned audio (nudged onto the grid), interleaved.
-    pub audio: Arc<[f32]>,
+    /// The planned audio (nudged onto the grid) where it is encoded: each span's first
+    /// sample frame and its interleaved samples ([`AudioSplice::span_for`] of each encoded
+    /// run), in order.
+    pub spans: Vec<(i64, Arc<[f32]>)>,
+}
+
+/// Planned sample frames `[a, b)` an encoded run of `count` packets from sample `out` reads
+/// (packets of `n` samples): its warm-up, its encoder's delay and a little after.
+pub fn span_for(out: i64, count: usize, n: u64) -> (i64, i64) {
+    let n = n as i64;
+    (
+        out - (WARM_UP as i64 + 1) * n,
+        out + (count as i64 + 3) * n + MAX_DELAY,
+    )
 }
 
 impl AudioSplice {
@@ -100,6 +116,16 @@ impl AudioSplice {
         Ok(())
     }
 
+    /// Planned sample `s`, channel `c` (silence outside the spans: before the start and
+    /// after the end).
+    fn planned(&self, s: i64, c: usize, ch: usize) -> f32 {
+        let k = self.spans.partition_point(|(a, _)| *a <= s);
+        let Some((a, data)) = k.checked_sub(1).and_then(|k| self.spans.get(k)) else {
+            return 0.0;
+        };
+        data.get((s - a) as usize * ch + c).copied().unwrap_or(0.0)
+    }
+
     fn is_mp3(&self) -> bool {
         matches!(self.packets.codec(), SpliceCodec::Mp3 { .. })
     }
@@ -110,6 +136,12 @@ impl AudioSplice {
         let n = self.packets.frame() as i64;
         let ch = self.packets.channels().max(1) as usize;
         let delay = super::codec_record::initial_padding(&encoder);
+        if !(0..=MAX_DELAY).contains(&delay) {
+            return Err(MediaError::StreamCopy {
+                path: dest.to_path_buf(),
+                detail: format!("the audio encoder's delay is {delay} samples"),
+            });
+        }
         let frame_size = (encoder.frame_size() as usize).max(1);
         // Input sample i is planned sample i + start: packet WARM_UP decodes to `out`.
         let start = out - WARM_UP as i64 * n + delay;
@@ -136,12 +168,7 @@ impl AudioSplice {
             for c in 0..ch {
                 let plane = frame.data_mut(c);
                 for (i, dst) in plane.chunks_exact_mut(4).take(len).enumerate() {
-                    let s = at + i as i64;
-                    let v = if s >= 0 {
-                        self.audio.get(s as usize * ch + c).copied().unwrap_or(0.0)
-                    } else {
-                        0.0
-                    };
+                    let v = self.planned(at + i as i64, c, ch);
                     dst.copy_from_slice(&v.to_ne_bytes());
                 }
             }

@@ -25,7 +25,7 @@ mod yuv;
 
 pub use audio::{AudioReader, AudioSamples};
 pub use audio_packets::{AudioPackets, SpliceCodec};
-pub use audio_splice::AudioSplice;
+pub use audio_splice::{span_for, AudioSplice};
 pub use copy_source::CopySource;
 pub use encode::{AudioSettings, Mp4Writer, VideoSettings};
 pub use error::MediaError;

@@ -148,18 +148,27 @@ pub fn loudness_gain_from(
 /// Renders the plan's audio from the source audio (interleaved, at the plan's rate and
 /// channel count): `plan.audio_samples · plan.channels` interleaved samples.
 pub fn render(plan: &Plan, source: &[f32]) -> Vec<f32> {
+    render_span(plan, source, 0, plan.audio_samples)
+}
+
+/// The plan's audio over output sample frames `from..to` only, as [`render`] has it there
+/// (`(to − from) · channels` interleaved samples): a smart export encodes just the audio
+/// around its edits, so its work does not grow with the video's length.
+pub fn render_span(plan: &Plan, source: &[f32], from: u64, to: u64) -> Vec<f32> {
     let ch = plan.channels.max(1) as usize;
-    let total = plan.audio_samples as usize;
-    let mut out = vec![0f32; total * ch];
+    let to = to.min(plan.audio_samples).max(from);
+    let mut out = vec![0f32; (to - from) as usize * ch];
     for piece in &plan.audio {
-        let samples = render_piece(piece, source, &plan.takes, ch, plan.sample_rate);
         let start = piece.out_start as i64 - piece.lead as i64;
+        let n = piece.lead as i64 + piece.len as i64 + piece.tail as i64;
+        // The part of the piece's buffer inside the span.
+        let (lo, hi) = ((from as i64 - start).max(0), (to as i64 - start).min(n));
+        if hi <= lo {
+            continue;
+        }
+        let samples = render_piece(piece, source, &plan.takes, ch, plan.sample_rate, lo..hi);
         for (i, frame) in samples.chunks_exact(ch).enumerate() {
-            let o = start + i as i64;
-            if o < 0 || o as usize >= total {
-                continue;
-            }
-            let o = o as usize * ch;
+            let o = (start + lo + i as i64 - from as i64) as usize * ch;
             for (c, s) in frame.iter().enumerate() {
                 out[o + c] += s;
             }
@@ -173,17 +182,25 @@ fn rise(i: usize, n: usize) -> f32 {
     (std::f32::consts::FRAC_PI_2 * (i as f32 + 0.5) / n as f32).sin()
 }
 
-/// One piece over `out_start - lead .. out_start + len + tail`, with gain and fades.
+/// Samples `part` of one piece's buffer (which spans `out_start - lead .. out_start + len +
+/// tail`), with gain and fades.
 fn render_piece(
     p: &AudioPiece,
     source: &[f32],
     takes: &[crate::timeline::plan::ExternalAudio],
     ch: usize,
     rate: u32,
+    part: Range<i64>,
 ) -> Vec<f32> {
     let n = p.lead as usize + p.len as usize + p.tail as usize;
+    let (a, m) = (
+        part.start.max(0) as usize,
+        (part.end - part.start).max(0) as usize,
+    );
     let mut buf = match &p.source {
-        AudioSource::Source { start } => read_from(source, *start as i64 - p.lead as i64, n, ch),
+        AudioSource::Source { start } => {
+            read_from(source, *start as i64 - p.lead as i64 + a as i64, m, ch)
+        }
         AudioSource::OwnVoice { units, join } => {
             let mut b = vec![0f32; n * ch];
             let voice = own_voice(units, *join as usize, source, ch, rate);
@@ -191,19 +208,20 @@ fn render_piece(
             for (d, s) in b[off..].iter_mut().zip(&voice) {
                 *d = *s;
             }
-            b
+            b[a * ch..(a + m) * ch].to_vec()
         }
         AudioSource::Take { take, start } => {
             let samples = takes
                 .get(*take as usize)
                 .map(|t| t.samples.as_slice())
                 .unwrap_or(&[]);
-            read_from(samples, *start as i64 - p.lead as i64, n, ch)
+            read_from(samples, *start as i64 - p.lead as i64 + a as i64, m, ch)
         }
-        AudioSource::Silence => vec![0f32; n * ch],
+        AudioSource::Silence => vec![0f32; m * ch],
     };
     let (fi, fo) = (p.fade_in as usize, p.fade_out as usize);
-    for (i, frame) in buf.chunks_exact_mut(ch).enumerate() {
+    for (k, frame) in buf.chunks_exact_mut(ch).enumerate() {
+        let i = a + k;
         let mut g = p.gain;
         if i < fi {
             g *= rise(i, fi);
@@ -220,12 +238,12 @@ fn render_piece(
 /// outside it are silence.
 fn read_from(samples: &[f32], first: i64, n: usize, ch: usize) -> Vec<f32> {
     let mut b = vec![0f32; n * ch];
-    for i in 0..n {
-        let s = first + i as i64;
-        if s >= 0 && ((s as usize + 1) * ch) <= samples.len() {
-            let s = s as usize * ch;
-            b[i * ch..(i + 1) * ch].copy_from_slice(&samples[s..s + ch]);
-        }
+    let avail = (samples.len() / ch) as i64;
+    let (lo, hi) = (first.max(0), (first + n as i64).min(avail));
+    if hi > lo {
+        let d = (lo - first) as usize * ch;
+        b[d..d + (hi - lo) as usize * ch]
+            .copy_from_slice(&samples[lo as usize * ch..hi as usize * ch]);
     }
     b
 }

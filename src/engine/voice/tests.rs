@@ -139,3 +139,25 @@ fn rendered_length_is_the_plans() {
     let (plan, src) = plan_sine(TEXT, 0.010);
     assert_eq!(render(&plan, &src).len() as u64, plan.audio_samples);
 }
+
+#[test]
+fn a_span_is_the_whole_render_there() {
+    let (plan, src) = plan_sine("one three. four six. seven eight", 0.010);
+    let whole = render(&plan, &src);
+    let ch = plan.channels as usize;
+    let total = plan.audio_samples;
+    for (a, b) in [
+        (0, total),
+        (1, 2),
+        (total / 3, total / 2),
+        (total - 5, total + 9),
+    ] {
+        let span = render_span(&plan, &src, a, b);
+        let b = b.min(total);
+        assert_eq!(span.len(), (b - a) as usize * ch);
+        assert!(
+            span == whole[a as usize * ch..b as usize * ch],
+            "span {a}..{b} differs from the whole render"
+        );
+    }
+}
