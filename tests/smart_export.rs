@@ -22,9 +22,14 @@ use retake::engine::project::Project;
 
 /// The clip's automatic transcript with "really" inserted before its middle word.
 fn one_word_insertion(text: &str) -> String {
+    let words = text.split_whitespace().count();
+    insertion_at(text, words / 2)
+}
+
+/// `text` with "really" inserted before word `at`.
+fn insertion_at(text: &str, at: usize) -> String {
     let mut words: Vec<&str> = text.split_whitespace().collect();
-    let middle = words.len() / 2;
-    words.insert(middle, "really");
+    words.insert(at.min(words.len()), "really");
     words.join(" ")
 }
 
@@ -530,23 +535,36 @@ fn an_unedited_render_is_a_stream_copy_even_of_a_trim_starting_mid_gop() {
     }
 }
 
-/// Seconds `cmd` took (it must succeed).
-fn timed(cmd: &mut Command) -> f64 {
+/// Seconds `cmd` took (it must succeed), and what it printed on stderr.
+fn timed_with(cmd: &mut Command) -> (f64, String) {
     let t = std::time::Instant::now();
     let o = cmd.output().unwrap();
     assert!(o.status.success(), "{}", common::stderr(&o));
-    t.elapsed().as_secs_f64()
+    (t.elapsed().as_secs_f64(), common::stderr(&o))
+}
+
+/// Seconds `cmd` took (it must succeed).
+fn timed(cmd: &mut Command) -> f64 {
+    timed_with(cmd).0
 }
 
 /// One-word insertion before the middle word exported with smart rendering against
 /// `ffmpeg -c:v libx264 -preset medium -crf 18 -c:a aac` of the whole clip, in the same run.
-fn speed_case(name: &str, video: &Path, text: &str, dir: &Path) -> (f64, f64) {
+fn speed_case(name: &str, video: &Path, text: &str, at: usize, dir: &Path) -> (f64, f64) {
     let project = common::annotate_video(video, text, dir, name);
     let edited = dir.join(format!("{name}-edit.txt"));
-    std::fs::write(&edited, one_word_insertion(text)).unwrap();
+    std::fs::write(&edited, insertion_at(text, at)).unwrap();
     common::xdg_runtime();
     let out = dir.join(format!("{name}-smart.mp4"));
-    let smart = timed(&mut common::render_cmd(&project, &edited, &out));
+    let (smart, said) = timed_with(&mut common::render_cmd(&project, &edited, &out));
+    // The stage times and what was copied.
+    for line in said.lines().filter(|l| {
+        l.starts_with("render: wrote")
+            || l.starts_with("render: video")
+            || (l.starts_with("render: audio") && l.contains("copied"))
+    }) {
+        eprintln!("{name}: {}", line.rsplit("); ").next().unwrap_or(line));
+    }
     let baseline = timed(
         Command::new("ffmpeg")
             .args(["-v", "error", "-y", "-i"])
@@ -575,10 +593,15 @@ fn smart_export_speed() {
     let dir = tempfile::tempdir().unwrap();
     let f_text = common::media_text("clip-f.transcript.auto.txt").unwrap();
     let a_text = common::media_text("clip-a.transcript.auto.txt").unwrap();
-    let (f_smart, _) = speed_case("clip-f", &f, &f_text, dir.path());
-    speed_case("clip-a", &a, &a_text, dir.path());
+    let middle = |t: &str| t.split_whitespace().count() / 2;
+    let (f_smart, _) = speed_case("clip-f", &f, &f_text, middle(&f_text), dir.path());
+    speed_case("clip-a", &a, &a_text, middle(&a_text), dir.path());
+    // The same edit in the long video: before clip-f's middle word, in the fifth of its
+    // eight copies (so the edit is mid-video and its surroundings are the 71-s case's).
     let (long, long_text) = common::repeated_clip(&f, &f_text, 8, dir.path());
-    let (long_smart, _) = speed_case("clip-f-8x", &long, &long_text, dir.path());
+    let per_copy = f_text.split_whitespace().count();
+    let at = 4 * per_copy + middle(&f_text);
+    let (long_smart, _) = speed_case("clip-f-8x", &long, &long_text, at, dir.path());
     eprintln!(
         "clip-f 8x (9.5 min): smart export {long_smart:.2} s against {f_smart:.2} s for the 71 s clip ({:.2}x for 8x the length)",
         long_smart / f_smart

@@ -189,6 +189,10 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
         lighting.save(&face_dir)?;
     }
     let project = staging.commit(project)?;
+    // The source audio at its own rate, kept in cache/ so planning does not decode it
+    // again (best effort: a failure here returns at plan time, with its message).
+    ctx.report(0.99, "caching the audio");
+    let _ = crate::engine::project::audio_cache::warm(&project);
     ctx.report(1.0, "done");
     Ok(project)
 }

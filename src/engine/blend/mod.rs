@@ -45,7 +45,7 @@ pub(crate) mod tests;
 use std::sync::Arc;
 
 use crate::engine::job::{Cancelled, JobContext};
-use crate::engine::media::{AudioReader, MediaError};
+use crate::engine::media::MediaError;
 use crate::engine::phonetics::{self, EspeakNg};
 use crate::engine::project::Project;
 use crate::engine::search::{
@@ -491,10 +491,7 @@ fn source_clip(project: &Project) -> Result<SourceClip, PlanError> {
         .audio
         .as_ref()
         .map_or((48_000, 1), |a| (a.sample_rate, a.channels.max(1)));
-    let audio = match AudioReader::open(path, Some(rate), Some(channels))? {
-        Some(r) => r.read_all()?.data,
-        None => Vec::new(),
-    };
+    let audio = crate::engine::project::audio_cache::source_audio(project, rate, channels)?;
     let words = project.transcript.words.clone();
     let phones = match &project.transcript.alignment {
         Some(a) => a

@@ -109,10 +109,12 @@ impl AudioFeed for ReaderFeed {
 }
 
 /// The encoder of re-encoded pieces, by codec: visually lossless at a speed that keeps
-/// one-word edits quick on two cores.
+/// one-word edits quick on two cores. x264 `ultrafast` at CRF 17 against `superfast`, clip-f
+/// 20–40 s (508 frames, 2 cores): 1.23 s against 1.82 s, 49.9 dB against 50.2 dB PSNR to the
+/// source, twice the bytes — in the re-encoded GOPs only.
 fn encoder_for(codec: NalCodec) -> (&'static str, u8, &'static str) {
     match codec {
-        NalCodec::H264 => ("libx264", 17, "superfast"),
+        NalCodec::H264 => ("libx264", 17, "ultrafast"),
         NalCodec::Hevc => ("libx265", 20, "ultrafast"),
     }
 }
