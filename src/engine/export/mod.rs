@@ -300,6 +300,14 @@ pub fn export(
         ctx,
     )?;
     timings.donors_s = maker.donors_s;
+    // A full re-encode encodes all of the audio too (AAC).
+    let full_report = |note: String| {
+        let mut report = VideoReport::full(plan.frames.len(), plan.fps, note);
+        if !silent {
+            report.audio.encoded_s = plan.audio_samples as f64 / f64::from(plan.sample_rate.max(1));
+        }
+        report
+    };
     let (finished, video) = match smart {
         Ok((writer, mut source, pieces)) => {
             match smart::write(writer, &mut source, &pieces, &mut maker, plan, (w, h), ctx) {
@@ -322,7 +330,7 @@ pub fn export(
                         silent,
                         ctx,
                     )?;
-                    (out, VideoReport::full(plan.frames.len(), plan.fps, note))
+                    (out, full_report(note))
                 }
                 Err(e) => return Err(e),
             }
@@ -338,7 +346,7 @@ pub fn export(
                 silent,
                 ctx,
             )?;
-            (out, VideoReport::full(plan.frames.len(), plan.fps, note))
+            (out, full_report(note))
         }
     };
     timings.render_s = maker.render_s;

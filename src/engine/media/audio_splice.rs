@@ -24,7 +24,7 @@ const WARM_UP: usize = 2;
 /// Packets read from the source at a time during a copy.
 const CHUNK: usize = 256;
 
-/// The most priming delay an encoder may have for [`AudioSplice::span_for`]'s spans
+/// The most priming delay an encoder may have for [`span_for`]'s spans
 /// (FFmpeg's AAC: 1024; LAME: 1105).
 const MAX_DELAY: i64 = 4096;
 
@@ -33,7 +33,7 @@ pub struct AudioSplice {
     pub packets: AudioPackets,
     pub runs: Vec<AudioRun>,
     /// The planned audio (nudged onto the grid) where it is encoded: each span's first
-    /// sample frame and its interleaved samples ([`AudioSplice::span_for`] of each encoded
+    /// sample frame and its interleaved samples ([`span_for`] of each encoded
     /// run), in order.
     pub spans: Vec<(i64, Arc<[f32]>)>,
 }
@@ -64,15 +64,18 @@ impl AudioSplice {
         send: &mut dyn FnMut(ff::Packet) -> Result<bool, MediaError>,
     ) -> Result<(), MediaError> {
         let n = self.packets.frame() as i64;
-        let mut after_encode = false;
+        // Where the source the last run copied ends (None after an encoded run): a copy that
+        // does not go on from there follows a splice.
+        let mut copied_to: Option<i64> = None;
         let runs = std::mem::take(&mut self.runs);
-        for run in runs {
+        for (r, run) in runs.into_iter().enumerate() {
             match run {
                 AudioRun::Copy { out, source, count } => {
+                    let spliced = r > 0 && copied_to != Some(source);
                     let mut done = 0usize;
                     while done < count {
                         let take = CHUNK.min(count - done);
-                        let first_after_encode = after_encode && done == 0;
+                        let first_after_encode = spliced && done == 0;
                         let before = if first_after_encode && self.is_mp3() {
                             8
                         } else {
@@ -101,7 +104,7 @@ impl AudioSplice {
                         }
                         done += take;
                     }
-                    after_encode = false;
+                    copied_to = Some(source + count as i64 * n);
                 }
                 AudioRun::Encode { out, count } => {
                     for (k, bytes) in self.encode(out, count, dest)?.iter().enumerate() {
@@ -109,7 +112,7 @@ impl AudioSplice {
                             return Ok(());
                         }
                     }
-                    after_encode = true;
+                    copied_to = None;
                 }
             }
         }
