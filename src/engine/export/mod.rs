@@ -300,13 +300,23 @@ pub fn export(
         ctx,
     )?;
     timings.donors_s = maker.donors_s;
-    // A full re-encode encodes all of the audio too (AAC).
-    let full_report = |note: String| {
+    // Every frame and all of the audio (AAC) encoded, with `note` saying why.
+    let full = |maker: &mut frames::FrameMaker<'_>, note: String| {
+        let out = write_full(
+            project,
+            plan,
+            &segments,
+            req,
+            maker,
+            &whole_audio(),
+            silent,
+            ctx,
+        )?;
         let mut report = VideoReport::full(plan.frames.len(), plan.fps, note);
         if !silent {
             report.audio.encoded_s = plan.audio_samples as f64 / f64::from(plan.sample_rate.max(1));
         }
-        report
+        Ok::<_, ExportError>((out, report))
     };
     let (finished, video) = match smart {
         Ok((writer, mut source, pieces)) => {
@@ -318,36 +328,16 @@ pub fn export(
                 }
                 Err(ExportError::Media(e @ MediaError::StreamCopy { .. })) => {
                     // The source's packets were not what the copy expected: the old way.
-                    let note = format!("smart rendering stopped ({e}); every frame re-encoded");
                     maker.kept = 0;
-                    let out = write_full(
-                        project,
-                        plan,
-                        &segments,
-                        req,
+                    full(
                         &mut maker,
-                        &whole_audio(),
-                        silent,
-                        ctx,
-                    )?;
-                    (out, full_report(note))
+                        format!("smart rendering stopped ({e}); every frame re-encoded"),
+                    )?
                 }
                 Err(e) => return Err(e),
             }
         }
-        Err(note) => {
-            let out = write_full(
-                project,
-                plan,
-                &segments,
-                req,
-                &mut maker,
-                &whole_audio(),
-                silent,
-                ctx,
-            )?;
-            (out, full_report(note))
-        }
+        Err(note) => full(&mut maker, note)?,
     };
     timings.render_s = maker.render_s;
     timings.watermark_s = maker.watermark_s;
