@@ -251,13 +251,14 @@ pub fn export(
         smart::VideoPath::Smart { source, pieces } => {
             let has_sound = !silent && plan.sample_rate > 0;
             let encode_all = |audio: std::sync::Arc<[f32]>| {
-                smart::SmartAudio::Encode(
+                let feed = crate::engine::media::BufferFeed::new(audio, plan.channels);
+                crate::engine::media::SpliceAudio::Encode(
                     crate::engine::media::AudioSettings {
                         sample_rate: plan.sample_rate,
                         channels: plan.channels,
                         bit_rate: 96_000 * plan.channels as usize,
                     },
-                    audio,
+                    Box::new(feed),
                 )
             };
             let sound = if !has_sound {
@@ -266,7 +267,7 @@ pub fn export(
                 match smart::splice_audio(project.source_path(), plan, &planner.clip().audio)? {
                     Ok((splice, report)) => {
                         audio_report = report;
-                        Some(smart::SmartAudio::Copy(Box::new(splice)))
+                        Some(crate::engine::media::SpliceAudio::Copy(Box::new(splice)))
                     }
                     Err(why) => {
                         audio_report.encoded_s =

@@ -12,8 +12,8 @@ use super::frames::{FrameMaker, Made};
 use super::ExportError;
 use crate::engine::job::JobContext;
 use crate::engine::media::{
-    span_for, AudioPackets, AudioSettings, AudioSplice, BufferFeed, CopySource, MediaError,
-    SpliceAudio, SpliceSettings, SplicedMp4Writer,
+    span_for, AudioPackets, AudioSplice, CopySource, MediaError, SpliceAudio, SpliceSettings,
+    SplicedMp4Writer,
 };
 use crate::timeline::audio_copy::{align_to_packets, split, AudioRun};
 use crate::timeline::copy_ranges::{self, counts, Piece};
@@ -169,20 +169,12 @@ impl VideoReport {
     }
 }
 
-/// How a smart export writes its sound.
-pub(super) enum SmartAudio {
-    /// All of the planned audio (interleaved) encoded as AAC.
-    Encode(AudioSettings, std::sync::Arc<[f32]>),
-    /// The source's packets where unedited.
-    Copy(Box<AudioSplice>),
-}
-
 /// What the smart writer needs.
 pub(super) struct SmartOutput<'a> {
     pub out: &'a Path,
     pub tags: Vec<(String, String)>,
     /// The sound, when the output has sound.
-    pub audio: Option<SmartAudio>,
+    pub audio: Option<SpliceAudio>,
 }
 
 /// The audio of `plan` as copies of `source_path`'s packets and encoded pieces, or why
@@ -226,8 +218,6 @@ pub(super) fn splice_audio(
         })
         .max()
         .unwrap_or(0);
-    let mut shifted = plan.clone();
-    shifted.audio = aligned;
     let spans = runs
         .iter()
         .filter_map(|r| match *r {
@@ -235,8 +225,9 @@ pub(super) fn splice_audio(
                 let (a, b) = span_for(out, count, n);
                 let a = a.max(0);
                 let b = b.min(plan.audio_samples as i64).max(a);
-                let data =
-                    crate::engine::voice::render_span(&shifted, clip_audio, a as u64, b as u64);
+                let data = crate::engine::voice::render_pieces_span(
+                    plan, &aligned, clip_audio, a as u64, b as u64,
+                );
                 Some((a, std::sync::Arc::<[f32]>::from(data)))
             }
             AudioRun::Copy { .. } => None,
@@ -291,21 +282,11 @@ pub(super) fn open_writer(
     output: SmartOutput<'_>,
     source: &CopySource,
 ) -> Result<SplicedMp4Writer, ExportError> {
-    let audio = output.audio.map(|a| match a {
-        SmartAudio::Encode(settings, data) => {
-            let feed = BufferFeed::new(data, settings.channels);
-            SpliceAudio::Encode(
-                settings,
-                Box::new(feed) as Box<dyn crate::engine::media::AudioFeed + Send>,
-            )
-        }
-        SmartAudio::Copy(splice) => SpliceAudio::Copy(splice),
-    });
     Ok(SplicedMp4Writer::create(
         output.out,
         source,
         SpliceSettings {
-            audio,
+            audio: output.audio,
             metadata: output.tags,
         },
     )?)

@@ -14,7 +14,7 @@ use super::MediaError;
 pub enum SpliceCodec {
     /// AAC Low Complexity (1024 samples a packet).
     AacLc,
-    /// MPEG-1 Layer III (1152 samples a packet), bit rate in bit/s.
+    /// MPEG-1 Layer III (1152 samples a packet), bit rate in bit/s (its first frame's).
     Mp3 { bit_rate: u32 },
 }
 
@@ -34,7 +34,6 @@ pub struct AudioPackets {
     path: PathBuf,
     input: ff::format::context::Input,
     stream_index: usize,
-    time_base: ff::Rational,
     codec: SpliceCodec,
     sample_rate: u32,
     channels: u16,
@@ -68,9 +67,8 @@ impl AudioPackets {
             return Ok(Err("it has no audio".into()));
         };
         let stream_index = stream.index();
-        let time_base = stream.time_base();
         let params = stream.parameters();
-        let (profile, src_rate, src_channels, bit_rate) = super::codec_record::audio_facts(&params);
+        let (profile, src_rate, src_channels) = super::codec_record::audio_facts(&params);
         let id = params.id();
         drop(params);
         if src_rate as u32 != rate || src_channels as u16 != channels {
@@ -87,12 +85,7 @@ impl AudioPackets {
                     "its AAC is not the Low Complexity profile (HE-AAC cannot be continued)".into(),
                 ))
             }
-            ff::codec::Id::MP3 => (
-                SpliceCodec::Mp3 {
-                    bit_rate: bit_rate.max(0) as u32,
-                },
-                1152,
-            ),
+            ff::codec::Id::MP3 => (SpliceCodec::Mp3 { bit_rate: 0 }, 1152),
             other => {
                 return Ok(Err(format!(
                     "its {} audio cannot be continued",
@@ -135,8 +128,9 @@ impl AudioPackets {
                 }
             }
         }
+        // The encoder of MP3 pieces takes the frames' own rate (the stream's is an average).
         let codec = match (codec, mp3_rate) {
-            (SpliceCodec::Mp3 { bit_rate: 0 }, Some(r)) => SpliceCodec::Mp3 { bit_rate: r },
+            (SpliceCodec::Mp3 { .. }, Some(r)) => SpliceCodec::Mp3 { bit_rate: r },
             (c, _) => c,
         };
         if entries.windows(2).any(|w| w[1].pts <= w[0].pts) {
@@ -146,7 +140,6 @@ impl AudioPackets {
             path: path.to_path_buf(),
             input,
             stream_index,
-            time_base,
             codec,
             sample_rate: rate,
             channels,
@@ -281,11 +274,6 @@ impl AudioPackets {
         }
         self.cursor = Some(from + want);
         Ok(out)
-    }
-
-    /// The time base of the source's audio stream.
-    pub fn time_base(&self) -> ff::Rational {
-        self.time_base
     }
 
     fn mismatch(&self, detail: String) -> MediaError {

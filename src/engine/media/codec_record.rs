@@ -1,6 +1,6 @@
 //! The fields of FFmpeg's structs that ffmpeg-next does not expose and stream copying
 //! needs: a stream's `extradata` (the MP4 `avcC` / `hvcC` record), an audio stream's
-//! profile, rate, channels and bit rate, an encoder's priming delay, a new stream's codec
+//! profile, rate and channels, an encoder's priming delay, a new stream's codec
 //! tag, and seeking one stream. Every `unsafe` of the copy path is here.
 #![allow(unsafe_code)]
 
@@ -21,18 +21,13 @@ pub(crate) fn extradata(params: &ff::codec::Parameters) -> Vec<u8> {
     }
 }
 
-/// An audio stream's (AAC profile, sample rate, channels, bit rate) from its parameters.
-pub(crate) fn audio_facts(params: &ff::codec::Parameters) -> (i32, i32, i32, i64) {
+/// An audio stream's (AAC profile, sample rate, channels) from its parameters.
+pub(crate) fn audio_facts(params: &ff::codec::Parameters) -> (i32, i32, i32) {
     // SAFETY: `as_ptr` points at the AVCodecParameters `params` owns, alive for this borrow;
     // these are plain integer fields.
     unsafe {
         let p = params.as_ptr();
-        (
-            (*p).profile,
-            (*p).sample_rate,
-            (*p).ch_layout.nb_channels,
-            (*p).bit_rate,
-        )
+        ((*p).profile, (*p).sample_rate, (*p).ch_layout.nb_channels)
     }
 }
 

@@ -155,10 +155,22 @@ pub fn render(plan: &Plan, source: &[f32]) -> Vec<f32> {
 /// (`(to − from) · channels` interleaved samples): a smart export encodes just the audio
 /// around its edits, so its work does not grow with the video's length.
 pub fn render_span(plan: &Plan, source: &[f32], from: u64, to: u64) -> Vec<f32> {
+    render_pieces_span(plan, &plan.audio, source, from, to)
+}
+
+/// [`render_span`] of `pieces` in place of the plan's own (a smart export's, nudged onto
+/// the packet grid); the plan gives the layout, the takes and the length.
+pub fn render_pieces_span(
+    plan: &Plan,
+    pieces: &[AudioPiece],
+    source: &[f32],
+    from: u64,
+    to: u64,
+) -> Vec<f32> {
     let ch = plan.channels.max(1) as usize;
     let to = to.min(plan.audio_samples).max(from);
     let mut out = vec![0f32; (to - from) as usize * ch];
-    for piece in &plan.audio {
+    for piece in pieces {
         let start = piece.out_start as i64 - piece.lead as i64;
         let n = piece.lead as i64 + piece.len as i64 + piece.tail as i64;
         // The part of the piece's buffer inside the span.
