@@ -393,26 +393,21 @@ fn mp3_audio_is_copied_across_its_bit_reservoir() {
     };
     let dir = tempfile::tempdir().unwrap();
     let video = dir.path().join("clip-b-mp3.mp4");
-    let ok = Command::new("ffmpeg")
-        .args(["-v", "error", "-y", "-i"])
-        .arg(&b)
-        .args([
-            "-c:v",
-            "copy",
-            "-c:a",
-            "libmp3lame",
-            "-b:a",
-            "128k",
-            "-ar",
-            "44100",
-            "-ac",
-            "2",
-        ])
-        .arg(&video)
-        .status()
-        .unwrap()
-        .success();
-    assert!(ok, "ffmpeg could not make the MP3 variant");
+    common::ffmpeg(&[
+        "-i",
+        b.to_str().unwrap(),
+        "-c:v",
+        "copy",
+        "-c:a",
+        "libmp3lame",
+        "-b:a",
+        "128k",
+        "-ar",
+        "44100",
+        "-ac",
+        "2",
+        video.to_str().unwrap(),
+    ]);
     let text = common::media_text("clip-b.transcript.auto.txt").unwrap();
     let project = common::annotate_video(&video, &text, dir.path(), "clip-b-mp3");
     check_insertion_in(
