@@ -6,7 +6,7 @@ SHELL := /bin/bash
 export RETAKE_MEDIA ?= $(abspath ../shared/media)
 CARGO ?= cargo
 
-.PHONY: setup train-env nle-env build run test lint unit bench bench-faults deb test-deb fmt clean
+.PHONY: setup train-env nle-env build run test lint unit bench bench-long bench-faults deb test-deb fmt clean
 
 setup:
 	@bash installer/setup.sh
@@ -50,6 +50,12 @@ bench: setup
 	$(CARGO) test --release --test typing_latency -- --ignored --nocapture
 	$(CARGO) test --release --test preview_on_gpu -- --ignored --nocapture
 	$(CARGO) run --release -- bench-search --text "$(abspath ../shared/paper/fried2019-text-based-editing-of-talking-head-video.md)"
+
+# An hour of video (issue 27): clip-f repeated 8x (9.5 min) and 50x (60 min), annotated once
+# into ~/.cache/retake/long-video/ (the first run annotates for about half an hour), then
+# annotate, open, plan, keystroke -> preview and a one-word export measured, as one table.
+bench-long: setup
+	$(CARGO) test --release --test long_video -- --ignored --nocapture
 
 # The fault searches at full size (make test runs 120 of the 1200 generated project-file
 # corruptions, 3 of the 30 kills per command and 24 of the 200 damaged clips).

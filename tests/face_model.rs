@@ -15,11 +15,11 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock};
 
 use retake::engine::face::{
-    fit_frames, fit_model, fit_video, refit_frames, smooth_landmarks, step_delay, track_video,
-    triangulate, FaceError, FaceFrame, FaceModels, FaceParams, FacePaths, FaceTracker, FitOptions,
-    FitVideoOptions, FrameFit, Lighting, Pose, RgbConverter, RgbView, SmoothOptions, TrackReport,
-    TrackVideoOptions, TrackerOptions, LEFT_EYE_OUTER, LOWER_LIP_INNER, NUM_LANDMARKS,
-    RIGHT_EYE_OUTER, UPPER_LIP_INNER,
+    fit_frames, fit_lighting_video_holding, fit_model, fit_video, refit_frames, smooth_landmarks,
+    step_delay, track_video, triangulate, FaceError, FaceFrame, FaceModels, FaceParams, FacePaths,
+    FaceTracker, FitOptions, FitVideoOptions, FrameFit, Lighting, Pose, RgbConverter, RgbView,
+    SmoothOptions, TrackReport, TrackVideoOptions, TrackerOptions, LEFT_EYE_OUTER, LOWER_LIP_INNER,
+    NUM_LANDMARKS, RIGHT_EYE_OUTER, UPPER_LIP_INNER,
 };
 use retake::engine::job::JobContext;
 use retake::engine::media::VideoReader;
@@ -211,6 +211,43 @@ fn fit_video_tracks_fits_and_stores_a_clip() {
     assert!(255.0 * mean_err < 20.0, "{mean_err}");
     l.save(&dir.path().join("face")).unwrap();
     assert!(&Lighting::load(&dir.path().join("face")).unwrap() == l);
+    // A long video's lighting (more usable frames than are held): β from an evenly spaced
+    // sample of the frontal frames, then γ frame by frame in a second pass. Made to happen
+    // here by holding 12 of the 75 frames; it must light the face as the full fit does.
+    let sampled = fit_lighting_video_holding(&path, p, 12, &JobContext::silent())
+        .unwrap()
+        .expect("clip-e is frontal");
+    assert_eq!(sampled.gamma.len(), l.gamma.len());
+    assert_ne!(
+        sampled.albedo, l.albedo,
+        "β came from the sample, not all frames"
+    );
+    let albedo_diff = sampled
+        .albedo
+        .iter()
+        .zip(&l.albedo)
+        .map(|(a, b)| (0..3).map(|c| (a[c] - b[c]).abs()).sum::<f32>() / 3.0)
+        .sum::<f32>()
+        / l.albedo.len() as f32;
+    let sampled_err: Vec<f32> = sampled
+        .error
+        .iter()
+        .copied()
+        .filter(|e| e.is_finite())
+        .collect();
+    let sampled_mean = sampled_err.iter().sum::<f32>() / sampled_err.len() as f32;
+    eprintln!(
+        "clip-e lighting from 12 held frames: mean |Δβ| {:.2} / 255, colour error {:.2} / 255 (all frames: {:.2})",
+        255.0 * albedo_diff,
+        255.0 * sampled_mean,
+        255.0 * mean_err
+    );
+    assert_eq!(sampled_err.len(), errors.len(), "every frame has its γ");
+    assert!(255.0 * albedo_diff < 3.0, "{albedo_diff}");
+    assert!(
+        sampled_mean <= mean_err * 1.05,
+        "{sampled_mean} vs {mean_err}"
+    );
 }
 
 /// Mean frame-to-frame 2D landmark motion over `frames[1..]`, as a fraction of `iod`.

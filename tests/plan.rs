@@ -536,7 +536,7 @@ fn check_take_plan(
     plan.check().unwrap();
     let planner_audio = {
         let planner = Planner::open(p, None, PlanOptions::default()).unwrap();
-        planner.clip().audio.clone()
+        planner.clip().audio.to_vec()
     };
     let out = voice::render(plan, &planner_audio);
     let (take, start, piece) = take_piece(plan);

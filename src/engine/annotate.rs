@@ -8,7 +8,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::engine::align::{self, AlignFileError};
-use crate::engine::face::{fit_video, FaceError, FitVideoOptions};
+use crate::engine::face::{fit_video_params, FaceError, FitVideoOptions};
 use crate::engine::job::{Cancelled, JobContext};
 use crate::engine::media::{self, MediaError};
 use crate::engine::project::{
@@ -167,7 +167,7 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
         }
     };
     ctx.check_cancelled()?;
-    let face = fit_video(
+    let (face_params, lighting) = fit_video_params(
         &req.video,
         &FitVideoOptions::default(),
         &stage("face", 0.3, 0.95),
@@ -184,11 +184,13 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
         .unwrap_or_else(|| "en".to_owned());
     let project = Project::create(staging.dir(), &req.video, info, doc, &language, false)?;
     let face_dir = project.dir().join("face");
-    face.params.save(&face_dir)?;
-    if let Some(lighting) = &face.lighting {
+    face_params.save(&face_dir)?;
+    if let Some(lighting) = &lighting {
         lighting.save(&face_dir)?;
     }
     let project = staging.commit(project)?;
+    // The face data (an hour's fits) is saved; it is not held while the audio is decoded.
+    drop((face_params, lighting));
     // The source audio at its own rate, kept in cache/ so planning does not decode it
     // again (best effort: a failure here returns at plan time, with its message).
     ctx.report(0.99, "caching the audio");

@@ -342,3 +342,99 @@ pub fn plan_of(project: &Path, text: &str) -> retake::timeline::plan::Plan {
     .unwrap();
     plan
 }
+
+/// A long test video made from clip-f and its annotated project, cached between runs (the
+/// 60-minute one takes most of an hour to annotate on 2 cores).
+pub struct LongVideo {
+    pub video: PathBuf,
+    /// The repeated transcript.
+    pub text: String,
+    pub project: PathBuf,
+    /// The annotate that made `project`: wall seconds and peak resident MB (of the `retake
+    /// annotate` process, `/usr/bin/time -v`), and whether it ran now or is from the cache.
+    pub annotate_s: f64,
+    pub annotate_peak_mb: f64,
+    pub annotated_now: bool,
+}
+
+/// Where long videos are cached: `$XDG_CACHE_HOME/retake` (default `~/.cache/retake`) /
+/// `long-video/v<crate version>-p<project format>`, so a new release or project format makes
+/// them again.
+pub fn long_video_cache() -> PathBuf {
+    let base = std::env::var_os("XDG_CACHE_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache")))
+        .unwrap_or_else(std::env::temp_dir);
+    base.join("retake").join("long-video").join(format!(
+        "v{}-p{}",
+        env!("CARGO_PKG_VERSION"),
+        retake::engine::project::FORMAT_VERSION
+    ))
+}
+
+/// clip-f concatenated `times` times (stream copy; 8 ≈ 9.5 min, 50 ≈ 60 min) with its
+/// transcript repeated, annotated by the `retake` binary under `/usr/bin/time -v`; made once
+/// into [`long_video_cache`]`/clip-f-{times}x/` and reused. `None` without the clip.
+pub fn long_video(times: usize) -> Option<LongVideo> {
+    let clip = clip("clip-f.mp4")?;
+    let one = media_text("clip-f.transcript.auto.txt")?;
+    let dir = long_video_cache().join(format!("clip-f-{times}x"));
+    std::fs::create_dir_all(&dir).unwrap();
+    let video = dir.join("video.mp4");
+    let text = vec![one.trim(); times].join(" ");
+    if !video.exists() {
+        // Made beside and renamed, so a killed run never leaves half a video.
+        let part = tempfile::tempdir_in(&dir).unwrap();
+        let (made, _) = repeated_clip(&clip, &one, times, part.path());
+        std::fs::rename(made, &video).unwrap();
+    }
+    let transcript = dir.join("transcript.txt");
+    std::fs::write(&transcript, &text).unwrap();
+    let project = dir.join("project.retake");
+    let cost = dir.join("annotate-cost.json");
+    let cached = std::fs::read(&cost)
+        .ok()
+        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+        .filter(|_| project.join("project.json").is_file());
+    let (annotate_s, annotate_peak_mb, annotated_now) = match cached {
+        Some(v) => (
+            v["wall_s"].as_f64().unwrap_or(f64::NAN),
+            v["peak_mb"].as_f64().unwrap_or(f64::NAN),
+            false,
+        ),
+        None => {
+            let t = std::time::Instant::now();
+            let out = Command::new("/usr/bin/time")
+                .arg("-v")
+                .arg(env!("CARGO_BIN_EXE_retake"))
+                .arg("annotate")
+                .arg(&video)
+                .arg("--transcript")
+                .arg(&transcript)
+                .arg("--out")
+                .arg(&project)
+                .arg("--force")
+                .output()
+                .unwrap();
+            let wall = t.elapsed().as_secs_f64();
+            let err = String::from_utf8_lossy(&out.stderr).to_string();
+            assert!(
+                out.status.success(),
+                "annotate of {}: {err}",
+                video.display()
+            );
+            let peak = peak_mb(&err);
+            let json = serde_json::json!({ "wall_s": wall, "peak_mb": peak });
+            std::fs::write(&cost, serde_json::to_vec(&json).unwrap()).unwrap();
+            (wall, peak, true)
+        }
+    };
+    Some(LongVideo {
+        video,
+        text,
+        project,
+        annotate_s,
+        annotate_peak_mb,
+        annotated_now,
+    })
+}

@@ -86,3 +86,106 @@ pub fn wait_for_plan(h: &mut Editor, secs: f64) -> bool {
     }
     false
 }
+
+/// Run frames until the editor is as a user finds it after opening a project and looking
+/// at a frame — planner, decoded frames and donor palette ready — or `secs` pass.
+pub fn wait_until_ready(h: &mut Editor, secs: u64) {
+    let ready = std::time::Instant::now();
+    while ready.elapsed() < std::time::Duration::from_secs(secs)
+        && !(app(h).preview_donors_ready() && app(h).search_cells().is_some())
+    {
+        h.run_steps(1);
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+/// What typing a word measured, in milliseconds, sorted: per keystroke, key event → first UI
+/// frame whose viewer texture shows an edited output frame of that keystroke's revision (or
+/// a later one), and key event → the plan of its revision; per shown frame, the preview
+/// worker's cost (request → image). `plans`: plans started and finished.
+pub struct Typed {
+    pub key_ms: Vec<f64>,
+    pub plan_ms: Vec<f64>,
+    pub worker_ms: Vec<f64>,
+    pub plans: (u64, u64),
+}
+
+/// The value at fraction `p` of `sorted` (nearest rank).
+pub fn percentile(sorted: &[f64], p: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
+}
+
+/// Types `word` where the caret is, one letter every `interval` (egui `Text` events, the
+/// editor's own input path), and times each keystroke until the viewer shows it (at most
+/// two minutes). The viewer's texture is set on the UI thread; painting it is not timed (the
+/// harness does not paint every frame).
+pub fn type_and_time(h: &mut Editor, word: &str, interval: std::time::Duration) -> Typed {
+    use std::time::{Duration, Instant};
+    let mut typed: Vec<(u64, Instant)> = Vec::new();
+    let mut latency_ms: Vec<Option<f64>> = Vec::new();
+    let mut plan_ms: Vec<Option<f64>> = Vec::new();
+    let mut worker_ms = Vec::new();
+    let mut last_seen = (u64::MAX, u32::MAX);
+    let start = Instant::now();
+    let mut next = 0;
+    let chars: Vec<char> = word.chars().collect();
+    while start.elapsed() < Duration::from_secs(120) {
+        if next < chars.len() && start.elapsed() >= interval * next as u32 {
+            h.event(egui::Event::Text(chars[next].to_string()));
+            let t = Instant::now();
+            h.run_steps(1);
+            typed.push((app(h).doc.as_ref().unwrap().revision(), t));
+            if std::env::var_os("RETAKE_TRACE_PREVIEW").is_some() {
+                eprintln!("key {next} → revision {}", typed[next].0);
+            }
+            latency_ms.push(None);
+            plan_ms.push(None);
+            next += 1;
+        } else {
+            h.run_steps(1);
+        }
+        let planned = app(h)
+            .edit_plan()
+            .and(app(h).doc.as_ref().map(|d| d.revision()));
+        if let Some(rev) = planned {
+            let now = Instant::now();
+            for (k, (r, t)) in typed.iter().enumerate() {
+                if plan_ms[k].is_none() && rev >= *r {
+                    plan_ms[k] = Some(now.duration_since(*t).as_secs_f64() * 1000.0);
+                }
+            }
+        }
+        if let Some((rev, frame, Some(_), ms)) = app(h).preview_shown() {
+            if (rev, frame) != last_seen {
+                last_seen = (rev, frame);
+                worker_ms.push(ms);
+            }
+            let now = Instant::now();
+            for (k, (r, t)) in typed.iter().enumerate() {
+                if latency_ms[k].is_none() && rev >= *r {
+                    latency_ms[k] = Some(now.duration_since(*t).as_secs_f64() * 1000.0);
+                }
+            }
+        }
+        if next == chars.len() && latency_ms.iter().all(Option::is_some) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let sorted = |v: Vec<f64>| {
+        let mut v = v;
+        v.sort_by(f64::total_cmp);
+        v
+    };
+    assert_eq!(
+        latency_ms.iter().flatten().count(),
+        chars.len(),
+        "every keystroke reached the viewer"
+    );
+    Typed {
+        key_ms: sorted(latency_ms.into_iter().flatten().collect()),
+        plan_ms: sorted(plan_ms.into_iter().flatten().collect()),
+        worker_ms: sorted(worker_ms),
+        plans: app(h).plan_counts(),
+    }
+}

@@ -17,7 +17,8 @@ use crate::transcript::{Piece, Transaction};
 /// What planning reads.
 pub(super) struct Env<'a> {
     pub clip: &'a SourceClip,
-    pub mono: &'a [f32],
+    /// The mono mix of the source audio (read where it is needed).
+    pub mono: voice::MonoView<'a>,
     pub pronounce: &'a dyn Pronounce,
     pub searcher: Option<&'a Searcher>,
     pub model: &'a DurationModel,
@@ -27,6 +28,8 @@ pub(super) struct Env<'a> {
     pub voice: &'a [VoiceSlice],
     /// The speaker's mouth model, blended into the δ of new words.
     pub mouth: Option<&'a super::mouth_model::MouthModel>,
+    /// The source's cuts ([`cuts`]), made once per planner.
+    pub cuts: std::sync::Arc<Vec<u64>>,
 }
 
 /// The words of one insertion in a prepared take.
@@ -115,7 +118,14 @@ pub(super) fn layout(
     let clip = env.clip;
     let rate = clip.sample_rate as f64;
     let source_len = audio_samples_for_frames(clip.frames as u64, clip.sample_rate, clip.fps);
-    let cuts = cuts(env, source_len);
+    let cuts = env.cuts.to_vec();
+    if cuts.len() != clip.words.len() + 1 {
+        return Err(PlanError::Internal(format!(
+            "{} cuts for {} words",
+            cuts.len(),
+            clip.words.len()
+        )));
+    }
     let n = clip.words.len();
     let mut spans: Vec<Span> = Vec::new();
     let mut origin = Vec::new();
@@ -198,19 +208,21 @@ fn push_source(spans: &mut Vec<Span>, at: &mut u64, from: u64, to: u64) {
 }
 
 /// Cut before every source word and after the last, at the quietest point of the pause
-/// (source samples, non-decreasing).
-fn cuts(env: &Env<'_>, source_len: u64) -> Vec<u64> {
-    let clip = env.clip;
+/// (source samples, non-decreasing). They depend on the source alone, so a planner computes
+/// them once ([`Env::cuts`]) and every plan of it reuses them.
+pub(super) fn cuts(clip: &SourceClip, mono: voice::MonoView<'_>, slack: f64) -> Vec<u64> {
+    use rayon::prelude::*;
     let rate = clip.sample_rate as f64;
+    let source_len = audio_samples_for_frames(clip.frames as u64, clip.sample_rate, clip.fps);
     let words = &clip.words;
     let n = words.len();
-    let slack = env.options.cut_slack_s;
-    let energy = voice::Energy::new(env.mono, (0.010 * rate).round() as usize);
+    let window = (0.010 * rate).round() as usize;
     let dur = source_len as f64 / rate;
-    let mut out = Vec::with_capacity(n + 1);
+    // Where each cut may go (sequential: it depends on the words before), then the quietest
+    // point of each pause (independent, so in parallel: an hour has ten thousand of them).
+    let mut ranges = Vec::with_capacity(n + 1);
     let mut prev_end = 0.0f64;
     let mut prev_start = 0.0f64;
-    let mut last = 0u64;
     for i in 0..=n {
         let next = words[i.min(n)..].iter().find(|w| w.is_timed());
         let (next_start, next_end) = next
@@ -219,21 +231,33 @@ fn cuts(env: &Env<'_>, source_len: u64) -> Vec<u64> {
         let (lo, hi) = (prev_end.min(next_start), next_start.max(prev_end));
         let lo_s = (lo - slack).max(prev_start).max(0.0);
         let hi_s = (hi + slack).min(next_end).min(dur);
-        let pick = energy
-            .quietest(
-                (lo_s * rate).round() as usize,
-                (hi_s * rate).round() as usize,
-            )
-            .map_or(((lo + hi) / 2.0 * rate).round() as u64, |p| p as u64);
-        let pick = pick.clamp(last, source_len);
-        out.push(pick);
-        last = pick;
+        ranges.push((lo, hi, lo_s, hi_s));
         if let Some(w) = words.get(i).filter(|w| w.is_timed()) {
             prev_start = w.start.map_or(prev_start, |s| s.0);
             prev_end = w.end.map_or(prev_end, |e| e.0);
         }
     }
-    out
+    let picks: Vec<u64> = ranges
+        .par_iter()
+        .map(|&(lo, hi, lo_s, hi_s)| {
+            let (a, b) = (
+                (lo_s * rate).round() as usize,
+                (hi_s * rate).round() as usize,
+            );
+            // The energy of the pause only: the mix is read there and nowhere else.
+            voice::Energy::near(mono, a..b.saturating_add(1), window)
+                .quietest(a, b)
+                .map_or(((lo + hi) / 2.0 * rate).round() as u64, |p| p as u64)
+        })
+        .collect();
+    let mut last = 0u64;
+    picks
+        .into_iter()
+        .map(|pick| {
+            last = pick.clamp(last, source_len);
+            last
+        })
+        .collect()
 }
 
 /// The span of new words `words` (target index `target`), inserted at source time `at_s`,
@@ -297,6 +321,7 @@ fn new_words(
         return Err(PlanError::NoCorpus { words: text() });
     }
     let starts: Vec<usize> = word_phones.iter().map(|r| r.start).collect();
+    super::trace("plan: pronounced");
     let (phones, matches, bounds) = searched(env, &labels, &starts, None, at_s, ctx)?;
     for r in word_phones {
         word_out.push(out_start + bounds[r.start]..out_start + bounds[r.end]);
@@ -372,7 +397,9 @@ fn searched(
             env.model,
             Some(at_s),
         )?;
+        super::trace("plan: query");
         let result = searcher.search(&query, &ctx.sub(k as f32 / n, (k + 1) as f32 / n))?;
+        super::trace("plan: search");
         lengths.extend(query.phones.iter().map(|p| p.duration));
         for mut seg in result.segments {
             seg.query_start += part.start;

@@ -9,6 +9,7 @@
 
 use super::FrameParams;
 use crate::engine::search::CorpusPhone;
+use rayon::prelude::*;
 use std::collections::HashMap;
 
 /// Longest lead considered, seconds.
@@ -32,7 +33,9 @@ pub fn estimate_visual_lead(
         (t < p.end).then(|| p.label.trim_end_matches(|c: char| c.is_ascii_digit()))
     };
     let max_lag = (MAX_LEAD_S * fps).ceil() as u32;
+    // Each lag reads every frame once; the lags are independent, so they run in parallel.
     let scores: Vec<f64> = (0..=max_lag)
+        .into_par_iter()
         .map(|lag| explained(params, frames, |j| label_at((j + lag) as f64 / fps)))
         .collect::<Option<Vec<f64>>>()?;
     let (best, _) = scores

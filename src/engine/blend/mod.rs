@@ -47,6 +47,7 @@ use std::sync::Arc;
 use crate::engine::job::{Cancelled, JobContext};
 use crate::engine::media::MediaError;
 use crate::engine::phonetics::{self, EspeakNg};
+pub use crate::engine::project::audio_cache::SourceAudio;
 use crate::engine::project::Project;
 use crate::engine::search::{
     Corpus, CorpusPhone, DurationModel, SearchError, SearchParams, Searcher,
@@ -235,8 +236,9 @@ pub struct SourceClip {
     pub frames: u32,
     pub sample_rate: u32,
     pub channels: u16,
-    /// Interleaved source audio at `sample_rate` (empty when the video has none).
-    pub audio: Vec<f32>,
+    /// Interleaved source audio at `sample_rate` (empty when the video has none): mapped
+    /// from the project's audio cache, so only what a plan reads is read.
+    pub audio: SourceAudio,
     /// Name used in messages (the source path).
     pub name: String,
 }
@@ -250,10 +252,13 @@ pub struct Planner<'a> {
     pronounce: Box<dyn Pronounce + 'a>,
     searcher: Option<Searcher>,
     model: DurationModel,
-    mono: Vec<f32>,
     /// The speaker's mouth model (`None` without face parameters or with
     /// `options.mouth_model` 0).
     mouth: Option<MouthModel>,
+    /// The source's cuts for the `cut_slack_s` they were made with (made at the first plan;
+    /// they depend on the source only, so the editor's re-plan after every keystroke does
+    /// not scan the pauses of the whole video again).
+    cuts: std::sync::Mutex<Option<(f64, Arc<Vec<u64>>)>>,
     pub options: PlanOptions,
 }
 
@@ -280,12 +285,15 @@ impl<'a> Planner<'a> {
         if clip.frames == 0 {
             return Err(PlanError::NoFrames);
         }
+        trace("source audio read");
         let phones = searchable_phones(&clip, corpus_params, &options.exclude_from_corpus);
+        trace("searchable phones");
         let mut options = options;
         if options.visual_lead_s.is_none() {
             let lead = corpus_params
                 .and_then(|p| estimate_visual_lead(&phones, p, clip.fps.as_f64(), clip.frames));
             options.visual_lead_s = Some(lead.unwrap_or(0.0));
+            trace("visual lead");
         }
         let (searcher, model) = if phones.is_empty() {
             (None, DurationModel::typical())
@@ -294,6 +302,7 @@ impl<'a> Planner<'a> {
             let model = DurationModel::from_corpus(&corpus);
             (Some(Searcher::new(corpus, options.search)?), model)
         };
+        trace("corpus and duration model");
         let pronounce: Box<dyn Pronounce + 'a> = if options.speaker_pronunciations {
             Box::new(lexicon::SpeakerPronouncer {
                 lexicon: SpeakerLexicon::from_words(&clip.words, &options.exclude_from_corpus),
@@ -302,7 +311,7 @@ impl<'a> Planner<'a> {
         } else {
             pronounce
         };
-        let mono = crate::engine::voice::mono(&clip.audio, clip.channels);
+        trace("speaker lexicon");
         let mouth = corpus_params
             .filter(|_| options.mouth_model > 0.0)
             .and_then(|p| {
@@ -315,6 +324,7 @@ impl<'a> Planner<'a> {
                     mouth_model::LAMBDA,
                 )
             });
+        trace("mouth model");
         Ok(Self {
             clip,
             params,
@@ -322,8 +332,8 @@ impl<'a> Planner<'a> {
             pronounce,
             searcher,
             model,
-            mono,
             mouth,
+            cuts: std::sync::Mutex::new(None),
             options,
         })
     }
@@ -335,6 +345,7 @@ impl<'a> Planner<'a> {
         params: Option<&'a dyn FrameParams>,
         options: PlanOptions,
     ) -> Result<Self, PlanError> {
+        trace("open");
         let clip = source_clip(project)?;
         let pronounce = Box::new(DictPronouncer {
             espeak: EspeakNg::default(),
@@ -405,37 +416,58 @@ impl<'a> Planner<'a> {
         ctx: &JobContext,
     ) -> Result<Plan, PlanError> {
         let voice = self.voice_slices(tx, ctx)?;
+        trace("plan: voice");
+        let cuts = self.cuts();
+        trace("plan: cuts");
         let env = layout::Env {
             clip: &self.clip,
-            mono: &self.mono,
+            mono: crate::engine::voice::MonoView::new(&self.clip.audio, self.clip.channels),
             pronounce: self.pronounce.as_ref(),
             searcher: self.searcher.as_ref(),
             model: &self.model,
             options: &self.options,
             voice: &voice,
             mouth: self.mouth.as_ref(),
+            cuts,
         };
         ctx.report(0.1, "layout and search");
         let lay = layout::layout(&env, tx, edited, ctx)?;
+        trace("plan: layout and search");
         ctx.check_cancelled()?;
         ctx.report(0.6, "regions");
         let regs = regions::regions(&env, &lay, edited);
+        trace("plan: regions");
         ctx.report(0.7, "frames");
         let fps = self.options.fps.unwrap_or(self.clip.fps);
         let params = self
             .params
             .or(self.shared.as_deref().map(|p| p as &dyn FrameParams));
         let frames = frames::frames(&env, &lay, &regs, fps, params)?;
+        trace("plan: frames");
         ctx.report(0.9, "audio");
         let plan = audio::assemble(&env, lay, regs, frames, fps, params);
         plan.check()
             .map_err(|e| PlanError::Internal(e.to_string()))?;
+        trace("plan: audio");
         ctx.report(1.0, "done");
         Ok(plan)
     }
 }
 
 impl Planner<'_> {
+    /// The source's cuts for the current `options.cut_slack_s` (made once, then shared).
+    fn cuts(&self) -> Arc<Vec<u64>> {
+        let slack = self.options.cut_slack_s;
+        let mut held = self.cuts.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((_, cuts)) = held.as_ref().filter(|(s, _)| *s == slack) {
+            return Arc::clone(cuts);
+        }
+        let mono = crate::engine::voice::MonoView::new(&self.clip.audio, self.clip.channels);
+        let cuts = Arc::new(layout::cuts(&self.clip, mono, slack));
+        *held = Some((slack, Arc::clone(&cuts)));
+        cuts
+    }
+
     /// The takes that speak each insertion of `tx` (none for the own voice).
     fn voice_slices(
         &self,
@@ -481,6 +513,22 @@ impl Planner<'_> {
             })
             .collect())
     }
+}
+
+/// `RETAKE_TRACE_PLAN=1`: the time of each planning stage since the previous one, on stderr
+/// (for benchmarks of long videos).
+pub(crate) fn trace(stage: &str) {
+    use std::sync::Mutex;
+    use std::time::Instant;
+    static LAST: Mutex<Option<Instant>> = Mutex::new(None);
+    if std::env::var_os("RETAKE_TRACE_PLAN").is_none() {
+        return;
+    }
+    let now = Instant::now();
+    let mut last = LAST.lock().unwrap_or_else(|e| e.into_inner());
+    let ms = last.map_or(0.0, |t| (now - t).as_secs_f64() * 1e3);
+    *last = Some(now);
+    eprintln!("plan trace {ms:9.1} ms  {stage}");
 }
 
 /// A project's source for planning: aligned words and phones, audio at the source rate.

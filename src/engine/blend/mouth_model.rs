@@ -12,6 +12,8 @@
 //!
 //! Pure computation; no I/O.
 
+use rayon::prelude::*;
+
 use super::FrameParams;
 use crate::engine::search::CorpusPhone;
 use crate::transcript::viseme::{phoneme_identity, viseme_of, Viseme};
@@ -109,6 +111,58 @@ pub(super) struct MouthModel {
 /// Viseme classes, silence included.
 const VISEMES: usize = Viseme::ALL.len();
 
+/// The normal equations of the fit, summed over some frames.
+struct Sums {
+    /// `Σ xᵢ·xⱼ` (`features × features`).
+    a: Vec<f64>,
+    /// `Σ xᵢ·δ` (`features × dims`), δ not centred.
+    wd: Vec<f64>,
+    /// `Σ xᵢ` per feature.
+    w: Vec<f64>,
+    /// `Σ δ`.
+    delta: Vec<f64>,
+    rows: usize,
+}
+
+impl Sums {
+    fn new(nf: usize, dims: usize) -> Self {
+        Self {
+            a: vec![0.0; nf * nf],
+            wd: vec![0.0; nf * dims],
+            w: vec![0.0; nf],
+            delta: vec![0.0; dims],
+            rows: 0,
+        }
+    }
+
+    fn add(&mut self, x: &Features, e: &[f32]) {
+        let (nf, dims) = (self.w.len(), self.delta.len());
+        for &(i, wi) in x {
+            for &(j, wj) in x {
+                self.a[i * nf + j] += f64::from(wi * wj);
+            }
+            for (d, &v) in e.iter().enumerate() {
+                self.wd[i * dims + d] += f64::from(wi) * f64::from(v);
+            }
+            self.w[i] += f64::from(wi);
+        }
+        for (m, &v) in self.delta.iter_mut().zip(e) {
+            *m += f64::from(v);
+        }
+        self.rows += 1;
+    }
+
+    fn merge(mut self, other: Self) -> Self {
+        let add = |x: &mut [f64], y: &[f64]| x.iter_mut().zip(y).for_each(|(a, b)| *a += b);
+        add(&mut self.a, &other.a);
+        add(&mut self.wd, &other.wd);
+        add(&mut self.w, &other.w);
+        add(&mut self.delta, &other.delta);
+        self.rows += other.rows;
+        self
+    }
+}
+
 impl MouthModel {
     /// Fits on every usable frame of the recording outside `exclude` (source seconds);
     /// `None` when fewer than [`MIN_FRAMES`] frames qualify or the system is singular.
@@ -131,40 +185,38 @@ impl MouthModel {
             mean: vec![0.0; dims],
             weights: Vec::new(),
         };
-        let rows: Vec<(Features, &[f32])> = (0..frames)
-            .filter_map(|i| {
-                let t = i as f64 / fps;
-                if exclude.iter().any(|r| t >= r[0] && t < r[1]) {
-                    return None;
-                }
-                let e = params.expression(i).filter(|e| e.len() == dims)?;
-                Some((model.features(&timeline, t), e))
-            })
-            .collect();
-        if rows.len() < MIN_FRAMES || dims == 0 {
+        // One pass over the frames, in parallel (an hour is 90 000 of them): each thread
+        // sums its frames' normal equations, with δ uncentred (Σ wᵢ·δ and Σ wᵢ), so the
+        // mean is taken out afterwards: Σ wᵢ·(δ − m) = Σ wᵢ·δ − m·Σ wᵢ.
+        let nf = model.feature_count();
+        let sums = (0..frames)
+            .into_par_iter()
+            .with_min_len(1024)
+            .fold(
+                || Sums::new(nf, dims),
+                |mut sums, i| {
+                    let t = i as f64 / fps;
+                    if exclude.iter().any(|r| t >= r[0] && t < r[1]) {
+                        return sums;
+                    }
+                    if let Some(e) = params.expression(i).filter(|e| e.len() == dims) {
+                        sums.add(&model.features(&timeline, t), e);
+                    }
+                    sums
+                },
+            )
+            .reduce(|| Sums::new(nf, dims), Sums::merge);
+        if sums.rows < MIN_FRAMES || dims == 0 {
             return None;
         }
-        let mut mean = vec![0f64; dims];
-        for (_, e) in &rows {
-            for (m, &v) in mean.iter_mut().zip(e.iter()) {
-                *m += f64::from(v);
-            }
-        }
-        mean.iter_mut().for_each(|m| *m /= rows.len() as f64);
-        let nf = model.feature_count();
-        let mut a = vec![0f64; nf * nf];
-        let mut b = vec![0f64; nf * dims];
-        for (x, e) in &rows {
-            for &(i, wi) in x {
-                for &(j, wj) in x {
-                    a[i * nf + j] += f64::from(wi * wj);
-                }
-                for (d, (&v, m)) in e.iter().zip(&mean).enumerate() {
-                    b[i * dims + d] += f64::from(wi) * (f64::from(v) - m);
-                }
-            }
-        }
+        let n = sums.rows as f64;
+        let mean: Vec<f64> = sums.delta.iter().map(|v| v / n).collect();
+        let mut a = sums.a;
+        let mut b = sums.wd;
         for i in 0..nf {
+            for d in 0..dims {
+                b[i * dims + d] -= mean[d] * sums.w[i];
+            }
             a[i * nf + i] += lambda.max(1e-6);
         }
         solve_spd(&mut a, &mut b, nf, dims)?;

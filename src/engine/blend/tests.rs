@@ -123,7 +123,7 @@ pub(crate) fn clip_with(audio: Option<&dyn Fn(usize) -> f32>) -> SourceClip {
         frames,
         sample_rate: RATE,
         channels: 1,
-        audio,
+        audio: audio.into(),
         name: "synthetic".into(),
     }
 }

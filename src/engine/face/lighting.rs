@@ -136,20 +136,37 @@ pub struct Lighting {
 
 /// Fit β on the `frontal` observations and γ on all of them.
 pub fn fit_lighting(obs: &[Option<Observation>], frontal: &[bool]) -> Option<Lighting> {
-    let n = obs.iter().flatten().next()?.colors.len();
     let front: Vec<&Observation> = obs
         .iter()
         .zip(frontal)
         .filter_map(|(o, &f)| o.as_ref().filter(|_| f))
         .collect();
-    if front.is_empty() {
-        return None;
+    let albedo = fit_albedo(&front)?;
+    let mut gamma = Vec::with_capacity(obs.len());
+    let mut error = Vec::with_capacity(obs.len());
+    for o in obs {
+        let (g, e) = o
+            .as_ref()
+            .map_or((None, f32::INFINITY), |o| gamma_of(&albedo, o));
+        gamma.push(g);
+        error.push(e);
     }
+    Some(Lighting {
+        albedo: albedo_f32(&albedo),
+        gamma,
+        error,
+    })
+}
+
+/// β from frontal observations `front` (alternating least squares with their γ, scale fixed
+/// by the mean observed colour); `None` without any.
+pub fn fit_albedo(front: &[&Observation]) -> Option<Vec<[f64; 3]>> {
+    let n = front.first()?.colors.len();
     // Start from the mean colour (flat shading), then alternate γ and β.
     let mut albedo = vec![[0.5f64; 3]; n];
     for (v, a) in albedo.iter_mut().enumerate() {
         let (mut s, mut w) = ([0.0; 3], 0.0);
-        for o in &front {
+        for o in front {
             let wv = o.weight(v);
             if let Some(Some(c)) = o.colors.get(v) {
                 (0..3).for_each(|k| s[k] += wv * f64::from(c[k]));
@@ -160,7 +177,7 @@ pub fn fit_lighting(obs: &[Option<Observation>], frontal: &[bool]) -> Option<Lig
             *a = s.map(|x| x / w);
         }
     }
-    let target = mean_color(&front);
+    let target = mean_color(front);
     for _ in 0..4 {
         let gammas: Vec<[f64; SH_COEFFS]> = front.iter().map(|o| solve_gamma(&albedo, o)).collect();
         for (v, a) in albedo.iter_mut().enumerate() {
@@ -188,26 +205,18 @@ pub fn fit_lighting(obs: &[Option<Observation>], frontal: &[bool]) -> Option<Lig
             }
         }
     }
-    let mut gamma = Vec::with_capacity(obs.len());
-    let mut error = Vec::with_capacity(obs.len());
-    for o in obs {
-        match o {
-            Some(o) => {
-                let g = solve_gamma(&albedo, o);
-                error.push(color_error(&albedo, &g, o) as f32);
-                gamma.push(Some(g.map(|x| x as f32)));
-            }
-            None => {
-                gamma.push(None);
-                error.push(f32::INFINITY);
-            }
-        }
-    }
-    Some(Lighting {
-        albedo: albedo.iter().map(|a| a.map(|x| x as f32)).collect(),
-        gamma,
-        error,
-    })
+    Some(albedo)
+}
+
+/// γ of one observed frame under albedo β, and the frame's colour error.
+pub fn gamma_of(albedo: &[[f64; 3]], o: &Observation) -> (Option<[f32; SH_COEFFS]>, f32) {
+    let g = solve_gamma(albedo, o);
+    (Some(g.map(|x| x as f32)), color_error(albedo, &g, o) as f32)
+}
+
+/// β as stored.
+pub fn albedo_f32(albedo: &[[f64; 3]]) -> Vec<[f32; 3]> {
+    albedo.iter().map(|a| a.map(|x| x as f32)).collect()
 }
 
 fn mean_color(obs: &[&Observation]) -> [f64; 3] {

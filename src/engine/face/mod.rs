@@ -44,7 +44,10 @@ pub use mesh::{triangulate, triangulate_points, INNER_LIPS, LEFT_EYE, RIGHT_EYE}
 pub use model::{FaceModels, FacePaths, DETECTOR_FILE, LANDMARK_FILE, ORT_LIBRARY};
 pub use rect::NormRect;
 pub use store::{FaceParams, FORMAT_VERSION, FRAMES_FILE, LIGHTING_FILE, MODEL_FILE};
-pub use track::{fit_frames, fit_lighting_video, fit_video, FaceTrackResult, FitVideoOptions};
+pub use track::{
+    fit_frames, fit_lighting_video, fit_lighting_video_holding, fit_video, fit_video_params,
+    FaceTrackResult, FitVideoOptions, MAX_HELD_OBSERVATIONS,
+};
 pub use tracker::{FaceFrame, FaceTracker, TrackMode, TrackerOptions, NUM_LANDMARKS};
 pub use video::{track_video, RgbConverter, TrackReport, TrackVideoOptions};
 pub use warp::RgbView;

@@ -6,7 +6,7 @@ use std::path::Path;
 
 use super::filter::{smooth_landmarks, SmoothOptions};
 use super::fit::{fit_model, refit_frames, FitOptions, FrameFit};
-use super::lighting::{fit_lighting, Lighting, Observation};
+use super::lighting::{albedo_f32, fit_albedo, fit_lighting, gamma_of, Lighting, Observation};
 use super::mesh::triangulate;
 use super::store::FaceParams;
 use super::video::RgbConverter;
@@ -40,6 +40,34 @@ pub fn fit_video(
     options: &FitVideoOptions,
     ctx: &JobContext,
 ) -> Result<FaceTrackResult, FaceError> {
+    let (report, params) = track_and_fit(video, options, ctx)?;
+    let lighting = fit_lighting_video(video, &params, &ctx.sub(0.8, 1.0))?;
+    Ok(FaceTrackResult {
+        report,
+        params,
+        lighting,
+    })
+}
+
+/// [`fit_video`] without the tracking report: the landmarks of every frame (≈ 6 KB a frame,
+/// 0.5 GB an hour) are dropped once the model is fitted to them, before the lighting pass
+/// (what `annotate` stores is the fitted parameters).
+pub fn fit_video_params(
+    video: &Path,
+    options: &FitVideoOptions,
+    ctx: &JobContext,
+) -> Result<(FaceParams, Option<Lighting>), FaceError> {
+    let (report, params) = track_and_fit(video, options, ctx)?;
+    drop(report);
+    let lighting = fit_lighting_video(video, &params, &ctx.sub(0.8, 1.0))?;
+    Ok((params, lighting))
+}
+
+fn track_and_fit(
+    video: &Path,
+    options: &FitVideoOptions,
+    ctx: &JobContext,
+) -> Result<(TrackReport, FaceParams), FaceError> {
     let fps = VideoReader::open(video)?.info().fps;
     // Progress: tracking, then the model fit, then the lighting (which decodes every
     // frame again), each on its own part of `ctx`'s range so the fraction never goes back.
@@ -53,12 +81,7 @@ pub fn fit_video(
         },
         other => other,
     })?;
-    let lighting = fit_lighting_video(video, &params, &ctx.sub(0.8, 1.0))?;
-    Ok(FaceTrackResult {
-        report,
-        params,
-        lighting,
-    })
+    Ok((report, params))
 }
 
 /// Frames used for the albedo: rotation within 15° of the model's frontal orientation, or
@@ -75,25 +98,98 @@ fn frontal_frames(fits: &[FrameFit]) -> Vec<bool> {
     fits.iter().map(|f| f.usable && angle(f) <= limit).collect()
 }
 
+/// Most observations held at once (≈ 14 KB each: 2 000 are ≈ 28 MB, 80 s at 25 fps). A video
+/// with more usable frames is observed twice: β from an evenly spaced sample of this many
+/// frontal frames, then γ frame by frame, so memory does not grow with the video.
+pub const MAX_HELD_OBSERVATIONS: usize = 2000;
+
 /// Decode `video` again and fit reflectance β and illumination γ to the pixels under the
-/// fitted mesh (raw per-frame fits) of every usable frame.
+/// fitted mesh (raw per-frame fits) of every usable frame. Up to
+/// [`MAX_HELD_OBSERVATIONS`] usable frames, one pass with every observation held; beyond,
+/// β from a sample of the frontal frames (a pass that stops at the last of them), then a
+/// second pass solving each frame's γ as it is decoded.
 pub fn fit_lighting_video(
     video: &Path,
     params: &FaceParams,
     ctx: &JobContext,
 ) -> Result<Option<Lighting>, FaceError> {
+    fit_lighting_video_holding(video, params, MAX_HELD_OBSERVATIONS, ctx)
+}
+
+/// [`fit_lighting_video`] holding at most `max_held` observations (tests try the two-pass
+/// fit on a short clip with a small number).
+pub fn fit_lighting_video_holding(
+    video: &Path,
+    params: &FaceParams,
+    max_held: usize,
+    ctx: &JobContext,
+) -> Result<Option<Lighting>, FaceError> {
+    let frontal = frontal_frames(&params.fits);
+    let usable: Vec<bool> = params.fits.iter().map(|f| f.usable).collect();
+    if usable.iter().filter(|&&u| u).count() <= max_held {
+        let mut obs: Vec<Option<Observation>> = vec![None; params.fits.len()];
+        observe(video, params, &usable, ctx, |i, o| obs[i] = Some(o))?;
+        return Ok(fit_lighting(&obs, &frontal));
+    }
+    let sample = evenly_spaced(&frontal, max_held);
+    let mut held: Vec<Observation> = Vec::new();
+    observe(video, params, &sample, &ctx.sub(0.0, 0.3), |_, o| {
+        held.push(o)
+    })?;
+    let Some(albedo) = fit_albedo(&held.iter().collect::<Vec<_>>()) else {
+        return Ok(None);
+    };
+    drop(held);
+    let mut gamma = vec![None; params.fits.len()];
+    let mut error = vec![f32::INFINITY; params.fits.len()];
+    observe(video, params, &usable, &ctx.sub(0.3, 1.0), |i, o| {
+        (gamma[i], error[i]) = gamma_of(&albedo, &o);
+    })?;
+    Ok(Some(Lighting {
+        albedo: albedo_f32(&albedo),
+        gamma,
+        error,
+    }))
+}
+
+/// At most `n` of the frames `of` marks, evenly spaced among them (all when there are fewer).
+fn evenly_spaced(of: &[bool], n: usize) -> Vec<bool> {
+    let marked: Vec<usize> = (0..of.len()).filter(|&i| of[i]).collect();
+    let mut out = vec![false; of.len()];
+    let step = marked.len().div_ceil(n.max(1)).max(1);
+    for &i in marked.iter().step_by(step) {
+        out[i] = true;
+    }
+    out
+}
+
+/// Decodes `video` and hands over the observation of each frame `want` marks (by the raw
+/// fit of that frame), in frame order; stops after the last marked frame.
+fn observe(
+    video: &Path,
+    params: &FaceParams,
+    want: &[bool],
+    ctx: &JobContext,
+    mut take: impl FnMut(usize, Observation),
+) -> Result<(), FaceError> {
+    let Some(last) = want.iter().rposition(|&w| w) else {
+        return Ok(());
+    };
     let triangles = triangulate(&params.model);
     let mut reader = VideoReader::open(video)?;
     let mut converter = RgbConverter::default();
-    let mut obs: Vec<Option<Observation>> = vec![None; params.fits.len()];
-    let total = params.fits.len().max(1);
+    let total = (last + 1).max(1);
     while let Some((index, frame)) = reader.next_frame()? {
         ctx.check_cancelled().map_err(|_| FaceError::Cancelled)?;
         let i = index as usize;
-        let Some(fit) = params.fits.get(i).filter(|f| f.usable && f.index == index) else {
-            if i >= params.fits.len() {
-                break;
-            }
+        if i > last {
+            break;
+        }
+        let fit = params
+            .fits
+            .get(i)
+            .filter(|f| f.usable && f.index == index && want[i]);
+        let Some(fit) = fit else {
             continue;
         };
         let rgb = converter
@@ -103,18 +199,15 @@ pub fn fit_lighting_video(
                 index,
                 detail,
             })?;
-        obs[i] = Some(Observation::new(
-            &rgb,
-            &params.model,
-            &triangles,
-            &fit.pose,
-            &fit.expression,
-        ));
+        take(
+            i,
+            Observation::new(&rgb, &params.model, &triangles, &fit.pose, &fit.expression),
+        );
         if i.is_multiple_of(10) {
             ctx.report(i as f32 / total as f32, "fitting the lighting");
         }
     }
-    Ok(fit_lighting(&obs, &frontal_frames(&params.fits)))
+    Ok(())
 }
 
 /// Fit already tracked landmarks (`fps` of the source): the model and raw per-frame fits

@@ -10,6 +10,7 @@
 pub mod audio_cache;
 mod error;
 mod hash;
+mod mapped;
 mod store;
 
 pub use error::ProjectError;

@@ -41,42 +41,95 @@ pub fn mono(interleaved: &[f32], channels: u16) -> Vec<f32> {
         .collect()
 }
 
-/// Short-time energy of a mono signal, by prefix sums.
+/// The mono mix of interleaved audio, computed where it is read: a plan reads the mix near
+/// its edits only, so a long video's mix is never made whole. Sample `i` is what [`mono`]
+/// has at `i`.
+#[derive(Debug, Clone, Copy)]
+pub struct MonoView<'a> {
+    interleaved: &'a [f32],
+    channels: usize,
+}
+
+impl<'a> MonoView<'a> {
+    pub fn new(interleaved: &'a [f32], channels: u16) -> Self {
+        Self {
+            interleaved,
+            channels: usize::from(channels.max(1)),
+        }
+    }
+
+    /// Sample frames.
+    pub fn len(&self) -> usize {
+        self.interleaved.len() / self.channels
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The mix over sample frames `range` (clamped to the audio).
+    pub fn samples(&self, range: Range<usize>) -> impl Iterator<Item = f32> + 'a {
+        let ch = self.channels;
+        let (a, b) = (range.start.min(self.len()), range.end.min(self.len()));
+        self.interleaved[a * ch..b.max(a) * ch]
+            .chunks_exact(ch)
+            .map(move |f| f.iter().sum::<f32>() / ch as f32)
+    }
+}
+
+/// Short-time energy of a mono signal (or of a stretch of it), by prefix sums.
 pub struct Energy {
+    /// Prefix sums of squares from sample `offset`.
     prefix: Vec<f64>,
+    offset: usize,
+    /// Length of the whole signal (windows are clamped to it).
+    len: usize,
     window: usize,
 }
 
 impl Energy {
     pub fn new(mono: &[f32], window: usize) -> Self {
-        let mut prefix = Vec::with_capacity(mono.len() + 1);
+        Self::near(MonoView::new(mono, 1), 0..mono.len(), window)
+    }
+
+    /// The energy of `mono` for positions in `around` only: reads the mix there and half a
+    /// window each side (the same values as [`Energy::new`] of the whole mix gives there).
+    pub fn near(mono: MonoView<'_>, around: Range<usize>, window: usize) -> Self {
+        let window = window.max(1);
+        let len = mono.len();
+        let offset = around.start.saturating_sub(window / 2).min(len);
+        let end = around.end.saturating_add(window.div_ceil(2) + 1).min(len);
+        let mut prefix = Vec::with_capacity(end.saturating_sub(offset) + 1);
         prefix.push(0.0);
         let mut acc = 0.0f64;
-        for &s in mono {
+        for s in mono.samples(offset..end) {
             acc += (s as f64) * (s as f64);
             prefix.push(acc);
         }
         Self {
             prefix,
-            window: window.max(1),
+            offset,
+            len,
+            window,
         }
     }
 
-    /// Mean square over the window centred on sample `p`.
+    /// Mean square over the window centred on sample `p` (within the stretch it was made for).
     pub fn at(&self, p: usize) -> f64 {
-        let n = self.prefix.len() - 1;
-        let a = p.saturating_sub(self.window / 2).min(n);
-        let b = (p + self.window.div_ceil(2)).min(n);
+        let a = p.saturating_sub(self.window / 2).min(self.len);
+        let b = (p + self.window.div_ceil(2)).min(self.len);
+        let known = self.offset + self.prefix.len() - 1;
+        let (a, b) = (a.clamp(self.offset, known), b.clamp(self.offset, known));
         if b <= a {
             return 0.0;
         }
-        (self.prefix[b] - self.prefix[a]) / (b - a) as f64
+        (self.prefix[b - self.offset] - self.prefix[a - self.offset]) / (b - a) as f64
     }
 
     /// The quietest position in `lo..=hi` (ties: nearest the middle); `None` without audio
     /// or for an empty range.
     pub fn quietest(&self, lo: usize, hi: usize) -> Option<usize> {
-        if self.prefix.len() <= 1 || hi < lo {
+        if self.len == 0 || hi < lo {
             return None;
         }
         let mid = (lo + hi) / 2;
@@ -90,15 +143,15 @@ impl Energy {
 
 /// RMS over the 20 ms blocks of `ranges` that are within 26 dB of the loudest block
 /// (speech, not pauses); `None` when there is none.
-fn speech_rms(mono: &[f32], ranges: &[Range<u64>], block: usize) -> Option<f64> {
+fn speech_rms(mono: MonoView<'_>, ranges: &[Range<u64>], block: usize) -> Option<f64> {
     let mut blocks = Vec::new();
     for r in ranges {
         let (a, b) = (r.start as usize, (r.end as usize).min(mono.len()));
         let mut i = a;
         while i + block <= b {
-            let ms = mono[i..i + block]
-                .iter()
-                .map(|s| (*s as f64) * (*s as f64))
+            let ms = mono
+                .samples(i..i + block)
+                .map(|s| (s as f64) * (s as f64))
                 .sum::<f64>()
                 / block as f64;
             blocks.push(ms);
@@ -115,7 +168,7 @@ fn speech_rms(mono: &[f32], ranges: &[Range<u64>], block: usize) -> Option<f64> 
 
 /// Gain that brings the speech in `own` to the loudness of the speech in `around`
 /// (source sample ranges of the mono mix), limited to ±6 dB; 1 when either is silent.
-pub fn loudness_gain(mono: &[f32], around: &[Range<u64>], own: &[Range<u64>]) -> f32 {
+pub fn loudness_gain(mono: MonoView<'_>, around: &[Range<u64>], own: &[Range<u64>]) -> f32 {
     let block = 320.max(mono.len() / 100_000);
     match (
         speech_rms(mono, around, block),
@@ -130,7 +183,7 @@ pub fn loudness_gain(mono: &[f32], around: &[Range<u64>], own: &[Range<u64>]) ->
 /// loudness of the speech in `around` (source ranges of `mono`); TTS and takes may be far
 /// off, so the limit is ±12 dB. 1 when either is silent.
 pub fn loudness_gain_from(
-    mono: &[f32],
+    mono: MonoView<'_>,
     around: &[Range<u64>],
     other: &[f32],
     own: Range<u64>,
@@ -138,7 +191,7 @@ pub fn loudness_gain_from(
     let block = 320.max(mono.len() / 100_000);
     match (
         speech_rms(mono, around, block),
-        speech_rms(other, &[own], block),
+        speech_rms(MonoView::new(other, 1), &[own], block),
     ) {
         (Some(a), Some(o)) if o > 0.0 => (a / o).clamp(0.25, 4.0) as f32,
         _ => 1.0,

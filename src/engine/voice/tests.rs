@@ -26,7 +26,7 @@ fn max_jump(x: &[f32]) -> f32 {
 
 fn plan_sine(text: &str, fade_s: f64) -> (Plan, Vec<f32>) {
     let clip = clip_with(Some(&chirp));
-    let audio = clip.audio.clone();
+    let audio = clip.audio.to_vec();
     let opts = PlanOptions {
         audio_fade_s: fade_s,
         ..PlanOptions::default()
@@ -117,11 +117,22 @@ fn loudness_is_matched_within_limits() {
     let mut mono = loud.clone();
     mono.extend((0..16_000).map(|i| 0.2 * sine(i) / 0.5));
     let one = |r: Range<u64>| vec![r];
-    let g = loudness_gain(&mono, &one(0..32_000), &one(32_000..48_000));
+    let g = loudness_gain(
+        MonoView::new(&mono, 1),
+        &one(0..32_000),
+        &one(32_000..48_000),
+    );
     assert!((g - 2.0).abs() < 0.02, "{g}");
-    let g = loudness_gain(&mono, &one(32_000..48_000), &one(0..32_000));
+    let g = loudness_gain(
+        MonoView::new(&mono, 1),
+        &one(32_000..48_000),
+        &one(0..32_000),
+    );
     assert!((g - 0.5).abs() < 0.02, "{g}");
-    assert_eq!(loudness_gain(&[0.0; 100], &one(0..100), &one(0..100)), 1.0);
+    assert_eq!(
+        loudness_gain(MonoView::new(&[0.0; 100], 1), &one(0..100), &one(0..100)),
+        1.0
+    );
 }
 
 #[test]
@@ -132,6 +143,32 @@ fn quietest_point_is_found() {
     let q = e.quietest(3000, 7000).unwrap();
     assert!((5080..=5320).contains(&q), "{q}");
     assert_eq!(Energy::new(&[], 160).quietest(0, 10), None);
+}
+
+#[test]
+fn the_mono_view_and_local_energy_are_the_whole_mix_s() {
+    // Stereo with different channels, so the mix is not either one.
+    let stereo: Vec<f32> = (0..20_000)
+        .map(|i| sine(i / 2) * if i % 2 == 0 { 1.0 } else { 0.3 })
+        .collect();
+    let whole = mono(&stereo, 2);
+    let view = MonoView::new(&stereo, 2);
+    assert_eq!(view.len(), whole.len());
+    assert_eq!(view.samples(0..view.len()).collect::<Vec<_>>(), whole);
+    assert_eq!(
+        view.samples(9_990..20_000).count(),
+        10,
+        "clamped to the audio"
+    );
+    let global = Energy::new(&whole, 441);
+    for (lo, hi) in [(0, 300), (150, 150), (4_000, 5_000), (9_700, 9_999)] {
+        let local = Energy::near(view, lo..hi + 1, 441);
+        for p in lo..=hi {
+            let (g, l) = (global.at(p), local.at(p));
+            assert!((g - l).abs() <= 1e-9 * g.max(1e-12), "at {p}: {g} vs {l}");
+        }
+        assert_eq!(local.quietest(lo, hi), global.quietest(lo, hi));
+    }
 }
 
 #[test]

@@ -1,0 +1,216 @@
+//! An hour of video on one machine (issue 27, acceptance 1), a benchmark: `make bench-long`.
+//!
+//! clip-f (71 s) concatenated 8× (≈ 9.5 min) and 50× (≈ 60 min) with its transcript repeated
+//! ([`common::long_video`], annotated once and cached in `~/.cache/retake/long-video/`), and
+//! on each, the rows of one table: annotate (wall time, peak memory), opening the project,
+//! planning a one-word insertion, the editor's keystroke → preview latency, and the one-word
+//! export (smart rendering). The edit is the same in both: "really" before the middle word of
+//! the middle copy. Times are printed, not asserted (speed targets are reported); what is
+//! asserted is that every step succeeds. `RETAKE_LONG_TIMES=8` runs only the 9.5-minute case.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use common::ui::{app_mut, opened, percentile, press, type_and_time, wait_until_ready};
+use egui::{Key, Modifiers};
+use egui_kittest::kittest::Queryable;
+use retake::engine::blend::{FrameParams, PlanOptions, Planner, ProjectFaceParams};
+use retake::engine::job::JobContext;
+use retake::engine::project::Project;
+
+/// The measured rows of one video.
+struct Rows {
+    name: String,
+    minutes: f64,
+    annotate: String,
+    open_s: f64,
+    planner_open_s: f64,
+    plan_s: f64,
+    plan_cli_s: f64,
+    plan_cli_mb: f64,
+    key_p95_ms: f64,
+    key_p50_ms: f64,
+    export_s: f64,
+    export_mb: f64,
+    export_note: String,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// The edited transcript: "really" before the middle word of the middle copy.
+fn edited(text: &str, times: usize) -> (String, usize) {
+    let mut words: Vec<&str> = text.split_whitespace().collect();
+    let per_copy = words.len() / times;
+    let at = (times / 2) * per_copy + per_copy / 2;
+    words.insert(at, "really");
+    (words.join(" "), at)
+}
+
+/// `/usr/bin/time -v retake ARGS`: wall seconds, peak MB, stdout; fails the test on failure.
+fn timed_cli(args: &[&std::ffi::OsStr]) -> (f64, f64, String) {
+    let t = Instant::now();
+    let out = std::process::Command::new("/usr/bin/time")
+        .arg("-v")
+        .arg(env!("CARGO_BIN_EXE_retake"))
+        .args(args)
+        .output()
+        .unwrap();
+    let wall = t.elapsed().as_secs_f64();
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(out.status.success(), "retake {args:?}: {err}");
+    (
+        wall,
+        common::peak_mb(&err),
+        String::from_utf8_lossy(&out.stdout).to_string(),
+    )
+}
+
+fn measure(times: usize, dir: &Path) -> Option<Rows> {
+    let long = common::long_video(times)?;
+    let project = &long.project;
+    let minutes = {
+        let p = Project::open(project).unwrap();
+        p.meta.media.frames as f64 / p.meta.media.fps_rational.as_f64() / 60.0
+    };
+    let annotate = format!(
+        "{:.0} s ({:.2}× real time), peak {:.0} MB{}",
+        long.annotate_s,
+        long.annotate_s / (minutes * 60.0),
+        long.annotate_peak_mb,
+        if long.annotated_now {
+            ""
+        } else {
+            " (cached: measured when it was made)"
+        }
+    );
+    // Opening: the source hash is cached in the project, so this reads no video.
+    let open_s = median(
+        (0..3)
+            .map(|_| {
+                let t = Instant::now();
+                Project::open(project).unwrap();
+                t.elapsed().as_secs_f64()
+            })
+            .collect(),
+    );
+    let (text, at) = edited(&long.text, times);
+    let edit = dir.join(format!("edit-{times}x.txt"));
+    std::fs::write(&edit, &text).unwrap();
+    // Planning after the project is open, in this process: face parameters, the planner
+    // (corpus, models, the source audio's cache mapped), then the plan.
+    let p = Project::open(project).unwrap();
+    let t = Instant::now();
+    let face = ProjectFaceParams::load(project).unwrap();
+    let params = face.as_ref().map(|f| f as &dyn FrameParams);
+    let planner = Planner::open(&p, params, PlanOptions::default()).unwrap();
+    let planner_open_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let plan = planner.plan(&text, &JobContext::silent()).unwrap();
+    let plan_s = t.elapsed().as_secs_f64();
+    assert!(
+        plan.frames.len() as u32 > p.meta.media.frames,
+        "the word adds frames"
+    );
+    drop(planner);
+    let (plan_cli_s, plan_cli_mb, _) = timed_cli(&[
+        "plan".as_ref(),
+        project.as_os_str(),
+        "--transcript".as_ref(),
+        edit.as_os_str(),
+    ]);
+    // The editor: caret before the word the export inserts at, 20 letters at 8 per second.
+    let (key_p50_ms, key_p95_ms) = {
+        let mut h = opened(project);
+        let first = long.text.split_whitespace().next().unwrap().to_string();
+        h.query_all_by_label(&first).next().unwrap().click();
+        h.run_steps(1);
+        app_mut(&mut h).editor.select_words(at..at + 1);
+        press(&mut h, Modifiers::COMMAND, Key::ArrowLeft);
+        wait_until_ready(&mut h, 600);
+        let typed = type_and_time(&mut h, "supercalifragilistic", Duration::from_millis(125));
+        (
+            percentile(&typed.key_ms, 0.5),
+            percentile(&typed.key_ms, 0.95),
+        )
+    };
+    let out = dir.join(format!("export-{times}x.mp4"));
+    let (export_s, export_mb, json) = timed_cli(&[
+        "--render".as_ref(),
+        "--project".as_ref(),
+        project.as_os_str(),
+        "--transcript".as_ref(),
+        edit.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        "--consent".as_ref(),
+        "the speaker, who agreed".as_ref(),
+        "--json".as_ref(),
+    ]);
+    let summary: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let export_note = format!(
+        "{:.1} s re-encoded, {:.1} s copied",
+        summary["reencoded_s"].as_f64().unwrap_or(f64::NAN),
+        summary["copied_s"].as_f64().unwrap_or(f64::NAN)
+    );
+    assert!(out.is_file());
+    Some(Rows {
+        name: format!("clip-f {times}x"),
+        minutes,
+        annotate,
+        open_s,
+        planner_open_s,
+        plan_s,
+        plan_cli_s,
+        plan_cli_mb,
+        key_p95_ms,
+        key_p50_ms,
+        export_s,
+        export_mb,
+        export_note,
+    })
+}
+
+#[test]
+#[ignore = "benchmark: make bench-long (release; the first run annotates an hour of video)"]
+fn bench_long_video() {
+    common::xdg_runtime();
+    let times: Vec<usize> = std::env::var("RETAKE_LONG_TIMES")
+        .unwrap_or_else(|_| "8,50".into())
+        .split(',')
+        .filter_map(|t| t.trim().parse().ok())
+        .collect();
+    let dir = tempfile::tempdir().unwrap();
+    let rows: Vec<Rows> = times
+        .iter()
+        .filter_map(|&t| measure(t, dir.path()))
+        .collect();
+    for r in &rows {
+        println!("\n{} ({:.1} min), release, 2 cores:", r.name, r.minutes);
+        println!("| row | measured | goal |");
+        println!("|---|---|---|");
+        println!("| annotate | {} | ≤ 1× real time, ≤ 4 GB |", r.annotate);
+        println!("| open the project | {:.3} s | ≤ 1 s |", r.open_s);
+        println!(
+            "| plan a one-word insertion, after the project is open | {:.2} s (face parameters + planner {:.2} s, plan {:.2} s); `retake plan` process {:.2} s, peak {:.0} MB | ≤ 1 s |",
+            r.planner_open_s + r.plan_s,
+            r.planner_open_s,
+            r.plan_s,
+            r.plan_cli_s,
+            r.plan_cli_mb
+        );
+        println!(
+            "| editor keystroke → preview | p95 {:.0} ms (p50 {:.0} ms), 20 letters at 8/s | p95 ≤ 100 ms |",
+            r.key_p95_ms, r.key_p50_ms
+        );
+        println!(
+            "| one-word export (smart) | {:.2} s, peak {:.0} MB ({}) | |",
+            r.export_s, r.export_mb, r.export_note
+        );
+    }
+}
