@@ -19,6 +19,8 @@ fn doc(text: &str) -> (tempfile::TempDir, Document) {
         pixel_format: "yuv420p".into(),
         container: "test".into(),
         audio: None,
+        rotation_deg: 0,
+        irregular_intervals: 0,
     };
     let transcript = TranscriptDoc {
         format_version: FORMAT_VERSION,

@@ -40,7 +40,10 @@ fn describe(video: &Path, i: &MediaInfo) -> String {
         i.duration_s,
         i.video_duration_s,
         i.container,
-    )
+    ) + &match i.unsupported() {
+        Some(why) => format!("  editing:  not supported: {why}\n"),
+        None => String::new(),
+    }
 }
 
 pub fn annotate(

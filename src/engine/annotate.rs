@@ -44,6 +44,8 @@ pub enum AnnotateError {
     InputInsideProject { input: PathBuf, dir: PathBuf },
     #[error("language {lang}: retake aligns English speech only (the PocketSphinx en-us acoustic model); a recording in another language cannot be aligned yet (new words can still be spoken in any espeak-ng language with --voice tts:VOICE)")]
     UnsupportedLanguage { lang: String },
+    #[error("{}: cannot be edited: {reason}", path.display())]
+    Unsupported { path: PathBuf, reason: String },
     #[error("annotate cancelled")]
     Cancelled(#[from] Cancelled),
 }
@@ -74,6 +76,12 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
     let replacing = check_destination(req)?;
     ctx.report(0.0, "probing video");
     let info = media::probe(&req.video)?;
+    if let Some(reason) = info.unsupported() {
+        return Err(AnnotateError::Unsupported {
+            path: req.video.clone(),
+            reason,
+        });
+    }
     if info.audio.is_none() {
         return Err(AnnotateError::NoAudio {
             path: req.video.clone(),

@@ -40,6 +40,25 @@ pub struct AudioReader {
     source_channels: u16,
     eof_sent: bool,
     flushed: bool,
+    /// Sample frames of silence still to hand out before the decoded audio (the track starts
+    /// after the video), or decoded frames still to drop (it starts before).
+    lead_silence: u64,
+    lead_drop: u64,
+}
+
+/// How far the best audio stream of `input` starts after its video (seconds; negative:
+/// before). Time 0 of a project is the video's first frame, so a track that starts later
+/// (its own edit list, or `-itsoffset`) is placed by this. 0 when either start is unknown.
+pub(crate) fn audio_lead_s(input: &ff::format::context::Input) -> f64 {
+    let start = |kind| {
+        let s = input.streams().best(kind)?;
+        let t = s.start_time();
+        (t != ff::ffi::AV_NOPTS_VALUE).then(|| t as f64 * f64::from(s.time_base()))
+    };
+    match (start(ff::media::Type::Audio), start(ff::media::Type::Video)) {
+        (Some(a), Some(v)) if (a - v).is_finite() => a - v,
+        _ => 0.0,
+    }
 }
 
 impl AudioReader {
@@ -51,6 +70,7 @@ impl AudioReader {
         channels: Option<u16>,
     ) -> Result<Option<Self>, MediaError> {
         let input = open_input(path)?;
+        let lead_s = audio_lead_s(&input);
         let Some(stream) = input.streams().best(ff::media::Type::Audio) else {
             return Ok(None);
         };
@@ -65,18 +85,22 @@ impl AudioReader {
                 "the audio stream has no sample rate",
             ));
         }
+        let out_rate = rate.unwrap_or(source_rate);
+        let lead = (lead_s * f64::from(out_rate)).round() as i64;
         Ok(Some(Self {
             path: path.to_path_buf(),
             input,
             decoder,
             resampler: None,
             stream_index,
-            out_rate: rate.unwrap_or(source_rate),
+            out_rate,
             out_channels: channels.unwrap_or(source_channels),
             source_rate,
             source_channels,
             eof_sent: false,
             flushed: false,
+            lead_silence: lead.max(0) as u64,
+            lead_drop: (-lead).max(0) as u64,
         }))
     }
 
@@ -96,8 +120,32 @@ impl AudioReader {
         self.out_channels
     }
 
-    /// The next chunk of converted samples, or `None` at the end of the track.
+    /// The next chunk of converted samples, or `None` at the end of the track. Sample 0 is
+    /// at the video's first frame ([`audio_lead_s`]).
     pub fn next_chunk(&mut self) -> Result<Option<AudioSamples>, MediaError> {
+        let ch = usize::from(self.out_channels.max(1));
+        if self.lead_silence > 0 {
+            let n = self.lead_silence.min(4096);
+            self.lead_silence -= n;
+            return Ok(Some(self.samples(vec![0.0; n as usize * ch])));
+        }
+        loop {
+            let Some(mut chunk) = self.next_decoded()? else {
+                return Ok(None);
+            };
+            if self.lead_drop > 0 {
+                let n = (self.lead_drop as usize).min(chunk.data.len() / ch);
+                chunk.data.drain(..n * ch);
+                self.lead_drop -= n as u64;
+                if chunk.data.is_empty() {
+                    continue;
+                }
+            }
+            return Ok(Some(chunk));
+        }
+    }
+
+    fn next_decoded(&mut self) -> Result<Option<AudioSamples>, MediaError> {
         loop {
             let mut frame = ff::frame::Audio::empty();
             match self.decoder.receive_frame(&mut frame) {

@@ -63,6 +63,15 @@ impl AudioPackets {
     /// encodes all of the audio instead). `rate`/`channels` are the plan's.
     pub fn open(path: &Path, rate: u32, channels: u16) -> Result<Result<Self, String>, MediaError> {
         let mut input = open_input(path)?;
+        let lead_s = super::audio::audio_lead_s(&input);
+        if lead_s != 0.0 {
+            // Its samples are placed by the lead (`AudioReader`), its packets are not.
+            return Ok(Err(format!(
+                "its audio track starts {:.3} s {} its video",
+                lead_s.abs(),
+                if lead_s > 0.0 { "after" } else { "before" }
+            )));
+        }
         let Some(stream) = input.streams().best(ff::media::Type::Audio) else {
             return Ok(Err("it has no audio".into()));
         };

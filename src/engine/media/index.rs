@@ -12,6 +12,21 @@ use std::path::Path;
 use super::packet_flags::is_discarded;
 use super::MediaError;
 
+/// See [`FrameTable::irregular_intervals`]; `pts` ascending.
+fn irregular_intervals(pts: &[i64]) -> usize {
+    let mut steps: Vec<i64> = pts.windows(2).map(|w| w[1] - w[0]).collect();
+    if steps.is_empty() {
+        return 0;
+    }
+    let typical = {
+        let mut s = steps.clone();
+        let mid = s.len() / 2;
+        *s.select_nth_unstable(mid).1
+    };
+    steps.retain(|&d| (d - typical).abs() * 2 > typical);
+    steps.len()
+}
+
 /// Timestamps (in the stream's time base) of every frame in presentation order.
 #[derive(Debug, Clone)]
 pub struct FrameTable {
@@ -106,6 +121,13 @@ impl FrameTable {
         self.pts.is_empty()
     }
 
+    /// How many frame intervals are off the typical one by more than half of it: a video
+    /// recorded at a variable frame rate (phones in low light) has many; a constant-rate one
+    /// none, or one at each join of a concatenation.
+    pub fn irregular_intervals(&self) -> usize {
+        irregular_intervals(&self.pts)
+    }
+
     /// Presentation timestamp of frame `i`.
     pub fn pts(&self, i: usize) -> Option<i64> {
         self.pts.get(i).copied()
@@ -151,5 +173,24 @@ impl FrameTable {
             Err(k) => k - 1,
         };
         self.keyframes[k.saturating_sub(back)]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::irregular_intervals;
+
+    #[test]
+    fn irregular_intervals_count_a_variable_rate_not_a_join() {
+        let constant: Vec<i64> = (0..100).map(|i| i * 512).collect();
+        assert_eq!(irregular_intervals(&constant), 0);
+        // A concatenation's join: one longer gap.
+        let mut joined = constant.clone();
+        joined.extend((0..100).map(|i| 100 * 512 + 300 + i * 512));
+        assert_eq!(irregular_intervals(&joined), 1);
+        // Every seventh frame dropped (ffmpeg `select` + `-fps_mode vfr`).
+        let dropped: Vec<i64> = (0..200).filter(|i| i % 7 != 3).map(|i| i * 512).collect();
+        assert_eq!(irregular_intervals(&dropped), 28);
+        assert_eq!(irregular_intervals(&[7]), 0);
     }
 }

@@ -28,6 +28,42 @@ pub struct MediaInfo {
     pub pixel_format: String,
     pub container: String,
     pub audio: Option<AudioInfo>,
+    /// The rotation the file asks players to show the picture at (a phone's display matrix):
+    /// the angle `ffprobe` reports, in whole degrees 0..360; 0 when there is none.
+    #[serde(default)]
+    pub rotation_deg: u32,
+    /// Frame intervals off the typical one by more than half of it
+    /// ([`FrameTable::irregular_intervals`]): many mean a variable frame rate.
+    #[serde(default)]
+    pub irregular_intervals: u32,
+}
+
+impl MediaInfo {
+    /// Why retake cannot edit this video yet, when it cannot (annotate refuses it with this).
+    pub fn unsupported(&self) -> Option<String> {
+        if self.rotation_deg != 0 {
+            return Some(format!(
+                "its picture is stored turned and shown rotated by {}° (a phone's rotation metadata); retake does not rotate video yet, so its frames and the face tracking would be turned. Re-encode it upright first, e.g. `ffmpeg -i IN -c:a copy OUT.mp4` (ffmpeg applies the rotation when it re-encodes)",
+                self.rotation_deg
+            ));
+        }
+        if self.variable_frame_rate() {
+            return Some(format!(
+                "it has a variable frame rate ({} of its {} frame intervals are off the typical one by more than half); retake times frames at a constant rate, so the picture would drift from the sound. Convert it to a constant rate first, e.g. `ffmpeg -i IN -fps_mode cfr -r {:.3} -c:a copy OUT.mp4`",
+                self.irregular_intervals,
+                self.frames.saturating_sub(1),
+                self.fps
+            ));
+        }
+        None
+    }
+
+    /// More than 1 % of the frame intervals (and more than 2) are irregular; the joins of a
+    /// concatenation are fewer.
+    pub fn variable_frame_rate(&self) -> bool {
+        let n = self.irregular_intervals as u64;
+        n > 2 && n * 100 > u64::from(self.frames)
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -73,6 +109,11 @@ pub(crate) fn probe_with_table(path: &Path) -> Result<(MediaInfo, FrameTable), M
         ));
     }
     let pixel_format = format!("{:?}", vdec.format()).to_lowercase();
+    let rotation_deg = video
+        .side_data()
+        .find(|d| d.kind() == ff::codec::packet::side_data::Type::DisplayMatrix)
+        .and_then(|d| display_rotation(d.data()))
+        .unwrap_or(0);
 
     let audio = match input.streams().best(ff::media::Type::Audio) {
         None => None,
@@ -117,8 +158,29 @@ pub(crate) fn probe_with_table(path: &Path) -> Result<(MediaInfo, FrameTable), M
         pixel_format,
         container,
         audio,
+        rotation_deg,
+        irregular_intervals: u32::try_from(table.irregular_intervals()).unwrap_or(u32::MAX),
     };
     Ok((info, table))
+}
+
+/// The rotation (0..360, whole degrees) of a display matrix: nine native-endian `i32`s,
+/// 16.16 fixed point; the angle of FFmpeg's `av_display_rotation_get`.
+fn display_rotation(data: &[u8]) -> Option<u32> {
+    let m: Vec<f64> = data
+        .chunks_exact(4)
+        .take(9)
+        .map(|b| f64::from(i32::from_ne_bytes([b[0], b[1], b[2], b[3]])) / 65536.0)
+        .collect();
+    if m.len() < 9 {
+        return None;
+    }
+    let (s0, s1) = (m[0].hypot(m[3]), m[1].hypot(m[4]));
+    if s0 == 0.0 || s1 == 0.0 {
+        return None;
+    }
+    let angle = -(m[1] / s1).atan2(m[0] / s0).to_degrees();
+    Some((angle.round() as i64).rem_euclid(360) as u32)
 }
 
 fn stream_fps(stream: &ff::format::stream::Stream) -> Option<Rational> {
