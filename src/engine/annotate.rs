@@ -199,12 +199,25 @@ pub fn annotate(req: &AnnotateRequest, ctx: &JobContext) -> Result<Project, Anno
     let project = staging.commit(project)?;
     // The face data (an hour's fits) is saved; it is not held while the audio is decoded.
     drop((face_params, lighting));
-    // The source audio at its own rate, kept in cache/ so planning does not decode it
-    // again (best effort: a failure here returns at plan time, with its message).
-    ctx.report(0.99, "caching the audio");
-    let _ = crate::engine::project::audio_cache::warm(&project);
+    ctx.report(0.99, "caching the audio and the pauses");
+    warm_caches(&project);
     ctx.report(1.0, "done");
     Ok(project)
+}
+
+/// Fills the project's caches that make planning fast (best effort: a failure here returns at
+/// plan time, with its message): the source audio at its own rate (`cache/audio-*`, so
+/// planning does not decode it) and where edits may cut it (`cache/cuts.json`, every pause
+/// scanned once). `annotate` does this; a project made before a cache existed gets it here.
+pub fn warm_caches(project: &Project) {
+    let _ = crate::engine::project::audio_cache::warm(project);
+    if let Ok(planner) = crate::engine::blend::Planner::open(project, None, Default::default()) {
+        let key = planner.cuts_key();
+        if crate::engine::project::cuts_cache::read(project, &key).is_none() {
+            let _ =
+                crate::engine::project::cuts_cache::write(project, &key, &planner.source_cuts());
+        }
+    }
 }
 
 /// Whether `req.out` is an existing project to replace (`req.replace` given); `Err` when it

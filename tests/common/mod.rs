@@ -429,6 +429,10 @@ pub fn long_video(times: usize) -> Option<LongVideo> {
             (wall, peak, true)
         }
     };
+    // A project cached before a planning cache existed gets it now (annotate makes it).
+    retake::engine::annotate::warm_caches(
+        &retake::engine::project::Project::open(&project).unwrap(),
+    );
     Some(LongVideo {
         video,
         text,

@@ -350,7 +350,9 @@ impl<'a> Planner<'a> {
         let pronounce = Box::new(DictPronouncer {
             espeak: EspeakNg::default(),
         });
-        Self::new(clip, params, pronounce, options)
+        let planner = Self::new(clip, params, pronounce, options)?;
+        planner.use_cached_cuts(project);
+        Ok(planner)
     }
 
     /// A planner that owns its face parameters, to keep across edits (the editor re-plans
@@ -367,6 +369,7 @@ impl<'a> Planner<'a> {
         let corpus_params = params.as_deref().map(|p| p as &dyn FrameParams);
         let mut planner = Planner::build(clip, None, corpus_params, pronounce, options)?;
         planner.shared = params;
+        planner.use_cached_cuts(project);
         Ok(planner)
     }
 
@@ -455,6 +458,44 @@ impl<'a> Planner<'a> {
 }
 
 impl Planner<'_> {
+    /// What the source's cuts depend on, as a digest: the words' times, the audio's rate and
+    /// length, and `cut_slack_s` (the key of [`crate::engine::project::cuts_cache`]).
+    pub fn cuts_key(&self) -> String {
+        use sha2::{Digest, Sha256};
+        let mut h = Sha256::new();
+        let c = &self.clip;
+        h.update(format!(
+            "cuts v1 rate {} frames {} fps {}/{} slack {:?}\n",
+            c.sample_rate, c.frames, c.fps.num, c.fps.den, self.options.cut_slack_s
+        ));
+        for w in &c.words {
+            h.update(format!(
+                "{:?} {:?}\n",
+                w.start.map(|s| s.0),
+                w.end.map(|e| e.0)
+            ));
+        }
+        format!("{:x}", h.finalize())
+    }
+
+    /// The source's cuts (made now unless known), e.g. for `annotate` to cache them.
+    pub fn source_cuts(&self) -> Arc<Vec<u64>> {
+        self.cuts()
+    }
+
+    /// Takes the cuts from the project's cache when they were made for this source, these
+    /// words and this setting (reading a file, not writing one).
+    fn use_cached_cuts(&self, project: &Project) {
+        let key = self.cuts_key();
+        let Some(cuts) = crate::engine::project::cuts_cache::read(project, &key) else {
+            return;
+        };
+        if cuts.len() == self.clip.words.len() + 1 {
+            let mut held = self.cuts.lock().unwrap_or_else(|e| e.into_inner());
+            *held = Some((self.options.cut_slack_s, Arc::new(cuts)));
+        }
+    }
+
     /// The source's cuts for the current `options.cut_slack_s` (made once, then shared).
     fn cuts(&self) -> Arc<Vec<u64>> {
         let slack = self.options.cut_slack_s;

@@ -40,25 +40,32 @@ pub struct AudioReader {
     source_channels: u16,
     eof_sent: bool,
     flushed: bool,
+    /// Where the video starts ([`video_start_s`]) and the audio stream's time base.
+    video_start_s: f64,
+    time_base: f64,
+    /// The time of the first sample the decoder keeps, once its packet was read.
+    first_s: Option<f64>,
+    /// The first chunk, decoded to learn where the track starts, not yet handed out.
+    held: Option<AudioSamples>,
+    /// Whether the lead is known (the first chunk was decoded).
+    placed: bool,
     /// Sample frames of silence still to hand out before the decoded audio (the track starts
     /// after the video), or decoded frames still to drop (it starts before).
     lead_silence: u64,
     lead_drop: u64,
 }
 
-/// How far the best audio stream of `input` starts after its video (seconds; negative:
-/// before). Time 0 of a project is the video's first frame, so a track that starts later
-/// (its own edit list, or `-itsoffset`) is placed by this. 0 when either start is unknown.
-pub(crate) fn audio_lead_s(input: &ff::format::context::Input) -> f64 {
-    let start = |kind| {
-        let s = input.streams().best(kind)?;
-        let t = s.start_time();
-        (t != ff::ffi::AV_NOPTS_VALUE).then(|| t as f64 * f64::from(s.time_base()))
-    };
-    match (start(ff::media::Type::Audio), start(ff::media::Type::Video)) {
-        (Some(a), Some(v)) if (a - v).is_finite() => a - v,
-        _ => 0.0,
-    }
+/// When the best video stream of `input` shows its first frame, seconds (0 when unknown):
+/// time 0 of a project. An audio track is placed against it by the time of its first
+/// decoded sample (after the decoder's skipped priming), so a track that starts later (its
+/// own edit list, `-itsoffset`) starts later in the project too.
+pub(crate) fn video_start_s(input: &ff::format::context::Input) -> f64 {
+    input
+        .streams()
+        .best(ff::media::Type::Video)
+        .map(|s| (s.start_time(), f64::from(s.time_base())))
+        .filter(|(t, _)| *t != ff::ffi::AV_NOPTS_VALUE)
+        .map_or(0.0, |(t, tb)| t as f64 * tb)
 }
 
 impl AudioReader {
@@ -70,11 +77,12 @@ impl AudioReader {
         channels: Option<u16>,
     ) -> Result<Option<Self>, MediaError> {
         let input = open_input(path)?;
-        let lead_s = audio_lead_s(&input);
+        let video_start_s = video_start_s(&input);
         let Some(stream) = input.streams().best(ff::media::Type::Audio) else {
             return Ok(None);
         };
         let stream_index = stream.index();
+        let time_base = f64::from(stream.time_base());
         let decoder = ff::codec::context::Context::from_parameters(stream.parameters())
             .and_then(|c| c.decoder().audio())
             .map_err(|e| MediaError::decode(path, "the audio stream", e))?;
@@ -86,7 +94,6 @@ impl AudioReader {
             ));
         }
         let out_rate = rate.unwrap_or(source_rate);
-        let lead = (lead_s * f64::from(out_rate)).round() as i64;
         Ok(Some(Self {
             path: path.to_path_buf(),
             input,
@@ -99,8 +106,13 @@ impl AudioReader {
             source_channels,
             eof_sent: false,
             flushed: false,
-            lead_silence: lead.max(0) as u64,
-            lead_drop: (-lead).max(0) as u64,
+            video_start_s,
+            time_base,
+            first_s: None,
+            held: None,
+            placed: false,
+            lead_silence: 0,
+            lead_drop: 0,
         }))
     }
 
@@ -121,16 +133,28 @@ impl AudioReader {
     }
 
     /// The next chunk of converted samples, or `None` at the end of the track. Sample 0 is
-    /// at the video's first frame ([`audio_lead_s`]).
+    /// at the video's first frame ([`video_start_s`]).
     pub fn next_chunk(&mut self) -> Result<Option<AudioSamples>, MediaError> {
         let ch = usize::from(self.out_channels.max(1));
+        if !self.placed {
+            self.held = self.next_decoded()?;
+            self.placed = true;
+            let lead_s = self.first_s.map_or(0.0, |t| t - self.video_start_s);
+            let lead = (lead_s * f64::from(self.out_rate)).round() as i64;
+            self.lead_silence = lead.max(0) as u64;
+            self.lead_drop = (-lead).max(0) as u64;
+        }
         if self.lead_silence > 0 {
             let n = self.lead_silence.min(4096);
             self.lead_silence -= n;
             return Ok(Some(self.samples(vec![0.0; n as usize * ch])));
         }
         loop {
-            let Some(mut chunk) = self.next_decoded()? else {
+            let next = match self.held.take() {
+                Some(c) => Some(c),
+                None => self.next_decoded()?,
+            };
+            let Some(mut chunk) = next else {
                 return Ok(None);
             };
             if self.lead_drop > 0 {
@@ -194,6 +218,16 @@ impl AudioReader {
         loop {
             match packet.read(&mut self.input) {
                 Ok(()) if packet.stream() == self.stream_index => {
+                    if self.first_s.is_none() {
+                        // The first sample the decoder keeps: the packet's time plus the
+                        // priming its side data asks to skip (the frames' own timestamps
+                        // are not moved by it here).
+                        let skip = super::audio_packets::trimming(&packet).0;
+                        self.first_s = packet.pts().or(packet.dts()).map(|p| {
+                            p as f64 * self.time_base
+                                + f64::from(skip) / f64::from(self.source_rate)
+                        });
+                    }
                     return match self.decoder.send_packet(&packet) {
                         Ok(()) | Err(ff::Error::InvalidData) => Ok(()),
                         Err(e) => Err(MediaError::decode(&self.path, "an audio packet", e)),

@@ -44,7 +44,7 @@ pub struct AudioPackets {
 }
 
 /// The (start, end) trimming a packet's side data asks of the decoder.
-fn trimming(packet: &ff::Packet) -> (u32, u32) {
+pub(super) fn trimming(packet: &ff::Packet) -> (u32, u32) {
     for sd in packet.side_data() {
         if sd.kind() == ff::packet::side_data::Type::SkipSamples {
             let d = sd.data();
@@ -63,18 +63,11 @@ impl AudioPackets {
     /// encodes all of the audio instead). `rate`/`channels` are the plan's.
     pub fn open(path: &Path, rate: u32, channels: u16) -> Result<Result<Self, String>, MediaError> {
         let mut input = open_input(path)?;
-        let lead_s = super::audio::audio_lead_s(&input);
-        if lead_s != 0.0 {
-            // Its samples are placed by the lead (`AudioReader`), its packets are not.
-            return Ok(Err(format!(
-                "its audio track starts {:.3} s {} its video",
-                lead_s.abs(),
-                if lead_s > 0.0 { "after" } else { "before" }
-            )));
-        }
+        let video_start_s = super::audio::video_start_s(&input);
         let Some(stream) = input.streams().best(ff::media::Type::Audio) else {
             return Ok(Err("it has no audio".into()));
         };
+        let time_base = f64::from(stream.time_base());
         let stream_index = stream.index();
         let params = stream.parameters();
         let (profile, src_rate, src_channels) = super::codec_record::audio_facts(&params);
@@ -144,6 +137,17 @@ impl AudioPackets {
         };
         if entries.windows(2).any(|w| w[1].pts <= w[0].pts) {
             return Ok(Err("its audio timestamps do not increase".into()));
+        }
+        // Where its first sample plays against the video: `AudioReader` places a track that
+        // starts later (or earlier: a concatenation's MP3 whose priming is not marked) by it,
+        // so the index moves the same way and sample `s` here is sample `s` of the decoded
+        // audio.
+        if let Some(first) = entries.first() {
+            let start_s = first.pts as f64 * time_base - first.at as f64 / f64::from(rate);
+            let lead = ((start_s - video_start_s) * f64::from(rate)).round() as i64;
+            for e in &mut entries {
+                e.at += lead;
+            }
         }
         Ok(Ok(Self {
             path: path.to_path_buf(),

@@ -8,6 +8,7 @@
 //! never write into, or next to, the source video: a project lives where the user puts it.
 
 pub mod audio_cache;
+pub mod cuts_cache;
 mod error;
 mod hash;
 mod mapped;
