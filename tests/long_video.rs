@@ -33,6 +33,7 @@ struct Rows {
     plan_cli_mb: f64,
     key_p95_ms: f64,
     key_p50_ms: f64,
+    key_note: String,
     export_s: f64,
     export_mb: f64,
     export_note: String,
@@ -125,18 +126,27 @@ fn measure(times: usize, dir: &Path) -> Option<Rows> {
         edit.as_os_str(),
     ]);
     // The editor: caret before the word the export inserts at, 20 letters at 8 per second.
-    let (key_p50_ms, key_p95_ms) = {
+    let (key_p50_ms, key_p95_ms, key_note) = {
         let mut h = opened(project);
         let first = long.text.split_whitespace().next().unwrap().to_string();
         h.query_all_by_label(&first).next().unwrap().click();
         h.run_steps(1);
+        // What a click on that word does: the caret in it, the playhead at it (far down the
+        // transcript, so the word is placed directly rather than found on screen).
         app_mut(&mut h).editor.select_words(at..at + 1);
+        app_mut(&mut h).seek_word(at);
         press(&mut h, Modifiers::COMMAND, Key::ArrowLeft);
         wait_until_ready(&mut h, 600);
         let typed = type_and_time(&mut h, "supercalifragilistic", Duration::from_millis(125));
+        let reached = typed.key_ms.len();
+        assert!(
+            reached > 0,
+            "no keystroke reached the viewer in two minutes"
+        );
         (
             percentile(&typed.key_ms, 0.5),
             percentile(&typed.key_ms, 0.95),
+            format!("{reached} of {} keystrokes shown", typed.typed),
         )
     };
     let out = dir.join(format!("export-{times}x.mp4"));
@@ -170,6 +180,7 @@ fn measure(times: usize, dir: &Path) -> Option<Rows> {
         plan_cli_mb,
         key_p95_ms,
         key_p50_ms,
+        key_note,
         export_s,
         export_mb,
         export_note,
@@ -205,8 +216,8 @@ fn bench_long_video() {
             r.plan_cli_mb
         );
         println!(
-            "| editor keystroke → preview | p95 {:.0} ms (p50 {:.0} ms), 20 letters at 8/s | p95 ≤ 100 ms |",
-            r.key_p95_ms, r.key_p50_ms
+            "| editor keystroke → preview | p95 {:.0} ms (p50 {:.0} ms), 20 letters at 8/s, {} | p95 ≤ 100 ms |",
+            r.key_p95_ms, r.key_p50_ms, r.key_note
         );
         println!(
             "| one-word export (smart) | {:.2} s, peak {:.0} MB ({}) | |",

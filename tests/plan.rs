@@ -102,6 +102,48 @@ fn delete_check(p: &Project, range: std::ops::Range<usize>) -> (f64, f64) {
     (short, dur)
 }
 
+/// Annotate keeps the source's cuts in the project (`cache/cuts.json`); a planner takes them
+/// from there, and they are what a fresh scan of the pauses finds. A stale cache (another
+/// setting) is not used.
+#[test]
+fn cuts_are_cached_by_annotate_and_match_a_fresh_scan() {
+    let Some(p) = clip_d() else {
+        return;
+    };
+    let cache = p.dir().join("cache").join("cuts.json");
+    assert!(cache.is_file(), "annotate wrote {}", cache.display());
+    let planner = Planner::open(p, None, PlanOptions::default()).unwrap();
+    let key = planner.cuts_key();
+    let cached = retake::engine::project::cuts_cache::read(p, &key).expect("made for this key");
+    assert_eq!(*planner.source_cuts(), cached);
+    // A planner of a copy of the project without the cache scans the pauses itself.
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("copy.retake");
+    std::fs::create_dir_all(copy.join("cache")).unwrap();
+    for f in ["project.json", "transcript.json"] {
+        std::fs::copy(p.dir().join(f), copy.join(f)).unwrap();
+    }
+    let copied = Project::open(&copy).unwrap();
+    let fresh = Planner::open(&copied, None, PlanOptions::default()).unwrap();
+    assert!(retake::engine::project::cuts_cache::read(&copied, &key).is_none());
+    assert_eq!(
+        *fresh.source_cuts(),
+        cached,
+        "the cache holds what a scan finds"
+    );
+    // Another cut setting is another key: the cache is not taken for it.
+    let other = Planner::open(
+        p,
+        None,
+        PlanOptions {
+            cut_slack_s: 0.02,
+            ..PlanOptions::default()
+        },
+    )
+    .unwrap();
+    assert_ne!(other.cuts_key(), key);
+}
+
 #[test]
 fn deleting_words_shortens_audio_and_video_by_their_span() {
     if let Some(p) = clip_d() {

@@ -34,6 +34,11 @@ fn bench_typing_latency() {
     // are ready, as in the editor after opening a project.
     wait_until_ready(&mut h, 300);
     let typed = type_and_time(&mut h, WORD, INTERVAL);
+    assert_eq!(
+        typed.key_ms.len(),
+        typed.typed,
+        "every keystroke reached the viewer"
+    );
     print_typed(&typed);
     let text: Vec<String> = app(&h)
         .doc

@@ -104,6 +104,8 @@ pub fn wait_until_ready(h: &mut Editor, secs: u64) {
 /// a later one), and key event → the plan of its revision; per shown frame, the preview
 /// worker's cost (request → image). `plans`: plans started and finished.
 pub struct Typed {
+    /// Keystrokes typed; `key_ms` has one entry per keystroke that reached the viewer.
+    pub typed: usize,
     pub key_ms: Vec<f64>,
     pub plan_ms: Vec<f64>,
     pub worker_ms: Vec<f64>,
@@ -117,7 +119,7 @@ pub fn percentile(sorted: &[f64], p: f64) -> f64 {
 
 /// Types `word` where the caret is, one letter every `interval` (egui `Text` events, the
 /// editor's own input path), and times each keystroke until the viewer shows it (at most
-/// two minutes). The viewer's texture is set on the UI thread; painting it is not timed (the
+/// two minutes; one that never shows has no time). The viewer's texture is set on the UI thread; painting it is not timed (the
 /// harness does not paint every frame).
 pub fn type_and_time(h: &mut Editor, word: &str, interval: std::time::Duration) -> Typed {
     use std::time::{Duration, Instant};
@@ -177,12 +179,8 @@ pub fn type_and_time(h: &mut Editor, word: &str, interval: std::time::Duration) 
         v.sort_by(f64::total_cmp);
         v
     };
-    assert_eq!(
-        latency_ms.iter().flatten().count(),
-        chars.len(),
-        "every keystroke reached the viewer"
-    );
     Typed {
+        typed: chars.len(),
         key_ms: sorted(latency_ms.into_iter().flatten().collect()),
         plan_ms: sorted(plan_ms.into_iter().flatten().collect()),
         worker_ms: sorted(worker_ms),

@@ -221,6 +221,29 @@ impl State {
     }
 
     pub(super) fn background(&mut self, i: u32) -> Result<usize, String> {
+        let cached = |s: &Self| s.backgrounds.iter().position(|(j, _)| *j == i);
+        if let Some(k) = cached(self) {
+            return Ok(k);
+        }
+        // A frame the warm window has yet to decode: the window is decoded up to it, in
+        // order (one seek), so the frames before it are kept too. They are the next
+        // keystrokes' backgrounds (each letter moves the background a few frames back), and
+        // in long-GOP video each of them alone is a seek back to its keyframe and a decode
+        // of up to a GOP (clip-f: 10 s GOPs, 0.3–0.8 s per frame).
+        if self.warm.contains(&i) {
+            while let Some(j) = self.warm.front().copied().filter(|&j| j <= i) {
+                self.warm.pop_front();
+                self.decode_background(j)?;
+            }
+            if let Some(k) = cached(self) {
+                return Ok(k);
+            }
+        }
+        self.decode_background(i)
+    }
+
+    /// Decodes background `i` (not cached) and keeps it.
+    fn decode_background(&mut self, i: u32) -> Result<usize, String> {
         if let Some(k) = self.backgrounds.iter().position(|(j, _)| *j == i) {
             return Ok(k);
         }
