@@ -28,8 +28,9 @@
 //! when it draws a frame (T and γ of the frame's `background`, the nearest frame with a γ;
 //! see `compose::FaceRig`).
 //!
-//! Must not decode video, render or write files; reads the source audio only through
-//! `voice`/`media` in [`Planner::open`].
+//! Must not decode video, render or write files; reads the project only in
+//! [`Planner::open`]: the source audio (mapped from the project's audio cache, so a plan of
+//! an hour-long video reads only the pages around its edits) and the cached cuts.
 
 mod audio;
 mod face_params;
