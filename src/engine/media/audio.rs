@@ -216,7 +216,7 @@ impl AudioReader {
     fn feed(&mut self) -> Result<(), MediaError> {
         let mut packet = ff::Packet::empty();
         loop {
-            match packet.read(&mut self.input) {
+            match super::read_packet::read_packet(&mut packet, &mut self.input) {
                 Ok(()) if packet.stream() == self.stream_index => {
                     if self.first_s.is_none() {
                         // The first sample the decoder keeps: the packet's time plus the

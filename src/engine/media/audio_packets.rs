@@ -100,7 +100,7 @@ impl AudioPackets {
         let mut mp3_rate = None;
         let mut packet = ff::Packet::empty();
         loop {
-            match packet.read(&mut input) {
+            match super::read_packet::read_packet(&mut packet, &mut input) {
                 Ok(()) if packet.stream() == stream_index => {
                     let Some(pts) = packet.pts().or(packet.dts()) else {
                         return Ok(Err("an audio packet has no timestamp".into()));
@@ -256,7 +256,7 @@ impl AudioPackets {
         let mut out = Vec::with_capacity(want);
         let mut packet = ff::Packet::empty();
         while out.len() < want {
-            match packet.read(&mut self.input) {
+            match super::read_packet::read_packet(&mut packet, &mut self.input) {
                 Ok(()) if packet.stream() == self.stream_index => {
                     let pts = packet.pts().or(packet.dts()).unwrap_or(i64::MIN);
                     let expected = self.entries[from + out.len()].pts;

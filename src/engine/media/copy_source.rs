@@ -132,7 +132,7 @@ impl CopySource {
     fn next_packet(&mut self) -> Result<Option<ff::Packet>, MediaError> {
         let mut packet = ff::Packet::empty();
         loop {
-            match packet.read(&mut self.input) {
+            match super::read_packet::read_packet(&mut packet, &mut self.input) {
                 Ok(()) if packet.stream() == self.stream_index => return Ok(Some(packet)),
                 Ok(()) => {}
                 Err(ff::Error::Eof) => return Ok(None),

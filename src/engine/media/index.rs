@@ -53,7 +53,7 @@ impl FrameTable {
         let mut packets = 0i64;
         let mut packet = ff::Packet::empty();
         loop {
-            match packet.read(input) {
+            match super::read_packet::read_packet(&mut packet, input) {
                 Ok(()) => {}
                 Err(ff::Error::Eof) => break,
                 Err(e) => {

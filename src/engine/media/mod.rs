@@ -18,6 +18,7 @@ mod mp3_frame;
 mod nal;
 mod packet_flags;
 mod probe;
+mod read_packet;
 mod rgba;
 mod splice;
 mod video;

@@ -160,7 +160,7 @@ impl VideoReader {
     fn feed(&mut self) -> Result<(), MediaError> {
         let mut packet = ff::Packet::empty();
         loop {
-            match packet.read(&mut self.input) {
+            match super::read_packet::read_packet(&mut packet, &mut self.input) {
                 Ok(()) if packet.stream() == self.stream_index => {
                     return match self.decoder.send_packet(&packet) {
                         Ok(()) | Err(ff::Error::InvalidData) => Ok(()),
