@@ -11,6 +11,7 @@ pub mod atomic;
 pub mod blend;
 pub mod compose;
 pub mod data_dir;
+pub mod espeak_lib;
 pub mod eval;
 pub mod export;
 pub mod face;
