@@ -1,5 +1,6 @@
 //! Audio playback for the viewer: the source's audio, or the edited output's (the plan's
-//! audio, rendered by `engine::voice`), through the default output device (cpal). Without a
+//! audio: its edited parts rendered by `engine::voice`, the rest read from the source as it
+//! plays), through the default output device (cpal). Without a
 //! device the editor plays silently and says so. The audio callback never blocks: it skips
 //! a buffer (silence) when the UI thread holds the state.
 
@@ -7,9 +8,13 @@ use std::sync::{Arc, Mutex};
 
 use cpal::traits::{DeviceTrait, HostTrait, StreamTrait};
 
+use crate::engine::voice::edit_audio::EditAudio;
+
 /// What is playing.
 struct Shared {
     samples: Arc<Vec<f32>>,
+    /// The edited output's sound over `samples` (the source's), when an edit plays.
+    edit: Option<Arc<EditAudio>>,
     channels: usize,
     rate: u32,
     /// Position in source sample frames.
@@ -30,6 +35,7 @@ impl AudioOut {
     pub fn open() -> Self {
         let shared = Arc::new(Mutex::new(Shared {
             samples: Arc::new(Vec::new()),
+            edit: None,
             channels: 1,
             rate: 48_000,
             pos: 0.0,
@@ -57,9 +63,19 @@ impl AudioOut {
 
     /// Replace what plays (interleaved `samples` at `rate` with `channels`), keeping the time.
     pub fn set_clip(&self, samples: Arc<Vec<f32>>, rate: u32, channels: u16) {
+        self.set(samples, None, rate, channels);
+    }
+
+    /// Play the edited output `edit`, read over the source's `samples`, keeping the time.
+    pub fn set_edit(&self, edit: Arc<EditAudio>, samples: Arc<Vec<f32>>, rate: u32, channels: u16) {
+        self.set(samples, Some(edit), rate, channels);
+    }
+
+    fn set(&self, samples: Arc<Vec<f32>>, edit: Option<Arc<EditAudio>>, rate: u32, channels: u16) {
         if let Ok(mut s) = self.shared.lock() {
             let t = s.pos / f64::from(s.rate.max(1));
             s.samples = samples;
+            s.edit = edit;
             s.rate = rate.max(1);
             s.channels = usize::from(channels.max(1));
             s.pos = t * f64::from(s.rate);
@@ -132,7 +148,14 @@ fn fill(out: &mut [f32], out_channels: usize, device_rate: u32, state: &Mutex<Sh
     }
     let step = f64::from(s.rate) / f64::from(device_rate.max(1));
     let ch = s.channels.max(1);
-    let frames = s.samples.len() / ch;
+    let frames = match &s.edit {
+        Some(e) => e.frames() as usize,
+        None => s.samples.len() / ch,
+    };
+    let at = |s: &Shared, i: usize, c: usize| match &s.edit {
+        Some(e) => e.sample(&s.samples, i as u64, c),
+        None => s.samples[i * ch + c],
+    };
     for frame in out.chunks_mut(out_channels) {
         let i = s.pos.floor() as usize;
         if i + 1 >= frames {
@@ -143,8 +166,7 @@ fn fill(out: &mut [f32], out_channels: usize, device_rate: u32, state: &Mutex<Sh
         let a = (s.pos - s.pos.floor()) as f32;
         for (c, o) in frame.iter_mut().enumerate() {
             let sc = c.min(ch - 1);
-            let x0 = s.samples[i * ch + sc];
-            let x1 = s.samples[(i + 1) * ch + sc];
+            let (x0, x1) = (at(&s, i, sc), at(&s, i + 1, sc));
             *o = x0 + (x1 - x0) * a;
         }
         s.pos += step;
@@ -159,6 +181,7 @@ mod tests {
     fn fill_resamples_and_stops_at_the_end() {
         let state = Mutex::new(Shared {
             samples: Arc::new((0..100).map(|i| i as f32).collect()),
+            edit: None,
             channels: 1,
             rate: 24_000,
             pos: 10.0,
@@ -180,6 +203,7 @@ mod tests {
     fn paused_plays_silence() {
         let state = Mutex::new(Shared {
             samples: Arc::new(vec![1.0; 100]),
+            edit: None,
             channels: 1,
             rate: 48_000,
             pos: 0.0,

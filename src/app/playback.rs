@@ -11,6 +11,7 @@ use super::error::AppError;
 use super::media_worker::SourceAudio;
 use super::RetakeApp;
 use crate::engine::job::{spawn, take_finished, JobHandle};
+use crate::engine::voice::edit_audio::{AudioLayout, EditAudio};
 use crate::timeline::plan::RegionKind;
 
 /// Playback state of the viewer.
@@ -28,7 +29,7 @@ pub struct Sound {
     source: Option<SourceAudio>,
     pub(super) source_job: Option<JobHandle<Result<SourceAudio, String>>>,
     /// The edited output's audio for the plan of revision `.0`, being rendered.
-    edit_job: Option<(u64, JobHandle<Vec<f32>>)>,
+    edit_job: Option<(u64, JobHandle<EditAudio>)>,
     /// Which clip the player holds: `None` the source, `Some(rev)` the edit of `rev`.
     clip: Option<Option<u64>>,
 }
@@ -152,30 +153,35 @@ impl RetakeApp {
             None => {}
         }
         let want: Option<u64> = self.edit_plan().and(self.planning.done_for);
-        let plan = self.edit_plan().cloned();
+        let pending = self.sound.edit_job.as_ref().map(|(r, _)| *r);
+        let layout = want
+            .filter(|&rev| pending != Some(rev) && self.sound.clip != Some(Some(rev)))
+            .and(self.edit_plan())
+            .map(AudioLayout::of);
         let s = &mut self.sound;
         let Some(src) = &s.source else { return };
-        // Render the edit's audio off the UI thread when a new plan arrives.
-        if let (Some(rev), Some(plan)) = (want, plan) {
-            if s.edit_job.as_ref().is_none_or(|(r, _)| *r != rev) && s.clip != Some(Some(rev)) {
-                let samples = Arc::clone(&src.samples);
-                let repaint = self.ctx.clone();
-                // A newer plan replaces (and so cancels) the render of an older one.
-                let job = spawn(
-                    move |_| {
-                        let audio = crate::engine::voice::render(&plan, &samples);
-                        repaint.request_repaint();
-                        audio
-                    },
-                    || {},
-                );
-                s.edit_job = Some((rev, job));
-            }
+        // Render the edit's audio off the UI thread when a new plan arrives: its edited
+        // parts only (the rest is read from the source as it plays).
+        if let (Some(rev), Some(layout)) = (want, layout) {
+            let samples = Arc::clone(&src.samples);
+            let repaint = self.ctx.clone();
+            // A newer plan replaces the render of an older one.
+            let job = spawn(
+                move |_| {
+                    let audio = EditAudio::new(&layout, &samples);
+                    repaint.request_repaint();
+                    audio
+                },
+                || {},
+            );
+            s.edit_job = Some((rev, job));
         }
         if s.edit_job.as_ref().is_some_and(|(_, j)| j.is_finished()) {
             if let Some((rev, job)) = s.edit_job.take() {
-                if let (Some(samples), true) = (job.join(), want == Some(rev)) {
-                    s.out.set_clip(Arc::new(samples), src.rate, src.channels);
+                if let (Some(edit), true) = (job.join(), want == Some(rev)) {
+                    let source = Arc::clone(&src.samples);
+                    s.out
+                        .set_edit(Arc::new(edit), source, src.rate, src.channels);
                     s.clip = Some(Some(rev));
                 }
             }

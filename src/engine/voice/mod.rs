@@ -8,6 +8,7 @@
 //! pieces play the take's samples.
 //! Must not decide the plan; reads audio only in [`render_project`].
 
+pub mod edit_audio;
 pub mod take;
 #[cfg(test)]
 mod tests;
@@ -220,8 +221,26 @@ pub fn render_pieces_span(
     from: u64,
     to: u64,
 ) -> Vec<f32> {
-    let ch = plan.channels.max(1) as usize;
-    let to = to.min(plan.audio_samples).max(from);
+    let layout = edit_audio::AudioLayout {
+        pieces: Vec::new(),
+        takes: plan.takes.clone(),
+        channels: plan.channels,
+        sample_rate: plan.sample_rate,
+        frames: plan.audio_samples,
+    };
+    render_layout_span(&layout, pieces, source, from, to)
+}
+
+/// [`render_pieces_span`] with the plan's audio facts in `layout` (its own pieces unused).
+fn render_layout_span(
+    layout: &edit_audio::AudioLayout,
+    pieces: &[AudioPiece],
+    source: &[f32],
+    from: u64,
+    to: u64,
+) -> Vec<f32> {
+    let ch = layout.channels.max(1) as usize;
+    let to = to.min(layout.frames).max(from);
     let mut out = vec![0f32; (to - from) as usize * ch];
     for piece in pieces {
         let start = piece.out_start as i64 - piece.lead as i64;
@@ -231,7 +250,7 @@ pub fn render_pieces_span(
         if hi <= lo {
             continue;
         }
-        let samples = render_piece(piece, source, &plan.takes, ch, plan.sample_rate, lo..hi);
+        let samples = render_piece(piece, source, &layout.takes, ch, layout.sample_rate, lo..hi);
         for (i, frame) in samples.chunks_exact(ch).enumerate() {
             let o = (start + lo + i as i64 - from as i64) as usize * ch;
             for (c, s) in frame.iter().enumerate() {
