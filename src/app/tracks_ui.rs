@@ -27,6 +27,29 @@ pub fn viseme_colour(v: Viseme) -> egui::Color32 {
     egui::ecolor::Hsva::new(hue, 0.55, 0.75, 1.0).into()
 }
 
+/// Words narrower than this (pixels) are drawn without their text.
+const MIN_LABEL_PX: f32 = 12.0;
+
+/// Level of detail for a row of items in time order: an item that ends inside the last
+/// one drawn is left out, and one narrower than a pixel is drawn a pixel wide. A row then costs at most one shape per pixel, however many items the view holds
+/// (an hour-long video at full view: 10 000 words and 35 000 phones in 1000 pixels).
+#[derive(Debug, Default)]
+struct Thinning {
+    drawn_to: Option<f32>,
+}
+
+impl Thinning {
+    /// The x range to draw `left..right` at, or `None` to leave it out.
+    fn admit(&mut self, left: f32, right: f32) -> Option<std::ops::RangeInclusive<f32>> {
+        if self.drawn_to.is_some_and(|x| right <= x) {
+            return None;
+        }
+        let right = right.max(left + 1.0);
+        self.drawn_to = Some(right);
+        Some(left..=right)
+    }
+}
+
 pub fn tracks_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
     let duration = app.duration_s().max(1e-3);
     ui.horizontal(|ui| {
@@ -96,18 +119,25 @@ pub fn tracks_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
 
     if let Some(doc) = &app.doc {
         let r = row(1.0);
+        let words_seen = std::cell::RefCell::new(Thinning::default());
         let word = |span: egui::Rect, text: &str, fill: egui::Color32| {
             if span.right() < rect.left() || span.left() > rect.right() {
                 return;
             }
+            let Some(xs) = words_seen.borrow_mut().admit(span.left(), span.right()) else {
+                return;
+            };
+            let span = egui::Rect::from_x_y_ranges(xs, span.y_range());
             painter.rect_filled(span.shrink(0.5), 2.0, fill);
-            painter.text(
-                span.left_center() + egui::vec2(2.0, 0.0),
-                egui::Align2::LEFT_CENTER,
-                text,
-                font.clone(),
-                egui::Color32::WHITE,
-            );
+            if span.width() > MIN_LABEL_PX {
+                painter.text(
+                    span.left_center() + egui::vec2(2.0, 0.0),
+                    egui::Align2::LEFT_CENTER,
+                    text,
+                    font.clone(),
+                    egui::Color32::WHITE,
+                );
+            }
         };
         let timed: Vec<(&str, [f64; 2])> = doc
             .original_words()
@@ -172,11 +202,14 @@ pub fn tracks_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
             );
         }
         let (r2, r3) = (row(2.0), row(3.0));
+        let mut phones_seen = Thinning::default();
         for (label, [a, b]) in phones {
             if b < window[0] || a > window[1] {
                 continue;
             }
-            let xs = x_of(a)..=x_of(b);
+            let Some(xs) = phones_seen.admit(x_of(a), x_of(b)) else {
+                continue;
+            };
             let ph = egui::Rect::from_x_y_ranges(xs.clone(), r2.y_range());
             painter.rect_stroke(
                 ph.shrink(0.5),
@@ -362,7 +395,25 @@ fn next_start(
 
 #[cfg(test)]
 mod tests {
-    use super::next_start;
+    use super::{next_start, Thinning};
+
+    #[test]
+    fn thinning_draws_at_most_one_item_per_pixel_and_keeps_wide_ones() {
+        let mut t = Thinning::default();
+        // 10 000 items of a tenth of a pixel each, over 1000 pixels.
+        let drawn = (0..10_000)
+            .filter(|&i| {
+                let x = i as f32 * 0.1;
+                t.admit(x, x + 0.1).is_some()
+            })
+            .count();
+        assert!((900..=1001).contains(&drawn), "{drawn} drawn");
+        let mut t = Thinning::default();
+        assert_eq!(t.admit(0.0, 0.2), Some(0.0..=1.0));
+        assert_eq!(t.admit(0.5, 0.9), None);
+        assert_eq!(t.admit(0.9, 30.0), Some(0.9..=30.0));
+        assert_eq!(t.admit(30.0, 60.0), Some(30.0..=60.0));
+    }
 
     #[test]
     fn the_window_scrolls_and_follows_a_playhead_that_leaves_it() {
