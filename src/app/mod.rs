@@ -17,6 +17,7 @@ mod document;
 mod error;
 mod execute;
 mod export_ui;
+mod frame_trace;
 mod keymap;
 mod media_worker;
 mod menus;
@@ -207,9 +208,11 @@ impl RetakeApp {
 
     /// Everything per frame: time, background results, autosave, then the panels.
     pub fn ui_main(&mut self, ui: &mut egui::Ui) {
-        self.tick();
+        let mut trace = frame_trace::FrameTrace::start();
+        self.tick(&mut trace);
         self.open_dropped(&ui.ctx().clone());
         self.handle_shortcuts(ui);
+        trace.mark("shortcuts");
         egui::Panel::top("menu").show(ui, |ui| self.menu_ui(ui));
         egui::Panel::bottom("status").show(ui, |ui| {
             ui.horizontal(|ui| {
@@ -228,13 +231,16 @@ impl RetakeApp {
                 .show(ui, |ui| {
                     tracks_ui::tracks_ui(self, ui);
                 });
+            trace.mark("tracks");
             egui::Panel::right("transcript")
                 .resizable(true)
                 .default_size(520.0)
                 .show(ui, |ui| {
                     transcript_ui::transcript_ui(self, ui);
                 });
+            trace.mark("transcript");
             egui::CentralPanel::default().show(ui, |ui| viewer_ui::viewer_ui(self, ui));
+            trace.mark("viewer");
         }
         if self.palette_open {
             self.palette_ui(ui);
@@ -250,7 +256,7 @@ impl RetakeApp {
         self.close_guard_ui(ui);
     }
 
-    fn tick(&mut self) {
+    fn tick(&mut self, trace: &mut frame_trace::FrameTrace) {
         let now = Instant::now();
         let dt = now.duration_since(self.last_tick).as_secs_f64().min(0.25);
         self.last_tick = now;
@@ -278,10 +284,13 @@ impl RetakeApp {
             None => {}
         }
         self.tick_audio();
+        trace.mark("jobs, audio");
         // The plan first: a plan that just arrived has its frame under the playhead
         // requested in this same UI frame.
         self.update_plan(now);
+        trace.mark("plan");
         self.tick_viewer();
+        trace.mark("viewer tick");
         if now.duration_since(self.last_autosave) > AUTOSAVE_EVERY {
             self.last_autosave = now;
             if let Some(Err(e)) = self.doc.as_ref().map(Document::autosave) {

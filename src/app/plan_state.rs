@@ -18,11 +18,25 @@ use crate::timeline::plan::Plan;
 
 /// Changes closer together than this are one burst: planned once it pauses.
 const PLAN_DEBOUNCE: Duration = Duration::from_millis(50);
+/// A plan of an older revision that has run for less than this is left to finish (its
+/// plan is shown, then the newest revision is planned) rather than cancelled: a keystroke
+/// plan of a long video takes a large part of the gap between keystrokes, so cancelling
+/// every plan a new letter overtakes would show nothing until the typing stops. One that
+/// has run longer (a large paste's search) is cancelled for the newer revision.
+const PLAN_FINISH_WITHIN: Duration = Duration::from_millis(400);
+
+/// Whether a plan job of an older revision, running for `running`, gives way (is
+/// cancelled) to the newest revision; otherwise the newest waits for it to finish.
+fn supersedes(running: Duration) -> bool {
+    running >= PLAN_FINISH_WITHIN
+}
 
 pub struct PlanState {
     /// The synthesis plan of the current edit, computed in a job after each change.
     pub plan: Option<Plan>,
     job: Option<JobHandle<Result<Plan, AppError>>>,
+    /// When the running plan job started.
+    job_started: Instant,
     /// Revision the plan (or the running plan job) is for.
     revision: Option<u64>,
     /// Revision the finished plan is for.
@@ -44,6 +58,7 @@ impl Default for PlanState {
         Self {
             plan: None,
             job: None,
+            job_started: Instant::now(),
             revision: None,
             done_for: None,
             planner: None,
@@ -131,7 +146,9 @@ impl RetakeApp {
 
     /// Re-plan the edit in a background job: at once for a change after a quiet spell (a
     /// keystroke), else once the changes pause for `PLAN_DEBOUNCE` (a burst: held Delete,
-    /// repeated undo); a newer change cancels the older job (and its search).
+    /// repeated undo). A newer change waits for a plan job that started recently (it is
+    /// shown, then the newest is planned: [`supersedes`]) and cancels an older one (and its
+    /// search).
     pub(super) fn update_plan(&mut self, now: Instant) {
         let p = &mut self.planning;
         if p.planner_job.as_ref().is_some_and(JobHandle::is_finished) {
@@ -187,9 +204,16 @@ impl RetakeApp {
             return;
         };
         if let Some(old) = p.job.take() {
+            if !supersedes(now.saturating_duration_since(p.job_started)) {
+                // Left to finish; the newest revision is planned after it.
+                p.job = Some(old);
+                self.ctx.request_repaint_after(Duration::from_millis(30));
+                return;
+            }
             old.cancel();
         }
         p.revision = Some(rev);
+        p.job_started = now;
         p.plans_started += 1;
         let (edit, words) = (doc.edit().clone(), doc.words().to_vec());
         let repaint = self.ctx.clone();
@@ -201,5 +225,18 @@ impl RetakeApp {
             },
             move || repaint.request_repaint(),
         ));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_recent_plan_finishes_and_a_long_one_gives_way() {
+        assert!(!supersedes(Duration::ZERO));
+        assert!(!supersedes(Duration::from_millis(150)));
+        assert!(supersedes(PLAN_FINISH_WITHIN));
+        assert!(supersedes(Duration::from_secs(5)));
     }
 }

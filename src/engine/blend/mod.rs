@@ -419,6 +419,7 @@ impl<'a> Planner<'a> {
         edited: &[Word],
         ctx: &JobContext,
     ) -> Result<Plan, PlanError> {
+        trace("plan: start");
         let voice = self.voice_slices(tx, ctx)?;
         trace("plan: voice");
         let cuts = self.cuts();
@@ -557,19 +558,26 @@ impl Planner<'_> {
     }
 }
 
-/// `RETAKE_TRACE_PLAN=1`: the time of each planning stage since the previous one, on stderr
-/// (for benchmarks of long videos).
+/// `RETAKE_TRACE_PLAN=1`: the time of each planning stage since the previous one on the same
+/// thread, on stderr (for benchmarks of long videos). A stage named `… start` only resets the
+/// clock, so each plan's lines are its own even when plans overlap (the editor's jobs).
 pub(crate) fn trace(stage: &str) {
-    use std::sync::Mutex;
+    use std::cell::Cell;
+    use std::sync::OnceLock;
     use std::time::Instant;
-    static LAST: Mutex<Option<Instant>> = Mutex::new(None);
-    if std::env::var_os("RETAKE_TRACE_PLAN").is_none() {
+    static ON: OnceLock<bool> = OnceLock::new();
+    thread_local! {
+        static LAST: Cell<Option<Instant>> = const { Cell::new(None) };
+    }
+    if !*ON.get_or_init(|| std::env::var_os("RETAKE_TRACE_PLAN").is_some()) {
         return;
     }
     let now = Instant::now();
-    let mut last = LAST.lock().unwrap_or_else(|e| e.into_inner());
+    let last = LAST.with(|l| l.replace(Some(now)));
+    if stage.ends_with(" start") {
+        return;
+    }
     let ms = last.map_or(0.0, |t| (now - t).as_secs_f64() * 1e3);
-    *last = Some(now);
     eprintln!("plan trace {ms:9.1} ms  {stage}");
 }
 
