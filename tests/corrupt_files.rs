@@ -1,12 +1,20 @@
 //! A search for the damaged project files nobody thought of (issue 27): generated
-//! corruptions of a real project's `project.json`, `transcript.json`, `edits.json` and face
-//! store (`face/model.bin`, `frames.bin`, `lighting.bin`) — truncation, bit flips, a value
-//! of the wrong type, huge numbers, NaN and infinities, deep nesting, huge counts in binary
-//! headers. Each is loaded the way the editor and `--render` load it (open the project, its
-//! saved edits as a document, the face rig); each must load or be refused with an error that
-//! names the damaged file — never a panic, a hang or an allocation of more than 1 GB.
-//! `make test` tries `RETAKE_FAULT_CASES` (default 120) corruptions, `make bench-faults` 1200.
-//! The renderer's `model.json` is not in the set: it needs a trained model (see the note).
+//! corruptions of a real project's `project.json`, `transcript.json`, `edits.json`, face
+//! store (`face/model.bin`, `frames.bin`, `lighting.bin`) and trained renderer's sidecar
+//! (`renderer/model.json`) — truncation, bit flips, a value of the wrong type, huge numbers,
+//! NaN and infinities, deep nesting, huge counts in binary headers. Each is loaded the way
+//! the editor and `--render` load it (open the project, its saved edits as a document, the
+//! face rig, the renderer's sidecar); each must load or be refused with an error that names
+//! the damaged file — never a panic, a hang or an allocation of more than 1 GB.
+//! `make test` tries `RETAKE_FAULT_CASES` (default 120) corruptions spread over the seven
+//! files, `make bench-faults` 1200.
+//!
+//! The sidecar is the one `retake train` installs (written by `model_training`'s
+//! `export.sidecar`, every field of CONTRACT §2, for this project's source video). Its ONNX
+//! model is not made: a tiny one needs the training environment, and the loader reads and
+//! checks the whole sidecar ([`Sidecar::load`], the source check, the ONNX path) before it
+//! opens the ONNX file — the part of `NeuralModel::load` this search exercises, with no
+//! ONNX Runtime or GPU.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 // The counting allocator below is the one use of `unsafe` in the tests.
 #![allow(unsafe_code)]
@@ -20,6 +28,7 @@ use std::time::{Duration, Instant};
 
 use retake::app::Document;
 use retake::engine::compose::FaceRig;
+use retake::engine::neural::{self, Sidecar};
 use retake::engine::project::Project;
 
 /// The largest single allocation since the last reset; requests over 4 GB are refused
@@ -160,7 +169,57 @@ fn load(dir: &Path) -> Result<(), String> {
     project.load_edits().map_err(|e| e.to_string())?;
     Document::open(project.clone()).map_err(|e| e.to_string())?;
     FaceRig::load(dir).map_err(|e| e.to_string())?;
+    // The trained renderer, as `neural::load_for_project` reads it before its ONNX file.
+    if neural::has_trained_model(dir) {
+        let path = neural::sidecar_path(dir);
+        let sidecar = Sidecar::load(&path).map_err(|e| e.to_string())?;
+        sidecar
+            .check_source(&path, &project.meta.source.sha256)
+            .map_err(|e| e.to_string())?;
+        let _ = sidecar.onnx_path(&path).is_file();
+    }
     Ok(())
+}
+
+/// `PROJECT/renderer/model.json` as `retake train` installs it for `project`: the object of
+/// `model_training/src/retake_train/export.py`'s `sidecar()` (a tiny preset at crop 32),
+/// written like its `atomic_write_json` (indent 2, final newline).
+fn write_sidecar(project: &Path) {
+    let sha = Project::open(project).unwrap().meta.source.sha256;
+    let c = 32;
+    let meta = serde_json::json!({
+        "format": neural::SIDECAR_FORMAT,
+        "version": 2,
+        "onnx": "model.onnx",
+        "input_name": "input",
+        "output_name": "output",
+        "input_shape": [1, neural::INPUT_CHANNELS, c, c],
+        "output_shape": [1, 3, c, c],
+        "crop_size": c,
+        "history": neural::HISTORY,
+        "input_layout": neural::INPUT_LAYOUT,
+        "color_range": [-1.0, 1.0],
+        "training_set": {
+            "source_sha256": sha,
+            "crop_size": c,
+            "manifest_version": 2,
+            "frames_trained": 60,
+            "held_out_from": 500,
+        },
+        "config_hash": "3f".repeat(32),
+        "preset": "tiny",
+        "parameters": 61_459,
+        "steps": 2,
+        "torch_version": "2.5.1",
+        "opset": 17,
+    });
+    let path = neural::sidecar_path(project);
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    let mut bytes = serde_json::to_vec_pretty(&meta).unwrap();
+    bytes.push(b'\n');
+    std::fs::write(&path, bytes).unwrap();
+    let read = Sidecar::load(&path).expect("the sidecar fixture is one the loader accepts");
+    assert_eq!(read.crop_size, c);
 }
 
 #[test]
@@ -173,6 +232,8 @@ fn generated_corruptions_of_project_files_load_or_are_refused_by_name() {
     let mut doc = Document::open(Project::open(&project).unwrap()).unwrap();
     doc.delete(2..4).unwrap();
     doc.save().unwrap();
+    // A trained renderer, so that renderer/model.json exists.
+    write_sidecar(&project);
     load(&project).expect("the pristine project loads");
     let files = [
         ("project.json", true),
@@ -181,11 +242,14 @@ fn generated_corruptions_of_project_files_load_or_are_refused_by_name() {
         ("face/model.bin", false),
         ("face/frames.bin", false),
         ("face/lighting.bin", false),
+        ("renderer/model.json", true),
     ];
     let cases = common::env_count("RETAKE_FAULT_CASES", 120);
     let seed = common::fault_seed();
     let mut rng = common::Rng(seed);
     let (mut loaded, mut refused) = (0, 0);
+    // Per file: (loaded, refused).
+    let mut by_file = vec![(0, 0); files.len()];
     let mut slowest = Duration::ZERO;
     let mut largest = 0;
     for case in 0..cases {
@@ -210,7 +274,10 @@ fn generated_corruptions_of_project_files_load_or_are_refused_by_name() {
         slowest = slowest.max(took);
         largest = largest.max(biggest);
         match result {
-            Ok(()) => loaded += 1,
+            Ok(()) => {
+                loaded += 1;
+                by_file[case % files.len()].0 += 1;
+            }
             Err(e) => {
                 let short: String = e.chars().take(400).collect();
                 let file = Path::new(name).file_name().unwrap().to_string_lossy();
@@ -222,6 +289,7 @@ fn generated_corruptions_of_project_files_load_or_are_refused_by_name() {
                 assert!(!e.contains('\n'), "{label}: a one-line error: {short}");
                 assert!(e.len() < 1200, "{label}: a {} byte error: {short}", e.len());
                 refused += 1;
+                by_file[case % files.len()].1 += 1;
             }
         }
     }
@@ -230,5 +298,8 @@ fn generated_corruptions_of_project_files_load_or_are_refused_by_name() {
         slowest.as_secs_f64() * 1e3,
         largest as f64 / 1e6
     );
+    for ((name, _), (l, r)) in files.iter().zip(&by_file) {
+        eprintln!("  {name}: {l} loaded, {r} refused");
+    }
     load(&project).expect("the restored project loads again");
 }

@@ -34,6 +34,8 @@ struct Rows {
     key_p95_ms: f64,
     key_p50_ms: f64,
     key_note: String,
+    /// Plans of a word typed letter by letter on one kept planner, as the editor makes them.
+    letter_plan_ms: Vec<f64>,
     export_s: f64,
     export_mb: f64,
     export_note: String,
@@ -118,6 +120,26 @@ fn measure(times: usize, dir: &Path) -> Option<Rows> {
         plan.frames.len() as u32 > p.meta.media.frames,
         "the word adds frames"
     );
+    // The editor's plans while a word is typed: one kept planner (its search cache carries
+    // over), each prefix of the word inserted where the edit above inserts "really".
+    let letter_plan_ms = {
+        let mut words = retake::transcript::words_from_text(&long.text);
+        let word = "supercalifragilistic";
+        words.insert(at, retake::timeline::Word::untimed(""));
+        let mut ms: Vec<f64> = (1..=word.len())
+            .map(|n| {
+                words[at] = retake::timeline::Word::untimed(&word[..n]);
+                let tx = retake::transcript::diff(&planner.clip().words, &words);
+                let t = Instant::now();
+                planner
+                    .plan_transaction(&tx, &words, &JobContext::silent())
+                    .unwrap();
+                t.elapsed().as_secs_f64() * 1000.0
+            })
+            .collect();
+        ms.sort_by(f64::total_cmp);
+        ms
+    };
     drop(planner);
     let (plan_cli_s, plan_cli_mb, _) = timed_cli(&[
         "plan".as_ref(),
@@ -146,7 +168,14 @@ fn measure(times: usize, dir: &Path) -> Option<Rows> {
         (
             percentile(&typed.key_ms, 0.5),
             percentile(&typed.key_ms, 0.95),
-            format!("{reached} of {} keystrokes shown", typed.typed),
+            format!(
+                "{reached} of {} keystrokes shown; keystroke → plan p50 {:.0} / p95 {:.0} ms, worker p50 {:.0} / p95 {:.0} ms",
+                typed.typed,
+                percentile(&typed.plan_ms, 0.5),
+                percentile(&typed.plan_ms, 0.95),
+                percentile(&typed.worker_ms, 0.5),
+                percentile(&typed.worker_ms, 0.95)
+            ),
         )
     };
     let out = dir.join(format!("export-{times}x.mp4"));
@@ -181,6 +210,7 @@ fn measure(times: usize, dir: &Path) -> Option<Rows> {
         key_p95_ms,
         key_p50_ms,
         key_note,
+        letter_plan_ms,
         export_s,
         export_mb,
         export_note,
@@ -214,6 +244,11 @@ fn bench_long_video() {
             r.plan_s,
             r.plan_cli_s,
             r.plan_cli_mb
+        );
+        println!(
+            "| plan per letter typed (kept planner, no UI) | p50 {:.0} ms, p95 {:.0} ms, 20 letters | |",
+            percentile(&r.letter_plan_ms, 0.5),
+            percentile(&r.letter_plan_ms, 0.95)
         );
         println!(
             "| editor keystroke → preview | p95 {:.0} ms (p50 {:.0} ms), 20 letters at 8/s, {} | p95 ≤ 100 ms |",

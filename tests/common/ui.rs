@@ -138,7 +138,11 @@ pub fn type_and_time(h: &mut Editor, word: &str, interval: std::time::Duration) 
             h.run_steps(1);
             typed.push((app(h).doc.as_ref().unwrap().revision(), t));
             if std::env::var_os("RETAKE_TRACE_PREVIEW").is_some() {
-                eprintln!("key {next} → revision {}", typed[next].0);
+                eprintln!(
+                    "key {next} → revision {} (its UI step {:.1} ms)",
+                    typed[next].0,
+                    t.elapsed().as_secs_f64() * 1000.0
+                );
             }
             latency_ms.push(None);
             plan_ms.push(None);

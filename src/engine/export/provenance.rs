@@ -235,17 +235,28 @@ impl Provenance {
         })
     }
 
-    /// Write the record beside `out`, atomically; returns its path.
+    /// Write the record beside `out`, atomically; returns its path. When it cannot be
+    /// written (a full disk), `out` is removed: a synthetic video is never left without the
+    /// record its tags name.
     pub fn write_beside(&self, out: &Path) -> Result<PathBuf, ExportError> {
         let path = provenance_path(out);
-        let json = serde_json::to_vec_pretty(self).map_err(|e| ExportError::Write {
-            path: path.clone(),
-            detail: e.to_string(),
-        })?;
-        crate::engine::atomic::write_atomic(&path, &json).map_err(|e| ExportError::Write {
-            path: path.clone(),
-            detail: e.to_string(),
-        })?;
-        Ok(path)
+        let written = serde_json::to_vec_pretty(self)
+            .map_err(|e| e.to_string())
+            .and_then(|json| {
+                crate::engine::atomic::write_atomic(&path, &json).map_err(|e| e.to_string())
+            });
+        match written {
+            Ok(()) => Ok(path),
+            Err(detail) => {
+                let _ = std::fs::remove_file(out);
+                Err(ExportError::Write {
+                    path,
+                    detail: format!(
+                        "{detail}; {} was removed, as it does not go without this record",
+                        out.display()
+                    ),
+                })
+            }
+        }
     }
 }

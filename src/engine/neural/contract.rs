@@ -70,7 +70,8 @@ impl Sidecar {
     pub fn load(path: &Path) -> Result<Self, NeuralError> {
         let bad = |detail: String| NeuralError::Contract {
             path: path.to_path_buf(),
-            detail,
+            // serde and the checks quote the offending value: megabytes in a damaged file.
+            detail: crate::engine::project::bounded(&detail),
         };
         let text = std::fs::read_to_string(path).map_err(|e| NeuralError::Io {
             path: path.to_path_buf(),

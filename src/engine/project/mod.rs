@@ -16,6 +16,7 @@ mod store;
 
 pub use error::ProjectError;
 pub use hash::{sha256_file, SourceRef};
+pub(crate) use store::bounded;
 pub use store::{
     project_folder_of, EditsDoc, Project, ProjectMeta, TranscriptDoc, TranscriptOrigin, WordFacts,
     FORMAT_VERSION, OPEN_MARKER,

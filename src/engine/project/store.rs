@@ -412,7 +412,8 @@ struct VersionProbe {
 /// offending value, which in a damaged file can be megabytes long.
 const DETAIL_CHARS: usize = 240;
 
-fn bounded(detail: &str) -> String {
+/// `detail` cut to [`DETAIL_CHARS`] characters (for an error's message).
+pub(crate) fn bounded(detail: &str) -> String {
     match detail.char_indices().nth(DETAIL_CHARS) {
         Some((at, _)) => format!("{}…", &detail[..at]),
         None => detail.to_string(),
