@@ -9,6 +9,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use super::debounce::Debounce;
+use super::document::Document;
 use super::error::AppError;
 use super::RetakeApp;
 use crate::engine::blend::{FrameParams, PlanOptions, Planner, ProjectFaceParams};
@@ -168,8 +169,12 @@ impl RetakeApp {
                         }
                         p.plan = Some(plan);
                         p.done_for = p.revision;
+                        // The plan of the typed word's revision or a later one, once it
+                        // is the current revision's (a plan left to finish is older, and
+                        // the newest may be a later revision than the word's).
+                        let current = self.doc.as_ref().map(Document::revision);
                         if let Some((rev, word)) = p.follow {
-                            if Some(rev) == p.done_for {
+                            if p.done_for.is_some_and(|d| d >= rev) && p.done_for == current {
                                 p.follow = None;
                                 self.seek_word(word);
                             }

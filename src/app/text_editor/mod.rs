@@ -336,10 +336,16 @@ fn layout(
     deleted.strikethrough = Stroke::new(1.5, ui.visuals().weak_text_color());
     let mut job = LayoutJob::default();
     job.wrap.max_width = width;
+    let mut paragraph = 0;
     for (i, w) in input.words.iter().enumerate() {
         if i > 0 {
-            job.append(" ", 0.0, plain.clone());
+            let ends = paragraph >= PARAGRAPH_WORDS && ends_sentence(&input.words[i - 1].text);
+            if ends {
+                paragraph = 0;
+            }
+            job.append(if ends { "\n" } else { " " }, 0.0, plain.clone());
         }
+        paragraph += 1;
         for t in shown.before_word(i) {
             job.append(t, 0.0, deleted.clone());
         }
@@ -372,16 +378,60 @@ fn layout(
     job
 }
 
+/// Words in a paragraph before a sentence end may close it. The transcript is laid out in
+/// paragraphs (a `\n` instead of the space between two words, the same one character, so
+/// positions do not change) because egui lays out and caches each paragraph of a job on
+/// its own: a keystroke then lays out its paragraph again, not the whole transcript (an
+/// hour's 10 000 words took 50–175 ms a keystroke as one paragraph). A paragraph ends only
+/// at a sentence end, so an edit moves at most the paragraph break after it.
+const PARAGRAPH_WORDS: usize = 40;
+
+fn ends_sentence(word: &str) -> bool {
+    word.trim_end_matches(['"', '\'', ')', '”', '’'])
+        .ends_with(['.', '?', '!'])
+}
+
+/// The rectangles of cursors at ascending char `indices`, as `Galley::pos_from_cursor`
+/// places them (without preferring the next row), in one pass over the rows instead of
+/// one pass per cursor (20 000 passes over 1 300 rows for an hour's transcript).
+fn cursor_rects(galley: &Galley, indices: impl Iterator<Item = usize>) -> Vec<Rect> {
+    let mut out = Vec::new();
+    let (mut row_nr, mut start) = (0, egui::text::CharIndex::ZERO);
+    for index in indices {
+        let index = egui::text::CharIndex::from(index);
+        loop {
+            let Some(row) = galley.rows.get(row_nr).filter(|_| index >= start) else {
+                out.push(galley.pos_from_cursor(CCursor {
+                    index,
+                    prefer_next_row: false,
+                }));
+                break;
+            };
+            if index <= start + row.char_count_excluding_newline() {
+                let x = row.x_offset(index - start) + row.pos.x;
+                out.push(Rect::from_min_max(
+                    egui::pos2(x, row.min_y()),
+                    egui::pos2(x, row.max_y()),
+                ));
+                break;
+            }
+            start = start + row.char_count_including_newline();
+            row_nr += 1;
+        }
+    }
+    out
+}
+
 /// Each word's rectangle in galley coordinates (the first row it is on).
 fn word_rects(galley: &Galley, view: &TextView, shown: &ShownText) -> Vec<Rect> {
-    (0..view.word_count())
-        .map(|i| {
-            let s = view.span(i);
-            let a = galley.pos_from_cursor(CCursor::new(shown.shown_pos(s.start)));
-            let b = galley.pos_from_cursor(CCursor {
-                index: shown.shown_pos(s.end).into(),
-                prefer_next_row: false,
-            });
+    let ends = (0..view.word_count()).flat_map(|i| {
+        let s = view.span(i);
+        [shown.shown_pos(s.start), shown.shown_pos(s.end)]
+    });
+    let at = cursor_rects(galley, ends);
+    at.chunks_exact(2)
+        .map(|ab| {
+            let (a, b) = (ab[0], ab[1]);
             if (a.min.y - b.min.y).abs() < 1.0 {
                 Rect::from_min_max(a.min, egui::pos2(b.max.x.max(a.min.x + 2.0), a.max.y))
             } else {
@@ -389,4 +439,58 @@ fn word_rects(galley: &Galley, view: &TextView, shown: &ShownText) -> Vec<Rect> 
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A wrapped transcript of several paragraphs, laid out by egui's fonts.
+    fn galley(text: &str, width: f32) -> Arc<Galley> {
+        let ctx = egui::Context::default();
+        let mut out = None;
+        let mut output = ctx.run_pass(egui::RawInput::default(), |ctx| {
+            let mut job = LayoutJob::simple(
+                text.to_string(),
+                egui::FontId::proportional(17.0),
+                Color32::WHITE,
+                width,
+            );
+            job.break_on_newline = true;
+            out = Some(ctx.fonts_mut(|f| f.layout_job(job)));
+        });
+        output.textures_delta.clear();
+        out.expect("laid out")
+    }
+
+    #[test]
+    fn cursor_rects_in_one_pass_are_where_egui_puts_each_cursor() {
+        let sentence = "So this is what we did. Really, it worked? Yes! ";
+        let text: String = (0..3)
+            .map(|_| sentence.repeat(3).trim_end().to_string() + "\n")
+            .collect::<String>()
+            + "the end";
+        let g = galley(&text, 180.0);
+        assert!(g.rows.len() > 6, "the text wraps: {} rows", g.rows.len());
+        let n = text.chars().count();
+        let indices: Vec<usize> = (0..=n).collect();
+        let fast = cursor_rects(&g, indices.iter().copied());
+        for (&i, got) in indices.iter().zip(&fast) {
+            let want = g.pos_from_cursor(CCursor::new(i));
+            assert_eq!(*got, want, "cursor {i}");
+        }
+        // Repeated indices (a word's end is the next separator's start) are answered alike.
+        let twice = cursor_rects(&g, [5, 5, 40, 40].into_iter());
+        assert_eq!(twice[0], twice[1]);
+        assert_eq!(twice[2], g.pos_from_cursor(CCursor::new(40)));
+    }
+
+    #[test]
+    fn paragraphs_end_at_sentence_ends_only() {
+        assert!(ends_sentence("did."));
+        assert!(ends_sentence("really?\""));
+        assert!(ends_sentence("yes!)"));
+        assert!(!ends_sentence("Mr"));
+        assert!(!ends_sentence("well,"));
+    }
 }
