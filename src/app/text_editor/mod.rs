@@ -415,7 +415,7 @@ fn cursor_rects(galley: &Galley, indices: impl Iterator<Item = usize>) -> Vec<Re
                 ));
                 break;
             }
-            start = start + row.char_count_including_newline();
+            start += row.char_count_including_newline();
             row_nr += 1;
         }
     }
