@@ -27,6 +27,7 @@ mod playback;
 mod preview_worker;
 mod project_open;
 pub mod recent;
+mod shape_recorder;
 mod text_editor;
 mod tracks_ui;
 mod train_ui;
@@ -123,6 +124,8 @@ pub struct RetakeApp {
     pub tracks_zoom: f64,
     /// Left edge of the tracks' window (seconds) and the playhead it last followed.
     pub tracks_view: (f64, f64),
+    /// The tracks' words, phones and waveform as last drawn, and for what view and edit.
+    tracks_cache: std::cell::RefCell<Option<(tracks_ui::TracksKey, Vec<egui::Shape>)>>,
     /// Filler suggestions and the document revision they were computed for.
     fillers: Option<(u64, Vec<crate::transcript::FillerCandidate>)>,
     /// The deleted words as shown with "show deletions", and the revision they are of.
@@ -168,6 +171,7 @@ impl RetakeApp {
             waveform: None,
             tracks_zoom: 1.0,
             tracks_view: (0.0, f64::NAN),
+            tracks_cache: std::cell::RefCell::new(None),
             fillers: None,
             deletions: None,
             open: open_ui::OpenState::default(),

@@ -59,6 +59,8 @@ impl RetakeApp {
     }
 
     pub fn set_document(&mut self, doc: Document) {
+        // Its revisions count from 0 again: nothing drawn for the last one may be reused.
+        self.tracks_cache.replace(None);
         let source = doc.project.source_path().to_path_buf();
         let dir = doc.project.dir().to_path_buf();
         self.status = if doc.recovered {

@@ -8,6 +8,7 @@
 //! Ctrl+± or the slider zooms; the wheel (or a horizontal swipe) scrolls; the window
 //! follows the playhead when it moves out of view.
 
+use super::shape_recorder::ShapeRecorder;
 use super::RetakeApp;
 use crate::timeline::output_map;
 use crate::timeline::plan::RegionKind;
@@ -26,6 +27,10 @@ pub fn viseme_colour(v: Viseme) -> egui::Color32 {
     let hue = i / 16.0;
     egui::ecolor::Hsva::new(hue, 0.55, 0.75, 1.0).into()
 }
+
+/// What the tracks' recorded content was drawn for: the rectangle, the view (start,
+/// length), the document's revision, the plan's revision and whether the waveform was there.
+pub type TracksKey = [u64; 9];
 
 /// Words narrower than this (pixels) are drawn without their text.
 const MIN_LABEL_PX: f32 = 12.0;
@@ -83,163 +88,191 @@ pub fn tracks_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
     let font = egui::FontId::proportional(11.0);
     let synth = egui::Color32::from_rgb(190, 70, 190);
 
-    if let Some(w) = &app.waveform {
-        let r = row(0.0);
-        let mid = r.center().y;
-        let px_s = visible / f64::from(r.width().max(1.0));
-        for s in &spans {
-            let (lo, hi) = (s.out_start_s.max(window[0]), s.out_end_s.min(window[1]));
-            // One peak per pixel at most.
-            let mut t = lo;
-            while t < hi {
-                let i = ((s.src_start_s + (t - s.out_start_s)) / w.step_s) as usize;
-                if let Some(&peak) = w.peaks.get(i) {
-                    let (x, h) = (x_of(t), peak * r.height() / 2.0);
-                    painter.line_segment(
-                        [egui::pos2(x, mid - h), egui::pos2(x, mid + h)],
-                        egui::Stroke::new(1.0, egui::Color32::from_rgb(90, 170, 220)),
-                    );
-                }
-                t += px_s.max(w.step_s);
-            }
-        }
-        for a in plan.map(output_map::other_audio).unwrap_or_default() {
-            let band = egui::Rect::from_x_y_ranges(x_of(a[0])..=x_of(a[1]), r.y_range());
-            painter.rect_filled(band.shrink(0.5), 2.0, synth.gamma_multiply(0.35));
-        }
-    } else {
-        painter.text(
-            row(0.0).left_center(),
-            egui::Align2::LEFT_CENTER,
-            "waveform…",
-            egui::FontId::proportional(12.0),
-            egui::Color32::GRAY,
-        );
-    }
-
-    if let Some(doc) = &app.doc {
-        let r = row(1.0);
-        let words_seen = std::cell::RefCell::new(Thinning::default());
-        let word = |span: egui::Rect, text: &str, fill: egui::Color32| {
-            if span.right() < rect.left() || span.left() > rect.right() {
-                return;
-            }
-            let Some(xs) = words_seen.borrow_mut().admit(span.left(), span.right()) else {
-                return;
-            };
-            let span = egui::Rect::from_x_y_ranges(xs, span.y_range());
-            painter.rect_filled(span.shrink(0.5), 2.0, fill);
-            if span.width() > MIN_LABEL_PX {
-                painter.text(
-                    span.left_center() + egui::vec2(2.0, 0.0),
-                    egui::Align2::LEFT_CENTER,
-                    text,
-                    font.clone(),
-                    egui::Color32::WHITE,
-                );
-            }
-        };
-        let timed: Vec<(&str, [f64; 2])> = doc
-            .original_words()
-            .iter()
-            .filter_map(|w| Some((w.text.as_str(), [w.start?.0, w.end?.0])))
-            .collect();
-        if let Some(plan) = plan {
-            // Source words where they are heard; new words where the plan says them.
-            for (k, [a, b]) in output_map::items_in_output(&spans, &timed, |w| w.1, window) {
-                let span = egui::Rect::from_x_y_ranges(x_of(a)..=x_of(b), r.y_range());
-                word(span, timed[k].0, egui::Color32::from_gray(55));
-            }
-            for (w, t) in doc.words().iter().zip(&plan.word_times) {
-                if w.start.is_none() {
-                    let span = egui::Rect::from_x_y_ranges(x_of(t[0])..=x_of(t[1]), r.y_range());
-                    word(span, &w.text, synth);
+    // The words, phones and waveform as last drawn, while neither the view nor the edit
+    // changed (an hour at full view is thousands of shapes to lay out).
+    let key = [
+        u64::from(rect.min.x.to_bits()),
+        u64::from(rect.min.y.to_bits()),
+        u64::from(rect.max.x.to_bits()),
+        u64::from(rect.max.y.to_bits()),
+        start.to_bits(),
+        visible.to_bits(),
+        app.doc.as_ref().map_or(u64::MAX, |d| d.revision()),
+        plan.and(app.planning.done_for).unwrap_or(u64::MAX),
+        u64::from(app.waveform.is_some()),
+    ];
+    let recorded = app
+        .tracks_cache
+        .borrow()
+        .as_ref()
+        .filter(|(k, _)| *k == key)
+        .map(|(_, s)| s.clone());
+    let shapes = recorded.unwrap_or_else(|| {
+        let painter = ShapeRecorder::new(&painter);
+        if let Some(w) = &app.waveform {
+            let r = row(0.0);
+            let mid = r.center().y;
+            let px_s = visible / f64::from(r.width().max(1.0));
+            for s in &spans {
+                let (lo, hi) = (s.out_start_s.max(window[0]), s.out_end_s.min(window[1]));
+                // One peak per pixel at most.
+                let mut t = lo;
+                while t < hi {
+                    let i = ((s.src_start_s + (t - s.out_start_s)) / w.step_s) as usize;
+                    if let Some(&peak) = w.peaks.get(i) {
+                        let (x, h) = (x_of(t), peak * r.height() / 2.0);
+                        painter.line_segment(
+                            [egui::pos2(x, mid - h), egui::pos2(x, mid + h)],
+                            egui::Stroke::new(1.0, egui::Color32::from_rgb(90, 170, 220)),
+                        );
+                    }
+                    t += px_s.max(w.step_s);
                 }
             }
-            for c in output_map::cuts(&spans, plan.duration_s) {
-                let x = x_of(c);
-                painter.line_segment(
-                    [egui::pos2(x, r.top()), egui::pos2(x, r.bottom())],
-                    egui::Stroke::new(2.0, egui::Color32::from_rgb(220, 60, 60)),
-                );
+            for a in plan.map(output_map::other_audio).unwrap_or_default() {
+                let band = egui::Rect::from_x_y_ranges(x_of(a[0])..=x_of(a[1]), r.y_range());
+                painter.rect_filled(band.shrink(0.5), 2.0, synth.gamma_multiply(0.35));
             }
         } else {
-            // Original words still in the edit (copied words keep their times): one pass,
-            // not a search per word, since this runs every frame; deleted ones in red.
-            let kept: std::collections::HashSet<(u64, &str)> = doc
-                .words()
-                .iter()
-                .filter_map(|k| Some((k.start?.0.to_bits(), k.text.as_str())))
-                .collect();
-            for (text, [a, b]) in &timed {
-                let span = egui::Rect::from_x_y_ranges(x_of(*a)..=x_of(*b), r.y_range());
-                let fill = if kept.contains(&(a.to_bits(), *text)) {
-                    egui::Color32::from_gray(55)
-                } else {
-                    egui::Color32::from_rgb(120, 40, 40)
+            painter.text(
+                row(0.0).left_center(),
+                egui::Align2::LEFT_CENTER,
+                "waveform…",
+                egui::FontId::proportional(12.0),
+                egui::Color32::GRAY,
+            );
+        }
+
+        if let Some(doc) = &app.doc {
+            let r = row(1.0);
+            let words_seen = std::cell::RefCell::new(Thinning::default());
+            let word = |span: egui::Rect, text: &str, fill: egui::Color32| {
+                if span.right() < rect.left() || span.left() > rect.right() {
+                    return;
+                }
+                let Some(xs) = words_seen.borrow_mut().admit(span.left(), span.right()) else {
+                    return;
                 };
-                word(span, text, fill);
-            }
-        }
-        // Phones and their visemes: the source's where they are heard, and the new words'.
-        let mut phones: Vec<(&str, [f64; 2])> = Vec::new();
-        if let Some(alignment) = &doc.project.transcript.alignment {
-            let all = &alignment.phones;
-            for (k, t) in output_map::items_in_output(&spans, all, |p| [p.start, p.end], window) {
-                phones.push((all[k].label.as_str(), t));
-            }
-        }
-        for m in plan
-            .iter()
-            .flat_map(|p| &p.regions)
-            .flat_map(|r| &r.matches)
-        {
-            phones.extend(
-                m.query
-                    .iter()
-                    .map(String::as_str)
-                    .zip(m.query_out_s.iter().copied()),
-            );
-        }
-        let (r2, r3) = (row(2.0), row(3.0));
-        let mut phones_seen = Thinning::default();
-        for (label, [a, b]) in phones {
-            if b < window[0] || a > window[1] {
-                continue;
-            }
-            let Some(xs) = phones_seen.admit(x_of(a), x_of(b)) else {
-                continue;
+                let span = egui::Rect::from_x_y_ranges(xs, span.y_range());
+                painter.rect_filled(span.shrink(0.5), 2.0, fill);
+                if span.width() > MIN_LABEL_PX {
+                    painter.text(
+                        span.left_center() + egui::vec2(2.0, 0.0),
+                        egui::Align2::LEFT_CENTER,
+                        text,
+                        font.clone(),
+                        egui::Color32::WHITE,
+                    );
+                }
             };
-            let ph = egui::Rect::from_x_y_ranges(xs.clone(), r2.y_range());
-            painter.rect_stroke(
-                ph.shrink(0.5),
-                1.0,
-                egui::Stroke::new(1.0, egui::Color32::from_gray(90)),
-                egui::StrokeKind::Inside,
-            );
-            if ph.width() > 14.0 {
-                painter.text(
-                    ph.center(),
-                    egui::Align2::CENTER_CENTER,
-                    label,
-                    font.clone(),
-                    egui::Color32::LIGHT_GRAY,
+            let timed: Vec<(&str, [f64; 2])> = doc
+                .original_words()
+                .iter()
+                .filter_map(|w| Some((w.text.as_str(), [w.start?.0, w.end?.0])))
+                .collect();
+            if let Some(plan) = plan {
+                // Source words where they are heard; new words where the plan says them.
+                for (k, [a, b]) in output_map::items_in_output(&spans, &timed, |w| w.1, window) {
+                    let span = egui::Rect::from_x_y_ranges(x_of(a)..=x_of(b), r.y_range());
+                    word(span, timed[k].0, egui::Color32::from_gray(55));
+                }
+                for (w, t) in doc.words().iter().zip(&plan.word_times) {
+                    if w.start.is_none() {
+                        let span =
+                            egui::Rect::from_x_y_ranges(x_of(t[0])..=x_of(t[1]), r.y_range());
+                        word(span, &w.text, synth);
+                    }
+                }
+                for c in output_map::cuts(&spans, plan.duration_s) {
+                    let x = x_of(c);
+                    painter.line_segment(
+                        [egui::pos2(x, r.top()), egui::pos2(x, r.bottom())],
+                        egui::Stroke::new(2.0, egui::Color32::from_rgb(220, 60, 60)),
+                    );
+                }
+            } else {
+                // Original words still in the edit (copied words keep their times): one pass,
+                // not a search per word, since this runs every frame; deleted ones in red.
+                let kept: std::collections::HashSet<(u64, &str)> = doc
+                    .words()
+                    .iter()
+                    .filter_map(|k| Some((k.start?.0.to_bits(), k.text.as_str())))
+                    .collect();
+                for (text, [a, b]) in &timed {
+                    let span = egui::Rect::from_x_y_ranges(x_of(*a)..=x_of(*b), r.y_range());
+                    let fill = if kept.contains(&(a.to_bits(), *text)) {
+                        egui::Color32::from_gray(55)
+                    } else {
+                        egui::Color32::from_rgb(120, 40, 40)
+                    };
+                    word(span, text, fill);
+                }
+            }
+            // Phones and their visemes: the source's where they are heard, and the new words'.
+            let mut phones: Vec<(&str, [f64; 2])> = Vec::new();
+            if let Some(alignment) = &doc.project.transcript.alignment {
+                let all = &alignment.phones;
+                for (k, t) in output_map::items_in_output(&spans, all, |p| [p.start, p.end], window)
+                {
+                    phones.push((all[k].label.as_str(), t));
+                }
+            }
+            for m in plan
+                .iter()
+                .flat_map(|p| &p.regions)
+                .flat_map(|r| &r.matches)
+            {
+                phones.extend(
+                    m.query
+                        .iter()
+                        .map(String::as_str)
+                        .zip(m.query_out_s.iter().copied()),
                 );
             }
-            let v = viseme_of(label).unwrap_or(Viseme::SILENCE);
-            let vr = egui::Rect::from_x_y_ranges(xs, r3.y_range());
-            painter.rect_filled(vr.shrink(0.5), 1.0, viseme_colour(v));
-            if vr.width() > 18.0 {
-                painter.text(
-                    vr.center(),
-                    egui::Align2::CENTER_CENTER,
-                    v.label(),
-                    font.clone(),
-                    egui::Color32::BLACK,
+            let (r2, r3) = (row(2.0), row(3.0));
+            let mut phones_seen = Thinning::default();
+            for (label, [a, b]) in phones {
+                if b < window[0] || a > window[1] {
+                    continue;
+                }
+                let Some(xs) = phones_seen.admit(x_of(a), x_of(b)) else {
+                    continue;
+                };
+                let ph = egui::Rect::from_x_y_ranges(xs.clone(), r2.y_range());
+                painter.rect_stroke(
+                    ph.shrink(0.5),
+                    1.0,
+                    egui::Stroke::new(1.0, egui::Color32::from_gray(90)),
+                    egui::StrokeKind::Inside,
                 );
+                if ph.width() > 14.0 {
+                    painter.text(
+                        ph.center(),
+                        egui::Align2::CENTER_CENTER,
+                        label,
+                        font.clone(),
+                        egui::Color32::LIGHT_GRAY,
+                    );
+                }
+                let v = viseme_of(label).unwrap_or(Viseme::SILENCE);
+                let vr = egui::Rect::from_x_y_ranges(xs, r3.y_range());
+                painter.rect_filled(vr.shrink(0.5), 1.0, viseme_colour(v));
+                if vr.width() > 18.0 {
+                    painter.text(
+                        vr.center(),
+                        egui::Align2::CENTER_CENTER,
+                        v.label(),
+                        font.clone(),
+                        egui::Color32::BLACK,
+                    );
+                }
             }
         }
-    }
+        let shapes = painter.finish();
+        *app.tracks_cache.borrow_mut() = Some((key, shapes.clone()));
+        shapes
+    });
+    painter.extend(shapes);
     if let Some(plan) = plan {
         // Edited regions of the plan where they play (copy regions omitted), each naming
         // the source footage it retimes.
