@@ -29,8 +29,9 @@ pub fn viseme_colour(v: Viseme) -> egui::Color32 {
 }
 
 /// What the tracks' recorded content was drawn for: the rectangle, the view (start,
-/// length), the document's revision, the plan's revision and whether the waveform was there.
-pub type TracksKey = [u64; 9];
+/// length), the document's revision, the plan's revision, whether the waveform was there and
+/// the UI scale the text was laid out at.
+pub type TracksKey = [u64; 10];
 
 /// Words narrower than this (pixels) are drawn without their text.
 const MIN_LABEL_PX: f32 = 12.0;
@@ -100,6 +101,7 @@ pub fn tracks_ui(app: &mut RetakeApp, ui: &mut egui::Ui) {
         app.doc.as_ref().map_or(u64::MAX, |d| d.revision()),
         plan.and(app.planning.done_for).unwrap_or(u64::MAX),
         u64::from(app.waveform.is_some()),
+        u64::from(ui.ctx().pixels_per_point().to_bits()),
     ];
     let recorded = app
         .tracks_cache
