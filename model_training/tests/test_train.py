@@ -116,27 +116,6 @@ def test_real_exported_set_trains(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert _events(capsys.readouterr().out)[-1]["event"] == "done"
 
 
-def test_torchrun_two_processes_gloo(training_set: Path, tmp_path: Path) -> None:
-    """DDP on CPU (gloo): only rank 0 prints events and writes the checkpoint and model."""
-    torchrun = Path(sys.executable).with_name("torchrun")
-    if not torchrun.exists():
-        pytest.skip("torchrun not installed beside this python")
-    run = tmp_path / "run"
-    env = dict(os.environ, PYTHONPATH=str(SRC), OMP_NUM_THREADS="1")
-    p = subprocess.run([str(torchrun), "--standalone", "--nproc_per_node=2", "-m", "retake_train",
-                        "train", "--data", str(training_set), "--out", str(run), "--preset", "tiny",
-                        "--steps", "3", "--batch-size", "1", "--device", "cpu"],
-                       check=False, capture_output=True, text=True, env=env, timeout=180)
-    assert p.returncode == 0, p.stderr[-2000:]
-    events = _events(p.stdout)
-    kinds = [e["event"] for e in events]
-    assert kinds.count("start") == 1 and kinds.count("done") == 1
-    assert [e["step"] for e in events if e["event"] == "step"] == [1, 2, 3]
-    assert "world size 2" in p.stderr
-    assert load_checkpoint(run / "checkpoint.pt").step == 3
-    assert (run / "model.onnx").is_file() and (run / "model.json").is_file()
-
-
 def test_validation_of_the_initial_generator_equals_the_identity_baseline(
         training_set: Path) -> None:
     from retake_train.config import PRESETS

@@ -323,6 +323,11 @@ enum Command {
         /// auto, cpu or cuda.
         #[arg(long, default_value = "auto", value_parser = ["auto", "cpu", "cuda"])]
         device: String,
+        /// Trainer processes (1-64): more than 1 trains with PyTorch DDP through torchrun (one
+        /// GPU each with cuda, gloo on CPU), the preset's batch split over them.
+        #[arg(long, value_name = "N", default_value_t = 1,
+              value_parser = clap::value_parser!(u32).range(1..=64))]
+        nproc: u32,
         #[arg(long)]
         json: bool,
     },
@@ -497,6 +502,7 @@ pub fn run() -> ExitCode {
             resume,
             frames,
             device,
+            nproc,
             json,
             setup: false,
         }) => neural_cmds::train_cmd(neural_cmds::TrainArgs {
@@ -507,6 +513,7 @@ pub fn run() -> ExitCode {
             resume,
             frames,
             device,
+            nproc,
             json,
         }),
         Some(Command::Train { project: None, .. }) => {

@@ -53,6 +53,7 @@ pub struct TrainArgs {
     pub resume: bool,
     pub frames: Option<String>,
     pub device: String,
+    pub nproc: u32,
     pub json: bool,
 }
 
@@ -67,6 +68,7 @@ pub fn train_cmd(a: TrainArgs) -> Result<()> {
         resume: a.resume,
         frames: a.frames.as_deref().map(parse_range).transpose()?,
         device: a.device,
+        nproc: a.nproc,
     };
     let s = train(&a.project, &opts, &stderr_context("train"))?;
     if a.json {

@@ -2,7 +2,7 @@
 
 Errors in the input (missing manifest, wrong version, no training window, bad checkpoint)
 print one line ``retake_train: error: ...`` on stderr and exit with status 1; ``train`` also
-prints an ``{"event": "error"}`` line on stdout.
+prints an ``{"event": "error"}`` line on stdout (under torchrun: rank 0 only).
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import torch
 from .checkpoint import CheckpointError
 from .config import HISTORY, PRESETS, RunConfig, config_hash, presets_json
 from .data import MANIFEST_VERSION, TrainingSetError
+from .distributed import dist_info
 from .io_util import atomic_write_json, emit
 
 _EXPECTED = (TrainingSetError, CheckpointError, ValueError, FileNotFoundError)
@@ -65,8 +66,10 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _fail(message: str, json_event: bool) -> int:
-    print(f"retake_train: error: {message}", file=sys.stderr, flush=True)
-    if json_event:
+    dd = dist_info()
+    rank = f" (rank {dd.rank})" if dd.world > 1 else ""
+    print(f"retake_train: error{rank}: {message}", file=sys.stderr, flush=True)
+    if json_event and dd.main:  # under torchrun only rank 0 prints on stdout
         emit("error", message=message)
     return 1
 

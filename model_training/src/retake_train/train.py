@@ -2,15 +2,15 @@
 
 Each iteration runs the 3-step unroll once, updates D_s and D_t on that batch (outputs
 detached), then updates G on the same batch against the just-updated discriminators. Under
-``torchrun`` (WORLD_SIZE > 1) every network is wrapped in DistributedDataParallel and only rank
-0 logs, validates, checkpoints and exports.
+``torchrun`` (WORLD_SIZE > 1) every network is wrapped in DistributedDataParallel, each rank
+trains on its share of the global batch and only rank 0 logs, validates, checkpoints and
+exports (:mod:`retake_train.distributed`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import itertools
-import os
 import random
 import time
 from dataclasses import dataclass
@@ -18,10 +18,9 @@ from pathlib import Path
 from typing import Any
 
 import torch
-import torch.distributed as dist
 from torch import Tensor, nn
 from torch.nn.parallel import DistributedDataParallel as DDP
-from torch.utils.data import DataLoader, DistributedSampler, RandomSampler
+from torch.utils.data import DataLoader, RandomSampler
 
 from .checkpoint import Checkpoint, CheckpointError, load_checkpoint, save_checkpoint
 from .config import HISTORY, PRESETS, RunConfig, TrainConfig, check_crop
@@ -32,6 +31,16 @@ from .data import (
     load_training_data,
     mouth_weight,
     to_unit,
+)
+from .distributed import (
+    DistInfo,
+    RankShard,
+    barrier,
+    finish_distributed,
+    init_distributed,
+    mean_over_ranks,
+    per_rank_batch,
+    rank0_decides,
 )
 from .export import export_model
 from .io_util import emit, log
@@ -55,37 +64,6 @@ class TrainRequest:
     device: str = "auto"
     overrides: dict[str, Any] = dataclasses.field(default_factory=dict)
     """TrainConfig fields to override (batch_size, log_every, ...)."""
-
-
-@dataclass
-class _Dist:
-    rank: int
-    world: int
-    local_rank: int
-
-    @property
-    def main(self) -> bool:
-        return self.rank == 0
-
-
-def _init_distributed(device_arg: str) -> tuple[_Dist, torch.device]:
-    world = int(os.environ.get("WORLD_SIZE", "1"))
-    rank = int(os.environ.get("RANK", "0"))
-    local_rank = int(os.environ.get("LOCAL_RANK", "0"))
-    if device_arg not in ("auto", "cpu", "cuda"):
-        raise ValueError(f"--device {device_arg!r}: expected auto, cpu or cuda")
-    use_cuda = device_arg == "cuda" or (device_arg == "auto" and torch.cuda.is_available())
-    if use_cuda and not torch.cuda.is_available():
-        raise ValueError("--device cuda: no CUDA device is available")
-    device = torch.device(f"cuda:{local_rank}" if use_cuda else "cpu")
-    if use_cuda:
-        torch.cuda.set_device(device)
-    if world > 1 and not dist.is_initialized():
-        dist.init_process_group(backend="nccl" if use_cuda else "gloo")
-    local_world = int(os.environ.get("LOCAL_WORLD_SIZE", str(world)))
-    torch.set_num_threads(max(1, (os.cpu_count() or 1) // (local_world if not use_cuda else 1)))
-    torch.set_flush_denormal(True)  # tiny activations early in training are slow on x86 CPUs
-    return _Dist(rank, world, local_rank), device
 
 
 def _run_config(req: TrainRequest, crop_size: int, base: RunConfig | None) -> RunConfig:
@@ -127,10 +105,6 @@ def lr_scale(tc: TrainConfig, progress: float) -> float:
     return 1.0 - t * (1.0 - tc.lr_final_fraction)
 
 
-def _scalar(t: Tensor) -> float:
-    return float(t.detach())
-
-
 def _to_device(batch: list[Tensor],
                device: torch.device) -> tuple[Tensor, Tensor, Tensor, Tensor]:
     r, x, f, m = (t.to(device, non_blocking=True) for t in batch)
@@ -168,15 +142,14 @@ def validate(generator: nn.Module | None, data: TrainingData, batch_size: int,
 
 def train(req: TrainRequest) -> dict[str, Any]:
     """Run (or resume) one training run; returns the ``done`` event's fields."""
-    dd, device = _init_distributed(req.device)
+    dd, device = init_distributed(req.device)
     try:
         return _train(req, dd, device)
     finally:
-        if dd.world > 1 and dist.is_initialized():
-            dist.destroy_process_group()
+        finish_distributed(dd)
 
 
-def _train(req: TrainRequest, dd: _Dist, device: torch.device) -> dict[str, Any]:
+def _train(req: TrainRequest, dd: DistInfo, device: torch.device) -> dict[str, Any]:
     out = Path(req.out)
     if req.preset is None and not req.resume:
         req = dataclasses.replace(req, preset="cpu-small")
@@ -233,15 +206,18 @@ def _train(req: TrainRequest, dd: _Dist, device: torch.device) -> dict[str, Any]
     unroll: nn.Module = Unroll(g, tc.detach_history)
     d_s_run: nn.Module = d_s
     d_t_run: nn.Module = d_t
+    # One process's batch and order; under torchrun each rank takes its share of every batch.
+    batch_size = max(1, min(tc.batch_size, len(data.train)))
+    sampler: Any = RandomSampler(data.train,
+                                 generator=torch.Generator().manual_seed(tc.seed + step))
+    rank_batch = batch_size
     if dd.world > 1:
+        rank_batch = per_rank_batch(batch_size, dd)
         ids = [device.index] if device.type == "cuda" else None
+        # DDP copies rank 0's weights to every rank (the ranks were seeded differently).
         unroll, d_s_run, d_t_run = (DDP(m, device_ids=ids) for m in (unroll, d_s, d_t))
-        sampler: Any = DistributedSampler(data.train, num_replicas=dd.world, rank=dd.rank,
-                                          shuffle=True, seed=tc.seed)
-    else:
-        sampler = RandomSampler(data.train, generator=torch.Generator().manual_seed(tc.seed + step))
-    batch_size = max(1, min(tc.batch_size, len(data.train) // dd.world))
-    loader = DataLoader(data.train, batch_size=batch_size, sampler=sampler, drop_last=True,
+        sampler = RankShard(sampler, batch_size, dd.rank, dd.world)
+    loader = DataLoader(data.train, batch_size=rank_batch, sampler=sampler, drop_last=True,
                         pin_memory=device.type == "cuda")
 
     parameters = count_parameters(g)
@@ -266,21 +242,12 @@ def _train(req: TrainRequest, dd: _Dist, device: torch.device) -> dict[str, Any]
         emit("checkpoint", step=at_step, path=str(ckpt_path))
 
     def should_stop(at_step: int, elapsed: float) -> bool:
-        stop = _progress(tc, at_step, elapsed) >= 1.0
-        if dd.world > 1:  # rank 0's clock decides for everyone
-            flag = torch.tensor([1 if stop else 0], device=device)
-            dist.broadcast(flag, 0)
-            stop = bool(flag.item())
-        return stop
+        return rank0_decides(_progress(tc, at_step, elapsed) >= 1.0, dd, device)
 
     t0 = time.monotonic()
-    epoch = 0
     elapsed = elapsed0
     last_saved = step if resumed else -1
     while not should_stop(step, elapsed):
-        if isinstance(sampler, DistributedSampler):
-            sampler.set_epoch(epoch)
-        epoch += 1
         for batch in loader:
             scale = lr_scale(tc, _progress(tc, step, elapsed))
             for opt, lr in ((opt_g, tc.lr_g), (opt_d, tc.lr_d)):
@@ -302,11 +269,12 @@ def _train(req: TrainRequest, dd: _Dist, device: torch.device) -> dict[str, Any]
             opt_g.step()
             step += 1
             elapsed = elapsed0 + (time.monotonic() - t0)
-            if dd.main and step % tc.log_every == 0:
-                emit("step", step=step, elapsed_s=round(elapsed, 3),
-                     progress=round(_progress(tc, step, elapsed), 5), loss_g=_scalar(loss_g),
-                     loss_l1=_scalar(loss_l1), loss_s=_scalar(loss_s), loss_t=_scalar(loss_t),
-                     loss_d=_scalar(loss_d))
+            if step % tc.log_every == 0:  # every rank: the losses are averaged over ranks
+                losses = mean_over_ranks([loss_g, loss_l1, loss_s, loss_t, loss_d], dd, device)
+                if dd.main:
+                    emit("step", step=step, elapsed_s=round(elapsed, 3),
+                         progress=round(_progress(tc, step, elapsed), 5),
+                         **dict(zip(("loss_g", "loss_l1", "loss_s", "loss_t", "loss_d"), losses)))
             if dd.main and step % tc.validate_every == 0:
                 val = validate(g, data, batch_size, device)
                 if val is not None:
@@ -332,6 +300,5 @@ def _train(req: TrainRequest, dd: _Dist, device: torch.device) -> dict[str, Any]
         onnx_path, json_path = export_model(g, cfg, training_set, step, out)
         result.update(onnx=str(onnx_path), sidecar=str(json_path))
         emit("done", **result)
-    if dd.world > 1:
-        dist.barrier()
+    barrier(dd)
     return result

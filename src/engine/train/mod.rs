@@ -3,6 +3,8 @@
 //! made by `installer/train_venv.sh`) run as a child process whose JSON progress lines
 //! (`model_training/CONTRACT.md` §3) drive the job's progress, and the exported model
 //! checked against the contract before it is installed as `PROJECT/renderer/model.json`.
+//! With `nproc > 1` the trainer runs as that many data-parallel processes (PyTorch DDP)
+//! under `python -m torch.distributed.run`; only rank 0 prints progress.
 //! Cancelling kills the trainer; its checkpoint stays, so `resume` continues.
 
 pub mod training_set;
@@ -19,6 +21,9 @@ use crate::engine::project::{Project, ProjectError};
 use training_set::{
     export_training_set, TrainingSetError, TrainingSetOptions, MANIFEST_FILE, MANIFEST_VERSION,
 };
+
+/// Most trainer processes `--nproc` accepts.
+pub const MAX_NPROC: u32 = 64;
 
 /// Presets of `model_training` (its `config.py`) and the crop size each trains at.
 pub const PRESETS: [(&str, u32); 3] = [("cpu-small", 128), ("gpu-full", 256), ("tiny", 32)];
@@ -38,6 +43,8 @@ pub enum TrainError {
     NoPython { python: PathBuf },
     #[error("unknown preset `{0}`: expected cpu-small, gpu-full or tiny")]
     UnknownPreset(String),
+    #[error("--nproc {0}: expected 1 to {MAX_NPROC} trainer processes")]
+    BadNproc(u32),
     #[error("training failed: {detail} (log: {})", log.display())]
     Failed { detail: String, log: PathBuf },
     #[error("{}: {detail}", path.display())]
@@ -60,6 +67,9 @@ pub struct TrainOptions {
     pub frames: Option<std::ops::Range<u32>>,
     /// Device for the trainer: auto, cpu or cuda.
     pub device: String,
+    /// Trainer processes (1..=[`MAX_NPROC`]); more than 1 runs DDP through torchrun, the
+    /// preset's batch split over them (one GPU each with cuda, gloo on CPU).
+    pub nproc: u32,
 }
 
 impl Default for TrainOptions {
@@ -71,6 +81,7 @@ impl Default for TrainOptions {
             resume: false,
             frames: None,
             device: "auto".into(),
+            nproc: 1,
         }
     }
 }
@@ -184,6 +195,9 @@ pub fn train(
 ) -> Result<TrainSummary, TrainError> {
     let t0 = std::time::Instant::now();
     let crop = preset_crop(&opts.preset)?;
+    if !(1..=MAX_NPROC).contains(&opts.nproc) {
+        return Err(TrainError::BadNproc(opts.nproc));
+    }
     let python = trainer_python();
     if !python.is_file() {
         return Err(TrainError::NoPython { python });
@@ -222,6 +236,16 @@ pub fn train(
         if let Ok(joined) = std::env::join_paths(paths) {
             cmd.env("PYTHONPATH", joined);
         }
+    }
+    if opts.nproc > 1 {
+        let n = opts.nproc.to_string();
+        cmd.args([
+            "-m",
+            "torch.distributed.run",
+            "--standalone",
+            "--nproc_per_node",
+            &n,
+        ]);
     }
     cmd.args(["-m", "retake_train", "train", "--data"])
         .arg(&set_dir)
@@ -300,7 +324,7 @@ pub fn train(
             let last = tail
                 .lines()
                 .rev()
-                .find(|l| !l.trim().is_empty())
+                .find(|l| l.chars().any(char::is_alphanumeric)) // not torchrun's ====
                 .unwrap_or("");
             format!("the trainer exited with {status}: {last}")
         });
