@@ -626,14 +626,7 @@ fn tts_voice_speaks_new_words_and_the_video_follows_it() {
     assert!(plan.voice.contains("espeak-ng"), "{}", plan.voice);
     assert_eq!(plan.takes.len(), 1);
     // The same utterance aligned on its own gives the span the video must follow.
-    let t = voice::take::tts_take(
-        "beautiful",
-        "en",
-        plan.sample_rate,
-        plan.channels,
-        &JobContext::silent(),
-    )
-    .unwrap();
+    let t = voice::take::tts_take("beautiful", "en", plan.sample_rate, plan.channels).unwrap();
     let span = t.words[0][1] - t.words[0][0];
     check_take_plan(p, &plan, at..at + 1, span);
 }

@@ -12,7 +12,7 @@ use serde::Deserialize;
 use super::SearchError;
 use crate::engine::align::{AlignedPhone, Alignment};
 use crate::timeline::{Phone, Word};
-use crate::transcript::viseme::{phoneme_identity, viseme_of, Viseme};
+use crate::transcript::viseme::{phoneme_identity, viseme_of, viseme_of_arpabet, Viseme};
 
 /// Phoneme code of silence (`sp`, `sil`, empty label).
 pub(crate) const SILENCE: u16 = 0;
@@ -40,16 +40,21 @@ impl Code {
 }
 
 /// The label normalized for lookups: silences become `sp`, lower-case ARPABET is upper-cased.
+/// Other lower-case letters are IPA (espeak-ng's phonemes of other languages: `h`, `e`,
+/// `ts`, …) and stay as they are; so does `y`, which in IPA is the vowel of German "über",
+/// not ARPABET's glide.
 pub(crate) fn normalize_label(label: &str) -> String {
     let t = label.trim();
     if matches!(t, "" | "sp" | "sil" | "SIL" | "SP" | "<sil>") {
         return "sp".into();
     }
     if t.bytes().all(|b| b.is_ascii_alphanumeric()) {
-        t.to_ascii_uppercase()
-    } else {
-        t.to_string()
+        let upper = t.to_ascii_uppercase();
+        if upper == t || (t != "y" && viseme_of_arpabet(&upper).is_some()) {
+            return upper;
+        }
     }
+    t.to_string()
 }
 
 impl Codes {
@@ -302,4 +307,27 @@ pub fn phones_of_words(words: &[Word]) -> Vec<CorpusPhone> {
         });
     }
     phones
+}
+
+#[cfg(test)]
+mod tests {
+    use super::normalize_label;
+
+    #[test]
+    fn lower_case_arpabet_is_upper_cased_and_ipa_is_kept() {
+        for (given, want) in [
+            ("aa1", "AA1"),
+            ("hh", "HH"),
+            ("B", "B"),
+            ("b", "B"),
+            ("<sil>", "sp"),
+            ("h", "h"),
+            ("e", "e"),
+            ("ts", "ts"),
+            ("y", "y"),
+            ("aː", "aː"),
+        ] {
+            assert_eq!(normalize_label(given), want, "{given}");
+        }
+    }
 }

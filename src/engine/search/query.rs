@@ -13,7 +13,7 @@ use super::SearchError;
 use crate::transcript::viseme::{phoneme_identity, viseme_of};
 use crate::transcript::{G2p, OovPronouncer};
 
-/// One query phone: a label (ARPABET, stress optional, or `sp`) and its length in seconds.
+/// One query phone: a label (ARPABET, stress optional; IPA; or `sp`) and its length in seconds.
 #[derive(Debug, Clone, PartialEq)]
 pub struct QueryPhone {
     pub label: String,
@@ -35,7 +35,7 @@ impl Query {
         for (i, p) in phones.iter().enumerate() {
             if viseme_of(&normalize_label(&p.label)).is_none() {
                 return Err(SearchError::BadQuery(format!(
-                    "phone {i} {:?} is not an ARPABET phone (expected e.g. AA1, K or sp)",
+                    "phone {i} {:?} is neither an ARPABET nor an IPA phone (expected e.g. AA1, K, ʃ or sp)",
                     p.label
                 )));
             }

@@ -4,14 +4,15 @@
 //! — plus the measurements planning needs: short-time energy (cuts at quiet points) and
 //! loudness (own voice matched to its surroundings).
 //!
-//! Other voices (espeak-ng TTS, a recorded take) are prepared and aligned by [`take`]; their
-//! pieces play the take's samples.
+//! Other voices (espeak-ng TTS timed by its own phoneme events, [`tts`]; a recorded take,
+//! aligned) are prepared by [`take`]; their pieces play the take's samples.
 //! Must not decide the plan; reads audio only in [`render_project`].
 
 pub mod edit_audio;
 pub mod take;
 #[cfg(test)]
 mod tests;
+pub mod tts;
 pub mod wsola;
 
 use std::ops::Range;

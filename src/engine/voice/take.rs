@@ -1,13 +1,12 @@
 //! Voices for new words other than the speaker's own (issue 7, options 2 and 3): an
-//! espeak-ng TTS utterance, or a recorded take (a WAV of the new words). Either way the audio
-//! is force-aligned with the same aligner as the source (`engine::align`), so the new words'
-//! phones and their lengths come from the audio that will be heard, and the video is retimed
-//! to it phone by phone.
+//! espeak-ng TTS utterance, timed by the synthesizer itself ([`super::tts`]), or a recorded
+//! take (a WAV of the new words), force-aligned with the same aligner as the source
+//! (`engine::align`). Either way the new words' phones and their lengths come from the audio
+//! that will be heard, and the video is retimed to it phone by phone.
 //!
 //! Reads files and runs espeak-ng; the plan only sees the prepared [`Take`]s.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
 use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
@@ -219,67 +218,88 @@ pub fn recorded_take(
     )
 }
 
-/// espeak-ng saying `text` with `voice`, at `rate`/`channels`, aligned.
-pub fn tts_take(
-    text: &str,
-    voice: &str,
-    rate: u32,
-    channels: u16,
-    ctx: &JobContext,
-) -> Result<Take, TakeError> {
-    static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-    let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let wav = std::env::temp_dir().join(format!(
-        "retake-tts-{}-{call}-{:016x}.wav",
-        std::process::id(),
-        fxhash(text, voice)
-    ));
-    let out = Command::new("espeak-ng")
-        .args(["-v", voice, "-w"])
-        .arg(&wav)
-        .arg("--stdin")
-        .stdin(Stdio::piped())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .and_then(|mut child| {
-            use std::io::Write;
-            if let Some(mut stdin) = child.stdin.take() {
-                stdin.write_all(text.as_bytes())?;
-            }
-            child.wait_with_output()
-        })
-        .map_err(|e| {
-            TakeError::Tts(format!(
-                "could not run espeak-ng ({e}); install the espeak-ng package"
-            ))
-        })?;
-    if !out.status.success() || !wav.is_file() {
-        return Err(TakeError::Tts(format!(
-            "voice `{voice}`: {}",
-            String::from_utf8_lossy(&out.stderr).trim()
-        )));
+/// espeak-ng saying `text` with `voice`, at `rate`/`channels`, timed by the synthesizer's own
+/// phoneme events ([`super::tts`]): no aligner, so any espeak-ng language works.
+pub fn tts_take(text: &str, voice: &str, rate: u32, channels: u16) -> Result<Take, TakeError> {
+    let lib = crate::engine::espeak_lib::Library::get().map_err(|e| {
+        TakeError::Tts(format!(
+            "{e}; install the espeak-ng package (it brings the library)"
+        ))
+    })?;
+    let speech = lib
+        .synth(text, voice)
+        .map_err(|e| TakeError::Tts(format!("voice `{voice}`: {e}")))?;
+    let words: Vec<String> = crate::transcript::words_from_text(text)
+        .into_iter()
+        .map(|w| w.text)
+        .collect();
+    let label = format!("espeak-ng ({voice})");
+    let (spans, phones) = super::tts::timed(&speech, &words, super::tts::is_english(voice))
+        .map_err(|e| TakeError::Tts(format!("voice `{voice}`: {e}")))?;
+    if spans.iter().all(|s| s[1] <= s[0]) {
+        return Err(TakeError::Unaligned { what: label, words });
     }
-    let read = read(&wav, rate, channels);
-    let _ = std::fs::remove_file(&wav);
-    let (audio, mono16) = read?;
-    aligned(
-        format!("espeak-ng ({voice})"),
-        text,
-        audio,
-        &mono16,
+    let audio = resampled(&speech, rate, channels)?;
+    Ok(Take {
+        label,
+        audio: Arc::new(audio),
         rate,
         channels,
-        ctx,
-    )
+        words: spans,
+        phones,
+    })
 }
 
-fn fxhash(a: &str, b: &str) -> u64 {
-    let mut h = 0xcbf2_9ce4_8422_2325u64;
-    for byte in a.bytes().chain([0]).chain(b.bytes()) {
-        h ^= u64::from(byte);
-        h = h.wrapping_mul(0x0100_0000_01b3);
+/// The synthesizer's mono 16-bit speech at `rate` with `channels`, through the same decoder
+/// and resampler as every other audio (a temporary WAV file).
+fn resampled(
+    speech: &crate::engine::espeak_lib::synth::Speech,
+    rate: u32,
+    channels: u16,
+) -> Result<Vec<f32>, TakeError> {
+    use std::io::Write;
+    let io = |e: std::io::Error| {
+        TakeError::Tts(format!("writing its speech to a temporary WAV file: {e}"))
+    };
+    let mut file = tempfile::Builder::new()
+        .prefix("retake-tts-")
+        .suffix(".wav")
+        .tempfile()
+        .map_err(io)?;
+    {
+        let mut out = std::io::BufWriter::new(file.as_file_mut());
+        out.write_all(&wav_header(speech.rate, speech.samples.len()))
+            .map_err(io)?;
+        for s in &speech.samples {
+            out.write_all(&s.to_le_bytes()).map_err(io)?;
+        }
+        out.flush().map_err(io)?;
     }
+    let path = file.path().to_path_buf();
+    let audio = AudioReader::open(&path, Some(rate), Some(channels))?
+        .ok_or(TakeError::NoAudio { path })?
+        .read_all()?
+        .data;
+    Ok(audio)
+}
+
+/// The 44-byte header of a mono 16-bit PCM WAV of `samples` samples at `rate`.
+fn wav_header(rate: u32, samples: usize) -> [u8; 44] {
+    let data = (samples * 2) as u32;
+    let mut h = [0u8; 44];
+    let mut put = |at: usize, bytes: &[u8]| h[at..at + bytes.len()].copy_from_slice(bytes);
+    put(0, b"RIFF");
+    put(4, &(36 + data).to_le_bytes());
+    put(8, b"WAVEfmt ");
+    put(16, &16u32.to_le_bytes());
+    put(20, &1u16.to_le_bytes());
+    put(22, &1u16.to_le_bytes());
+    put(24, &rate.to_le_bytes());
+    put(28, &(rate * 2).to_le_bytes());
+    put(32, &2u16.to_le_bytes());
+    put(34, &16u16.to_le_bytes());
+    put(36, b"data");
+    put(40, &data.to_le_bytes());
     h
 }
 
@@ -301,7 +321,7 @@ pub fn prepare(
         VoiceChoice::Tts { voice } => groups
             .iter()
             .map(|g| {
-                let t = tts_take(&g.join(" "), voice, rate, channels, ctx)?;
+                let t = tts_take(&g.join(" "), voice, rate, channels)?;
                 let n = t.words.len();
                 Ok((Arc::new(t), 0..n))
             })
@@ -376,15 +396,8 @@ mod tests {
     }
 
     #[test]
-    fn tts_take_is_aligned_word_by_word() {
-        let t = tts_take(
-            "hello wonderful world",
-            "en",
-            44_100,
-            2,
-            &JobContext::silent(),
-        )
-        .expect("espeak-ng and the aligner");
+    fn tts_take_is_timed_word_by_word() {
+        let t = tts_take("hello wonderful world", "en", 44_100, 2).expect("espeak-ng");
         assert_eq!(t.words.len(), 3);
         assert_eq!((t.rate, t.channels), (44_100, 2));
         let dur = t.frames() as f64 / 44_100.0;
@@ -395,5 +408,39 @@ mod tests {
         let speech: Vec<&AlignedPhone> = t.phones.iter().filter(|p| p.label != "sp").collect();
         assert!(speech.len() >= 10, "{:?}", t.phones);
         assert!(speech.iter().all(|p| p.end > p.start));
+        // English phonemes in the corpus's ARPABET.
+        let labels: Vec<&str> = speech.iter().map(|p| p.label.as_str()).collect();
+        assert_eq!(&labels[..4], ["HH", "AH", "L", "OW"], "{labels:?}");
+    }
+
+    #[test]
+    fn german_french_and_spanish_takes_need_no_aligner_and_keep_ipa() {
+        for (voice, text, words, sound) in [
+            ("de", "Wir sehen uns morgen.", 4, "ɡ"),
+            ("fr", "Nous nous verrons demain.", 4, "ʁ"),
+            ("es", "Nos vemos mañana.", 3, "ɲ"),
+        ] {
+            let t = tts_take(text, voice, 48_000, 1).expect(voice);
+            assert_eq!(t.words.len(), words, "{voice}");
+            assert!(
+                t.words.iter().all(|w| w[1] > w[0]),
+                "{voice}: {:?}",
+                t.words
+            );
+            let labels: Vec<&str> = t.phones.iter().map(|p| p.label.as_str()).collect();
+            assert!(labels.contains(&sound), "{voice}: {labels:?}");
+            for p in &t.phones {
+                assert!(
+                    crate::transcript::viseme::viseme_of(&p.label).is_some() || p.label == "sp",
+                    "{voice}: {p:?}"
+                );
+            }
+            let secs = t.frames() as f64 / 48_000.0;
+            let last = t.words.last().unwrap()[1];
+            assert!(
+                last <= secs + 1e-6 && last > secs - 0.5,
+                "{voice}: {last} of {secs}"
+            );
+        }
     }
 }

@@ -5,9 +5,14 @@
 //! keystroke's plan, the library call well under one. Its output is the program's
 //! (`-q --ipa --sep=_`): both run espeak-ng's translator; a test compares them.
 //!
+//! It also speaks: [`synth`] synthesizes text with the phoneme and word events the
+//! synthesizer reports, so TTS of new words needs no aligner in any espeak-ng language.
+//!
 //! The library is not thread-safe: every call holds one lock. When it cannot be loaded or
 //! initialised, [`Library::get`] says why and callers run the program instead.
 #![allow(unsafe_code)]
+
+pub mod synth;
 
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
 use std::sync::{Mutex, OnceLock};
@@ -16,6 +21,9 @@ use std::sync::{Mutex, OnceLock};
 const AUDIO_OUTPUT_SYNCHRONOUS: c_int = 2;
 /// `espeakINITIALIZE_DONT_EXIT`: report errors instead of exiting the process.
 const INITIALIZE_DONT_EXIT: c_int = 0x8000;
+/// `espeakINITIALIZE_PHONEME_EVENTS | espeakINITIALIZE_PHONEME_IPA`: synthesis reports each
+/// phoneme, named in IPA ([`synth`]); `espeak_TextToPhonemes` is not affected.
+const INITIALIZE_PHONEME_EVENTS_IPA: c_int = 0x0001 | 0x0002;
 const CHARS_UTF8: c_int = 1;
 /// `espeakPHONEMES_IPA` with `_` (bits 8–23) between phonemes, as `--ipa --sep=_`.
 const PHONEMES_IPA_SEP: c_int = 0x02 | ((b'_' as c_int) << 8);
@@ -28,6 +36,9 @@ type TextToPhonemes = unsafe extern "C" fn(*mut *const c_void, c_int, c_int) -> 
 pub struct Library {
     set_voice: SetVoiceByName,
     to_phonemes: TextToPhonemes,
+    synth: synth::Functions,
+    /// Samples per second of synthesized speech.
+    rate: u32,
     voice: Mutex<Option<String>>,
     /// Keeps the functions above valid.
     _lib: libloading::Library,
@@ -56,20 +67,24 @@ impl Library {
             let to_phonemes: TextToPhonemes = *lib
                 .get(b"espeak_TextToPhonemes\0")
                 .map_err(|e| e.to_string())?;
+            let synth = synth::Functions::load(&lib)?;
             let rate = init(
                 AUDIO_OUTPUT_SYNCHRONOUS,
                 0,
                 std::ptr::null(),
-                INITIALIZE_DONT_EXIT,
+                INITIALIZE_DONT_EXIT | INITIALIZE_PHONEME_EVENTS_IPA,
             );
             if rate <= 0 {
                 return Err(format!(
                     "espeak_Initialize failed ({rate}): its data folder is missing?"
                 ));
             }
+            synth.install_callback();
             Ok(Library {
                 set_voice,
                 to_phonemes,
+                synth,
+                rate: rate as u32,
                 voice: Mutex::new(None),
                 _lib: lib,
             })
@@ -80,17 +95,7 @@ impl Library {
     /// program prints them).
     pub fn ipa(&self, text: &str, voice: &str) -> Result<String, String> {
         let text = CString::new(text).map_err(|_| "the word holds a NUL byte".to_string())?;
-        let voice_c = CString::new(voice).map_err(|_| "the voice holds a NUL byte")?;
-        let mut current = self.voice.lock().unwrap_or_else(|e| e.into_inner());
-        if current.as_deref() != Some(voice) {
-            // SAFETY: a NUL-terminated string; calls are serialised by the lock held.
-            let err = unsafe { (self.set_voice)(voice_c.as_ptr()) };
-            if err != 0 {
-                *current = None;
-                return Err(format!("espeak-ng has no voice {voice:?}"));
-            }
-            *current = Some(voice.to_string());
-        }
+        let current = self.locked_with_voice(voice)?;
         let mut clauses = Vec::new();
         let mut ptr = text.as_ptr().cast::<c_void>();
         while !ptr.is_null() {
@@ -114,6 +119,27 @@ impl Library {
             return Err("espeak-ng gave no phonemes".into());
         }
         Ok(clauses.join(" "))
+    }
+}
+
+impl Library {
+    /// The library's lock, held with `voice` set (every call goes through it).
+    fn locked_with_voice(
+        &self,
+        voice: &str,
+    ) -> Result<std::sync::MutexGuard<'_, Option<String>>, String> {
+        let voice_c = CString::new(voice).map_err(|_| "the voice holds a NUL byte")?;
+        let mut current = self.voice.lock().unwrap_or_else(|e| e.into_inner());
+        if current.as_deref() != Some(voice) {
+            // SAFETY: a NUL-terminated string; calls are serialised by the lock held.
+            let err = unsafe { (self.set_voice)(voice_c.as_ptr()) };
+            if err != 0 {
+                *current = None;
+                return Err(format!("espeak-ng has no voice {voice:?}"));
+            }
+            *current = Some(voice.to_string());
+        }
+        Ok(current)
     }
 }
 
