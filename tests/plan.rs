@@ -11,6 +11,8 @@ use std::sync::OnceLock;
 use proptest::prelude::*;
 use retake::engine::annotate::{annotate, AnnotateRequest};
 use retake::engine::blend::{PlanOptions, Planner};
+use retake::engine::eval::leave_one_out::{p99, seam_steps, within_steps};
+use retake::engine::eval::{LeaveOneOutOptions, LeaveOneOutReport, Warp};
 use retake::engine::job::JobContext;
 use retake::engine::project::Project;
 use retake::engine::voice;
@@ -273,25 +275,9 @@ fn seams_are_no_rougher_than_the_clips_own_motion() {
     let planner = Planner::open(p, Some(params), PlanOptions::default()).unwrap();
     let ctx = JobContext::silent();
     let all = texts(p);
-    let step = |a: &[f32], b: &[f32]| -> f64 {
-        a.iter()
-            .zip(b)
-            .map(|(x, y)| ((x - y) as f64).powi(2))
-            .sum::<f64>()
-            .sqrt()
-    };
-    let p99 = |mut v: Vec<f64>| {
-        v.sort_by(|a, b| a.total_cmp(b));
-        v[(v.len() * 99 / 100).min(v.len() - 1)]
-    };
-    // Untouched footage: consecutive source frames.
-    let frames = p.meta.media.frames;
-    let within: Vec<f64> = (1..frames)
-        .filter_map(|i| {
-            let (a, b) = (params.expression(i - 1)?, params.expression(i)?);
-            Some(step(a, b))
-        })
-        .collect();
+    // Untouched footage: consecutive source frames; the same measure as
+    // `retake eval --leave-one-out`'s seam ratio.
+    let within = within_steps(params, p.meta.media.frames);
     let mut seams = Vec::new();
     let mut edits = 0;
     for start in (2..all.len() - 3).step_by(3) {
@@ -300,23 +286,16 @@ fn seams_are_no_rougher_than_the_clips_own_motion() {
             kept.drain(start..start + len);
             let plan = planner.plan(&kept.join(" "), &ctx).unwrap();
             edits += 1;
-            for w in plan.frames.windows(2) {
-                if w[1].seam_weight > 0.0
-                    && !w[0].expression.is_empty()
-                    && !w[1].expression.is_empty()
-                {
-                    seams.push(step(&w[0].expression, &w[1].expression));
-                }
-            }
+            seams.extend(seam_steps(&plan));
         }
     }
-    let (a, b) = (p99(seams.clone()), p99(within.clone()));
+    assert!(!seams.is_empty());
+    let (a, b) = (p99(seams.clone()).unwrap(), p99(within.clone()).unwrap());
     eprintln!(
         "clip-a seam smoothness over {edits} deletions: p99 frame-to-frame |Δδ| at seams {a:.4} ({} steps) vs within untouched footage {b:.4} ({} steps)",
         seams.len(),
         within.len()
     );
-    assert!(!seams.is_empty());
     assert!(a <= b, "seams p99 {a:.4} > untouched p99 {b:.4}");
 }
 
@@ -329,177 +308,41 @@ fn clip_b() -> Option<&'static Project> {
     .as_ref()
 }
 
-fn pearson(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len().min(b.len()) as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (x, y) in a.iter().zip(b) {
-        sab += (x - ma) * (y - mb);
-        saa += (x - ma).powi(2);
-        sbb += (y - mb).powi(2);
+/// Leave-one-out (`retake eval --leave-one-out`, `engine::eval::leave_one_out`): every
+/// sentence planned from its own text as new words, with its own phones removed from the
+/// corpus (`held_out`; else left in, for the ceiling) and from what the mouth model learns;
+/// r between planned and real mouth opening over it. `mouth_model` is
+/// [`PlanOptions::mouth_model`] (0: the paper's blending of matched frames alone). Prints
+/// what the report holds beyond r.
+fn leave_one_out(p: &Project, warp: Warp, held_out: bool, mouth_model: f64) -> LeaveOneOutReport {
+    let options = LeaveOneOutOptions {
+        fraction: 1.0,
+        warp,
+        held_out,
+        mouth_model,
+    };
+    let report = retake::engine::eval::leave_one_out(p, &options, &JobContext::silent())
+        .unwrap_or_else(|e| panic!("{}: {e}", p.dir().display()));
+    if warp == Warp::Phone {
+        // Estimated without the held-out sentence, like everything else.
+        eprintln!(
+            "visual lead estimated from the rest: {:.3} s",
+            report.sentences[0].visual_lead_s
+        );
     }
-    sab / (saa * sbb).sqrt().max(1e-12)
-}
-
-/// Leave-one-out: every sentence planned from its own text as new words, with its own
-/// phones removed from the corpus (`held_out`; else left in, for the ceiling) and from what
-/// the mouth model learns; r between planned and real mouth opening over it. `mouth_model`
-/// is [`PlanOptions::mouth_model`] (0: the paper's blending of matched frames alone).
-fn leave_one_out(
-    p: &Project,
-    warp: Warp,
-    held_out: bool,
-    mouth_model: f64,
-) -> Vec<(String, usize, f64)> {
-    use retake::transcript::{Piece, Transaction};
-    let face = face_params(p);
-    let fitted = retake::engine::face::FaceParams::load(&p.dir().join("face")).unwrap();
-    let model = &fitted.model;
-    let words = &p.transcript.words;
-    let fps = p.meta.media.fps;
-    let ctx = JobContext::silent();
-    let mut out = Vec::new();
-    for s in retake::transcript::sentences(words) {
-        let (Some(t0), Some(t1)) = (words[s.start].start, words[s.end - 1].end) else {
-            continue;
-        };
-        let options = PlanOptions {
-            exclude_from_corpus: if held_out {
-                vec![[t0.0, t1.0]]
-            } else {
-                Vec::new()
-            },
-            mouth_model,
-            ..PlanOptions::default()
-        };
-        let planner = Planner::open(p, Some(&face), options).unwrap();
-        if out.is_empty() && warp == Warp::Phone {
-            // Estimated without the held-out sentence, like everything else.
-            eprintln!(
-                "visual lead estimated from the rest: {:.3} s",
-                planner.options.visual_lead_s.unwrap_or(0.0)
-            );
-        }
-        let new: Vec<retake::timeline::Word> = words[s.clone()]
-            .iter()
-            .map(|w| retake::timeline::Word::untimed(w.text.clone()))
-            .collect();
-        let mut edited = words[..s.start].to_vec();
-        edited.extend(new.clone());
-        edited.extend_from_slice(&words[s.end..]);
-        let tx = Transaction::from_pieces(
-            words.len(),
-            vec![
-                Piece::Source {
-                    start: 0,
-                    end: s.start,
-                },
-                Piece::New { words: new },
-                Piece::Source {
-                    start: s.end,
-                    end: words.len(),
-                },
-            ],
-        )
-        .unwrap();
-        let text: Vec<&str> = words[s.clone()].iter().map(|w| w.text.as_str()).collect();
-        let plan = match planner.plan_transaction(&tx, &edited, &ctx) {
-            Ok(plan) => plan,
-            Err(e) => {
-                eprintln!("  sentence \"{}\": not planned: {e}", text.join(" "));
-                continue;
-            }
-        };
-        // The planned phones in output order: (label, [start_s, end_s]).
-        let mut planned_phones: Vec<(&str, [f64; 2])> = plan
-            .regions
-            .iter()
-            .flat_map(|r| &r.matches)
-            .flat_map(|m| {
-                m.query
-                    .iter()
-                    .map(String::as_str)
-                    .zip(m.query_out_s.iter().copied())
-            })
-            .collect();
-        planned_phones.sort_by(|a, b| a.1[0].total_cmp(&b.1[0]));
-        // Time warp, the planned phones take the duration model's lengths, not the real
-        // ones: a real frame at fraction u of phone k of word j is compared with the planned
-        // frame at fraction u of the planned phone k of word j (`Warp::Phone`), or at
-        // fraction u of the planned word j (`Warp::Word`, and where the phones differ).
-        let opening = |f: &retake::timeline::plan::PlanFrame| {
-            (!f.expression.is_empty()).then(|| f64::from(model.mouth_opening(&f.expression)))
-        };
-        let (mut planned, mut real) = (Vec::new(), Vec::new());
-        for (j, w) in words[s.clone()].iter().enumerate() {
-            let (Some(a), Some(b), Some(o)) = (w.start, w.end, plan.word_times.get(s.start + j))
-            else {
-                continue;
-            };
-            let mine: Vec<[f64; 2]> = planned_phones
-                .iter()
-                .filter(|p| (o[0]..o[1]).contains(&(0.5 * (p.1[0] + p.1[1]))))
-                .map(|p| p.1)
-                .collect();
-            // (real span, planned span) pairs to warp between.
-            let pieces: Vec<([f64; 2], [f64; 2])> =
-                if warp == Warp::Phone && mine.len() == w.phones.len() && !mine.is_empty() {
-                    w.phones
-                        .iter()
-                        .zip(&mine)
-                        .map(|(p, q)| ([p.start.0, p.end.0], *q))
-                        .collect()
-                } else {
-                    vec![([a.0, b.0], *o)]
-                };
-            for i in (a.0 * fps).round() as usize..(b.0 * fps).round() as usize {
-                let Some(fit) = fitted.smoothed.get(i).filter(|f| f.usable) else {
-                    continue;
-                };
-                let t = i as f64 / fps;
-                let Some((ra, pa)) = pieces.iter().find(|(r, _)| t < r[1]).or(pieces.last()) else {
-                    continue;
-                };
-                let u = ((t - ra[0]) / (ra[1] - ra[0]).max(1e-6)).clamp(0.0, 1.0);
-                // The planned trajectory at the warped instant (linear between its frames).
-                let x = ((pa[0] + u * (pa[1] - pa[0])) * plan.fps).max(0.0);
-                let (k, f) = (x.floor() as usize, x.fract());
-                let at = |k: usize| plan.frames.get(k).and_then(opening);
-                let m = match (at(k), at(k + 1)) {
-                    (Some(a), Some(b)) => Some(a + f * (b - a)),
-                    (a, _) => a,
-                };
-                if let Some(m) = m {
-                    planned.push(m);
-                    real.push(f64::from(model.mouth_opening(&fit.expression)));
-                }
-            }
-        }
-        if real.len() < 5 {
-            continue;
-        }
-        let r = pearson(&planned, &real);
-        if warp == Warp::Phone && held_out {
+    for s in &report.skipped {
+        eprintln!("  sentence \"{}\": not scored: {}", s.text, s.reason);
+    }
+    if warp == Warp::Phone && held_out {
+        for s in &report.sentences {
             // How much the planned mouth moves, against the real one (1: as much).
-            let sd = |v: &[f64]| {
-                let m = v.iter().sum::<f64>() / v.len() as f64;
-                (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt()
-            };
             eprintln!(
                 "  mouth model {mouth_model}: std of planned / real opening {:.3} over \"{}\"",
-                sd(&planned) / sd(&real).max(1e-12),
-                text.join(" ")
+                s.spread, s.text
             );
         }
-        out.push((text.join(" "), real.len(), r));
     }
-    out
-}
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum Warp {
-    Word,
-    Phone,
+    report
 }
 
 /// Issue #7 acceptance 3, reported for every sentence of clip-a and clip-b:
@@ -520,27 +363,26 @@ fn leave_one_out_mouth_opening_follows_the_real_one() {
     for (name, p) in [("clip-a", clip_a()), ("clip-b", clip_b())] {
         let Some(p) = p else { return };
         let word = leave_one_out(p, Warp::Word, true, default);
-        eprintln!(
-            "{name}: word-level warp: frame-weighted r {:.3}",
-            weighted_r(&word)
-        );
+        eprintln!("{name}: word-level warp: frame-weighted r {:.3}", word.r);
         let rs = leave_one_out(p, Warp::Phone, true, default);
-        assert!(!rs.is_empty(), "{name}: no sentence could be planned");
-        for (text, n, r) in &rs {
-            eprintln!("{name}: r = {r:.3} over {n} frames: \"{text}\"");
-        }
-        let weighted = weighted_r(&rs);
-        let median = {
-            let mut v: Vec<f64> = rs.iter().map(|x| x.2).collect();
-            v.sort_by(f64::total_cmp);
-            v[v.len() / 2]
-        };
-        eprintln!(
-            "{name}: leave-one-out mouth opening r: median {median:.3}, frame-weighted mean {weighted:.3} over {} sentences; {} of them ≥ 0.6",
-            rs.len(),
-            rs.iter().filter(|x| x.2 >= 0.6).count()
+        assert!(
+            !rs.sentences.is_empty(),
+            "{name}: no sentence could be planned"
         );
-        let paper = weighted_r(&leave_one_out(p, Warp::Phone, true, 0.0));
+        for s in &rs.sentences {
+            eprintln!(
+                "{name}: r = {:.3} over {} frames: \"{}\"",
+                s.r, s.frames, s.text
+            );
+        }
+        let weighted = rs.r;
+        eprintln!(
+            "{name}: leave-one-out mouth opening r: median {:.3}, frame-weighted mean {weighted:.3} over {} sentences; {} of them ≥ 0.6",
+            rs.median_r,
+            rs.sentences.len(),
+            rs.sentences.iter().filter(|s| s.r >= 0.6).count()
+        );
+        let paper = leave_one_out(p, Warp::Phone, true, 0.0).r;
         eprintln!("{name}: matched frames alone (mouth model off): frame-weighted r {paper:.3}");
         assert!(
             weighted > paper + 0.02,
@@ -757,11 +599,6 @@ fn plan_latency_of_a_one_word_insertion() {
     );
 }
 
-fn weighted_r(rs: &[(String, usize, f64)]) -> f64 {
-    let frames: usize = rs.iter().map(|x| x.1).sum();
-    rs.iter().map(|x| x.2 * x.1 as f64).sum::<f64>() / frames.max(1) as f64
-}
-
 /// What the measurement itself loses: the same plans and comparison with the sentence left
 /// in the corpus (so the search can reuse its own frames). Its r is the ceiling the
 /// leave-one-out r is read against (clip-a ≈ 0.90, 0.86 with dictionary pronunciations
@@ -774,14 +611,14 @@ fn leave_one_out_ceiling() {
         let Some(p) = p else { return };
         for mouth_model in [0.0, PlanOptions::default().mouth_model] {
             let rs = leave_one_out(p, Warp::Phone, false, mouth_model);
-            let each: Vec<String> = rs.iter().map(|x| format!("{:.3}", x.2)).collect();
+            let each: Vec<String> = rs.sentences.iter().map(|x| format!("{:.3}", x.r)).collect();
             eprintln!(
                 "{name}: sentence kept in the corpus, mouth model weight {mouth_model}: frame-weighted r {:.3} ({})",
-                weighted_r(&rs),
+                rs.r,
                 each.join(" ")
             );
             assert!(
-                weighted_r(&rs) > 0.7,
+                rs.r > 0.7,
                 "{name}: with its own frames available the plan should follow the real mouth"
             );
         }

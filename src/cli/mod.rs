@@ -332,7 +332,9 @@ enum Command {
         json: bool,
     },
     /// Self-reenactment of the held-out tail with every available renderer: RMSE, PSNR,
-    /// SSIM, lip-aperture error, ms/frame, and a side-by-side strip.
+    /// SSIM, lip-aperture error, ms/frame, and a side-by-side strip. With --leave-one-out,
+    /// the planned mouth instead: every sentence planned from its own text without its own
+    /// frames, against the real one (r and error of the inner-lip distance, seam smoothness).
     Eval {
         project: PathBuf,
         /// Report folder (default PROJECT/cache/eval).
@@ -341,6 +343,13 @@ enum Command {
         /// Evaluate at most this many held-out frames.
         #[arg(long)]
         max_frames: Option<u32>,
+        /// Leave-one-out evaluation of the planned mouth (no renderer, nothing written).
+        #[arg(long, conflicts_with_all = ["out", "max_frames"])]
+        leave_one_out: bool,
+        /// With --leave-one-out: the corpus is only the first F of the footage (0 < F ≤ 1);
+        /// every sentence is still evaluated, each also held out.
+        #[arg(long, value_name = "F", requires = "leave_one_out")]
+        fraction: Option<f64>,
         #[arg(long)]
         json: bool,
     },
@@ -521,9 +530,17 @@ pub fn run() -> ExitCode {
         }
         Some(Command::Eval {
             project,
+            leave_one_out: true,
+            fraction,
+            json,
+            ..
+        }) => neural_cmds::leave_one_out_cmd(&project, fraction.unwrap_or(1.0), json),
+        Some(Command::Eval {
+            project,
             out,
             max_frames,
             json,
+            ..
         }) => neural_cmds::eval_cmd(&project, out, max_frames, json),
         None => match cli.render {
             RenderArgs {

@@ -1,10 +1,10 @@
-//! `retake export-training-set`, `retake train` and `retake eval`: thin wrappers over
-//! `engine::neural`, `engine::train` and `engine::eval`.
+//! `retake export-training-set`, `retake train` and `retake eval` (also `--leave-one-out`):
+//! thin wrappers over `engine::neural`, `engine::train` and `engine::eval`.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::Result;
-use retake::engine::eval::{evaluate, EvalOptions};
+use retake::engine::eval::{evaluate, leave_one_out, EvalOptions, LeaveOneOutOptions};
 use retake::engine::train::training_set::{export_training_set, TrainingSetOptions};
 use retake::engine::train::{train, TrainOptions};
 
@@ -121,6 +121,80 @@ pub fn eval_cmd(
     }
     for (name, why) in &r.skipped {
         outln!("{name:>9}: not evaluated: {why}");
+    }
+    Ok(())
+}
+
+/// `retake eval PROJECT --leave-one-out [--fraction F]`: a table of the sentences, then the
+/// frame-weighted totals (or the report as JSON).
+pub fn leave_one_out_cmd(project: &Path, fraction: f64, json: bool) -> Result<()> {
+    anyhow::ensure!(
+        fraction > 0.0 && fraction <= 1.0,
+        "--fraction {fraction}: expected a fraction of the footage in (0, 1]"
+    );
+    let p = retake::engine::project::Project::open(project)?;
+    let opts = LeaveOneOutOptions {
+        fraction,
+        ..LeaveOneOutOptions::default()
+    };
+    let r = leave_one_out(&p, &opts, &stderr_context("eval"))?;
+    if json {
+        outln!("{}", serde_json::to_string_pretty(&r)?);
+        return Ok(());
+    }
+    outln!(
+        "leave-one-out, corpus {:.0} % of the footage (before {:.2} s)",
+        100.0 * r.fraction,
+        r.corpus_end_s
+    );
+    outln!(
+        "{:>7} {:>7} {:>7} {:>6}  {:>15}  sentence",
+        "r",
+        "mae",
+        "spread",
+        "frames",
+        "source s"
+    );
+    let short = |t: &str| {
+        let mut c: String = t.chars().take(48).collect();
+        if c.len() < t.len() {
+            c.push('…');
+        }
+        c
+    };
+    for s in &r.sentences {
+        outln!(
+            "{:>7.3} {:>7.4} {:>7.3} {:>6}  {:>6.2}–{:<8.2} {}",
+            s.r,
+            s.mae,
+            s.spread,
+            s.frames,
+            s.start_s,
+            s.end_s,
+            short(&s.text)
+        );
+    }
+    outln!(
+        "{:>7.3} {:>7.4} {:>7} {:>6}  frame-weighted over {} sentences (median r {:.3}; mean real opening {:.4})",
+        r.r,
+        r.mae,
+        "",
+        r.frames,
+        r.sentences.len(),
+        r.median_r,
+        r.mean_opening
+    );
+    match (r.seam_ratio, r.seam_p99) {
+        (Some(ratio), Some(seam)) => outln!(
+            "seam smoothness: p99 |Δδ| at seams {seam:.4} ({} steps) / within the footage {:.4} ({} steps) = {ratio:.3}",
+            r.seam_steps,
+            r.within_p99,
+            r.within_steps
+        ),
+        _ => outln!("seam smoothness: the plans have no seams"),
+    }
+    for s in &r.skipped {
+        outln!("not scored: \"{}\": {}", short(&s.text), s.reason);
     }
     Ok(())
 }

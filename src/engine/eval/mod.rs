@@ -6,7 +6,12 @@
 //! and the lip-aperture error from landmarks re-tracked on the output. Writes `eval.json`,
 //! `eval.md` and a side-by-side strip (`eval-strip.png`: truth / composite / transfer /
 //! neural, with the visible "AI-edited" label) into the report folder.
+//!
+//! `retake eval --leave-one-out` measures the planned mouth instead ([`leave_one_out()`]):
+//! every sentence re-planned from its own text without its own frames, planned against real
+//! mouth opening, and the smoothness of the plans' seams.
 
+pub mod leave_one_out;
 mod metrics;
 pub mod reenact;
 mod strip;
@@ -16,6 +21,10 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+pub use leave_one_out::{
+    leave_one_out, LeaveOneOutError, LeaveOneOutOptions, LeaveOneOutReport, SentenceScore,
+    SkippedSentence, Warp,
+};
 pub use metrics::{lip_aperture, psnr, ssim};
 pub use strip::{Strip, TILE};
 
