@@ -234,7 +234,7 @@ pub fn tts_take(text: &str, voice: &str, rate: u32, channels: u16) -> Result<Tak
         .map(|w| w.text)
         .collect();
     let label = format!("espeak-ng ({voice})");
-    let (spans, phones) = super::tts::timed(&speech, &words, super::tts::is_english(voice))
+    let (spans, phones) = super::tts::timed(&speech, &words, voice)
         .map_err(|e| TakeError::Tts(format!("voice `{voice}`: {e}")))?;
     if spans.iter().all(|s| s[1] <= s[0]) {
         return Err(TakeError::Unaligned { what: label, words });
@@ -416,7 +416,7 @@ mod tests {
     #[test]
     fn german_french_and_spanish_takes_need_no_aligner_and_keep_ipa() {
         for (voice, text, words, sound) in [
-            ("de", "Wir sehen uns morgen.", 4, "ɡ"),
+            ("de", "Wir sehen uns morgen kurz.", 5, "ʊɐ"),
             ("fr", "Nous nous verrons demain.", 4, "ʁ"),
             ("es", "Nos vemos mañana.", 3, "ɲ"),
         ] {

@@ -26,7 +26,8 @@ pub fn is_english(voice: &str) -> bool {
 /// The words' spans and the phones of `speech`, which said `words` joined by spaces.
 /// Every phoneme lasts until the next one (or a pause) starts; pauses are `sp`. A word the
 /// synthesizer gave no phoneme (punctuation) gets an empty span where the previous ended.
-pub fn timed(speech: &Speech, words: &[String], english: bool) -> Result<Timed, String> {
+pub fn timed(speech: &Speech, words: &[String], voice: &str) -> Result<Timed, String> {
+    let english = is_english(voice);
     let mut starts = Vec::with_capacity(words.len());
     let mut at = 0usize;
     for w in words {
@@ -57,7 +58,7 @@ pub fn timed(speech: &Speech, words: &[String], english: bool) -> Result<Timed, 
             phones.push(phone("sp".into(), a, b, None));
             continue;
         }
-        let labels = labels_of(ipa, english)?;
+        let labels = labels_of(unnamed(ipa, voice), english)?;
         let step = (b - a) / labels.len() as f64;
         for (j, label) in labels.into_iter().enumerate() {
             let s = a + step * j as f64;
@@ -76,6 +77,17 @@ pub fn timed(speech: &Speech, words: &[String], english: bool) -> Result<Timed, 
         spans.push(span);
     }
     Ok((spans, phones))
+}
+
+/// espeak-ng 1.51 writes `??` for the IPA of a phoneme its tables give no IPA name: in
+/// German the short u before a vocalized r (`UR` in its own notation: "kurz", "durch",
+/// "Geburt"), said [ʊɐ̯]. Other unnamed phonemes stay `??` and are refused by name.
+fn unnamed<'a>(ipa: &'a str, voice: &str) -> &'a str {
+    let language = voice.split(['-', '+', '_']).next().unwrap_or(voice);
+    match (ipa, language.to_ascii_lowercase().as_str()) {
+        ("??", "de") => "ʊɐ",
+        _ => ipa,
+    }
 }
 
 fn phone(label: String, start: f64, end: f64, word: Option<usize>) -> AlignedPhone {
@@ -103,7 +115,7 @@ fn labels_of(ipa: &str, english: bool) -> Result<Vec<String>, String> {
     match viseme_of(ipa) {
         Some(_) => Ok(vec![ipa.to_string()]),
         None => Err(format!(
-            "espeak-ng phoneme {ipa:?} has no viseme (expected an IPA phone)"
+            "espeak-ng phoneme {ipa:?} has no viseme (expected an IPA phone; espeak-ng writes ?? for a phoneme it has no IPA name for)"
         )),
     }
 }
@@ -151,7 +163,7 @@ mod tests {
             ],
             700,
         );
-        let (spans, phones) = timed(&s, &words, false).unwrap();
+        let (spans, phones) = timed(&s, &words, "de").unwrap();
         assert_eq!(spans, [[0.01, 0.3], [0.3, 0.3], [0.4, 0.7]]);
         let labels: Vec<&str> = phones.iter().map(|p| p.label.as_str()).collect();
         assert_eq!(labels, ["ɡ", "uː", "t", "ə", "n", "sp", "t", "aː", "k"]);
@@ -166,19 +178,23 @@ mod tests {
     #[test]
     fn english_phonemes_are_written_in_arpabet_and_a_triphthong_shares_its_time() {
         let s = speech(vec![(0, word(0, 4)), (0, ph("f")), (100, ph("aɪə"))], 300);
-        let (_, phones) = timed(&s, &["fire".to_string()], true).unwrap();
+        let (_, phones) = timed(&s, &["fire".to_string()], "en-us").unwrap();
         let labels: Vec<&str> = phones.iter().map(|p| p.label.as_str()).collect();
         assert_eq!(labels, ["F", "AY", "AH"]);
         assert!((phones[1].end - 0.2).abs() < 1e-12 && (phones[2].start - 0.2).abs() < 1e-12);
-        let (_, ipa) = timed(&s, &["fire".to_string()], false).unwrap();
+        let (_, ipa) = timed(&s, &["fire".to_string()], "fr").unwrap();
         assert_eq!(ipa[1].label, "aɪə");
     }
 
     #[test]
     fn a_phoneme_without_a_viseme_is_named() {
-        let s = speech(vec![(0, word(0, 1)), (0, ph("1"))], 10);
-        let e = timed(&s, &["x".to_string()], false).unwrap_err();
-        assert!(e.contains("\"1\""), "{e}");
+        let s = speech(vec![(0, word(0, 1)), (0, ph("??"))], 10);
+        let e = timed(&s, &["x".to_string()], "fr").unwrap_err();
+        assert!(e.contains("\"??\""), "{e}");
+        // German's one unnamed phoneme is the u of "kurz" before a vocalized r.
+        let (_, de) = timed(&s, &["x".to_string()], "de").unwrap();
+        assert_eq!(de[0].label, "ʊɐ");
+        assert!(viseme_of("ʊɐ").is_some());
     }
 
     #[test]
