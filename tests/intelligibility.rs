@@ -7,6 +7,7 @@
 //!
 //! A benchmark, `make bench` (`cargo test --release --test intelligibility -- --ignored
 //! --nocapture`): annotating the three clips and 50 recognitions take minutes.
+//! `RETAKE_BENCH_TTS=en-us` picks another espeak-ng voice for the TTS rows (default `en`).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
@@ -29,14 +30,22 @@ const INSERTIONS: [(&str, &str, &str); 25] = [
     ("clip-a.mp4", "any other | city", "big"),
     ("clip-a.mp4", "it's a | speed train", "high"),
     ("clip-a.mp4", "cities in | china", "southern"),
-    ("clip-a.mp4", "need to travel | to shanghai", "by fast train"),
+    (
+        "clip-a.mp4",
+        "need to travel | to shanghai",
+        "by fast train",
+    ),
     ("clip-b.mp4", "want to | wish you", "personally"),
     ("clip-b.mp4", "and your | families", "loving"),
     ("clip-b.mp4", "i've been | proud", "so"),
     ("clip-b.mp4", "to host | diwali", "many"),
     ("clip-b.mp4", "and i | visited", "first"),
     ("clip-b.mp4", "some wonderful | children", "young"),
-    ("clip-b.mp4", "celebrate the | festival", "beautiful and ancient"),
+    (
+        "clip-b.mp4",
+        "celebrate the | festival",
+        "beautiful and ancient",
+    ),
     ("clip-b.mp4", "white house | and be", "every single year"),
     ("clip-f.mp4", "the u.s. is | on the verge", "finally"),
     ("clip-f.mp4", "do that | job", "difficult"),
@@ -181,7 +190,9 @@ fn bench_inserted_words_are_understood() {
                 let voice = if v == 0 {
                     VoiceChoice::Own
                 } else {
-                    VoiceChoice::Tts { voice: "en".into() }
+                    VoiceChoice::Tts {
+                        voice: std::env::var("RETAKE_BENCH_TTS").unwrap_or_else(|_| "en".into()),
+                    }
                 };
                 let (_, plan) =
                     retake::engine::export::plan_for_export(&p, &edit, voice, &ctx).unwrap();
