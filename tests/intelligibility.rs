@@ -7,7 +7,8 @@
 //!
 //! A benchmark, `make bench` (`cargo test --release --test intelligibility -- --ignored
 //! --nocapture`): annotating the three clips and 50 recognitions take minutes.
-//! `RETAKE_BENCH_TTS=en-us` picks another espeak-ng voice for the TTS rows (default `en`).
+//! `RETAKE_BENCH_TTS=en-us` picks another espeak-ng voice for the TTS rows (default: what `--voice tts` picks
+//! for an English project, `en-us`).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
@@ -191,7 +192,8 @@ fn bench_inserted_words_are_understood() {
                     VoiceChoice::Own
                 } else {
                     VoiceChoice::Tts {
-                        voice: std::env::var("RETAKE_BENCH_TTS").unwrap_or_else(|_| "en".into()),
+                        voice: std::env::var("RETAKE_BENCH_TTS")
+                            .unwrap_or_else(|_| retake::engine::blend::default_tts_voice("en")),
                     }
                 };
                 let (_, plan) =

@@ -33,6 +33,8 @@ pub struct ExportDialog {
     /// Voice of new words: 0 own, 1 espeak-ng TTS, 2 the recording at `take_path`.
     pub voice: usize,
     pub take_path: String,
+    /// The espeak-ng voice of TTS (`de` to translate); empty: the project language's.
+    pub tts_voice: String,
     pub corner: Corner,
     pub scope: LabelScope,
     /// `None`: an MP4; `Some(format)`: a timeline for an NLE.
@@ -55,6 +57,7 @@ impl Default for ExportDialog {
             neural_available: false,
             voice: 0,
             take_path: String::new(),
+            tts_voice: String::new(),
             corner: Corner::BottomRight,
             scope: LabelScope::Synthesized,
             timeline: None,
@@ -155,6 +158,10 @@ impl ExportDialog {
         if edited && self.consent.trim().is_empty() {
             return Err("an edit is exported only with a consent statement");
         }
+        let tts = self.tts_voice.trim();
+        if self.voice == 1 && !tts.is_empty() && !crate::engine::phonetics::is_voice_name(tts) {
+            return Err("a TTS voice is an espeak-ng voice name, e.g. en-us, de or fr");
+        }
         Ok(())
     }
 
@@ -182,7 +189,10 @@ impl ExportDialog {
         };
         let voice = match self.voice {
             1 => VoiceChoice::Tts {
-                voice: doc.project.meta.language.clone(),
+                voice: match self.tts_voice.trim() {
+                    "" => crate::engine::blend::default_tts_voice(&doc.project.meta.language),
+                    v => v.to_owned(),
+                },
             },
             2 => VoiceChoice::Recorded {
                 path: PathBuf::from(self.take_path.trim()),
@@ -333,6 +343,12 @@ impl ExportDialog {
                     ui.label("New words spoken by");
                     ui.radio_value(&mut self.voice, 0, "own voice");
                     ui.radio_value(&mut self.voice, 1, "espeak-ng TTS");
+                    ui.add_enabled(
+                        self.voice == 1,
+                        egui::TextEdit::singleline(&mut self.tts_voice)
+                            .hint_text("voice: en-us, de, fr…")
+                            .desired_width(110.0),
+                    );
                     ui.radio_value(&mut self.voice, 2, "recorded take:");
                     ui.add_enabled(
                         self.voice == 2,
@@ -389,5 +405,27 @@ impl ExportDialog {
         if clicked {
             self.start(doc, planned(), ctx.clone());
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ExportDialog;
+
+    #[test]
+    fn a_tts_voice_must_be_an_espeak_ng_voice_name() {
+        let mut d = ExportDialog {
+            out: "/tmp/out.mp4".into(),
+            consent: "the speaker agreed".into(),
+            voice: 1,
+            ..ExportDialog::default()
+        };
+        assert_eq!(d.ready(true), Ok(()), "empty: the project language's voice");
+        d.tts_voice = "de".into();
+        assert_eq!(d.ready(true), Ok(()));
+        d.tts_voice = "de; rm".into();
+        assert!(d.ready(true).unwrap_err().contains("espeak-ng voice"));
+        d.voice = 0;
+        assert_eq!(d.ready(true), Ok(()), "only checked for TTS");
     }
 }

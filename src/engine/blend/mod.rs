@@ -53,7 +53,7 @@ use crate::engine::project::Project;
 use crate::engine::search::{
     Corpus, CorpusPhone, DurationModel, SearchError, SearchParams, Searcher,
 };
-pub use crate::engine::voice::take::VoiceChoice;
+pub use crate::engine::voice::take::{default_tts_voice, VoiceChoice};
 use crate::timeline::plan::Plan;
 use crate::timeline::{Rational, Word};
 use crate::transcript::heteronyms::verb_form;

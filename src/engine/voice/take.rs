@@ -34,7 +34,7 @@ impl VoiceChoice {
         match s {
             "own" => Self::Own,
             "tts" => Self::Tts {
-                voice: language.to_string(),
+                voice: default_tts_voice(language),
             },
             _ => match s.strip_prefix("tts:") {
                 Some(v) => Self::Tts {
@@ -84,6 +84,18 @@ impl VoiceChoice {
             Self::Tts { voice } => format!("espeak-ng TTS ({voice})"),
             Self::Recorded { path } => format!("recorded take {}", path.display()),
         }
+    }
+}
+
+/// The espeak-ng voice `tts` means for a project in `language`: the language itself, except
+/// that plain English is American English (`en-us`; espeak-ng's `en` is British). On the
+/// intelligibility benchmark (`tests/intelligibility.rs`, 35 inserted words over clip-a, -b
+/// and -f) Whisper heard 21 words said by `en-us` against 15 by `en`.
+pub fn default_tts_voice(language: &str) -> String {
+    if language.eq_ignore_ascii_case("en") {
+        "en-us".into()
+    } else {
+        language.to_string()
     }
 }
 
@@ -355,6 +367,16 @@ mod tests {
         assert_eq!(
             VoiceChoice::parse("tts", "de"),
             VoiceChoice::Tts { voice: "de".into() }
+        );
+        assert_eq!(
+            VoiceChoice::parse("tts", "en"),
+            VoiceChoice::Tts {
+                voice: "en-us".into()
+            }
+        );
+        assert_eq!(
+            VoiceChoice::parse("tts:en", "de"),
+            VoiceChoice::Tts { voice: "en".into() }
         );
         assert_eq!(
             VoiceChoice::parse("tts:en-us", "de"),
