@@ -287,8 +287,23 @@ fn train_tiny_then_render_neural_and_refuse_a_mismatching_model() {
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     for name in ["composite", "transfer", "neural"] {
         let s = &v["renderers"][name];
-        for k in ["rmse_full", "rmse_mouth", "psnr", "ssim", "ms_per_frame"] {
+        for k in [
+            "rmse_full",
+            "rmse_mouth",
+            "psnr",
+            "ssim",
+            "sharpness_mouth",
+            "ms_per_frame",
+        ] {
             assert!(s[k].as_f64().is_some_and(f64::is_finite), "{name}.{k}: {s}");
+        }
+        // Relative to the real frames' sharpness: transfer warps real mouths, so it is
+        // about as sharp as the footage (clip-f: 0.72); the composite's mesh edges are
+        // far sharper (9.8), a barely trained generator softer.
+        let sharp = s["sharpness_mouth"].as_f64().unwrap();
+        assert!(sharp > 0.0, "{name}: sharpness {sharp}");
+        if name == "transfer" {
+            assert!(sharp > 0.3 && sharp < 2.0, "{name}: sharpness {sharp}");
         }
         assert!(s["rmse_mouth"].as_f64().unwrap() > 0.0);
         assert!(s["lip_aperture_error"].as_f64().is_some(), "{name}: {s}");

@@ -109,11 +109,12 @@ pub fn eval_cmd(
     );
     for (name, s) in &r.renderers {
         outln!(
-            "{name:>9}: RMSE full {:.4}, mouth {:.4}; PSNR {:.2} dB; SSIM mouth {:.3}; lip aperture error {}; {:.1} ms/frame ({} frames)",
+            "{name:>9}: RMSE full {:.4}, mouth {:.4}; PSNR {:.2} dB; SSIM mouth {:.3}; sharpness mouth {} (real 1); lip aperture error {}; {:.1} ms/frame ({} frames)",
             s.rmse_full,
             s.rmse_mouth,
             s.psnr,
             s.ssim,
+            s.sharpness_mouth.map_or("–".into(), |v| format!("{v:.2}")),
             s.lip_aperture_error.map_or("–".into(), |e| format!("{e:.4}")),
             s.ms_per_frame,
             s.frames

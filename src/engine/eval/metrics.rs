@@ -1,6 +1,7 @@
 //! Image and lip measures of self-reenactment: PSNR from a mean squared error, SSIM on luma
-//! over a pixel box, and the lip aperture (inner-lip gap over the eye-corner distance) of a
-//! set of 468 landmarks.
+//! over a pixel box, sharpness (the variance of the luma's Laplacian over a box: blur, which
+//! RMSE rewards, lowers it), and the lip aperture (inner-lip gap over the eye-corner
+//! distance) of a set of 468 landmarks.
 
 /// Rec. 601 luma of RGBA pixel `i`.
 fn luma(img: &[u8], i: usize) -> f64 {
@@ -57,6 +58,30 @@ pub fn ssim(a: &[u8], b: &[u8], w: u32, bbox: [u32; 4]) -> Option<f64> {
     (n > 0).then(|| sum / f64::from(n))
 }
 
+/// Sharpness of an RGBA frame of width `w` inside `[x0, y0, x1, y1]`: the variance of the
+/// 4-neighbour Laplacian of luma (0–255) over the box's inner pixels. Teeth, braces and lip
+/// edges give it its value; a blurred mouth has a fraction of the real one's. `None` when
+/// the box has no inner pixel.
+pub fn sharpness(img: &[u8], w: u32, bbox: [u32; 4]) -> Option<f64> {
+    let [x0, y0, x1, y1] = bbox;
+    let h = (img.len() / 4) as u32 / w.max(1);
+    let (x1, y1) = (x1.min(w), y1.min(h));
+    let (mut sum, mut sq, mut n) = (0.0, 0.0, 0u32);
+    for y in y0.max(1)..y1.saturating_sub(1) {
+        for x in x0.max(1)..x1.saturating_sub(1) {
+            let at = |x: u32, y: u32| luma(img, (y * w + x) as usize);
+            let lap = at(x - 1, y) + at(x + 1, y) + at(x, y - 1) + at(x, y + 1) - 4.0 * at(x, y);
+            sum += lap;
+            sq += lap * lap;
+            n += 1;
+        }
+    }
+    (n > 0).then(|| {
+        let k = f64::from(n);
+        sq / k - (sum / k).powi(2)
+    })
+}
+
 /// Upper and lower inner-lip midpoints, and the outer eye corners, of the 468-point mesh.
 const INNER_UPPER: usize = 13;
 const INNER_LOWER: usize = 14;
@@ -89,6 +114,45 @@ mod tests {
         let worse = ssim(&a, &b, w, [0, 0, w, h]).unwrap();
         assert!(worse < 0.9, "{worse}");
         assert!(ssim(&a, &a, w, [0, 0, 4, 4]).is_none());
+    }
+
+    #[test]
+    fn sharpness_drops_when_an_image_is_blurred() {
+        let (w, h) = (40u32, 40u32);
+        // A checkerboard of 2-pixel squares, and the same averaged over 3×3.
+        let px = |x: u32, y: u32| {
+            if (x / 2 + y / 2).is_multiple_of(2) {
+                40u8
+            } else {
+                220
+            }
+        };
+        let mut sharp = Vec::new();
+        let mut soft = Vec::new();
+        for y in 0..h {
+            for x in 0..w {
+                let v = px(x, y);
+                sharp.extend([v, v, v, 255]);
+                let mut acc = 0u32;
+                for dy in 0..3 {
+                    for dx in 0..3 {
+                        acc +=
+                            u32::from(px((x + dx).saturating_sub(1), (y + dy).saturating_sub(1)));
+                    }
+                }
+                let m = (acc / 9) as u8;
+                soft.extend([m, m, m, 255]);
+            }
+        }
+        let b = [4, 4, 36, 36];
+        let (a, c) = (
+            sharpness(&sharp, w, b).unwrap(),
+            sharpness(&soft, w, b).unwrap(),
+        );
+        assert!(c < 0.5 * a, "blurred {c} vs sharp {a}");
+        let flat = vec![128u8; (w * h * 4) as usize];
+        assert!(sharpness(&flat, w, b).unwrap() < 1e-9);
+        assert!(sharpness(&sharp, w, [5, 5, 6, 6]).is_none());
     }
 
     #[test]

@@ -25,7 +25,7 @@ pub use leave_one_out::{
     leave_one_out, LeaveOneOutError, LeaveOneOutOptions, LeaveOneOutReport, SentenceScore,
     SkippedSentence, Warp,
 };
-pub use metrics::{lip_aperture, psnr, ssim};
+pub use metrics::{lip_aperture, psnr, sharpness, ssim};
 pub use strip::{Strip, TILE};
 
 use crate::engine::compose::{bounds_of, ComposeError, FaceRig, RendererKind, OUTER_LIPS};
@@ -85,6 +85,9 @@ pub struct Score {
     pub psnr: f64,
     /// Mean SSIM in the mouth box.
     pub ssim: f64,
+    /// Sharpness in the mouth box (the variance of the luma's Laplacian, [`sharpness`]) over
+    /// all frames, relative to the real frames' (1: as sharp as the footage; below: blurred).
+    pub sharpness_mouth: Option<f64>,
     /// Mean |aperture(output) − aperture(truth)|, aperture = inner-lip gap / eye-corner
     /// distance, both re-tracked; `None` when the face models are missing.
     pub lip_aperture_error: Option<f64>,
@@ -205,6 +208,7 @@ pub fn evaluate(
             )),
         };
         let (mut ssim_sum, mut ssim_n) = (0.0, 0u32);
+        let (mut sharp_out, mut sharp_real) = (0.0, 0.0);
         let (mut ap_sum, mut ap_n) = (0.0, 0u32);
         let sub = ctx.sub(col as f32 / n, (col + 1) as f32 / n);
         let result = reenact(
@@ -224,6 +228,10 @@ pub fn evaluate(
                     if let Some(s) = ssim(out, real, w, b) {
                         ssim_sum += s;
                         ssim_n += 1;
+                    }
+                    if let (Some(o), Some(r)) = (sharpness(out, w, b), sharpness(real, w, b)) {
+                        sharp_out += o;
+                        sharp_real += r;
                     }
                 }
                 if let Some(t) = tracker.as_mut() {
@@ -267,6 +275,7 @@ pub fn evaluate(
                 } else {
                     0.0
                 },
+                sharpness_mouth: (sharp_real > 0.0).then(|| sharp_out / sharp_real),
                 lip_aperture_error: (ap_n > 0).then(|| ap_sum / f64::from(ap_n)),
                 ms_per_frame: report.render_ms,
                 model_ms_per_frame: report.model_ms,
@@ -335,7 +344,7 @@ fn write_png(path: &Path, s: &Strip) -> Result<(), EvalError> {
 
 fn markdown(project: &Project, r: &EvalReport) -> String {
     let mut s = format!(
-        "# Self-reenactment of {}\n\nHeld-out source frames {}..{} (never trained on; transfer donors and the neural renderer's training data come from frames before {}).\n\n| renderer | RMSE full | RMSE mouth | PSNR dB | SSIM mouth | lip aperture error | ms/frame | generator ms/frame | frames |\n|---|---|---|---|---|---|---|---|---|\n",
+        "# Self-reenactment of {}\n\nHeld-out source frames {}..{} (never trained on; transfer donors and the neural renderer's training data come from frames before {}).\n\n| renderer | RMSE full | RMSE mouth | PSNR dB | SSIM mouth | sharpness mouth (real = 1) | lip aperture error | ms/frame | generator ms/frame | frames |\n|---|---|---|---|---|---|---|---|---|---|\n",
         project.source_path().display(),
         r.held_out[0],
         r.held_out[1],
@@ -343,11 +352,12 @@ fn markdown(project: &Project, r: &EvalReport) -> String {
     );
     for (name, v) in &r.renderers {
         s.push_str(&format!(
-            "| {name} | {:.4} | {:.4} | {:.2} | {:.3} | {} | {:.1} | {} | {} |\n",
+            "| {name} | {:.4} | {:.4} | {:.2} | {:.3} | {} | {} | {:.1} | {} | {} |\n",
             v.rmse_full,
             v.rmse_mouth,
             v.psnr,
             v.ssim,
+            v.sharpness_mouth.map_or("–".into(), |s| format!("{s:.2}")),
             v.lip_aperture_error
                 .map_or("–".into(), |e| format!("{e:.4}")),
             v.ms_per_frame,
