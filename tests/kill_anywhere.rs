@@ -3,8 +3,9 @@
 //! is `RETAKE_FAULT_SEED`). After each kill the destination is absent or complete (a
 //! project that opens, a video whose packet index holds the reference's frame count), the source
 //! video and the project's saved edits are byte-identical to before, and the same command
-//! run again succeeds and leaves nothing of the killed run behind. (`retake train` is not
-//! in the set: it needs the training environment and minutes per run.)
+//! run again succeeds and leaves nothing of the killed run behind. `retake train` (the
+//! `tiny` preset, 3 steps, on clip-e) killed the same way keeps a whole installed model and
+//! leaves no trainer running.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
@@ -199,6 +200,125 @@ fn killed_annotates_and_renders_leave_nothing_half_written() {
     eprintln!(
         "annotate ({annotate_s:.1} s a run): {killed_annotates} of {} runs killed; --render ({:.1} s): {killed_renders} of {} killed",
         kills(),
+        full.as_secs_f64(),
+        kills()
+    );
+}
+
+/// The installed model of `project`: the sidecar's bytes and the bytes of the ONNX it names.
+fn installed_model(project: &Path) -> Option<(Vec<u8>, Vec<u8>)> {
+    let renderer = project.join("renderer");
+    let sidecar = std::fs::read(renderer.join("model.json")).ok()?;
+    let v: serde_json::Value = serde_json::from_slice(&sidecar)
+        .unwrap_or_else(|e| panic!("a half-written renderer/model.json: {e}"));
+    let onnx = v["onnx"].as_str().expect("the sidecar names its ONNX");
+    let bytes = std::fs::read(renderer.join(onnx))
+        .unwrap_or_else(|e| panic!("the sidecar names {onnx}, which is not there: {e}"));
+    Some((sidecar, bytes))
+}
+
+/// Processes whose command line mentions `needle` (a trainer of this test's project).
+fn processes_mentioning(needle: &str) -> Vec<String> {
+    let mut found = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        if let Ok(cmd) = std::fs::read(e.path().join("cmdline")) {
+            let cmd = String::from_utf8_lossy(&cmd).replace('\0', " ");
+            if cmd.contains(needle) {
+                found.push(cmd);
+            }
+        }
+    }
+    found
+}
+
+fn train(project: &Path) -> Command {
+    let mut cmd = common::retake();
+    cmd.arg("train")
+        .arg(project)
+        .args(["--preset", "tiny", "--steps", "3", "--device", "cpu"]);
+    quiet(cmd)
+}
+
+/// kill -9 of `retake train` at random moments (issue 27): the installed model is always a
+/// whole one (the previous or the new: the sidecar is written last and names its ONNX by
+/// content), the project's files and the source are untouched, the trainer does not outlive
+/// retake, and the next run installs a model.
+#[test]
+fn killed_trainings_leave_a_whole_model_and_no_trainer_behind() {
+    let python = retake::engine::train::trainer_python();
+    if !python.is_file() {
+        eprintln!(
+            "\n*** SKIPPED: no training venv at {} ***\n",
+            python.display()
+        );
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let Some(src) = common::clip("clip-e.mpg") else {
+        return;
+    };
+    let d = dir.path();
+    let video = d.join("clip-e.mpg");
+    std::fs::copy(&src, &video).unwrap();
+    let source_bytes = std::fs::read(&video).unwrap();
+    let transcript = d.join("e.txt");
+    std::fs::write(&transcript, "set white with p two soon\n").unwrap();
+    let project = d.join("train.retake");
+    timed(annotate(&video, &transcript, &project));
+    let saved: Vec<Vec<u8>> = ["project.json", "transcript.json"]
+        .iter()
+        .map(|n| std::fs::read(project.join(n)).unwrap())
+        .collect();
+    let full = timed(train(&project));
+    let mut before = installed_model(&project).expect("the reference run installed a model");
+    let needle = project.join("renderer").display().to_string();
+    let mut killed = 0;
+    for (k, f) in moments(kills() + 14).into_iter().skip(14).enumerate() {
+        killed += usize::from(kill_after(train(&project), full.mul_f64(f)));
+        let now = installed_model(&project).expect("a model stays installed");
+        assert!(
+            now == before || now.0 != before.0,
+            "kill {k} at {f:.2}: the old sidecar with another ONNX"
+        );
+        let t = Instant::now();
+        while !processes_mentioning(&needle).is_empty() && t.elapsed() < Duration::from_secs(10) {
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let left = processes_mentioning(&needle);
+        assert!(
+            left.is_empty(),
+            "kill {k} at {f:.2}: the trainer outlived retake by 10 s: {left:?}"
+        );
+        for (n, bytes) in ["project.json", "transcript.json"].iter().zip(&saved) {
+            assert_eq!(
+                &std::fs::read(project.join(n)).unwrap(),
+                bytes,
+                "{n} untouched"
+            );
+        }
+        assert_eq!(
+            std::fs::read(&video).unwrap(),
+            source_bytes,
+            "source untouched"
+        );
+        assert!(
+            train(&project).status().unwrap().success(),
+            "kill {k}: the rerun trains"
+        );
+        before = installed_model(&project).expect("the rerun installed a model");
+        let onnx: Vec<String> = std::fs::read_dir(project.join("renderer"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".onnx"))
+            .collect();
+        assert_eq!(
+            onnx.len(),
+            1,
+            "kill {k}: one installed ONNX, none stale: {onnx:?}"
+        );
+    }
+    eprintln!(
+        "train ({:.1} s a run): {killed} of {} runs killed",
         full.as_secs_f64(),
         kills()
     );

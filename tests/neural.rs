@@ -190,7 +190,14 @@ fn train_tiny_then_render_neural_and_refuse_a_mismatching_model() {
         serde_json::from_slice(&std::fs::read(&sidecar).unwrap()).unwrap();
     assert_eq!(side["format"], "retake-neural-renderer");
     assert_eq!(side["crop_size"], 32);
-    assert!(project.join("renderer/model.onnx").is_file());
+    // Installed under its content's name, which the sidecar gives (the sidecar is written
+    // last: a stopped install leaves the previous model whole).
+    let onnx = side["onnx"].as_str().unwrap();
+    assert!(
+        onnx.starts_with("model-") && onnx.ends_with(".onnx"),
+        "{onnx}"
+    );
+    assert!(project.join("renderer").join(onnx).is_file());
 
     // Reenact with the neural renderer: frames are rendered through ONNX Runtime.
     let o = common::run(common::retake().arg("reenact").arg(&project).args([

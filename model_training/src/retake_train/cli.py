@@ -75,7 +75,10 @@ def _fail(message: str, json_event: bool) -> int:
 
 
 def _cmd_train(a: argparse.Namespace) -> int:
+    from .engine_watch import exit_with_engine
     from .train import TrainRequest, train
+
+    exit_with_engine()
 
     overrides = {k: v for k, v in {
         "batch_size": a.batch_size, "log_every": a.log_every,

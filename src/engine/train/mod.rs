@@ -157,6 +157,38 @@ pub fn setup_training_env() -> Result<PathBuf, TrainError> {
     Ok(trainer_python())
 }
 
+/// Installs a trained model into `renderer`: its ONNX under a name made from its content
+/// (`model-<sha256 prefix>.onnx`), then the sidecar naming it, written atomically last. The
+/// sidecar is the one commit point: until it is replaced, the installed model (sidecar and
+/// the ONNX it names) is the previous one, whole, whenever the process is stopped. ONNX files
+/// no sidecar names any more are removed afterwards.
+fn install(renderer: &Path, onnx_src: &Path, sidecar_src: &Path) -> Result<PathBuf, TrainError> {
+    use sha2::{Digest, Sha256};
+    let onnx = std::fs::read(onnx_src).map_err(|e| io(onnx_src, e))?;
+    let digest = Sha256::digest(&onnx);
+    let hex: String = digest[..6].iter().map(|b| format!("{b:02x}")).collect();
+    let onnx_name = format!("model-{hex}.onnx");
+    let onnx_dst = renderer.join(&onnx_name);
+    crate::engine::atomic::write_atomic(&onnx_dst, &onnx).map_err(|e| io(&onnx_dst, e))?;
+    let text = std::fs::read_to_string(sidecar_src).map_err(|e| io(sidecar_src, e))?;
+    let mut sidecar: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| io(sidecar_src, e))?;
+    sidecar["onnx"] = serde_json::Value::String(onnx_name.clone());
+    let bytes = serde_json::to_vec_pretty(&sidecar).map_err(|e| io(sidecar_src, e))?;
+    let sidecar_dst = renderer.join(SIDECAR_FILE);
+    crate::engine::atomic::write_atomic(&sidecar_dst, &bytes).map_err(|e| io(&sidecar_dst, e))?;
+    if let Ok(entries) = std::fs::read_dir(renderer) {
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let stale = name != onnx_name && name.starts_with("model") && name.ends_with(".onnx");
+            if stale {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+    Ok(sidecar_dst)
+}
+
 /// Crop size of a preset.
 pub fn preset_crop(preset: &str) -> Result<u32, TrainError> {
     PRESETS
@@ -261,6 +293,8 @@ pub fn train(
     if opts.resume {
         cmd.arg("--resume");
     }
+    // The trainer stops by itself if this process dies (model_training's engine_watch).
+    cmd.env("RETAKE_ENGINE_PID", std::process::id().to_string());
     let mut child = cmd
         .stdout(Stdio::piped())
         .stderr(Stdio::from(log_file))
@@ -339,15 +373,8 @@ pub fn train(
     let steps = model.sidecar().steps;
     let parameters = model.sidecar().parameters;
     let onnx_src = model.sidecar().onnx_path(&sidecar_src);
-    let onnx_name = model.sidecar().onnx.clone();
     drop(model);
-    // Install: the ONNX first, the sidecar last (its presence means a complete model).
-    let onnx_dst = renderer.join(&onnx_name);
-    let bytes = std::fs::read(&onnx_src).map_err(|e| io(&onnx_src, e))?;
-    crate::engine::atomic::write_atomic(&onnx_dst, &bytes).map_err(|e| io(&onnx_dst, e))?;
-    let sidecar_dst = renderer.join(SIDECAR_FILE);
-    let bytes = std::fs::read(&sidecar_src).map_err(|e| io(&sidecar_src, e))?;
-    crate::engine::atomic::write_atomic(&sidecar_dst, &bytes).map_err(|e| io(&sidecar_dst, e))?;
+    let sidecar_dst = install(&renderer, &onnx_src, &sidecar_src)?;
     ctx.report(1.0, "done");
     let train_frames = train_frames
         .or_else(|| {
