@@ -18,14 +18,15 @@ use crate::timeline::plan::{
 };
 use crate::timeline::Rational;
 
-/// Own-voice units: runs of phones matched to consecutive corpus phones. A phone without a
-/// partner lengthens the phone before it (or after it, at the start).
+/// Own-voice units: runs of phones whose sounds ([`VoicePhone::sound`], else the mouth's
+/// match) are consecutive corpus phones. A phone without a partner lengthens the phone
+/// before it (or after it, at the start).
 fn units(phones: &[VoicePhone]) -> Vec<VoiceUnit> {
     let mut units: Vec<VoiceUnit> = Vec::new();
     let mut last_corpus: Option<usize> = None;
     let mut pending = 0u64;
     for p in phones {
-        match &p.corpus {
+        match p.sound.as_ref().or(p.corpus.as_ref()) {
             Some((c, r)) => {
                 let src_len = r.end.saturating_sub(r.start);
                 let out = p.out_len + std::mem::take(&mut pending);

@@ -21,6 +21,9 @@ pub(super) struct Env<'a> {
     pub mono: voice::MonoView<'a>,
     pub pronounce: &'a dyn Pronounce,
     pub searcher: Option<&'a Searcher>,
+    /// The corpus matched by phoneme ([`crate::engine::search::Corpus::new_phonemic`]):
+    /// the own voice's sounds of new words.
+    pub audio_searcher: Option<&'a Searcher>,
     pub model: &'a DurationModel,
     pub options: &'a PlanOptions,
     /// Per insertion (in order), the take that speaks it, when the voice is not the own
@@ -46,8 +49,10 @@ pub(super) struct VoiceSlice {
 pub(super) struct VoicePhone {
     pub label: String,
     pub out_len: u64,
-    /// Matched corpus phone and its source sample range.
+    /// Matched corpus phone and its source sample range (the mouth: matched by viseme).
     pub corpus: Option<(usize, Range<u64>)>,
+    /// The corpus phone whose sound says it (matched by phoneme; own voice only).
+    pub sound: Option<(usize, Range<u64>)>,
 }
 
 /// A search segment: query phones `query` (indices into the span's phones) ← corpus phones.
@@ -322,7 +327,8 @@ fn new_words(
     }
     let starts: Vec<usize> = word_phones.iter().map(|r| r.start).collect();
     super::trace("plan: pronounced");
-    let (phones, matches, bounds) = searched(env, &labels, &starts, None, at_s, ctx)?;
+    let (mut phones, matches, bounds) = searched(env, &labels, &starts, None, at_s, ctx)?;
+    sounds(env, &mut phones, &starts, at_s, ctx)?;
     for r in word_phones {
         word_out.push(out_start + bounds[r.start]..out_start + bounds[r.end]);
     }
@@ -427,6 +433,7 @@ fn searched(
             label: l.clone(),
             out_len: bounds[j + 1] - bounds[j],
             corpus: None,
+            sound: None,
         })
         .collect();
     let mut matches = Vec::new();
@@ -452,6 +459,54 @@ fn searched(
         });
     }
     Ok((phones, matches, bounds))
+}
+
+/// The own voice's sound of each phone: the same phones, at the lengths the mouth got,
+/// matched to the corpus by phoneme ([`Env::audio_searcher`]), so a new /b/ is cut from a
+/// /b/ the speaker said and not from the /p/ or /m/ the mouth search may have chosen. A
+/// phone the recording lacks keeps the mouth's match.
+fn sounds(
+    env: &Env<'_>,
+    phones: &mut [VoicePhone],
+    word_starts: &[usize],
+    at_s: f64,
+    ctx: &JobContext,
+) -> Result<(), PlanError> {
+    let Some(searcher) = env.audio_searcher else {
+        return Ok(());
+    };
+    let rate = env.clip.sample_rate as f64;
+    let labels: Vec<String> = phones.iter().map(|p| p.label.clone()).collect();
+    let lengths: Vec<f64> = phones.iter().map(|p| p.out_len as f64 / rate).collect();
+    let corpus = searcher.corpus();
+    let sample = |s: f64| (s * rate).round().max(0.0) as u64;
+    for part in query_parts(labels.len(), word_starts) {
+        let query = Query::from_labels(
+            &labels[part.clone()],
+            Some(&lengths[part.clone()]),
+            env.model,
+            Some(at_s),
+        )?;
+        let result = searcher.search(&query, ctx)?;
+        super::trace("plan: sound search");
+        for seg in result.segments {
+            for (q, c) in seg.pairs {
+                let (Some(q), Some(c)) = (q, c) else { continue };
+                let same = corpus
+                    .label(c)
+                    .map(crate::transcript::viseme::phoneme_identity)
+                    == Some(crate::transcript::viseme::phoneme_identity(
+                        &labels[part.start + q],
+                    ));
+                if let Some(p) = phones.get_mut(part.start + q).filter(|_| same) {
+                    let start = corpus.time_at(c);
+                    let end = start + corpus.duration(c).unwrap_or(0.0);
+                    p.sound = Some((c, sample(start)..sample(end)));
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// New words spoken by a take: its phones and their lengths (the video follows the heard

@@ -252,6 +252,8 @@ pub struct Planner<'a> {
     shared: Option<Arc<dyn FrameParams + Send>>,
     pronounce: Box<dyn Pronounce + 'a>,
     searcher: Option<Searcher>,
+    /// The same corpus matched by phoneme, not viseme: where the own voice's sounds are cut.
+    audio_searcher: Option<Searcher>,
     model: DurationModel,
     /// The speaker's mouth model (`None` without face parameters or with
     /// `options.mouth_model` 0).
@@ -296,12 +298,17 @@ impl<'a> Planner<'a> {
             options.visual_lead_s = Some(lead.unwrap_or(0.0));
             trace("visual lead");
         }
-        let (searcher, model) = if phones.is_empty() {
-            (None, DurationModel::typical())
+        let (searcher, audio_searcher, model) = if phones.is_empty() {
+            (None, None, DurationModel::typical())
         } else {
             let corpus = Arc::new(Corpus::new(&phones)?);
             let model = DurationModel::from_corpus(&corpus);
-            (Some(Searcher::new(corpus, options.search)?), model)
+            let sounds = Arc::new(Corpus::new_phonemic(&phones)?);
+            (
+                Some(Searcher::new(corpus, options.search)?),
+                Some(Searcher::new(sounds, options.search)?),
+                model,
+            )
         };
         trace("corpus and duration model");
         let pronounce: Box<dyn Pronounce + 'a> = if options.speaker_pronunciations {
@@ -332,6 +339,7 @@ impl<'a> Planner<'a> {
             shared: None,
             pronounce,
             searcher,
+            audio_searcher,
             model,
             mouth,
             cuts: std::sync::Mutex::new(None),
@@ -429,6 +437,7 @@ impl<'a> Planner<'a> {
             mono: crate::engine::voice::MonoView::new(&self.clip.audio, self.clip.channels),
             pronounce: self.pronounce.as_ref(),
             searcher: self.searcher.as_ref(),
+            audio_searcher: self.audio_searcher.as_ref(),
             model: &self.model,
             options: &self.options,
             voice: &voice,

@@ -22,6 +22,8 @@ pub(crate) const SILENCE: u16 = 0;
 pub(crate) struct Codes {
     ids: HashMap<String, u16>,
     next: u16,
+    /// Every phoneme its own viseme ([`Corpus::new_phonemic`]).
+    phonemic: bool,
 }
 
 /// A phone label as the matching loops see it.
@@ -62,6 +64,7 @@ impl Codes {
         Self {
             ids: HashMap::new(),
             next: 1,
+            phonemic: false,
         }
     }
 
@@ -81,7 +84,7 @@ impl Codes {
             *next = next.saturating_add(1);
             c
         });
-        Self::with_viseme(&label, phoneme)
+        self.with_viseme(&label, phoneme)
     }
 
     /// The code of `label` without creating one: an unknown phoneme gets a code no corpus
@@ -99,13 +102,14 @@ impl Codes {
             .get(phoneme_identity(&label))
             .copied()
             .unwrap_or(u16::MAX);
-        Self::with_viseme(&label, phoneme)
+        self.with_viseme(&label, phoneme)
     }
 
-    fn with_viseme(label: &str, phoneme: u16) -> Code {
-        let viseme = match viseme_of(label) {
+    fn with_viseme(&self, label: &str, phoneme: u16) -> Code {
+        let viseme = match viseme_of(label).filter(|_| !self.phonemic) {
             Some(v) => v as u16,
-            // Unknown symbols share a viseme with nothing but the same symbol.
+            // Unknown symbols (and, phonemic, every phoneme) share a viseme with nothing
+            // but the same symbol.
             None => 64 + phoneme.min(u16::MAX - 64),
         };
         Code { phoneme, viseme }
@@ -152,7 +156,24 @@ pub(crate) struct Group {
 impl Corpus {
     /// Phones with labels and times; an error names the first bad phone.
     pub fn new(phones: &[CorpusPhone]) -> Result<Self, SearchError> {
-        let mut codes = Codes::new();
+        Self::build(phones, Codes::new())
+    }
+
+    /// As [`Corpus::new`], for matching sounds rather than mouths: every phoneme is its own
+    /// viseme, so `C_vis` is 0 for the same phoneme and 1 for any other. The speaker's own
+    /// voice for new words is cut from such a match: a /p/ looks like a /b/ but does not
+    /// sound like one.
+    pub fn new_phonemic(phones: &[CorpusPhone]) -> Result<Self, SearchError> {
+        Self::build(
+            phones,
+            Codes {
+                phonemic: true,
+                ..Codes::new()
+            },
+        )
+    }
+
+    fn build(phones: &[CorpusPhone], mut codes: Codes) -> Result<Self, SearchError> {
         let mut code = Vec::with_capacity(phones.len());
         let mut dur = Vec::with_capacity(phones.len());
         let mut groups: Vec<Group> = Vec::new();
@@ -311,7 +332,35 @@ pub fn phones_of_words(words: &[Word]) -> Vec<CorpusPhone> {
 
 #[cfg(test)]
 mod tests {
-    use super::normalize_label;
+    use super::{normalize_label, Corpus, CorpusPhone};
+
+    #[test]
+    fn a_phonemic_corpus_gives_every_phoneme_its_own_viseme() {
+        let phones: Vec<CorpusPhone> = ["P", "B", "M", "sp"]
+            .iter()
+            .enumerate()
+            .map(|(i, l)| CorpusPhone {
+                label: (*l).into(),
+                start: i as f64 * 0.1,
+                end: i as f64 * 0.1 + 0.1,
+            })
+            .collect();
+        let mouths = Corpus::new(&phones).unwrap();
+        let sounds = Corpus::new_phonemic(&phones).unwrap();
+        assert_eq!(
+            mouths.code[0].viseme, mouths.code[1].viseme,
+            "P and B look alike"
+        );
+        assert_ne!(
+            sounds.code[0].viseme, sounds.code[1].viseme,
+            "and sound different"
+        );
+        assert_ne!(sounds.code[1].viseme, sounds.code[2].viseme);
+        assert!(sounds.code[3].is_silence());
+        for c in [&mouths, &sounds] {
+            assert_eq!(c.codes.lookup("B1").phoneme, c.code[1].phoneme);
+        }
+    }
 
     #[test]
     fn lower_case_arpabet_is_upper_cased_and_ipa_is_kept() {
