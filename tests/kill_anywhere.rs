@@ -98,18 +98,25 @@ fn frames(video: &Path) -> u32 {
     VideoReader::open(video).unwrap().frame_count()
 }
 
+/// clip-e copied into `d` with its transcript: (video, its bytes, transcript); `None`
+/// without the media folder.
+fn clip_e_in(d: &Path) -> Option<(PathBuf, Vec<u8>, PathBuf)> {
+    let src = common::clip("clip-e.mpg")?;
+    let video = d.join("clip-e.mpg");
+    std::fs::copy(&src, &video).unwrap();
+    let bytes = std::fs::read(&video).unwrap();
+    let transcript = d.join("e.txt");
+    std::fs::write(&transcript, "set white with p two soon\n").unwrap();
+    Some((video, bytes, transcript))
+}
+
 #[test]
 fn killed_annotates_and_renders_leave_nothing_half_written() {
     let dir = tempfile::tempdir().unwrap();
-    let Some(src) = common::clip("clip-e.mpg") else {
+    let d = dir.path();
+    let Some((video, source_bytes, transcript)) = clip_e_in(d) else {
         return;
     };
-    let d = dir.path();
-    let video = d.join("clip-e.mpg");
-    std::fs::copy(&src, &video).unwrap();
-    let source_bytes = std::fs::read(&video).unwrap();
-    let transcript = d.join("e.txt");
-    std::fs::write(&transcript, "set white with p two soon\n").unwrap();
 
     // annotate
     let reference = d.join("ref.retake");
@@ -254,15 +261,10 @@ fn killed_trainings_leave_a_whole_model_and_no_trainer_behind() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let Some(src) = common::clip("clip-e.mpg") else {
+    let d = dir.path();
+    let Some((video, source_bytes, transcript)) = clip_e_in(d) else {
         return;
     };
-    let d = dir.path();
-    let video = d.join("clip-e.mpg");
-    std::fs::copy(&src, &video).unwrap();
-    let source_bytes = std::fs::read(&video).unwrap();
-    let transcript = d.join("e.txt");
-    std::fs::write(&transcript, "set white with p two soon\n").unwrap();
     let project = d.join("train.retake");
     timed(annotate(&video, &transcript, &project));
     let saved: Vec<Vec<u8>> = ["project.json", "transcript.json"]
