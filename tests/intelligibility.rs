@@ -81,7 +81,6 @@ fn tokens(text: &str) -> Vec<String> {
 /// Interleaved audio `[a, b)` seconds, as 16 kHz mono through the same resampler as every
 /// other audio (a temporary WAV file).
 fn mono16(audio: &[f32], rate: u32, channels: u16, a: f64, b: f64, dir: &Path) -> Vec<f32> {
-    use std::io::Write;
     let ch = usize::from(channels);
     let (s, e) = (
         ((a * f64::from(rate)) as usize * ch).min(audio.len()),
@@ -89,26 +88,15 @@ fn mono16(audio: &[f32], rate: u32, channels: u16, a: f64, b: f64, dir: &Path) -
     );
     let data = &audio[s..e];
     let path = dir.join("segment.wav");
-    let mut f = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
-    let bytes = (data.len() * 2) as u32;
-    f.write_all(b"RIFF").unwrap();
-    f.write_all(&(36 + bytes).to_le_bytes()).unwrap();
-    f.write_all(b"WAVEfmt ").unwrap();
-    f.write_all(&16u32.to_le_bytes()).unwrap();
-    f.write_all(&1u16.to_le_bytes()).unwrap();
-    f.write_all(&channels.to_le_bytes()).unwrap();
-    f.write_all(&rate.to_le_bytes()).unwrap();
-    f.write_all(&(rate * 2 * u32::from(channels)).to_le_bytes())
-        .unwrap();
-    f.write_all(&(2 * channels).to_le_bytes()).unwrap();
-    f.write_all(&16u16.to_le_bytes()).unwrap();
-    f.write_all(b"data").unwrap();
-    f.write_all(&bytes.to_le_bytes()).unwrap();
-    for x in data {
-        f.write_all(&((x.clamp(-1.0, 1.0) * 32767.0) as i16).to_le_bytes())
-            .unwrap();
-    }
-    drop(f);
+    let pcm: Vec<i16> = data
+        .iter()
+        .map(|&x| retake::engine::media::to_pcm16(x))
+        .collect();
+    std::fs::write(
+        &path,
+        retake::engine::media::pcm16_wav(rate, channels, &pcm),
+    )
+    .unwrap();
     AudioReader::open(&path, Some(16_000), Some(1))
         .unwrap()
         .unwrap()

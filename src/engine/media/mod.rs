@@ -22,6 +22,7 @@ mod read_packet;
 mod rgba;
 mod splice;
 mod video;
+mod wav;
 mod yuv;
 
 pub use audio::{AudioReader, AudioSamples};
@@ -38,6 +39,7 @@ pub use splice::{
     AudioFeed, BufferFeed, ReaderFeed, SpliceAudio, SpliceSettings, SplicedMp4Writer,
 };
 pub use video::VideoReader;
+pub use wav::{pcm16_wav, to_pcm16};
 
 /// Re-exported so callers can name frames without depending on ffmpeg-next themselves.
 pub use ffmpeg_next::frame::Video as VideoFrame;

@@ -249,7 +249,9 @@ pub fn tts_take(text: &str, voice: &str, rate: u32, channels: u16) -> Result<Tak
     let (spans, phones) = super::tts::timed(&speech, &words, voice)
         .map_err(|e| TakeError::Tts(format!("voice `{voice}`: {e}")))?;
     if spans.iter().all(|s| s[1] <= s[0]) {
-        return Err(TakeError::Unaligned { what: label, words });
+        return Err(TakeError::Tts(format!(
+            "voice `{voice}` said no phoneme of {words:?}"
+        )));
     }
     let audio = resampled(&speech, rate, channels)?;
     Ok(Take {
@@ -278,41 +280,16 @@ fn resampled(
         .suffix(".wav")
         .tempfile()
         .map_err(io)?;
-    {
-        let mut out = std::io::BufWriter::new(file.as_file_mut());
-        out.write_all(&wav_header(speech.rate, speech.samples.len()))
-            .map_err(io)?;
-        for s in &speech.samples {
-            out.write_all(&s.to_le_bytes()).map_err(io)?;
-        }
-        out.flush().map_err(io)?;
-    }
+    let wav = crate::engine::media::pcm16_wav(speech.rate, 1, &speech.samples);
+    file.write_all(&wav)
+        .and_then(|()| file.flush())
+        .map_err(io)?;
     let path = file.path().to_path_buf();
     let audio = AudioReader::open(&path, Some(rate), Some(channels))?
         .ok_or(TakeError::NoAudio { path })?
         .read_all()?
         .data;
     Ok(audio)
-}
-
-/// The 44-byte header of a mono 16-bit PCM WAV of `samples` samples at `rate`.
-fn wav_header(rate: u32, samples: usize) -> [u8; 44] {
-    let data = (samples * 2) as u32;
-    let mut h = [0u8; 44];
-    let mut put = |at: usize, bytes: &[u8]| h[at..at + bytes.len()].copy_from_slice(bytes);
-    put(0, b"RIFF");
-    put(4, &(36 + data).to_le_bytes());
-    put(8, b"WAVEfmt ");
-    put(16, &16u32.to_le_bytes());
-    put(20, &1u16.to_le_bytes());
-    put(22, &1u16.to_le_bytes());
-    put(24, &rate.to_le_bytes());
-    put(28, &(rate * 2).to_le_bytes());
-    put(32, &2u16.to_le_bytes());
-    put(34, &16u16.to_le_bytes());
-    put(36, b"data");
-    put(40, &data.to_le_bytes());
-    h
 }
 
 /// A take and the range of one insertion's words in it.
