@@ -425,7 +425,6 @@ fn searched(
         bounds.push((t * rate).round() as u64);
     }
     let corpus = searcher.corpus();
-    let sample = |s: f64| (s * rate).round().max(0.0) as u64;
     let mut phones: Vec<VoicePhone> = labels
         .iter()
         .enumerate()
@@ -440,10 +439,8 @@ fn searched(
     for seg in &segments {
         for &(q, c) in &seg.pairs {
             if let (Some(q), Some(c)) = (q, c) {
-                let start = corpus.time_at(c);
-                let end = start + corpus.duration(c).unwrap_or(0.0);
                 if let Some(p) = phones.get_mut(q) {
-                    p.corpus = Some((c, sample(start)..sample(end)));
+                    p.corpus = Some((c, source_samples(corpus, c, rate)));
                 }
             }
         }
@@ -459,6 +456,13 @@ fn searched(
         });
     }
     Ok((phones, matches, bounds))
+}
+
+/// Corpus phone `c`'s source samples at `rate`.
+fn source_samples(corpus: &crate::engine::search::Corpus, c: usize, rate: f64) -> Range<u64> {
+    let sample = |s: f64| (s * rate).round().max(0.0) as u64;
+    let start = corpus.time_at(c);
+    sample(start)..sample(start + corpus.duration(c).unwrap_or(0.0))
 }
 
 /// The own voice's sound of each phone: the same phones, at the lengths the mouth got,
@@ -479,7 +483,6 @@ fn sounds(
     let labels: Vec<String> = phones.iter().map(|p| p.label.clone()).collect();
     let lengths: Vec<f64> = phones.iter().map(|p| p.out_len as f64 / rate).collect();
     let corpus = searcher.corpus();
-    let sample = |s: f64| (s * rate).round().max(0.0) as u64;
     for part in query_parts(labels.len(), word_starts) {
         let query = Query::from_labels(
             &labels[part.clone()],
@@ -499,9 +502,7 @@ fn sounds(
                         &labels[part.start + q],
                     ));
                 if let Some(p) = phones.get_mut(part.start + q).filter(|_| same) {
-                    let start = corpus.time_at(c);
-                    let end = start + corpus.duration(c).unwrap_or(0.0);
-                    p.sound = Some((c, sample(start)..sample(end)));
+                    p.sound = Some((c, source_samples(corpus, c, rate)));
                 }
             }
         }

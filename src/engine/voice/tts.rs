@@ -65,13 +65,16 @@ pub fn timed(speech: &Speech, words: &[String], voice: &str) -> Result<Timed, St
             phones.push(phone(label, s, s + step, word));
         }
     }
+    // Each word's first and last phone (phones are in order), in one pass.
+    let mut found: Vec<Option<[f64; 2]>> = vec![None; words.len()];
+    for p in &phones {
+        if let Some(span) = p.word.and_then(|w| found.get_mut(w)) {
+            *span = Some(span.map_or([p.start, p.end], |s| [s[0], p.end]));
+        }
+    }
     let mut spans = Vec::with_capacity(words.len());
     let mut last_end = 0.0;
-    for w in 0..words.len() {
-        let mine = phones.iter().filter(|p| p.word == Some(w));
-        let span = mine.fold(None, |acc: Option<[f64; 2]>, p| {
-            Some(acc.map_or([p.start, p.end], |s| [s[0], p.end]))
-        });
+    for span in found {
         let span = span.unwrap_or([last_end, last_end]);
         last_end = span[1];
         spans.push(span);
