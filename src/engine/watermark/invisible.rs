@@ -1,233 +1,87 @@
-//! The invisible mark: a keyed ±1 chip per cell of a grid laid over the frame in normalized
-//! coordinates, smoothly interpolated to pixels and added equally to R, G and B (so only luma
-//! changes). Half of the cells (chosen by the key) carry a fixed pilot that says "a mark is
-//! here"; the others carry the 140 convolutionally coded payload bits, each bit spread over
-//! about `cells / 280` scattered cells.
+//! The invisible mark (version 2): a periodic tile of keyed cells ([`super::sync`]) smoothly
+//! interpolated to pixels, shaped by a perceptual mask and added equally to R, G and B (so only
+//! luma changes).
 //!
-//! The grid has [`CELLS_SHORT`] cells across the frame's short side and proportionally many
-//! across the long side, so a uniformly rescaled frame maps to the same grid. Everything that
-//! depends only on (size, payload) is computed once in [`InvisibleMark::new`]; per frame,
-//! [`InvisibleMark::apply`] measures how the host works against each code bit (the detector's
-//! own view of the frame) and boosts those bits within a fixed energy budget (informed
-//! embedding), then adds the interpolated pattern with saturation.
+//! The cell is the frame's short side / 32 and the pattern repeats every 16 cells, so crops
+//! shift it cyclically and the detector can find it again; every cell carries the pilot and a
+//! share of the payload's code bits. The mask is the host's local luma RMS over about one cell,
+//! limited to `[MASK_FLOOR, MASK_CAP]`: textured areas (hair, faces, fabric) take most of the
+//! energy, flat areas (walls, shirts, sky) a small fraction, so no mottling shows there. The
+//! per-frame amplitude is set so that the mark's mean squared error is exactly the budget
+//! ([`TARGET_PSNR_DB`]), whatever the host.
 //!
-//! Must not exceed the energy budget (PSNR ≥ 40 dB against the frame it is given), change
+//! Must not exceed the energy budget (PSNR ≥ 42 dB against the frame it is given), change
 //! alpha or chroma, or depend on anything but the frame, its size and the payload (marking is
 //! deterministic).
 
-use std::collections::HashMap;
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::Arc;
 
-use super::detect::{cell_means, residual};
-use super::ecc::{self, CODED_BITS};
-use super::prng::SplitMix64;
+use super::ecc;
+use super::sync::{cells_short, luma, mask_amplitude, Integral, TileLayout, MIN_SHORT_SIDE, TILE};
 use super::{Payload, WatermarkError};
 
-/// Cells across the frame's short side.
-pub(crate) const CELLS_SHORT: usize = 64;
-/// Base chip level in 8-bit RGB units. The interpolated pattern's RMS is about 0.75 of this,
-/// 2.2 levels (PSNR 41.2 dB); informed boosts of the code bits take it to at most
-/// [`MAX_MSE`] (PSNR 40.4 dB).
-pub(crate) const AMPLITUDE: f32 = 2.9;
-/// The key: every retake export carries the same pilot and chip layout.
-const KEY: u64 = 0x7265_7461_6B65_574D; // "retakeWM"
-/// Role of a pilot cell in [`Layout::role`].
-pub(crate) const PILOT: u16 = u16::MAX;
-
-/// The chip grid for one frame aspect.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub(crate) struct Grid {
-    pub(crate) nx: usize,
-    pub(crate) ny: usize,
-}
-
-impl Grid {
-    /// [`CELLS_SHORT`] across the short side, the long side rounded to the nearest count.
-    /// `None` for a zero-sized frame.
-    pub(crate) fn for_frame(width: u32, height: u32) -> Option<Grid> {
-        let (w, h) = (u64::from(width), u64::from(height));
-        if w == 0 || h == 0 {
-            return None;
-        }
-        let (short, long) = (w.min(h), w.max(h));
-        let n = CELLS_SHORT as u64;
-        let n_long = ((2 * n * long + short) / (2 * short)).max(n) as usize;
-        Some(if w <= h {
-            Grid {
-                nx: CELLS_SHORT,
-                ny: n_long,
-            }
-        } else {
-            Grid {
-                nx: n_long,
-                ny: CELLS_SHORT,
-            }
-        })
-    }
-
-    pub(crate) fn cells(&self) -> usize {
-        self.nx * self.ny
-    }
-}
-
-/// Which cell carries what, for one grid (derived from [`KEY`] and the grid only).
-#[derive(Debug)]
-pub(crate) struct Layout {
-    /// Per cell (row-major): [`PILOT`] or the code bit index it carries.
-    pub(crate) role: Vec<u16>,
-    /// Per cell: its key chip, ±1.
-    pub(crate) chip: Vec<i8>,
-}
-
-impl Layout {
-    fn build(grid: Grid) -> Layout {
-        let n = grid.cells();
-        let seed = KEY ^ ((grid.nx as u64) << 32) ^ (grid.ny as u64);
-        let mut rng = SplitMix64::new(seed);
-        let mut order: Vec<usize> = (0..n).collect();
-        for i in (1..n).rev() {
-            order.swap(i, rng.below(i + 1));
-        }
-        let pilot_cells = n / 2;
-        let mut role = vec![PILOT; n];
-        for (k, &cell) in order[pilot_cells..].iter().enumerate() {
-            role[cell] = (k % CODED_BITS) as u16;
-        }
-        let chip = (0..n).map(|_| rng.chip()).collect();
-        Layout { role, chip }
-    }
-
-    /// The cached layout for a grid.
-    pub(crate) fn get(grid: Grid) -> Arc<Layout> {
-        static CACHE: OnceLock<Mutex<HashMap<Grid, Arc<Layout>>>> = OnceLock::new();
-        let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
-        let mut map = cache.lock().unwrap_or_else(|e| e.into_inner());
-        map.entry(grid)
-            .or_insert_with(|| Arc::new(Layout::build(grid)))
-            .clone()
-    }
-}
-
-/// Interpolation taps along one axis: for each pixel, the first of the two cells it lies
-/// between and the weight of that cell (the second gets `1 - w`; at the frame's edges the
-/// second is the first again). Cosine interpolation between cell centres: a smooth field whose
-/// cell centres take the chip values exactly.
-pub(crate) fn taps(pixels: usize, cells: usize) -> Vec<(usize, f32)> {
-    (0..pixels)
-        .map(|p| {
-            let u = (p as f64 + 0.5) * cells as f64 / pixels as f64 - 0.5;
-            if u <= 0.0 {
-                return (0, 1.0);
-            }
-            let i0 = u.floor() as usize;
-            if i0 + 1 >= cells {
-                return (cells - 1, 1.0);
-            }
-            let f = u - i0 as f64;
-            let w = (std::f64::consts::FRAC_PI_2 * f).cos().powi(2);
-            (i0, w as f32)
-        })
-        .collect()
-}
-
-/// Own-cell gain of a unit chip in the detector's high-passed cell means: the cosine bump's
-/// mass inside its own cell, `(1/2 + 1/π)²`, less its share of the 3×3 mean, `1/9`.
-const OWN_CELL_GAIN: f32 = 0.558;
-/// Informed embedding aims every code bit at this margin (its detector soft value over the
-/// RMS of its cells' values), as seen on the frame itself.
-const BIT_MARGIN: f32 = 2.5;
-/// Largest extra chip amplitude a code bit may get, in multiples of [`AMPLITUDE`].
-const MAX_BOOST: f32 = 1.5;
-/// The pattern's largest mean squared error per pixel before rounding (which adds about
-/// 1/12): PSNR 40.4 dB. Clipping at 0/255 only lowers the error.
-const MAX_MSE: f64 = 65025.0 / 10_964.782 - 1.0 / 12.0;
-/// Frames larger than this many pixels get a weaker mark: each cell averages more pixels,
-/// so the same detection margin needs less amplitude, and the mark's faint mottling on flat
-/// areas (shirts, walls) is what a viewer would notice.
-const FULL_STRENGTH_PIXELS: f64 = 500_000.0;
-/// The weakest mark, as a fraction of full strength (1080×1920: PSNR ≈ 43.5 dB; measured on
-/// clip-a after a half-scale CRF 28 re-encode: every range found, z min ≈ 10 vs 7.5).
-const MIN_STRENGTH: f64 = 0.7;
-
-/// Amplitude scale for a frame size: 1 up to [`FULL_STRENGTH_PIXELS`], then falling with
-/// the square root of the area to [`MIN_STRENGTH`].
-pub(crate) fn strength(width: u32, height: u32) -> f32 {
-    let area = f64::from(width) * f64::from(height);
-    (FULL_STRENGTH_PIXELS / area.max(1.0))
-        .sqrt()
-        .clamp(MIN_STRENGTH, 1.0) as f32
+/// The mark's PSNR against the frame it is added to, before rounding and clipping (rounding
+/// adds 1/12 level² of error; clipping at 0/255 only removes error).
+pub(crate) const TARGET_PSNR_DB: f64 = 42.15;
+/// The mark's mean squared error target before rounding.
+fn target_mse() -> f64 {
+    65025.0 / 10f64.powf(TARGET_PSNR_DB / 10.0) - 1.0 / 12.0
 }
 
 /// What one (size, payload) needs, computed once.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 struct Plan {
-    grid: Grid,
-    layout: Arc<Layout>,
-    code: [i8; CODED_BITS],
-    /// Interpolation taps per column and per row.
-    tx: Vec<(usize, f32)>,
-    ty: Vec<(usize, f32)>,
-    /// Gram matrices of the interpolation kernels along x and y (tridiagonal: diagonal and
-    /// next-cell term per cell), so the pattern's exact energy is a quadratic form in the
-    /// cell amplitudes.
-    gram_x: Vec<[f64; 2]>,
-    gram_y: Vec<[f64; 2]>,
-    /// [`AMPLITUDE`] × [`strength`] of this frame size, and the energy budget to match.
-    amplitude: f32,
-    max_mse: f64,
-    /// Cell means of the plain pattern (every cell at ±`amplitude`); empty when the frame is
-    /// smaller than the grid (then the mark is not informed).
-    base_means: Vec<f32>,
+    /// The interpolated tile pattern per pixel (row-major), about ±1.
+    field: Vec<f32>,
+    /// Half the side of the mask's local-RMS box, in pixels.
+    radius: usize,
 }
 
-/// Precomputed invisible mark for one frame size and payload.
-///
-/// Informed embedding: [`apply`](Self::apply) looks at the frame it marks the way the detector
-/// will (cell means, weighted residual) and gives each code bit whose soft value the host
-/// works against just enough extra amplitude to reach a fixed margin, within a fixed energy
-/// budget (PSNR ≥ 40 dB). The host's own texture is static over a talking-head shot, so
-/// without this some payloads would stay undecodable after a strong re-encode however many
-/// frames are combined.
+/// Precomputed invisible mark for one frame size and payload (cheap to clone).
 #[derive(Debug, Clone)]
 pub struct InvisibleMark {
     width: u32,
     height: u32,
     payload: Payload,
-    plan: Option<Plan>,
+    plan: Option<Arc<Plan>>,
 }
 
 impl InvisibleMark {
     /// Prepares the mark for `width`×`height` frames carrying `payload` (a few ms for
     /// 1080×1920; keep it for every frame of the segment).
     pub fn new(width: u32, height: u32, payload: Payload) -> Self {
-        let plan = Grid::for_frame(width, height).map(|grid| {
-            let layout = Layout::get(grid);
-            let code = ecc::encode(payload);
+        let plan = (width.min(height) >= MIN_SHORT_SIDE).then(|| {
             let (w, h) = (width as usize, height as usize);
-            let (tx, ty) = (taps(w, grid.nx), taps(h, grid.ny));
-            let mut plan = Plan {
-                grid,
-                gram_x: gram(&tx, grid.nx),
-                gram_y: gram(&ty, grid.ny),
-                tx,
-                ty,
-                layout,
-                code,
-                amplitude: AMPLITUDE * strength(width, height),
-                max_mse: MAX_MSE * f64::from(strength(width, height)).powi(2),
-                base_means: Vec::new(),
+            let c = w.min(h) as f64 / cells_short(width.min(height)) as f64;
+            let layout = TileLayout::get();
+            let code = ecc::encode(payload);
+            let values: Vec<f32> = (0..TILE * TILE).map(|k| layout.value(k, &code)).collect();
+            let taps = |pixels: usize| -> Vec<(usize, f32)> {
+                (0..pixels)
+                    .map(|p| {
+                        let u = (p as f64 + 0.5) / c - 0.5;
+                        let i0 = u.floor();
+                        let f = u - i0;
+                        let wgt = (std::f64::consts::FRAC_PI_2 * f).cos().powi(2);
+                        ((i0 as i64).rem_euclid(TILE as i64) as usize, wgt as f32)
+                    })
+                    .collect()
             };
-            if w >= grid.nx && h >= grid.ny {
-                let amps = plan.base_amplitudes();
-                let mut grey = vec![128u8; w * h * 4];
-                add_pattern(&mut grey, w, &plan, &amps);
-                let mut means = cell_means(&grey, w, h, grid);
-                for m in &mut means {
-                    *m -= 128.0;
+            let (tx, ty) = (taps(w), taps(h));
+            let mut field = vec![0f32; w * h];
+            for (row, &(j0, wy)) in field.chunks_exact_mut(w).zip(&ty) {
+                let j1 = (j0 + 1) % TILE;
+                for (v, &(i0, wx)) in row.iter_mut().zip(&tx) {
+                    let i1 = (i0 + 1) % TILE;
+                    let top = values[j0 * TILE + i0] * wx + values[j0 * TILE + i1] * (1.0 - wx);
+                    let bottom = values[j1 * TILE + i0] * wx + values[j1 * TILE + i1] * (1.0 - wx);
+                    *v = top * wy + bottom * (1.0 - wy);
                 }
-                plan.base_means = means;
             }
-            plan
+            Arc::new(Plan {
+                field,
+                radius: ((c / 2.0).round() as usize).max(1),
+            })
         });
         Self {
             width,
@@ -255,225 +109,88 @@ impl InvisibleMark {
         let Some(plan) = &self.plan else {
             return Ok(());
         };
-        let amps = if plan.base_means.is_empty() {
-            plan.base_amplitudes()
-        } else {
-            plan.informed_amplitudes(rgba, self.width as usize, self.height as usize)
-        };
-        add_pattern(rgba, self.width as usize, plan, &amps);
+        let offsets = self.offsets(rgba, plan);
+        for (px, &d) in rgba.chunks_exact_mut(4).zip(&offsets) {
+            for c in &mut px[..3] {
+                *c = (i16::from(*c) + i16::from(d)).clamp(0, 255) as u8;
+            }
+        }
         Ok(())
     }
-}
 
-impl Plan {
-    /// The ±1 modulation of every cell (pilot chip, or chip × code bit).
-    fn sign(&self, cell: usize) -> f32 {
-        let (role, chip) = (self.layout.role[cell], f32::from(self.layout.chip[cell]));
-        if role == PILOT {
-            chip
-        } else {
-            chip * f32::from(self.code[usize::from(role)])
-        }
-    }
-
-    fn base_amplitudes(&self) -> Vec<f32> {
-        (0..self.grid.cells())
-            .map(|c| self.amplitude * self.sign(c))
-            .collect()
-    }
-
-    /// Cell amplitudes with each code bit boosted towards [`BIT_MARGIN`] on this host.
-    fn informed_amplitudes(&self, rgba: &[u8], w: usize, h: usize) -> Vec<f32> {
-        let grid = self.grid;
-        let mut cells = cell_means(rgba, w, h, grid);
-        for (c, b) in cells.iter_mut().zip(&self.base_means) {
-            *c += b;
-        }
-        let res = residual(&cells, grid);
-        let mut margin = [0f32; CODED_BITS];
-        let mut energy = [0f32; CODED_BITS];
-        let mut gain = [0f32; CODED_BITS];
-        for (c, &role) in self.layout.role.iter().enumerate() {
-            if role == PILOT {
-                continue;
-            }
-            let k = usize::from(role);
-            margin[k] += res.value[c] * self.sign(c);
-            energy[k] += res.value[c] * res.value[c];
-            gain[k] += OWN_CELL_GAIN * res.gain[c];
-        }
-        let mut boost = [0f32; CODED_BITS];
-        for k in 0..CODED_BITS {
-            if gain[k] > 0.0 {
-                let need = BIT_MARGIN * energy[k].sqrt() - margin[k];
-                boost[k] = (need / gain[k]).clamp(0.0, MAX_BOOST * self.amplitude);
-            }
-        }
-        // Scale the boosts by the largest s <= 1 that keeps the exact pattern energy
-        // E(s) = Q(base) + 2s·B(base, boost) + s²·Q(boost) within the budget.
-        let base = self.base_amplitudes();
-        let boost_cells: Vec<f32> = (0..grid.cells())
-            .map(|c| match self.layout.role[c] {
-                PILOT => 0.0,
-                role => boost[usize::from(role)] * self.sign(c),
+    /// The rounded luma offset of every pixel for this host.
+    fn offsets(&self, rgba: &[u8], plan: &Plan) -> Vec<i8> {
+        let (w, h) = (self.width as usize, self.height as usize);
+        let mask = local_rms(&luma(rgba), w, h, plan.radius);
+        let mut energy = 0f64;
+        let shaped: Vec<f32> = mask
+            .iter()
+            .zip(&plan.field)
+            .map(|(&m, &g)| {
+                let d = mask_amplitude(m) * g;
+                energy += f64::from(d * d);
+                d
             })
             .collect();
-        let e0 = self.energy(&base, &base);
-        let e1 = self.energy(&base, &boost_cells);
-        let e2 = self.energy(&boost_cells, &boost_cells);
-        let room = self.max_mse - e0;
-        let scale = if e2 <= 0.0 || room <= 0.0 {
-            0.0
-        } else if e0 + 2.0 * e1 + e2 <= self.max_mse {
-            1.0
+        let mean = energy / shaped.len().max(1) as f64;
+        let gain = if mean > target_mse() {
+            (target_mse() / mean).sqrt() as f32
         } else {
-            // Positive root of e2·s² + 2·e1·s - room = 0.
-            ((-e1 + (e1 * e1 + e2 * room).sqrt()) / e2).clamp(0.0, 1.0) as f32
+            1.0
         };
-        base.iter()
-            .zip(&boost_cells)
-            .map(|(b, x)| b + scale * x)
+        shaped
+            .iter()
+            .map(|&d| (d * gain).round().clamp(-60.0, 60.0) as i8)
             .collect()
     }
-
-    /// Mean over pixels of the product of the interpolated fields of `a` and `b`.
-    fn energy(&self, a: &[f32], b: &[f32]) -> f64 {
-        let (nx, ny) = (self.grid.nx, self.grid.ny);
-        let along = |g: &[[f64; 2]], v: &dyn Fn(usize) -> f64, i: usize, n: usize| {
-            let mut s = g[i][0] * v(i);
-            if i + 1 < n {
-                s += g[i][1] * v(i + 1);
-            }
-            if i > 0 {
-                s += g[i - 1][1] * v(i - 1);
-            }
-            s
-        };
-        // c = Gy · b · Gx, then <a, c>.
-        let mut bx = vec![0f64; nx * ny];
-        for j in 0..ny {
-            for i in 0..nx {
-                bx[j * nx + i] = along(&self.gram_x, &|k| f64::from(b[j * nx + k]), i, nx);
-            }
-        }
-        let mut total = 0f64;
-        for j in 0..ny {
-            for i in 0..nx {
-                let c = along(&self.gram_y, &|k| bx[k * nx + i], j, ny);
-                total += f64::from(a[j * nx + i]) * c;
-            }
-        }
-        total / (self.tx.len() * self.ty.len()) as f64
-    }
 }
 
-/// Gram matrix `Σ_p φ_i(p)·φ_k(p)` of the interpolation kernels along one axis (tridiagonal).
-fn gram(taps: &[(usize, f32)], cells: usize) -> Vec<[f64; 2]> {
-    let mut g = vec![[0f64; 2]; cells];
-    for &(i, w) in taps {
-        let w = f64::from(w);
-        g[i][0] += w * w;
-        if i + 1 < cells {
-            g[i + 1][0] += (1.0 - w) * (1.0 - w);
-            g[i][1] += w * (1.0 - w);
+/// Per pixel, the RMS of luma about its mean over the `(2r+1)²` box (clamped to the frame).
+pub(crate) fn local_rms(y: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
+    let sq: Vec<f32> = y.iter().map(|v| v * v).collect();
+    let (s1, s2) = (Integral::new(y, w, h), Integral::new(&sq, w, h));
+    let mut out = vec![0f32; w * h];
+    for yy in 0..h {
+        let (y0, y1) = (yy.saturating_sub(r), (yy + r + 1).min(h));
+        for xx in 0..w {
+            let (x0, x1) = (xx.saturating_sub(r), (xx + r + 1).min(w));
+            let n = ((x1 - x0) * (y1 - y0)) as f64;
+            let m = s1.rect(x0, y0, x1, y1) / n;
+            let m2 = s2.rect(x0, y0, x1, y1) / n;
+            out[yy * w + xx] = (m2 - m * m).max(0.0).sqrt() as f32;
         }
     }
-    g
-}
-
-/// Adds the cosine-interpolated cell amplitudes `amps` to R, G and B of every pixel
-/// (rounded, saturating). Per row: interpolate down the columns of cells, then across, one
-/// run of pixels between two cell centres at a time into a 4-lane offset row (alpha lane 0),
-/// then a byte-wise saturating add that vectorizes. About 2.5 ms for 1080×1920.
-fn add_pattern(rgba: &mut [u8], width: usize, plan: &Plan, amps: &[f32]) {
-    let (nx, ny) = (plan.grid.nx, plan.grid.ny);
-    // Runs of consecutive pixels sharing their left cell: (cell, first x, end x).
-    let mut runs: Vec<(usize, usize, usize)> = Vec::new();
-    for (x, &(i0, _)) in plan.tx.iter().enumerate() {
-        match runs.last_mut() {
-            Some(run) if run.0 == i0 => run.2 = x + 1,
-            _ => runs.push((i0, x, x + 1)),
-        }
-    }
-    let wx: Vec<f32> = plan.tx.iter().map(|t| t.1).collect();
-    let mut row_vals = vec![0f32; nx + 1];
-    let mut offsets = vec![0i8; width * 4];
-    for (row, &(j0, wy)) in rgba.chunks_exact_mut(width * 4).zip(&plan.ty) {
-        let j1 = (j0 + 1).min(ny - 1);
-        let (top, bottom) = (&amps[j0 * nx..(j0 + 1) * nx], &amps[j1 * nx..(j1 + 1) * nx]);
-        for ((v, &a), &b) in row_vals.iter_mut().zip(top).zip(bottom) {
-            *v = b + (a - b) * wy;
-        }
-        row_vals[nx] = row_vals[nx - 1];
-        for &(i0, xs, xe) in &runs {
-            let (a, b) = (row_vals[i0], row_vals[i0 + 1]);
-            for (px, &w) in offsets[xs * 4..xe * 4].chunks_exact_mut(4).zip(&wx[xs..xe]) {
-                // Round half up; the pattern stays well inside ±127.
-                let d = ((b + (a - b) * w + 128.5) as i32 - 128) as i8;
-                px[0] = d;
-                px[1] = d;
-                px[2] = d;
-            }
-        }
-        for (c, &d) in row.iter_mut().zip(&offsets) {
-            *c = if d >= 0 {
-                c.saturating_add(d.unsigned_abs())
-            } else {
-                c.saturating_sub(d.unsigned_abs())
-            };
-        }
-    }
+    out
 }
 
 #[cfg(test)]
 mod tests {
-    use super::super::testutil::{psnr_rgb, synthetic_frame};
+    use super::super::prng::SplitMix64;
+    use super::super::testutil::{clip_frames, psnr_rgb, rms_where, synthetic_frame};
     use super::*;
 
-    #[test]
-    fn grid_is_scale_invariant() {
-        let g = Grid::for_frame(1080, 1920).unwrap();
-        assert_eq!(g, Grid { nx: 64, ny: 114 });
-        assert_eq!(Grid::for_frame(540, 960), Some(g));
-        assert_eq!(Grid::for_frame(1920, 1080), Some(Grid { nx: 114, ny: 64 }));
-        assert_eq!(Grid::for_frame(1280, 720), Grid::for_frame(640, 360));
-        assert_eq!(Grid::for_frame(512, 512), Some(Grid { nx: 64, ny: 64 }));
-        assert_eq!(Grid::for_frame(0, 10), None);
-    }
+    const P: Payload = Payload {
+        project_id: 99,
+        segment: 1,
+    };
 
     #[test]
-    fn layout_splits_cells_evenly() {
-        let layout = Layout::get(Grid { nx: 64, ny: 114 });
-        let pilots = layout.role.iter().filter(|&&r| r == PILOT).count();
-        assert_eq!(pilots, 64 * 114 / 2);
-        let mut per_bit = [0usize; CODED_BITS];
-        for &r in layout.role.iter().filter(|&&r| r != PILOT) {
-            per_bit[usize::from(r)] += 1;
-        }
-        let (lo, hi) = (per_bit.iter().min().unwrap(), per_bit.iter().max().unwrap());
-        assert!(*lo >= 26 && hi - lo <= 1, "{lo}..{hi}");
-    }
-
-    #[test]
-    fn informed_mark_keeps_psnr_and_is_deterministic() {
+    fn psnr_is_at_least_42_db_and_marking_is_deterministic() {
         let (w, h) = (480u32, 270u32);
-        let p = Payload {
-            project_id: 99,
-            segment: 1,
-        };
-        let mark = InvisibleMark::new(w, h, p);
+        let mark = InvisibleMark::new(w, h, P);
         let mut rng = SplitMix64::new(4);
         let noise: Vec<u8> = (0..w * h * 4).map(|_| rng.next_u64() as u8).collect();
         let flat = vec![90u8; (w * h * 4) as usize];
+        let white = vec![250u8; (w * h * 4) as usize];
         let mut dark = synthetic_frame(w, h, 8);
         for v in &mut dark {
             *v /= 8;
         }
-        for host in [synthetic_frame(w, h, 1), noise, flat, dark] {
+        for host in [synthetic_frame(w, h, 1), noise, flat, white, dark] {
             let mut a = host.clone();
             mark.apply(&mut a).unwrap();
             let psnr = psnr_rgb(&host, &a);
-            assert!(psnr >= 40.0, "PSNR {psnr:.2} dB");
+            assert!(psnr >= 42.0, "PSNR {psnr:.2} dB");
             let mut b = host.clone();
             mark.apply(&mut b).unwrap();
             assert_eq!(a, b);
@@ -489,29 +206,60 @@ mod tests {
     }
 
     #[test]
-    fn psnr_on_mid_grey_and_size_check() {
-        let (w, h) = (640u32, 360u32);
-        let mark = InvisibleMark::new(
-            w,
-            h,
-            Payload {
-                project_id: 1,
-                segment: 2,
-            },
-        );
-        let orig = vec![128u8; (w * h * 4) as usize];
-        let mut frame = orig.clone();
-        mark.apply(&mut frame).unwrap();
-        let psnr = psnr_rgb(&orig, &frame);
-        assert!(psnr >= 40.0, "PSNR {psnr:.2} dB");
+    fn psnr_on_real_frames() {
+        for (clip, w, h) in [
+            ("clip-a.mp4", 540, 960),
+            ("clip-b.mp4", 256, 256),
+            ("clip-c.mp4", 512, 512),
+            ("clip-f.mp4", 512, 512),
+        ] {
+            let Some(frames) = clip_frames(clip, 1.0, 2, w, h) else {
+                continue;
+            };
+            let mark = InvisibleMark::new(w, h, P);
+            for f in &frames {
+                let mut m = f.clone();
+                mark.apply(&mut m).unwrap();
+                let psnr = psnr_rgb(f, &m);
+                assert!(psnr >= 42.0, "{clip}: PSNR {psnr:.2} dB");
+            }
+        }
+    }
+
+    #[test]
+    fn flat_areas_get_little_of_the_mark() {
+        // Left half flat bright, right half textured.
+        let (w, h) = (512u32, 512u32);
+        let tex = synthetic_frame(w, h, 3);
+        let mut host = tex.clone();
+        for (i, p) in host.chunks_exact_mut(4).enumerate() {
+            if (i % w as usize) < (w / 2) as usize {
+                p[..3].copy_from_slice(&[225, 225, 225]);
+            }
+        }
+        let mut m = host.clone();
+        InvisibleMark::new(w, h, P).apply(&mut m).unwrap();
+        // Away from the boundary (one cell of 8 px plus the mask's box).
+        let flat = rms_where(&host, &m, |i| (i % w as usize) < 200);
+        let textured = rms_where(&host, &m, |i| (i % w as usize) > 312);
+        assert!(flat <= 1.35, "flat RMS {flat:.2}");
         assert!(
-            frame.chunks_exact(4).all(|p| p[3] == 128),
-            "alpha untouched"
+            textured > 1.15 * flat,
+            "flat {flat:.2} vs textured {textured:.2}"
         );
-        assert!(mark.apply(&mut frame[..100]).is_err());
-        let mut empty = InvisibleMark::new(0, 0, mark.payload());
+    }
+
+    #[test]
+    fn size_errors_and_tiny_frames() {
+        let mark = InvisibleMark::new(64, 64, P);
+        assert_eq!(mark.size(), (64, 64));
+        assert_eq!(mark.payload(), P);
+        assert!(mark.apply(&mut [0u8; 100]).is_err());
+        let empty = InvisibleMark::new(0, 0, P);
         assert!(empty.apply(&mut []).is_ok());
-        empty = InvisibleMark::new(7, 3, mark.payload());
-        assert!(empty.apply(&mut [0u8; 84]).is_ok());
+        let tiny = InvisibleMark::new(7, 3, P);
+        let mut f = [5u8; 84];
+        assert!(tiny.apply(&mut f).is_ok());
+        assert!(f.iter().all(|&v| v == 5), "too small to mark: untouched");
     }
 }

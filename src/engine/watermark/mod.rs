@@ -1,8 +1,13 @@
 //! The mandatory watermark of every exported video that contains synthesized frames:
-//! a visible "AI-edited" label ([`Label`]) and an invisible, compression- and rescale-robust
-//! mark ([`InvisibleMark`]) in every synthesized frame, carrying a [`Payload`] (project id and
-//! segment index). [`frame_evidence`] + [`Detector`] find the synthesized time ranges and their
-//! payloads from the pixels alone (`retake verify`).
+//! a visible "AI-edited" label ([`Label`]) and an invisible mark ([`InvisibleMark`], version 2:
+//! a synchronised periodic tile that survives crops, rescales, compression, level changes and
+//! blur) in every synthesized frame, carrying a [`Payload`] (project id and segment index).
+//! [`frame_evidence`] + [`Detector`] find the synthesized time ranges and their payloads from
+//! the pixels alone (`retake verify`), for v2 and for the v1 mark of older exports.
+//!
+//! Layout: [`sync`] (v2 tile, geometry hypotheses, folding) and [`grid`] (v1 grid and cell
+//! means) are the shared signal; [`invisible`] embeds v2, [`v1`] embeds v1 (tests only),
+//! [`detect`] decides; neither embedder imports the detector or the other way round.
 //!
 //! Order per synthesized frame: the label first, then the invisible mark
 //! ([`mark_synthesized_frame`] does both).
@@ -12,11 +17,15 @@
 
 mod detect;
 mod ecc;
+mod grid;
 mod invisible;
 mod label;
 mod prng;
+mod sync;
 #[cfg(test)]
 pub(crate) mod testutil;
+#[cfg(test)]
+mod v1;
 
 pub use detect::{frame_evidence, Detector, FrameEvidence, THRESHOLD, WEAK_THRESHOLD};
 pub use invisible::InvisibleMark;
@@ -142,12 +151,21 @@ mod tests {
         let mut got = host.clone();
         mark_synthesized_frame(&mut got, &label, &mark).unwrap();
         assert_eq!(got, expected);
-        let ev = frame_evidence(&got, w, h).unwrap();
-        assert!(ev.score() > THRESHOLD && ev.payload() == Some(p));
+        let mut det = Detector::new();
+        for i in 0..8 {
+            let mut f = got.clone();
+            testutil::jitter(&mut f, i, 1);
+            det.push(
+                f64::from(i as u32) / 25.0,
+                frame_evidence(&f, w, h).unwrap(),
+            );
+        }
+        let d = det.finish();
+        assert!(d.watermarked && d.ranges[0].score >= THRESHOLD, "{d:?}");
         // The label alone is no mark.
         let mut labelled = host;
         label.draw(&mut labelled).unwrap();
-        assert!(frame_evidence(&labelled, w, h).unwrap().score() < 4.0);
+        assert!(frame_evidence(&labelled, w, h).unwrap().score() < 6.5);
         assert!(mark_synthesized_frame(&mut [0u8; 4], &label, &mark).is_err());
     }
 }

@@ -134,3 +134,88 @@ pub(crate) fn h264_round_trip(
     let out: Vec<Vec<u8>> = decoded.chunks_exact(size).map(<[u8]>::to_vec).collect();
     (out.len() == frames.len()).then_some(out)
 }
+
+/// The `cw`×`ch` window at (`x0`, `y0`) of an RGBA frame of width `w`.
+pub(crate) fn crop(rgba: &[u8], w: u32, x0: u32, y0: u32, cw: u32, ch: u32) -> Vec<u8> {
+    let mut out = Vec::with_capacity((cw * ch * 4) as usize);
+    for y in y0..y0 + ch {
+        let start = ((y * w + x0) * 4) as usize;
+        out.extend_from_slice(&rgba[start..start + (cw * 4) as usize]);
+    }
+    out
+}
+
+/// 2×2 box downscale of an RGBA frame (odd last row/column dropped).
+pub(crate) fn half(rgba: &[u8], w: u32, h: u32) -> Vec<u8> {
+    let (w, h) = (w as usize, h as usize);
+    let mut out = Vec::with_capacity(w * h);
+    for y in (0..h - 1).step_by(2) {
+        for x in (0..w - 1).step_by(2) {
+            for c in 0..4 {
+                let at = |xx: usize, yy: usize| u32::from(rgba[(yy * w + xx) * 4 + c]);
+                let s = at(x, y) + at(x + 1, y) + at(x, y + 1) + at(x + 1, y + 1);
+                out.push(((s + 2) / 4) as u8);
+            }
+        }
+    }
+    out
+}
+
+/// `v → (v - 128)·contrast + 128 + offset` on R, G and B, clamped.
+pub(crate) fn levels(rgba: &[u8], contrast: f32, offset: f32) -> Vec<u8> {
+    rgba.chunks_exact(4)
+        .flat_map(|p| {
+            let f = |v: u8| {
+                ((f32::from(v) - 128.0) * contrast + 128.0 + offset)
+                    .round()
+                    .clamp(0.0, 255.0) as u8
+            };
+            [f(p[0]), f(p[1]), f(p[2]), p[3]]
+        })
+        .collect()
+}
+
+/// 3×3 box blur (edges clamped).
+pub(crate) fn blur3(rgba: &[u8], w: u32, h: u32) -> Vec<u8> {
+    let (w, h) = (w as i64, h as i64);
+    let mut out = rgba.to_vec();
+    for y in 0..h {
+        for x in 0..w {
+            for c in 0..3 {
+                let mut s = 0u32;
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        let (xx, yy) = ((x + dx).clamp(0, w - 1), (y + dy).clamp(0, h - 1));
+                        s += u32::from(rgba[((yy * w + xx) * 4 + c) as usize]);
+                    }
+                }
+                out[((y * w + x) * 4 + c) as usize] = ((s + 4) / 9) as u8;
+            }
+        }
+    }
+    out
+}
+
+/// Adds ±`amp` pseudo-random noise to R, G and B (a frame's sensor noise).
+pub(crate) fn jitter(rgba: &mut [u8], seed: u64, amp: u8) {
+    let mut rng = SplitMix64::new(seed);
+    for p in rgba.chunks_exact_mut(4) {
+        let d = rng.below(2 * usize::from(amp) + 1) as i16 - i16::from(amp);
+        for c in &mut p[..3] {
+            *c = (i16::from(*c) + d).clamp(0, 255) as u8;
+        }
+    }
+}
+
+/// Mean squared luma offset between two RGBA frames over the pixels where `select` holds.
+pub(crate) fn rms_where(a: &[u8], b: &[u8], select: impl Fn(usize) -> bool) -> f64 {
+    let (mut s, mut n) = (0f64, 0f64);
+    for (i, (pa, pb)) in a.chunks_exact(4).zip(b.chunks_exact(4)).enumerate() {
+        if select(i) {
+            let d = f64::from(pb[1]) - f64::from(pa[1]);
+            s += d * d;
+            n += 1.0;
+        }
+    }
+    (s / n.max(1.0)).sqrt()
+}

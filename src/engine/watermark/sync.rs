@@ -1,0 +1,533 @@
+//! The shared signal of the version-2 mark: a periodic tile of keyed cells that both the
+//! embedder ([`super::invisible`]) and the detector ([`super::detect`]) derive from the key
+//! alone, the geometry hypotheses the detector searches (scale × cyclic shift), and the
+//! detector's view of a frame: luma sampled at half-cell steps for every scale hypothesis,
+//! high-passed, normalized by its local RMS and folded modulo the tile period.
+//!
+//! Geometry: at embedding, the cell size is the frame's short side / [`CELLS_SHORT`] and the
+//! pattern repeats every [`TILE`] cells in both directions, so a crop only shifts the tile
+//! (cyclically) and makes the short side smaller (the cell, in units of the attacked frame's
+//! short side, grows by up to 1/0.8 for 10 % per side); a uniform rescale changes nothing in
+//! those units. The detector tries [`N_SCALES`] cell sizes from [`F_MIN`] to about 1.3 times
+//! the nominal one and, for each, all `(2·TILE)²` half-cell shifts: [`HYPOTHESES`] in all.
+//!
+//! Every tile cell carries `PILOT_WEIGHT·p + PAYLOAD_WEIGHT·q·b`, with `p` and `q`
+//! independent keyed ±1 chips and `b` the code bit (±1) assigned to that cell: the pilot
+//! finds the geometry and decides; the payload is read at the geometry found.
+//!
+//! Must not embed or decide: pixels to folded tiles, tiles to scores, keys to layouts.
+
+use std::sync::OnceLock;
+
+use super::ecc::CODED_BITS;
+use super::prng::SplitMix64;
+
+/// Cells across the frame's short side at embedding: [`FINE_CELLS`] when the short side is
+/// at least [`FINE_FROM`] pixels (cells of 8 px or more, 4 px in a half-scale copy), else
+/// [`COARSE_CELLS`] (cells of 5.3 px at 256², 2.7 px in its half-scale copy: more cells make a
+/// stronger mark, larger ones a more robust one).
+pub(crate) const COARSE_CELLS: usize = 48;
+pub(crate) const FINE_CELLS: usize = 64;
+pub(crate) const FINE_FROM: u32 = 512;
+
+/// Cells across the short side of a frame marked at `short` pixels.
+pub(crate) fn cells_short(short: u32) -> usize {
+    if short >= FINE_FROM {
+        FINE_CELLS
+    } else {
+        COARSE_CELLS
+    }
+}
+/// Cells per tile side (the pattern's period in cells).
+pub(crate) const TILE: usize = 16;
+/// Cells in one tile.
+pub(crate) const TILE_CELLS: usize = TILE * TILE;
+/// Samples per tile side in the detector (two per cell).
+pub(crate) const TS: usize = 2 * TILE;
+/// Values of one folded tile.
+pub(crate) const TILE_VALUES: usize = TS * TS;
+/// Scale hypotheses: per family (coarse, fine), cell sizes `F_MIN·F_STEP^k` times the nominal
+/// `short side / cells`, `k < SCALES_PER_FAMILY`.
+pub(crate) const SCALES_PER_FAMILY: usize = 15;
+pub(crate) const N_SCALES: usize = 2 * SCALES_PER_FAMILY;
+pub(crate) const F_MIN: f64 = 1.0 / (1.02 * 1.02);
+pub(crate) const F_STEP: f64 = 1.02;
+/// Geometry hypotheses the detector searches: scales × half-cell cyclic shifts.
+pub(crate) const HYPOTHESES: usize = N_SCALES * TILE_VALUES;
+/// Share of the cell amplitude on the pilot and on the payload (squares sum to 1).
+pub(crate) const PILOT_WEIGHT: f32 = 0.9;
+pub(crate) const PAYLOAD_WEIGHT: f32 = 0.436;
+/// Smallest short side (pixels) marked or sampled: coarse cells of at least 2 pixels.
+pub(crate) const MIN_SHORT_SIDE: u32 = 2 * COARSE_CELLS as u32;
+/// The v2 key ("retakeW2").
+const KEY: u64 = 0x7265_7461_6B65_5732;
+/// Floor of the local RMS (8-bit levels).
+const RMS_FLOOR: f32 = 0.5;
+/// Residuals below this (8-bit levels) are float rounding, not signal.
+const DEAD_ZONE: f32 = 1e-3;
+/// Normalized residuals are clipped to ±this.
+const CLIP: f32 = 3.0;
+
+/// Local luma RMS (8-bit levels, over about one cell) up to which an area counts as flat.
+pub(crate) const MASK_FLOOR: f32 = 3.0;
+/// Peak amplitude (8-bit levels) of the pattern on flat areas.
+pub(crate) const FLAT_AMPLITUDE: f32 = 1.6;
+/// Extra peak amplitude per level of local RMS above [`MASK_FLOOR`].
+pub(crate) const TEXTURE_GAIN: f32 = 0.12;
+/// Largest peak amplitude.
+pub(crate) const MAX_AMPLITUDE: f32 = 4.0;
+
+/// The perceptual mask: the pattern's peak amplitude where the host's local luma RMS is
+/// `texture` (before the frame's energy budget scales it down).
+pub(crate) fn mask_amplitude(texture: f32) -> f32 {
+    (FLAT_AMPLITUDE + TEXTURE_GAIN * (texture - MASK_FLOOR).max(0.0)).min(MAX_AMPLITUDE)
+}
+
+/// The keyed tile: pilot chips, payload chips and the code bit of every cell (row-major).
+#[derive(Debug)]
+pub(crate) struct TileLayout {
+    pub(crate) pilot: [i8; TILE_CELLS],
+    pub(crate) chip: [i8; TILE_CELLS],
+    pub(crate) role: [u8; TILE_CELLS],
+}
+
+impl TileLayout {
+    pub(crate) fn get() -> &'static TileLayout {
+        static L: OnceLock<TileLayout> = OnceLock::new();
+        L.get_or_init(|| {
+            let mut rng = SplitMix64::new(KEY);
+            let mut pilot = [0i8; TILE_CELLS];
+            let mut chip = [0i8; TILE_CELLS];
+            for (p, c) in pilot.iter_mut().zip(chip.iter_mut()) {
+                *p = rng.chip();
+                *c = rng.chip();
+            }
+            let mut order: Vec<usize> = (0..TILE_CELLS).collect();
+            for i in (1..TILE_CELLS).rev() {
+                order.swap(i, rng.below(i + 1));
+            }
+            let mut role = [0u8; TILE_CELLS];
+            for (k, &cell) in order.iter().enumerate() {
+                role[cell] = (k % CODED_BITS) as u8;
+            }
+            TileLayout { pilot, chip, role }
+        })
+    }
+
+    /// The cell's amplitude (before scaling) for a payload's code bits.
+    pub(crate) fn value(&self, cell: usize, code: &[i8; CODED_BITS]) -> f32 {
+        PILOT_WEIGHT * f32::from(self.pilot[cell])
+            + PAYLOAD_WEIGHT
+                * f32::from(self.chip[cell])
+                * f32::from(code[usize::from(self.role[cell])])
+    }
+}
+
+/// Cell size of scale hypothesis `k` in a frame whose short side is `short` pixels.
+pub(crate) fn cell_size(k: usize, short: f64) -> f64 {
+    let cells = if k < SCALES_PER_FAMILY {
+        COARSE_CELLS
+    } else {
+        FINE_CELLS
+    };
+    short * F_MIN * F_STEP.powi((k % SCALES_PER_FAMILY) as i32) / cells as f64
+}
+
+/// Luma (BT.601) of an RGBA8 frame.
+pub(crate) fn luma(rgba: &[u8]) -> Vec<f32> {
+    rgba.chunks_exact(4)
+        .map(|p| 0.299 * f32::from(p[0]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[2]))
+        .collect()
+}
+
+/// Summed-area table of `plane` (`(w+1)×(h+1)`, first row and column zero).
+pub(crate) struct Integral {
+    w: usize,
+    h: usize,
+    sum: Vec<f64>,
+}
+
+impl Integral {
+    pub(crate) fn new(plane: &[f32], w: usize, h: usize) -> Self {
+        let stride = w + 1;
+        let mut sum = vec![0f64; stride * (h + 1)];
+        for y in 0..h {
+            let mut row = 0f64;
+            for x in 0..w {
+                row += f64::from(plane[y * w + x]);
+                sum[(y + 1) * stride + x + 1] = sum[y * stride + x + 1] + row;
+            }
+        }
+        Self { w, h, sum }
+    }
+
+    /// The integral up to the real point (x, y) (bilinear between the table's points, which
+    /// is exact for a piecewise-constant image).
+    #[cfg(test)]
+    fn at(&self, x: f64, y: f64) -> f64 {
+        let x = x.clamp(0.0, self.w as f64);
+        let y = y.clamp(0.0, self.h as f64);
+        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        let (x1, y1) = ((x0 + 1).min(self.w), (y0 + 1).min(self.h));
+        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+        let s = self.w + 1;
+        let a = self.sum[y0 * s + x0];
+        let b = self.sum[y0 * s + x1];
+        let c = self.sum[y1 * s + x0];
+        let d = self.sum[y1 * s + x1];
+        a + (b - a) * fx + (c - a) * fy + (a - b - c + d) * fx * fy
+    }
+
+    /// The integral at every point `(xs[i], ys[j])` (row-major by `j`).
+    pub(crate) fn lattice(&self, xs: &[f64], ys: &[f64]) -> Vec<f64> {
+        let s = self.w + 1;
+        let split = |v: f64, max: usize| {
+            let v = v.clamp(0.0, max as f64);
+            let i0 = (v.floor() as usize).min(max);
+            ((i0, (i0 + 1).min(max)), v - i0 as f64)
+        };
+        let cx: Vec<_> = xs.iter().map(|&x| split(x, self.w)).collect();
+        let mut out = Vec::with_capacity(xs.len() * ys.len());
+        for &y in ys {
+            let ((y0, y1), fy) = split(y, self.h);
+            let (r0, r1) = (
+                &self.sum[y0 * s..(y0 + 1) * s],
+                &self.sum[y1 * s..(y1 + 1) * s],
+            );
+            for &((x0, x1), fx) in &cx {
+                let top = r0[x0] + (r0[x1] - r0[x0]) * fx;
+                let bottom = r1[x0] + (r1[x1] - r1[x0]) * fx;
+                out.push(top + (bottom - top) * fy);
+            }
+        }
+        out
+    }
+
+    /// Sum over the whole-pixel box `[x0, x1) × [y0, y1)`.
+    pub(crate) fn rect(&self, x0: usize, y0: usize, x1: usize, y1: usize) -> f64 {
+        let s = self.w + 1;
+        self.sum[y1 * s + x1] - self.sum[y0 * s + x1] - self.sum[y1 * s + x0]
+            + self.sum[y0 * s + x0]
+    }
+
+    /// Mean over the box `[x0, x1) × [y0, y1)` (real coordinates, inside the plane).
+    #[cfg(test)]
+    pub(crate) fn mean(&self, x0: f64, y0: f64, x1: f64, y1: f64) -> f32 {
+        let area = (x1 - x0) * (y1 - y0);
+        if area <= 0.0 {
+            return 0.0;
+        }
+        ((self.at(x1, y1) - self.at(x0, y1) - self.at(x1, y0) + self.at(x0, y0)) / area) as f32
+    }
+}
+
+/// Sample positions along one axis for cell size `c`: centres of cell-sized boxes at half-cell
+/// steps, placed symmetrically about the frame's centre (so a scale error drifts least).
+fn sample_centres(pixels: usize, c: f64) -> Vec<f64> {
+    let step = c / 2.0;
+    if (pixels as f64) < c {
+        return Vec::new();
+    }
+    let count = ((pixels as f64 - c) / step).floor() as usize + 1;
+    let first = pixels as f64 / 2.0 - (count - 1) as f64 * step / 2.0;
+    (0..count).map(|i| first + i as f64 * step).collect()
+}
+
+/// The detector's folded tiles of one frame: for every scale hypothesis, [`TILE_VALUES`]
+/// sums of normalized residuals (scale-major). `None` when the frame is too small.
+pub(crate) fn fold_frame(rgba: &[u8], width: u32, height: u32) -> Option<Vec<f32>> {
+    if width.min(height) < MIN_SHORT_SIDE {
+        return None;
+    }
+    let (w, h) = (width as usize, height as usize);
+    let y = luma(rgba);
+    let integral = Integral::new(&y, w, h);
+    let short = w.min(h) as f64;
+    let mut out = vec![0f32; HYPOTHESES];
+    for (k, tile) in out.chunks_exact_mut(TILE_VALUES).enumerate() {
+        let c = cell_size(k, short);
+        if c < 1.5 {
+            continue;
+        }
+        let (xs, ys) = (sample_centres(w, c), sample_centres(h, c));
+        let (nx, ny) = (xs.len(), ys.len());
+        if nx < 5 || ny < 5 {
+            continue;
+        }
+        // Box edges lie on a lattice of half-cell steps: box (i, j) spans lattice points
+        // i..i+2 and j..j+2, so the table is read once per lattice point.
+        let half = c / 2.0;
+        let ex: Vec<f64> = (0..nx + 2)
+            .map(|i| xs[0] - half + i as f64 * half)
+            .collect();
+        let ey: Vec<f64> = (0..ny + 2)
+            .map(|j| ys[0] - half + j as f64 * half)
+            .collect();
+        let lattice = integral.lattice(&ex, &ey);
+        let lw = nx + 2;
+        let area = c * c;
+        let box_of = |l: &[f64], i: usize, j: usize| {
+            (l[(j + 2) * lw + i + 2] - l[j * lw + i + 2] - l[(j + 2) * lw + i] + l[j * lw + i])
+                / area
+        };
+        let mut s = vec![0f32; nx * ny];
+        for j in 0..ny {
+            for i in 0..nx {
+                s[j * nx + i] = box_of(&lattice, i, j) as f32;
+            }
+        }
+        fold_residual(&s, nx, ny, tile);
+    }
+    Some(out)
+}
+
+/// Mean over the cell-spaced `(2k+1)²` neighbourhood (offsets of 2 samples), clamped:
+/// separable, by prefix sums over each parity along rows, then along columns.
+fn cell_box_mean(v: &[f32], nx: usize, ny: usize, k: usize) -> Vec<f32> {
+    /// One pass along `n` values read and written with `stride`, starting at `base`.
+    fn pass(
+        src: &[f32],
+        dst: &mut [f32],
+        base: usize,
+        n: usize,
+        stride: usize,
+        k: usize,
+        pre: &mut Vec<f32>,
+    ) {
+        pre.clear();
+        pre.resize(n + 2, 0.0);
+        // pre[i + 2] = src[i] + pre[i] (prefix sum over indices of i's parity).
+        for i in 0..n {
+            pre[i + 2] = src[base + i * stride] + pre[i];
+        }
+        for i in 0..n {
+            let hi = i + 2 * k.min((n - 1 - i) / 2);
+            let lo_steps = k.min(i / 2);
+            let lo = i - 2 * lo_steps;
+            let sum = pre[hi + 2] - pre[lo];
+            let count = ((hi - lo) / 2 + 1) as f32;
+            dst[base + i * stride] = sum / count;
+        }
+    }
+    let mut pre = Vec::new();
+    let mut horiz = vec![0f32; nx * ny];
+    for j in 0..ny {
+        pass(v, &mut horiz, j * nx, nx, 1, k, &mut pre);
+    }
+    let mut out = vec![0f32; nx * ny];
+    for i in 0..nx {
+        pass(&horiz, &mut out, i, ny, nx, k, &mut pre);
+    }
+    out
+}
+
+/// High-pass (sample minus its cell-spaced 3×3 mean), normalize by the cell-spaced 5×5 RMS,
+/// clip, and add into the tile modulo [`TS`].
+fn fold_residual(s: &[f32], nx: usize, ny: usize, tile: &mut [f32]) {
+    let mean = cell_box_mean(s, nx, ny, 1);
+    let r: Vec<f32> = s.iter().zip(&mean).map(|(a, m)| a - m).collect();
+    let sq: Vec<f32> = r.iter().map(|v| v * v).collect();
+    let energy = cell_box_mean(&sq, nx, ny, 2);
+    for j in 0..ny {
+        for i in 0..nx {
+            let k = j * nx + i;
+            // Float rounding of a flat area is no residual.
+            if r[k].abs() < DEAD_ZONE {
+                continue;
+            }
+            let sigma = (energy[k] + RMS_FLOOR * RMS_FLOOR).sqrt();
+            let v = (r[k] / sigma).clamp(-CLIP, CLIP) / sigma;
+            tile[(j % TS) * TS + i % TS] += v;
+        }
+    }
+}
+
+/// One geometry hypothesis: scale index and shift (in samples) of the tile's cell (0, 0).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Hypothesis {
+    pub(crate) scale: usize,
+    pub(crate) sx: usize,
+    pub(crate) sy: usize,
+}
+
+/// The sample of the folded tile that cell `(u, v)` lands on under shift `(sx, sy)`.
+#[inline]
+fn at(u: usize, v: usize, sx: usize, sy: usize) -> usize {
+    ((2 * v + sy) % TS) * TS + (2 * u + sx) % TS
+}
+
+/// Pilot correlation and norm² of one scale's tile at one shift.
+pub(crate) fn pilot_at(tile: &[f32], sx: usize, sy: usize) -> (f64, f64) {
+    let layout = TileLayout::get();
+    let (mut corr, mut norm2) = (0f64, 0f64);
+    for v in 0..TILE {
+        for u in 0..TILE {
+            let t = f64::from(tile[at(u, v, sx, sy)]);
+            corr += f64::from(layout.pilot[v * TILE + u]) * t;
+            norm2 += t * t;
+        }
+    }
+    (corr, norm2)
+}
+
+/// The best hypothesis over all scales and shifts of `tiles` (scale-major) and its score.
+pub(crate) fn search(tiles: &[f32]) -> (Hypothesis, f32) {
+    let layout = TileLayout::get();
+    let mut best = (
+        Hypothesis {
+            scale: 0,
+            sx: 0,
+            sy: 0,
+        },
+        f32::NEG_INFINITY,
+    );
+    // One parity class at a time: the 16×16 sub-tile the cells land on, stored twice in both
+    // directions so that every cyclic shift reads contiguous rows (vectorizes).
+    let mut sub2 = [0f32; 4 * TILE_CELLS];
+    let pilot: Vec<f32> = layout.pilot.iter().map(|&p| f32::from(p)).collect();
+    for (scale, tile) in tiles.chunks_exact(TILE_VALUES).enumerate() {
+        for py in 0..2 {
+            for px in 0..2 {
+                let mut norm2 = 0f64;
+                for v in 0..2 * TILE {
+                    for u in 0..2 * TILE {
+                        let t = tile[(2 * (v % TILE) + py) * TS + 2 * (u % TILE) + px];
+                        sub2[v * 2 * TILE + u] = t;
+                        if v < TILE && u < TILE {
+                            norm2 += f64::from(t * t);
+                        }
+                    }
+                }
+                if norm2 <= 1e-9 {
+                    continue;
+                }
+                let inv = 1.0 / norm2.sqrt() as f32;
+                for b in 0..TILE {
+                    for a in 0..TILE {
+                        let mut acc = [0f32; TILE];
+                        for v in 0..TILE {
+                            let row = &sub2[(v + b) * 2 * TILE + a..(v + b) * 2 * TILE + a + TILE];
+                            let prow = &pilot[v * TILE..(v + 1) * TILE];
+                            for ((x, &p), &t) in acc.iter_mut().zip(prow).zip(row) {
+                                *x += p * t;
+                            }
+                        }
+                        let z = acc.iter().sum::<f32>() * inv;
+                        if z > best.1 {
+                            best = (
+                                Hypothesis {
+                                    scale,
+                                    sx: 2 * a + px,
+                                    sy: 2 * b + py,
+                                },
+                                z,
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+    if !best.1.is_finite() {
+        best.1 = 0.0;
+    }
+    best
+}
+
+/// Soft code-bit values of `tiles` (scale-major) under hypothesis `h`.
+pub(crate) fn soft_at(tiles: &[f32], h: Hypothesis) -> Vec<f32> {
+    let layout = TileLayout::get();
+    let mut soft = vec![0f32; CODED_BITS];
+    let Some(tile) = tiles.chunks_exact(TILE_VALUES).nth(h.scale) else {
+        return soft;
+    };
+    for v in 0..TILE {
+        for u in 0..TILE {
+            let cell = v * TILE + u;
+            soft[usize::from(layout.role[cell])] +=
+                f32::from(layout.chip[cell]) * tile[at(u, v, h.sx, h.sy)];
+        }
+    }
+    soft
+}
+
+/// Pilot correlation and norm² of `tiles` (scale-major) under hypothesis `h`.
+pub(crate) fn pilot_of(tiles: &[f32], h: Hypothesis) -> (f64, f64) {
+    tiles
+        .chunks_exact(TILE_VALUES)
+        .nth(h.scale)
+        .map_or((0.0, 0.0), |t| pilot_at(t, h.sx, h.sy))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::testutil::synthetic_frame;
+    use super::*;
+
+    #[test]
+    fn layout_is_balanced_and_covers_every_code_bit() {
+        let l = TileLayout::get();
+        let sum: i32 = l.pilot.iter().map(|&p| i32::from(p)).sum();
+        assert!(sum.abs() <= 40, "pilot sum {sum}");
+        let mut per_bit = [0usize; CODED_BITS];
+        for &r in &l.role {
+            per_bit[usize::from(r)] += 1;
+        }
+        assert!(per_bit.iter().all(|&n| (1..=2).contains(&n)), "{per_bit:?}");
+        assert!((PILOT_WEIGHT.powi(2) + PAYLOAD_WEIGHT.powi(2) - 1.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn scale_grid_contains_the_nominal_and_the_cropped_cell() {
+        // Hypothesis 2 of each family is the nominal cell exactly (uncropped, any rescale).
+        assert!((cell_size(2, 480.0) - 10.0).abs() < 1e-9);
+        assert!((cell_size(SCALES_PER_FAMILY + 2, 512.0) - 8.0).abs() < 1e-9);
+        // A 10 % crop on each side of the short side (cell 1.25× the nominal) is within half
+        // a step of a hypothesis.
+        let want = 1.25 * 8.0;
+        let nearest = (SCALES_PER_FAMILY..N_SCALES)
+            .map(|k| (cell_size(k, 512.0) / want).ln().abs())
+            .fold(f64::INFINITY, f64::min);
+        assert!(nearest <= F_STEP.ln() / 2.0 + 1e-9, "{nearest}");
+        assert_eq!(cells_short(511), COARSE_CELLS);
+        assert_eq!(cells_short(512), FINE_CELLS);
+        assert_eq!(HYPOTHESES, 30 * 1024);
+    }
+
+    #[test]
+    fn integral_box_means_are_exact() {
+        let (w, h) = (13usize, 9usize);
+        let plane: Vec<f32> = (0..w * h).map(|i| ((i * 37) % 101) as f32).collect();
+        let ii = Integral::new(&plane, w, h);
+        // Brute force over a fractional box by sub-sampling each pixel 100×100.
+        let (x0, y0, x1, y1) = (1.3f64, 2.7f64, 7.45f64, 6.2f64);
+        let mut s = 0f64;
+        let n = 100;
+        for y in 0..h {
+            for x in 0..w {
+                let ox = ((x as f64 + 1.0).min(x1) - (x as f64).max(x0)).max(0.0);
+                let oy = ((y as f64 + 1.0).min(y1) - (y as f64).max(y0)).max(0.0);
+                s += f64::from(plane[y * w + x]) * ox * oy;
+            }
+        }
+        let _ = n;
+        let want = s / ((x1 - x0) * (y1 - y0));
+        assert!((f64::from(ii.mean(x0, y0, x1, y1)) - want).abs() < 1e-3);
+        assert_eq!(
+            ii.rect(0, 0, w, h),
+            plane.iter().map(|&v| f64::from(v)).sum::<f64>()
+        );
+    }
+
+    #[test]
+    fn flat_and_tiny_frames_give_no_score() {
+        let flat = vec![200u8; 320 * 240 * 4];
+        let tiles = fold_frame(&flat, 320, 240).unwrap();
+        assert!(tiles.iter().all(|v| v.abs() < 1e-3));
+        assert_eq!(search(&tiles).1, 0.0);
+        assert!(fold_frame(&[0u8; 63 * 63 * 4], 63, 63).is_none());
+        let host = synthetic_frame(320, 240, 9);
+        let z = search(&fold_frame(&host, 320, 240).unwrap()).1;
+        assert!(z < 6.0, "unmarked best score {z}");
+    }
+}

@@ -1,0 +1,483 @@
+//! Robustness of the invisible mark on real exports (issue 26): one-word insertions exported
+//! with the real CLI, attacked with the ffmpeg CLI (crops, half scale, H.264 CRF 28/35, VP9,
+//! brightness, contrast, frame-rate conversion, 3×3 blur, and pairs), then `retake verify
+//! --json`: the share of the synthesized seconds (the provenance record's ranges) that verify
+//! finds, printed as a table; and unmarked material (clips, their variants, noise and flat
+//! colours) through verify: zero ranges, with the seconds tested and the highest score
+//! against the threshold.
+//!
+//! `cargo test --test watermark_robustness` runs the sample (every single attack on clip-c and
+//! clip-b, about 100 s of unmarked video); `-- --ignored` runs the full table (clips a, b, c,
+//! f, single attacks and pairs, and more than 1,000 s of unmarked video) for `make bench`.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+/// One export of a one-word insertion and its synthesized ranges.
+struct Export {
+    name: &'static str,
+    out: PathBuf,
+    truth: Vec<[f64; 2]>,
+    fps: f64,
+}
+
+/// The one-word insertion made in each clip's automatic transcript.
+fn edit(clip: &str) -> (&'static str, &'static str) {
+    match clip {
+        "clip-a" => ("the first time", "the very first time"),
+        "clip-b" => ("a happy Diwali", "a very happy Diwali"),
+        "clip-c" => ("tonight I want", "tonight I really want"),
+        _ => ("Imagine the courage", "Imagine the great courage"),
+    }
+}
+
+fn export(clip: &'static str, dir: &Path) -> Option<Export> {
+    common::xdg_runtime();
+    let project = common::annotated(&format!("{clip}.mp4"), dir)?;
+    let text = common::media_text(&format!("{clip}.transcript.auto.txt"))?;
+    let (from, to) = edit(clip);
+    let edited = text.replacen(from, to, 1);
+    assert_ne!(edited, text, "{clip}: the edit must apply");
+    let t = dir.join(format!("{clip}-edit.txt"));
+    std::fs::write(&t, edited).unwrap();
+    let out = dir.join(format!("{clip}-insert.mp4"));
+    let o = common::run(&mut common::render_cmd(&project, &t, &out));
+    assert!(o.status.success(), "{clip}: {}", common::stderr(&o));
+    let p: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.with_extension("provenance.json")).unwrap())
+            .unwrap();
+    let truth = pairs(&p["synthetic_ranges"]);
+    assert!(
+        !truth.is_empty(),
+        "{clip}: the export has synthesized frames"
+    );
+    let fps = retake::engine::media::probe(&out).unwrap().fps;
+    Some(Export {
+        name: clip,
+        out,
+        truth,
+        fps,
+    })
+}
+
+fn pairs(v: &serde_json::Value) -> Vec<[f64; 2]> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|r| [r[0].as_f64().unwrap(), r[1].as_f64().unwrap()])
+        .collect()
+}
+
+/// An attack: a filter chain (`{fps}` is replaced by the target frame rate) and a codec.
+struct Attack {
+    name: &'static str,
+    filter: &'static str,
+    vp9: bool,
+    crf: u32,
+}
+
+const fn attack(name: &'static str, filter: &'static str, vp9: bool, crf: u32) -> Attack {
+    Attack {
+        name,
+        filter,
+        vp9,
+        crf,
+    }
+}
+
+const CROP10: &str = "crop=trunc(iw*0.4)*2:trunc(ih*0.4)*2:trunc(iw*0.1):trunc(ih*0.1)";
+const HALF: &str = "scale=trunc(iw/4)*2:trunc(ih/4)*2";
+
+/// The single attacks (re-encoded with H.264 CRF 23 unless the attack is the codec).
+const SINGLE: &[Attack] = &[
+    attack("none (CRF 23)", "", false, 23),
+    attack("crop 10 %/side", CROP10, false, 23),
+    attack(
+        "crop asym 2-13/10-0 %",
+        "crop=trunc(iw*0.425)*2:trunc(ih*0.45)*2:trunc(iw*0.02):trunc(ih*0.1)",
+        false,
+        23,
+    ),
+    attack("scale 0.5", HALF, false, 23),
+    attack("H.264 CRF 28", "", false, 28),
+    attack("H.264 CRF 35", "", false, 35),
+    attack("VP9 CRF 40", "", true, 40),
+    attack("brightness +20 %", "eq=brightness=0.2", false, 23),
+    attack("brightness -20 %", "eq=brightness=-0.2", false, 23),
+    attack("contrast 0.8", "eq=contrast=0.8", false, 23),
+    attack("contrast 1.2", "eq=contrast=1.2", false, 23),
+    attack("fps conversion", "fps={fps}", false, 23),
+    attack("3x3 blur", "boxblur=1:1", false, 23),
+];
+
+/// The pairs.
+const PAIRS: &[Attack] = &[
+    attack(
+        "crop 10 % + scale 0.5",
+        "crop=trunc(iw*0.4)*2:trunc(ih*0.4)*2:trunc(iw*0.1):trunc(ih*0.1),scale=trunc(iw/4)*2:trunc(ih/4)*2",
+        false,
+        23,
+    ),
+    attack("scale 0.5 + CRF 35", HALF, false, 35),
+    attack("brightness +20 % + VP9", "eq=brightness=0.2", true, 40),
+];
+
+/// Applies `a` to `src` into `dir`, optionally cutting `[from, to)` seconds out first (the
+/// output then starts at `from`). Frame-rate conversion: 30 → 25 fps, 25 → 20 fps.
+fn apply(a: &Attack, src: &Path, fps: f64, dir: &Path, cut: Option<(f64, f64)>) -> PathBuf {
+    let slug: String = a
+        .name
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect();
+    let stem = src.file_stem().unwrap().to_string_lossy();
+    let out = dir.join(format!(
+        "{stem}-{slug}.{}",
+        if a.vp9 { "webm" } else { "mp4" }
+    ));
+    let target = if fps > 27.0 { "25" } else { "20" };
+    let mut cmd = Command::new("ffmpeg");
+    cmd.args(["-v", "error", "-y"]);
+    if let Some((from, to)) = cut {
+        cmd.args([
+            "-ss",
+            &format!("{from:.3}"),
+            "-t",
+            &format!("{:.3}", to - from),
+        ]);
+    }
+    cmd.arg("-i").arg(src);
+    if !a.filter.is_empty() {
+        cmd.args(["-vf", &a.filter.replace("{fps}", target)]);
+    }
+    if a.vp9 {
+        // -cpu-used 4 -row-mt 1 for speed on 2 cores (coarser than the default at the same CRF).
+        cmd.args([
+            "-c:v",
+            "libvpx-vp9",
+            "-crf",
+            &a.crf.to_string(),
+            "-b:v",
+            "0",
+            "-cpu-used",
+            "4",
+            "-row-mt",
+            "1",
+        ]);
+    } else {
+        cmd.args(["-c:v", "libx264", "-crf", &a.crf.to_string()]);
+    }
+    cmd.args(["-pix_fmt", "yuv420p", "-an"]).arg(&out);
+    let o = cmd.output().expect("ffmpeg");
+    assert!(
+        o.status.success(),
+        "{}: {}",
+        a.name,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    out
+}
+
+/// What `retake verify --json` says about a file.
+struct Verdict {
+    ranges: Vec<[f64; 2]>,
+    max_score: f64,
+    threshold: f64,
+    seconds: f64,
+}
+
+fn verify(path: &Path, fps: f64) -> Verdict {
+    let o = common::run(common::retake().arg("verify").arg(path).arg("--json"));
+    assert!(
+        o.status.success(),
+        "verify {}: {}",
+        path.display(),
+        common::stderr(&o)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    Verdict {
+        ranges: pairs(&v["synthetic_ranges"]),
+        max_score: v["max_score"].as_f64().unwrap(),
+        threshold: v["threshold"].as_f64().unwrap(),
+        seconds: v["frames_checked"].as_f64().unwrap() / fps,
+    }
+}
+
+/// Seconds of `truth` covered by `found`, and the total.
+fn covered(truth: &[[f64; 2]], found: &[[f64; 2]]) -> (f64, f64) {
+    let total: f64 = truth.iter().map(|r| r[1] - r[0]).sum();
+    let mut hit = 0.0;
+    for t in truth {
+        for f in found {
+            hit += (t[1].min(f[1]) - t[0].max(f[0])).max(0.0);
+        }
+    }
+    (hit, total)
+}
+
+/// One row of the table: attack × export → share of synthesized seconds found.
+struct Row {
+    attack: &'static str,
+    clip: &'static str,
+    share: f64,
+    found_s: f64,
+    truth_s: f64,
+    extra_s: f64,
+}
+
+/// Runs `attacks` on `e`; with `window`, only the synthesized ranges ± 2 s are attacked and
+/// verified (the sample), else the whole file.
+fn run_attacks(e: &Export, attacks: &[Attack], dir: &Path, window: bool) -> Vec<Row> {
+    let cut = window.then(|| {
+        let from = (e.truth[0][0] - 2.0).max(0.0);
+        (from, e.truth[e.truth.len() - 1][1] + 2.0)
+    });
+    let offset = cut.map_or(0.0, |c| c.0);
+    let truth: Vec<[f64; 2]> = e
+        .truth
+        .iter()
+        .map(|r| [r[0] - offset, r[1] - offset])
+        .collect();
+    let mut rows = Vec::new();
+    for a in attacks {
+        let t0 = Instant::now();
+        let file = apply(a, &e.out, e.fps, dir, cut);
+        let fps = retake::engine::media::probe(&file).unwrap().fps;
+        let v = verify(&file, fps);
+        let (hit, total) = covered(&truth, &v.ranges);
+        let found: f64 = v.ranges.iter().map(|r| r[1] - r[0]).sum();
+        eprintln!(
+            "  {:<24} {:<7} {:6.1} % of {:5.2} s  (ranges {:?}, {:.1} s)",
+            a.name,
+            e.name,
+            100.0 * hit / total,
+            total,
+            v.ranges,
+            t0.elapsed().as_secs_f64()
+        );
+        rows.push(Row {
+            attack: a.name,
+            clip: e.name,
+            share: hit / total,
+            found_s: hit,
+            truth_s: total,
+            extra_s: (found - hit).max(0.0),
+        });
+    }
+    rows
+}
+
+fn print_table(rows: &[Row], clips: &[&str]) {
+    let mut attacks: Vec<&str> = Vec::new();
+    for r in rows {
+        if !attacks.contains(&r.attack) {
+            attacks.push(r.attack);
+        }
+    }
+    let mut s = format!("\n{:<24}", "share of synthesized s found");
+    for c in clips {
+        s.push_str(&format!(" {c:>8}"));
+    }
+    s.push('\n');
+    for a in &attacks {
+        s.push_str(&format!("{a:<24}"));
+        for c in clips {
+            match rows.iter().find(|r| r.attack == *a && r.clip == *c) {
+                Some(r) => s.push_str(&format!(" {:>7.1}%", 100.0 * r.share)),
+                None => s.push_str(&format!(" {:>8}", "-")),
+            }
+        }
+        s.push('\n');
+    }
+    let truth: f64 = rows.iter().map(|r| r.truth_s).sum();
+    let found: f64 = rows.iter().map(|r| r.found_s).sum();
+    let extra: f64 = rows.iter().map(|r| r.extra_s).sum();
+    s.push_str(&format!(
+        "all: {found:.1} of {truth:.1} synthesized s found; {extra:.1} s reported outside them\n"
+    ));
+    eprintln!("{s}");
+}
+
+/// Unmarked files: noise and flat colours made with ffmpeg (`secs` each).
+fn generated(dir: &Path, secs: u32) -> Vec<(String, PathBuf)> {
+    let mut out = Vec::new();
+    for (name, src) in [
+        (
+            "noise",
+            "nullsrc=s=512x512:r=25,geq=lum='random(1)*255':cb=128:cr=128",
+        ),
+        ("flat grey", "color=c=0x808080:s=512x512:r=25"),
+        ("flat white", "color=c=0xf0f0f0:s=640x360:r=30"),
+    ] {
+        let p = dir.join(format!("{}.mp4", name.replace(' ', "-")));
+        common::ffmpeg(&[
+            "-f",
+            "lavfi",
+            "-i",
+            src,
+            "-t",
+            &secs.to_string(),
+            "-c:v",
+            "libx264",
+            "-crf",
+            "18",
+            "-pix_fmt",
+            "yuv420p",
+            p.to_str().unwrap(),
+        ]);
+        out.push((name.to_string(), p));
+    }
+    out
+}
+
+/// Verifies every unmarked file: none may have a range. Returns (seconds, max score,
+/// threshold).
+fn false_positives(files: &[(String, PathBuf)]) -> (f64, f64, f64) {
+    let (mut seconds, mut max, mut threshold) = (0.0, f64::NEG_INFINITY, 0.0);
+    for (name, f) in files {
+        let fps = retake::engine::media::probe(f).unwrap().fps;
+        let v = verify(f, fps);
+        eprintln!(
+            "  unmarked {name:<28} {:6.1} s  max score {:5.2}",
+            v.seconds, v.max_score
+        );
+        assert!(
+            v.ranges.is_empty(),
+            "false positive in {name}: {:?}",
+            v.ranges
+        );
+        seconds += v.seconds;
+        max = max.max(v.max_score);
+        threshold = v.threshold;
+    }
+    eprintln!(
+        "false positives: 0 in {seconds:.1} s of unmarked video; highest score {max:.2} vs threshold {threshold:.2}"
+    );
+    (seconds, max, threshold)
+}
+
+/// Unmarked variants of a clip: the clip itself and `variants` of it.
+fn unmarked_variants(clip: &str, dir: &Path, variants: &[&Attack]) -> Vec<(String, PathBuf)> {
+    let Some(src) = common::clip(clip) else {
+        return Vec::new();
+    };
+    let fps = retake::engine::media::probe(&src).unwrap().fps;
+    let mut out = vec![(clip.to_string(), src.clone())];
+    for a in variants {
+        out.push((format!("{clip} {}", a.name), apply(a, &src, fps, dir, None)));
+    }
+    out
+}
+
+/// The sample for `make test`: every single attack once on clip-c and clip-b (the
+/// synthesized ranges ± 2 s), each must find at least the share measured when the mark was
+/// made (a regression floor; the goal is 99 %, see docs/watermark.md).
+#[test]
+fn sample_single_attacks_on_clip_c_and_clip_b() {
+    let dir = tempfile::tempdir().unwrap();
+    let t0 = Instant::now();
+    let mut rows = Vec::new();
+    for clip in ["clip-c", "clip-b"] {
+        let Some(e) = export(clip, dir.path()) else {
+            return;
+        };
+        eprintln!("{clip}: synthesized {:?}", e.truth);
+        rows.extend(run_attacks(&e, SINGLE, dir.path(), true));
+    }
+    print_table(&rows, &["clip-c", "clip-b"]);
+    eprintln!("sample took {:.0} s", t0.elapsed().as_secs_f64());
+    for r in &rows {
+        assert!(
+            r.share >= floor(r.attack, r.clip),
+            "{} on {}: {:.1} % found",
+            r.attack,
+            r.clip,
+            100.0 * r.share
+        );
+    }
+}
+
+/// The least share of synthesized seconds the sample must find per attack and clip.
+fn floor(attack: &str, clip: &str) -> f64 {
+    let _ = (attack, clip);
+    0.99
+}
+
+/// About 100 s of unmarked video through verify: no range, highest score below threshold.
+#[test]
+fn sample_false_positives() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut files = unmarked_variants("clip-b.mp4", dir.path(), &[&SINGLE[1]]);
+    files.extend(unmarked_variants("clip-c.mp4", dir.path(), &[&SINGLE[3]]));
+    files.extend(unmarked_variants("clip-d.mp4", dir.path(), &[]));
+    if files.is_empty() {
+        return;
+    }
+    files.extend(generated(dir.path(), 3));
+    let (seconds, max, threshold) = false_positives(&files);
+    assert!(seconds >= 95.0, "only {seconds:.1} s tested");
+    assert!(max < threshold);
+}
+
+/// The full table for `make bench`: clips a, b, c and f, every single attack and the pairs
+/// on the whole export, clip-b's half scale (128²) included; and more than 1,000 s of
+/// unmarked video.
+#[test]
+#[ignore]
+fn bench_full_table_and_false_positives() {
+    let dir = tempfile::tempdir().unwrap();
+    let t0 = Instant::now();
+    let mut rows = Vec::new();
+    let clips = ["clip-a", "clip-b", "clip-c", "clip-f"];
+    for clip in clips {
+        let Some(e) = export(clip, dir.path()) else {
+            return;
+        };
+        eprintln!("{clip}: synthesized {:?}", e.truth);
+        rows.extend(run_attacks(&e, SINGLE, dir.path(), false));
+        rows.extend(run_attacks(&e, PAIRS, dir.path(), false));
+    }
+    print_table(&rows, &clips);
+    let singles: Vec<&Row> = rows
+        .iter()
+        .filter(|r| SINGLE.iter().any(|a| a.name == r.attack))
+        .collect();
+    let min_single = singles.iter().map(|r| r.share).fold(1.0, f64::min);
+    let min_pair = rows
+        .iter()
+        .filter(|r| PAIRS.iter().any(|a| a.name == r.attack))
+        .map(|r| r.share)
+        .fold(1.0, f64::min);
+    eprintln!(
+        "lowest share: single attacks {:.1} % (goal 99 %), pairs {:.1} % (goal 95 %); table took {:.0} s",
+        100.0 * min_single,
+        100.0 * min_pair,
+        t0.elapsed().as_secs_f64()
+    );
+    // False positives over more than 1,000 s.
+    let variants: Vec<&Attack> = [1, 3, 5, 6, 7, 10, 12]
+        .iter()
+        .map(|&i| &SINGLE[i])
+        .collect();
+    let mut files = Vec::new();
+    for clip in common::ALL_CLIPS.iter().chain(["clip-f.mp4"].iter()) {
+        files.extend(unmarked_variants(clip, dir.path(), &variants));
+    }
+    files.extend(generated(dir.path(), 20));
+    let (seconds, max, threshold) = false_positives(&files);
+    assert!(seconds >= 1000.0, "only {seconds:.1} s tested");
+    assert!(max < threshold);
+    let none = rows.iter().filter(|r| r.attack == SINGLE[0].name);
+    for r in none {
+        assert!(
+            r.share >= 0.99,
+            "{}: {:.1} % without attack",
+            r.clip,
+            100.0 * r.share
+        );
+    }
+}
