@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# The Python venv the timeline-export tests read retake's NLE timelines with: OpenTimelineIO
-# and its FCPXML and CMX3600 adapters, from PyPI (pinned). Only tests need it.
+# The Python venv of the tests' independent readers, from PyPI (pinned): OpenTimelineIO and
+# its FCPXML and CMX3600 adapters (retake's NLE timelines), and c2pa-python (the C2PA
+# manifests of exports). Only tests need it.
 #
 #   installer/nle_venv.sh
 #
@@ -12,7 +13,7 @@ set -euo pipefail
 venv="${RETAKE_NLE_VENV:-${XDG_CACHE_HOME:-$HOME/.cache}/retake/nle-venv}"
 venv="${venv%/}"
 python="${PYTHON:-python3}"
-pins="opentimelineio==0.18.1 otio-fcpx-xml-adapter==1.0.0 otio-cmx3600-adapter==1.0.0"
+pins="opentimelineio==0.18.1 otio-fcpx-xml-adapter==1.0.0 otio-cmx3600-adapter==1.0.0 c2pa-python==0.38.1"
 stamp="$venv/.retake-nle-stamp"
 log() { printf 'nle_venv: %s\n' "$*" >&2; }
 
@@ -30,7 +31,7 @@ rm -f "$stamp"
 log "installing $pins"
 # shellcheck disable=SC2086
 "$venv/bin/python" -m pip install --disable-pip-version-check -q $pins >&2
-"$venv/bin/python" -c "import opentimelineio as otio; otio.adapters.from_name('fcpx_xml'); otio.adapters.from_name('cmx_3600')" >&2
+"$venv/bin/python" -c "import opentimelineio as otio; otio.adapters.from_name('fcpx_xml'); otio.adapters.from_name('cmx_3600'); import c2pa; c2pa.sdk_version()" >&2
 printf '%s\n' "$pins" >"$stamp"
 log "ready: $venv"
 printf '%s\n' "$venv/bin/python"

@@ -221,6 +221,9 @@ fn reenactments_carry_provenance_and_stale_records_are_not_kept() {
     let v = verify(&out);
     assert_eq!(v["watermarked"], true);
     assert!(v["metadata"]["provenance"].is_object(), "{v}");
+    // Reenacted frames are synthesized: the file is signed too, and says so.
+    assert_eq!(v["c2pa"]["valid"], true, "{}", v["c2pa"]);
+    assert_eq!(v["c2pa"]["synthetic_ranges"][0][0], 0.0, "{}", v["c2pa"]);
     // The unedited transcript re-encodes the source over it: the record goes.
     let o = common::run(&mut render(&project, &transcript, &out));
     assert!(o.status.success(), "{}", common::stderr(&o));

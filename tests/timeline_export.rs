@@ -254,6 +254,7 @@ fn otio_fcpxml_and_edl_read_back_with_the_plans_clips() {
             let v = common::run(common::retake().arg("verify").arg(&r).arg("--json"));
             let v: serde_json::Value = serde_json::from_slice(&v.stdout).unwrap();
             assert_eq!(v["watermarked"], true, "{}", r.display());
+            assert_eq!(v["c2pa"]["valid"], true, "signed: {}", v["c2pa"]);
             assert!(r.with_extension("provenance.json").exists());
         }
     }

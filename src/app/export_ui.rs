@@ -43,6 +43,10 @@ pub struct ExportDialog {
     pub relative: bool,
     /// Re-encode every frame of an MP4 instead of copying unedited GOPs.
     pub reencode_all: bool,
+    /// A certificate chain and key to sign the C2PA manifest with (both empty: retake's
+    /// local signing certificate).
+    pub sign_cert: String,
+    pub sign_key: String,
     job: Option<JobHandle<Result<String, String>>>,
     pub last_result: Option<String>,
 }
@@ -63,6 +67,8 @@ impl Default for ExportDialog {
             timeline: None,
             relative: false,
             reencode_all: false,
+            sign_cert: String::new(),
+            sign_key: String::new(),
             job: None,
             last_result: None,
         }
@@ -162,7 +168,34 @@ impl ExportDialog {
         if self.voice == 1 && !tts.is_empty() && !crate::engine::phonetics::is_voice_name(tts) {
             return Err("a TTS voice is an espeak-ng voice name, e.g. en-us, de or fr");
         }
+        match (
+            self.sign_cert.trim().is_empty(),
+            self.sign_key.trim().is_empty(),
+        ) {
+            (true, true) => {}
+            (false, false) => {
+                for f in [&self.sign_cert, &self.sign_key] {
+                    if !std::path::Path::new(f.trim()).is_file() {
+                        return Err("the signing certificate or key file does not exist");
+                    }
+                }
+            }
+            _ => return Err("signing with your own certificate needs both its chain and its key"),
+        }
         Ok(())
+    }
+
+    /// Who signs the C2PA manifest.
+    fn signing(&self) -> crate::engine::signing::IdentityChoice {
+        let (cert, key) = (self.sign_cert.trim(), self.sign_key.trim());
+        if cert.is_empty() || key.is_empty() {
+            crate::engine::signing::IdentityChoice::Local
+        } else {
+            crate::engine::signing::IdentityChoice::Files {
+                cert: PathBuf::from(cert),
+                key: PathBuf::from(key),
+            }
+        }
     }
 
     /// Start the export of `doc` (the caller checked [`ready`](Self::ready)). `planned`:
@@ -186,6 +219,7 @@ impl ExportDialog {
                 },
                 scope: self.scope,
             },
+            signing: self.signing(),
         };
         let voice = match self.voice {
             1 => VoiceChoice::Tts {
@@ -208,6 +242,7 @@ impl ExportDialog {
             renderer: req.renderer,
             consent: req.consent.clone(),
             watermark: req.watermark.clone(),
+            signing: req.signing.clone(),
         });
         self.job = Some(crate::engine::job::spawn(
             move |jc| {
@@ -358,7 +393,20 @@ impl ExportDialog {
                     );
                 });
                 ui.separator();
-                ui.label("Watermark: every edited frame carries a visible \"AI-edited\" label and an invisible mark; the file is tagged as synthetic and gets a provenance record.");
+                ui.label("Watermark: every edited frame carries a visible \"AI-edited\" label and an invisible mark; the file is tagged as synthetic, gets a provenance record and a signed C2PA manifest.");
+                ui.horizontal(|ui| {
+                    ui.label("Sign with");
+                    ui.add(
+                        egui::TextEdit::singleline(&mut self.sign_cert)
+                            .hint_text("certificate chain .pem (empty: retake's local one)")
+                            .desired_width(260.0),
+                    );
+                    ui.add(
+                        egui::TextEdit::singleline(&mut self.sign_key)
+                            .hint_text("its key .pem")
+                            .desired_width(160.0),
+                    );
+                });
                 ui.horizontal(|ui| {
                     ui.label("Label corner");
                     for (c, name) in CORNERS {
@@ -427,5 +475,27 @@ mod tests {
         assert!(d.ready(true).unwrap_err().contains("espeak-ng voice"));
         d.voice = 0;
         assert_eq!(d.ready(true), Ok(()), "only checked for TTS");
+    }
+
+    #[test]
+    fn signing_with_your_own_certificate_needs_both_files() {
+        let dir = tempfile::tempdir().unwrap();
+        let cert = dir.path().join("chain.pem");
+        std::fs::write(&cert, "x").unwrap();
+        let mut d = ExportDialog {
+            out: "/tmp/out.mp4".into(),
+            consent: "the speaker agreed".into(),
+            sign_cert: cert.display().to_string(),
+            ..ExportDialog::default()
+        };
+        assert!(d.ready(true).unwrap_err().contains("both"));
+        d.sign_key = dir.path().join("missing.pem").display().to_string();
+        assert!(d.ready(true).unwrap_err().contains("does not exist"));
+        d.sign_key = cert.display().to_string();
+        assert_eq!(d.ready(true), Ok(()));
+        assert!(matches!(
+            d.signing(),
+            crate::engine::signing::IdentityChoice::Files { .. }
+        ));
     }
 }

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use retake::engine::compose::{FaceRig, RendererKind};
 use retake::engine::eval::reenact::{reenact, ReenactError, ReenactOptions};
-use retake::engine::export::verify::verify;
+use retake::engine::export::verify::verify_trusting;
 use retake::engine::export::{LabelScope, MarkedWriter, OutputSpec, WatermarkOptions};
 use retake::engine::render::{self, RenderOutcome, RenderRequest};
 use retake::engine::watermark::{
@@ -118,6 +118,7 @@ pub fn render_cmd(
         consent: export.consent.clone(),
         watermark: watermark_options(export)?,
         reencode_all: export.reencode_all,
+        signing: export.signing(),
     };
     match render::render(&req, &ctx)? {
         RenderOutcome::Unedited(s) => {
@@ -233,6 +234,7 @@ pub fn timeline_cmd(args: TimelineArgs) -> Result<()> {
             renderer,
             consent: args.export.consent.clone(),
             watermark: watermark_options(&args.export)?,
+            signing: args.export.signing(),
         },
         &ctx.sub(0.1, 1.0),
     )?;
@@ -281,11 +283,42 @@ fn print_video_report(v: &retake::engine::export::VideoReport) {
     }
 }
 
-pub fn verify_cmd(file: &Path, json: bool) -> Result<()> {
-    let report = verify(file, &stderr_context("verify"))?;
+pub fn verify_cmd(file: &Path, trust: &[PathBuf], json: bool) -> Result<()> {
+    let anchors = trust
+        .iter()
+        .map(|p| {
+            std::fs::read_to_string(p)
+                .map_err(|e| anyhow::anyhow!("{}: cannot read the trust anchor: {e}", p.display()))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let report = verify_trusting(file, &anchors, &stderr_context("verify"))?;
     if json {
         outln!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
+    }
+    if report.c2pa.present {
+        let ranges: Vec<String> = report
+            .c2pa
+            .synthetic_ranges
+            .iter()
+            .map(|r| format!("{:.2}–{:.2} s", r[0], r[1]))
+            .collect();
+        outln!(
+            "{}: C2PA manifest {}{}",
+            file.display(),
+            report.c2pa.finding,
+            if ranges.is_empty() {
+                String::new()
+            } else {
+                format!("; declares synthesized ranges {}", ranges.join(", "))
+            }
+        );
+    } else {
+        outln!(
+            "{}: no C2PA manifest ({})",
+            file.display(),
+            report.c2pa.finding
+        );
     }
     if let Some(problem) = &report.metadata.provenance_problem {
         eprintln!("retake: note: provenance {problem}");
@@ -381,7 +414,23 @@ pub fn reenact_cmd(args: ReenactArgs) -> Result<()> {
                 audio: None,
                 segments: &segments,
             };
-            Some(MarkedWriter::with_spec(out, &project, &spec, &watermark)?)
+            let consent = args.export.consent.clone().unwrap_or_default();
+            let sealer = retake::engine::signing::Sealer::new(
+                std::sync::Arc::new(args.export.signing().load()?),
+                retake::engine::export::manifest_facts(
+                    &project,
+                    out,
+                    &[[0.0, n as f64 / project.meta.media.fps.max(1e-9)]],
+                    &consent,
+                    opts.renderer,
+                    "none (video only)",
+                    "reenacted",
+                ),
+                out,
+            );
+            Some(MarkedWriter::with_spec(
+                out, &project, &spec, &watermark, sealer,
+            )?)
         }
         None => None,
     };

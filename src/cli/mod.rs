@@ -87,6 +87,26 @@ pub struct ExportArgs {
     /// GOPs as they are (smart rendering, the default for H.264 and HEVC sources).
     #[arg(long)]
     pub reencode_all: bool,
+    /// Sign the C2PA manifest with this certificate chain (PEM, end entity first) instead
+    /// of retake's local one; needs --sign-key.
+    #[arg(long, value_name = "CHAIN.pem", requires = "sign_key")]
+    pub sign_cert: Option<PathBuf>,
+    /// The private key of --sign-cert (PKCS#8 or SEC1 PEM, ECDSA P-256 or P-384).
+    #[arg(long, value_name = "KEY.pem", requires = "sign_cert")]
+    pub sign_key: Option<PathBuf>,
+}
+
+impl ExportArgs {
+    /// Who signs the C2PA manifest.
+    pub fn signing(&self) -> retake::engine::signing::IdentityChoice {
+        match (&self.sign_cert, &self.sign_key) {
+            (Some(cert), Some(key)) => retake::engine::signing::IdentityChoice::Files {
+                cert: cert.clone(),
+                key: key.clone(),
+            },
+            _ => retake::engine::signing::IdentityChoice::Local,
+        }
+    }
 }
 
 #[derive(Subcommand, Debug)]
@@ -354,9 +374,14 @@ enum Command {
         json: bool,
     },
     /// Whether a video was made by retake and which time ranges are synthesized — from the
-    /// invisible mark in the pixels, with MP4 tags and provenance reported when present.
+    /// invisible mark in the pixels, with its signed C2PA manifest (validated), MP4 tags and
+    /// provenance reported when present.
     Verify {
         file: PathBuf,
+        /// Also trust this CA certificate (PEM) as the issuer of C2PA signing certificates
+        /// (retake's local CA is always trusted); repeatable.
+        #[arg(long, value_name = "CA.pem")]
+        trust: Vec<PathBuf>,
         #[arg(long)]
         json: bool,
     },
@@ -469,7 +494,7 @@ pub fn run() -> ExitCode {
             export,
             json,
         }),
-        Some(Command::Verify { file, json }) => export_cmds::verify_cmd(&file, json),
+        Some(Command::Verify { file, trust, json }) => export_cmds::verify_cmd(&file, &trust, json),
         Some(Command::Timeline {
             project,
             transcript,

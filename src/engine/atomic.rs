@@ -8,13 +8,29 @@ use std::fs::{self, File};
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
+/// A last step before a [`PendingFile`] is committed: reads the finished content (first
+/// path) and writes what goes to the destination instead (second path, a fresh temporary
+/// file beside it) — e.g. the MP4 with its signed C2PA manifest. An error aborts the write.
+pub type Seal = Box<dyn FnOnce(&Path, &Path) -> io::Result<()> + Send>;
+
 /// A file being written that only appears at its destination on [`PendingFile::commit`].
 /// Dropping it without committing removes the temporary file.
-#[derive(Debug)]
 pub struct PendingFile {
     temp: PathBuf,
     dest: PathBuf,
     committed: bool,
+    seal: Option<Seal>,
+}
+
+impl std::fmt::Debug for PendingFile {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PendingFile")
+            .field("temp", &self.temp)
+            .field("dest", &self.dest)
+            .field("committed", &self.committed)
+            .field("sealed", &self.seal.is_some())
+            .finish()
+    }
 }
 
 impl PendingFile {
@@ -30,7 +46,14 @@ impl PendingFile {
             temp,
             dest: dest.to_path_buf(),
             committed: false,
+            seal: None,
         })
+    }
+
+    /// Run `seal` on the content when it is committed, before the rename; what it writes
+    /// is what the destination gets.
+    pub fn seal_with(&mut self, seal: Seal) {
+        self.seal = Some(seal);
     }
 
     /// Where to write the content before committing.
@@ -42,8 +65,17 @@ impl PendingFile {
         &self.dest
     }
 
-    /// fsync the temporary file, rename it over the destination and fsync the folder.
+    /// Seal the content (when a seal was set), fsync the temporary file, rename it over the
+    /// destination and fsync the folder.
     pub fn commit(mut self) -> io::Result<()> {
+        if let Some(seal) = self.seal.take() {
+            let sealed = temp_path_for(&self.dest)?;
+            let result = seal(&self.temp, &sealed).and_then(|()| fs::rename(&sealed, &self.temp));
+            if let Err(e) = result {
+                let _ = fs::remove_file(&sealed);
+                return Err(e);
+            }
+        }
         File::options()
             .read(true)
             .write(true)
@@ -219,6 +251,38 @@ mod tests {
             !orphan.exists(),
             "the video's own orphan goes when the video is written"
         );
+    }
+
+    #[test]
+    fn a_seal_writes_what_the_destination_gets() {
+        let dir = tempfile::tempdir().unwrap();
+        let dest = dir.path().join("v.mp4");
+        let mut p = PendingFile::new(&dest).unwrap();
+        fs::write(p.temp_path(), b"frames").unwrap();
+        p.seal_with(Box::new(|content, sealed| {
+            let mut bytes = fs::read(content)?;
+            bytes.extend_from_slice(b"+manifest");
+            fs::write(sealed, bytes)
+        }));
+        p.commit().unwrap();
+        assert_eq!(fs::read(&dest).unwrap(), b"frames+manifest");
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1, "no temp left");
+    }
+
+    #[test]
+    fn a_failing_seal_leaves_nothing_and_keeps_the_old_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let dest = dir.path().join("v.mp4");
+        fs::write(&dest, b"old").unwrap();
+        let mut p = PendingFile::new(&dest).unwrap();
+        fs::write(p.temp_path(), b"frames").unwrap();
+        p.seal_with(Box::new(|_, sealed| {
+            fs::write(sealed, b"half")?;
+            Err(io::Error::other("no key"))
+        }));
+        assert!(p.commit().is_err());
+        assert_eq!(fs::read(&dest).unwrap(), b"old");
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1, "no temp left");
     }
 
     #[test]

@@ -25,6 +25,7 @@ pub mod phonetics;
 pub mod project;
 pub mod render;
 pub mod search;
+pub mod signing;
 pub mod train;
 pub mod transcribe;
 pub mod voice;

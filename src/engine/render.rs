@@ -48,6 +48,8 @@ pub struct RenderRequest {
     pub watermark: crate::engine::export::WatermarkOptions,
     /// Re-encode every frame instead of copying unedited GOPs.
     pub reencode_all: bool,
+    /// Who signs the C2PA manifest.
+    pub signing: crate::engine::signing::IdentityChoice,
 }
 
 /// What a render did.
@@ -113,6 +115,7 @@ pub fn render(req: &RenderRequest, ctx: &JobContext) -> Result<RenderOutcome, Re
             consent: req.consent.clone(),
             watermark: req.watermark.clone(),
             reencode_all: req.reencode_all,
+            signing: req.signing.clone(),
         },
         &ctx.sub(0.08, 1.0),
     )?;

@@ -20,7 +20,8 @@ use std::time::Instant;
 
 pub(crate) use frames::{FrameMaker, Made};
 pub use provenance::{
-    provenance_path, Inputs as ProvenanceInputs, Provenance, Reenactment, PROVENANCE_FORMAT,
+    manifest_facts, provenance_path, Inputs as ProvenanceInputs, Provenance, Reenactment,
+    PROVENANCE_FORMAT,
 };
 pub use smart::{AudioReport, VideoMode, VideoReport};
 pub use writer::{
@@ -54,6 +55,8 @@ pub enum ExportError {
     Gpu(#[from] GpuError),
     #[error(transparent)]
     Watermark(#[from] WatermarkError),
+    #[error(transparent)]
+    Sign(#[from] crate::engine::signing::SignError),
     #[error(
         "{}: exporting an edit needs a consent statement (--consent \"…\"): who is shown, and that they agreed to this synthetic edit; it is recorded in the provenance file",
         out.display()
@@ -83,6 +86,8 @@ pub struct ExportRequest {
     pub watermark: WatermarkOptions,
     /// Re-encode every frame instead of copying unedited GOPs (smart rendering).
     pub reencode_all: bool,
+    /// Who signs the C2PA manifest of an output with synthesized frames.
+    pub signing: crate::engine::signing::IdentityChoice,
 }
 
 /// What an export renders: the edit of the open project and its plan, made by `planner`
@@ -223,6 +228,24 @@ pub fn export(
     )?;
     let segments = edited_segments(plan);
     let consent = required_consent(req.consent.as_deref(), edited, &segments, &req.out)?;
+    let synthetic_ranges: Vec<[f64; 2]> = segments
+        .iter()
+        .map(|&(a, b)| [a as f64 / plan.fps, b as f64 / plan.fps])
+        .collect();
+    // Loaded (or made) before any rendering: a refused certificate fails the export now.
+    let sealer = crate::engine::signing::Sealer::new(
+        std::sync::Arc::new(req.signing.load()?),
+        manifest_facts(
+            project,
+            &req.out,
+            &synthetic_ranges,
+            consent.unwrap_or_default(),
+            req.renderer,
+            &plan.voice,
+            "edited",
+        ),
+        &req.out,
+    );
     ctx.report(0.02, "planned");
     let rig = load_rig(project, &segments)?;
     let (w, h) = (project.meta.media.width, project.meta.media.height);
@@ -284,6 +307,7 @@ pub fn export(
                 out: &req.out,
                 tags: export_tags(&req.out, project, plan.fps, &segments),
                 audio: sound,
+                sealer: sealer.clone(),
             };
             timings.sources_s = t_sources.elapsed().as_secs_f64();
             let writer = smart::open_writer(output, &source)?;
@@ -309,8 +333,8 @@ pub fn export(
             &segments,
             req,
             maker,
-            &whole_audio(),
-            silent,
+            (&whole_audio(), silent),
+            sealer.clone(),
             ctx,
         )?;
         let mut report = VideoReport::full(plan.frames.len(), plan.fps, note);
@@ -353,10 +377,6 @@ pub fn export(
         - timings.render_s
         - timings.watermark_s)
         .max(0.0);
-    let synthetic_ranges: Vec<[f64; 2]> = segments
-        .iter()
-        .map(|&(a, b)| [a as f64 / plan.fps, b as f64 / plan.fps])
-        .collect();
     let provenance = if segments.is_empty() {
         remove_stale_provenance(&finished);
         None
@@ -432,12 +452,20 @@ fn write_full(
     segments: &[(usize, usize)],
     req: &ExportRequest,
     maker: &mut frames::FrameMaker<'_>,
-    audio: &[f32],
-    silent: bool,
+    (audio, silent): (&[f32], bool),
+    sealer: crate::engine::signing::Sealer,
     ctx: &JobContext,
 ) -> Result<PathBuf, ExportError> {
     let (w, h) = (project.meta.media.width, project.meta.media.height);
-    let mut out = MarkedWriter::create(&req.out, project, plan, segments, &req.watermark, silent)?;
+    let mut out = MarkedWriter::create(
+        &req.out,
+        project,
+        plan,
+        segments,
+        &req.watermark,
+        silent,
+        sealer,
+    )?;
     let total = plan.frames.len().max(1);
     for k in 0..plan.frames.len() {
         ctx.check_cancelled()?;

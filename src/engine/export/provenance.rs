@@ -172,6 +172,30 @@ fn corner_name(c: Corner) -> &'static str {
     }
 }
 
+/// The facts of `out`'s C2PA manifest (`kind`: "edited" or "reenacted").
+pub fn manifest_facts(
+    project: &Project,
+    out: &Path,
+    synthetic_ranges: &[[f64; 2]],
+    consent: &str,
+    renderer: RendererKind,
+    voice: &str,
+    kind: &'static str,
+) -> crate::engine::signing::ManifestFacts {
+    let source = source_info(project);
+    crate::engine::signing::ManifestFacts {
+        title: file_name(out),
+        source_file: file_name(Path::new(&source.file)),
+        source_sha256: source.sha256,
+        synthetic_ranges: synthetic_ranges.to_vec(),
+        consent: consent.to_owned(),
+        renderer: renderer.name().to_owned(),
+        voice: voice.to_owned(),
+        project_id: super::project_id(project),
+        kind,
+    }
+}
+
 impl Provenance {
     pub fn new(i: Inputs<'_>) -> Result<Self, String> {
         Ok(Self {

@@ -175,6 +175,8 @@ pub(super) struct SmartOutput<'a> {
     pub tags: Vec<(String, String)>,
     /// The sound, when the output has sound.
     pub audio: Option<SpliceAudio>,
+    /// Signs the finished file (its C2PA manifest).
+    pub sealer: crate::engine::signing::Sealer,
 }
 
 /// The audio of `plan` as copies of `source_path`'s packets and encoded pieces, or why
@@ -282,14 +284,16 @@ pub(super) fn open_writer(
     output: SmartOutput<'_>,
     source: &CopySource,
 ) -> Result<SplicedMp4Writer, ExportError> {
-    Ok(SplicedMp4Writer::create(
+    let mut writer = SplicedMp4Writer::create(
         output.out,
         source,
         SpliceSettings {
             audio: output.audio,
             metadata: output.tags,
         },
-    )?)
+    )?;
+    writer.seal_with(output.sealer.into_seal());
+    Ok(writer)
 }
 
 /// Write `pieces` with `writer`: copies from `source`, the rest made by `maker`.

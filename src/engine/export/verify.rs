@@ -1,6 +1,8 @@
 //! `retake verify`: whether a video came out of retake and which time ranges were
 //! synthesized — from the pixels (the invisible mark) even when the metadata was stripped,
-//! with the MP4 tags and the provenance record reported beside when they are there.
+//! with the signed C2PA manifest (validated against retake's local CA and any trust
+//! anchors given), the MP4 tags and the provenance record reported beside when they are
+//! there.
 
 use std::path::{Path, PathBuf};
 
@@ -26,6 +28,9 @@ pub struct VerifyReport {
     pub max_score: f32,
     pub threshold: f32,
     pub frames_checked: u32,
+    /// The C2PA manifest: present, valid (signature and content hashes), trusted, issuer,
+    /// the synthetic ranges it declares.
+    pub c2pa: crate::engine::signing::C2paReport,
     pub metadata: Metadata,
 }
 
@@ -53,8 +58,21 @@ pub enum VerifyError {
     Frame { path: PathBuf, detail: String },
 }
 
+/// Verifies `path`, trusting retake's local CA (when this machine has one).
 pub fn verify(path: &Path, ctx: &JobContext) -> Result<VerifyReport, VerifyError> {
+    verify_trusting(path, &[], ctx)
+}
+
+/// Verifies `path`, trusting retake's local CA and the PEM certificates `anchors`.
+pub fn verify_trusting(
+    path: &Path,
+    anchors: &[String],
+    ctx: &JobContext,
+) -> Result<VerifyReport, VerifyError> {
     let tags = container_tags(path)?;
+    let mut trusted: Vec<String> = anchors.to_vec();
+    trusted.extend(crate::engine::signing::local_trust_anchor());
+    let c2pa = crate::engine::signing::read_manifest(path, &trusted);
     let mut reader = VideoReader::open(path)?;
     let fps = reader.info().fps.max(1e-3);
     let total = reader.info().frames.max(1);
@@ -88,6 +106,7 @@ pub fn verify(path: &Path, ctx: &JobContext) -> Result<VerifyReport, VerifyError
         threshold: d.threshold,
         ranges: d.ranges,
         frames_checked: n,
+        c2pa,
         metadata: Metadata {
             synthetic_tag: tags
                 .iter()

@@ -8,6 +8,7 @@ use crate::engine::media::{
     frame_from_rgba, AudioSettings, MediaError, Mp4Writer, VideoFrame, VideoSettings,
 };
 use crate::engine::project::Project;
+use crate::engine::signing::Sealer;
 use crate::engine::watermark::{
     mark_synthesized_frame, InvisibleMark, Label, LabelOptions, Payload, WatermarkError,
 };
@@ -181,6 +182,7 @@ impl MarkedWriter {
         segments: &[(usize, usize)],
         options: &WatermarkOptions,
         silent: bool,
+        sealer: Sealer,
     ) -> Result<Self, ExportError> {
         let spec = OutputSpec {
             fps: plan.fps_rational,
@@ -189,14 +191,18 @@ impl MarkedWriter {
             audio: (!silent && plan.sample_rate > 0).then_some((plan.sample_rate, plan.channels)),
             segments,
         };
-        Self::with_spec(out, project, &spec, options)
+        Self::with_spec(out, project, &spec, options, sealer)
     }
 
+    /// A writer of synthesized frames to `out`: every frame it is sent for a segment gets
+    /// the label and the mark ([`MarkedWriter::mark`]), and the finished file is signed by
+    /// `sealer` (its C2PA manifest) before it is moved into place.
     pub fn with_spec(
         out: &Path,
         project: &Project,
         spec: &OutputSpec<'_>,
         options: &WatermarkOptions,
+        sealer: Sealer,
     ) -> Result<Self, ExportError> {
         let segments = spec.segments;
         let fps = spec.fps.num as f64 / spec.fps.den.max(1) as f64;
@@ -207,7 +213,7 @@ impl MarkedWriter {
             channels,
             bit_rate: 96_000 * channels as usize,
         });
-        let writer = Mp4Writer::create(
+        let mut writer = Mp4Writer::create(
             out,
             VideoSettings {
                 width: w,
@@ -219,6 +225,7 @@ impl MarkedWriter {
             audio,
             tags,
         )?;
+        writer.seal_with(sealer.into_seal());
         let (sample_rate, channels) = spec.audio.unwrap_or((0, 1));
         Ok(Self {
             writer,

@@ -94,6 +94,12 @@ impl Mp4Writer {
         })
     }
 
+    /// Run `seal` on the finished file before it is moved into place (signing it); what it
+    /// writes is what the destination gets.
+    pub fn seal_with(&mut self, seal: crate::engine::atomic::Seal) {
+        self.pending.seal_with(seal);
+    }
+
     /// Encode one video frame (any pixel format; converted to yuv420p when needed). Frames
     /// are timed by their order: the n-th frame sent is shown at n / fps.
     pub fn send_video_frame(&mut self, frame: &ff::frame::Video) -> Result<(), MediaError> {

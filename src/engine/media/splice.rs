@@ -347,6 +347,12 @@ impl SplicedMp4Writer {
         Ok(())
     }
 
+    /// Run `seal` on the finished file before it is moved into place (signing it); what it
+    /// writes is what the destination gets.
+    pub fn seal_with(&mut self, seal: crate::engine::atomic::Seal) {
+        self.pending.seal_with(seal);
+    }
+
     /// Send the rest of the audio, finish the file and move it into place.
     pub fn finish(mut self) -> Result<PathBuf, MediaError> {
         self.end_encode()?;

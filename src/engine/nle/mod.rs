@@ -71,6 +71,8 @@ pub struct TimelineRequest {
     pub renderer: RendererKind,
     pub consent: Option<String>,
     pub watermark: WatermarkOptions,
+    /// Who signs the C2PA manifest of each synthesized region's media file.
+    pub signing: crate::engine::signing::IdentityChoice,
 }
 
 /// What was written.
@@ -157,6 +159,7 @@ pub fn export_timeline(
     let audio_spec = (!silent).then_some((plan.sample_rate, plan.channels));
     let mut regions = Vec::new();
     if !segments.is_empty() {
+        let identity = std::sync::Arc::new(req.signing.load()?);
         let rig = crate::engine::export::load_rig(project, &segments)?;
         let marker = Marker::new(w, h, project, segments.len(), &req.watermark)?;
         let mut maker = FrameMaker::new(
@@ -180,6 +183,19 @@ pub fn export_timeline(
                 Some(project.dir()),
             )?;
             let len = b - a;
+            let sealer = crate::engine::signing::Sealer::new(
+                identity.clone(),
+                crate::engine::export::manifest_facts(
+                    project,
+                    &path,
+                    &[[0.0, len as f64 / plan.fps]],
+                    consent.unwrap_or_default(),
+                    req.renderer,
+                    &plan.voice,
+                    "edited",
+                ),
+                &path,
+            );
             let mut writer = MarkedWriter::with_spec(
                 &path,
                 project,
@@ -191,6 +207,7 @@ pub fn export_timeline(
                     segments: &[(0, len)],
                 },
                 &req.watermark,
+                sealer,
             )?;
             let sample = |k: usize| {
                 audio_samples_for_frames(k as u64, plan.sample_rate, plan.fps_rational) as usize
