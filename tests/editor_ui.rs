@@ -276,6 +276,35 @@ fn click_delete_undo_through_the_ui() {
     assert!(result.contains("verify: watermark found"), "{result}");
     assert!(pct(0.95) < 100.0, "the UI thread waited on the export");
 
+    // File ▸ Verify on what was written: the CLI's findings, rendered.
+    {
+        let app = harness.state_mut().as_mut().unwrap();
+        app.verify.open = true;
+        app.verify.path = dir.path().join("ui-export.mp4").display().to_string();
+        app.verify.start(egui::Context::default());
+    }
+    while harness.state().as_ref().unwrap().verify.is_running() {
+        harness.run_steps(1);
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let (_, lines) = harness
+        .state()
+        .as_ref()
+        .unwrap()
+        .verify
+        .finding
+        .clone()
+        .unwrap();
+    let text: Vec<&str> = lines.iter().map(|(_, l)| l.as_str()).collect();
+    eprintln!("File ▸ Verify: {text:?}");
+    assert!(
+        text[0].starts_with("Invisible mark: synthesized"),
+        "{text:?}"
+    );
+    assert!(text[1].starts_with("C2PA manifest: signed by"), "{text:?}");
+    harness.run_steps(2);
+    harness.get_by_label("Verify a video");
+
     // The same edit as a timeline for an NLE, from the same dialog.
     {
         let app = harness.state_mut().as_mut().unwrap();

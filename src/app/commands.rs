@@ -12,6 +12,7 @@ pub enum Command {
     Open,
     Save,
     Export,
+    Verify,
     TrainRenderer,
     Undo,
     Redo,
@@ -36,10 +37,11 @@ pub enum Command {
 }
 
 impl Command {
-    pub const ALL: [Command; 24] = [
+    pub const ALL: [Command; 25] = [
         Command::Open,
         Command::Save,
         Command::Export,
+        Command::Verify,
         Command::TrainRenderer,
         Command::Undo,
         Command::Redo,
@@ -68,6 +70,7 @@ impl Command {
             Command::Open => "Open…",
             Command::Save => "Save",
             Command::Export => "Export video…",
+            Command::Verify => "Verify a video…",
             Command::TrainRenderer => "Train neural renderer",
             Command::Undo => "Undo",
             Command::Redo => "Redo",
@@ -97,6 +100,9 @@ impl Command {
             Command::Open => "Open a project folder (.retake) or a video to annotate",
             Command::Save => "Save the edited transcript into the project",
             Command::Export => "Render the edit to an MP4 (watermarked; asks for consent)",
+            Command::Verify => {
+                "Check any video for retake's mark and signed C2PA manifest: which ranges are synthesized"
+            }
             Command::TrainRenderer => {
                 "Train this project's neural renderer (cpu-small preset, 15 minutes, in the background)"
             }
@@ -129,7 +135,7 @@ impl Command {
     pub fn menu(self) -> &'static str {
         use Command::*;
         match self {
-            Open | Save | Export | TrainRenderer => "File",
+            Open | Save | Export | Verify | TrainRenderer => "File",
             Undo | Redo | DeleteSelection | CutSelection | PasteMove | RemoveAllFillers
             | SelectPrevWord | SelectNextWord => "Edit",
             PlayPause | ShuttleBack | ShuttleStop | ShuttleForward | FrameBack | FrameForward
@@ -185,6 +191,7 @@ impl Command {
             Command::PasteMove => cmd(Key::V),
             Command::RemoveAllFillers => None,
             Command::TrainRenderer => None,
+            Command::Verify => None,
             Command::PlayPause => plain(Key::Space),
             Command::ShuttleBack => plain(Key::J),
             Command::ShuttleStop => plain(Key::K),
@@ -218,8 +225,8 @@ mod tests {
         }
         assert_eq!(
             Command::ALL.len(),
-            seen.len() + 2,
-            "only RemoveAllFillers and TrainRenderer have no default"
+            seen.len() + 3,
+            "only RemoveAllFillers, TrainRenderer and Verify have no default"
         );
         let mut in_text = std::collections::HashSet::new();
         for c in Command::ALL {

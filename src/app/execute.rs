@@ -71,6 +71,7 @@ impl RetakeApp {
                 let d = self.doc.as_ref().ok_or(AppError::NoProject("export it"))?;
                 self.export.show_for(d);
             }
+            Command::Verify => self.verify.open = true,
             Command::TrainRenderer => {
                 let d = self
                     .doc

@@ -17,6 +17,7 @@ mod document;
 mod error;
 mod execute;
 mod export_ui;
+mod verify_ui;
 mod frame_trace;
 mod keymap;
 mod media_worker;
@@ -132,6 +133,7 @@ pub struct RetakeApp {
     deletions: Option<(u64, Vec<text_editor::DeletedWords>)>,
     open: open_ui::OpenState,
     pub export: export_ui::ExportDialog,
+    pub verify: verify_ui::VerifyDialog,
     /// Training of the neural renderer, when running.
     pub train: train_ui::TrainJob,
     pub keymap: keymap::Keymap,
@@ -176,6 +178,7 @@ impl RetakeApp {
             deletions: None,
             open: open_ui::OpenState::default(),
             export: export_ui::ExportDialog::default(),
+            verify: verify_ui::VerifyDialog::default(),
             train: train_ui::TrainJob::default(),
             keymap: keymap::Keymap::default(),
             recent: recent::Recent::default(),
@@ -257,6 +260,7 @@ impl RetakeApp {
         if let Some(line) = self.export.poll() {
             self.status = line;
         }
+        self.verify.ui(ui.ctx());
         self.close_guard_ui(ui);
     }
 
