@@ -8,7 +8,7 @@
 //! leaves the video and its provenance record only.
 //!
 //! The sizes tried: fractions of the video's measured size, and the exact pages of the video
-//! (the video fits, its provenance record does not).
+//! (the finished video fits, its signed copy beside it does not).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
@@ -230,8 +230,8 @@ fn an_export_onto_a_full_disk_fails_cleanly_and_leaves_nothing() {
         "the reference render changed the project"
     );
 
-    // Too small: a fraction of the video, and exactly the video's pages (no room left for
-    // its provenance record).
+    // Too small: a fraction of the video, and exactly the video's pages (no room for its
+    // signed copy).
     let video_pages = video_bytes.div_ceil(PAGE) * PAGE;
     let sizes = [PAGE, video_bytes / 4, video_bytes * 3 / 4, video_pages];
     for (k, size) in sizes.into_iter().enumerate() {
@@ -251,12 +251,12 @@ fn an_export_onto_a_full_disk_fails_cleanly_and_leaves_nothing() {
             line.contains(&*out.to_string_lossy()),
             "{label}: the error does not name the output: {line}"
         );
-        // Where only the video fits, the record is what could not be written.
-        let record = retake::engine::export::provenance_path(&out);
+        // Where the video fits once, its signed copy does not: signing writes it beside the
+        // finished file (so the record, which would need less, is never reached).
         assert_eq!(
-            line.contains(&*record.to_string_lossy()),
+            line.contains("cannot sign the C2PA manifest"),
             size == video_pages,
-            "{label}: which file did not fit: {line}"
+            "{label}: which step did not fit: {line}"
         );
         assert_eq!(
             fs.names(),
