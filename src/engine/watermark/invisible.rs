@@ -166,7 +166,7 @@ pub(crate) fn local_rms(y: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
 #[cfg(test)]
 mod tests {
     use super::super::prng::SplitMix64;
-    use super::super::testutil::{clip_frames, psnr_rgb, rms_where, synthetic_frame};
+    use super::super::testutil::{clip_frames, jitter, psnr_rgb, rms_where, synthetic_frame};
     use super::*;
 
     const P: Payload = Payload {
@@ -228,10 +228,10 @@ mod tests {
 
     #[test]
     fn flat_areas_get_little_of_the_mark() {
-        // Left half flat bright, right half textured.
+        // Left half flat bright, right half textured (a scene plus strong grain).
         let (w, h) = (512u32, 512u32);
-        let tex = synthetic_frame(w, h, 3);
-        let mut host = tex.clone();
+        let mut host = synthetic_frame(w, h, 3);
+        jitter(&mut host, 5, 24);
         for (i, p) in host.chunks_exact_mut(4).enumerate() {
             if (i % w as usize) < (w / 2) as usize {
                 p[..3].copy_from_slice(&[225, 225, 225]);
@@ -242,9 +242,9 @@ mod tests {
         // Away from the boundary (one cell of 8 px plus the mask's box).
         let flat = rms_where(&host, &m, |i| (i % w as usize) < 200);
         let textured = rms_where(&host, &m, |i| (i % w as usize) > 312);
-        assert!(flat <= 1.35, "flat RMS {flat:.2}");
+        assert!(flat <= 1.7, "flat RMS {flat:.2}");
         assert!(
-            textured > 1.15 * flat,
+            textured > 1.3 * flat,
             "flat {flat:.2} vs textured {textured:.2}"
         );
     }

@@ -23,11 +23,12 @@ use super::ecc::CODED_BITS;
 use super::prng::SplitMix64;
 
 /// Cells across the frame's short side at embedding: [`FINE_CELLS`] when the short side is
-/// at least [`FINE_FROM`] pixels (cells of 8 px or more, 4 px in a half-scale copy), else
-/// [`COARSE_CELLS`] (cells of 5.3 px at 256², 2.7 px in its half-scale copy: more cells make a
-/// stronger mark, larger ones a more robust one).
-pub(crate) const COARSE_CELLS: usize = 48;
-pub(crate) const FINE_CELLS: usize = 64;
+/// at least [`FINE_FROM`] pixels (cells of 6.4 px or more, 3.2 px in a half-scale copy), else
+/// [`COARSE_CELLS`] (cells of 4 px at 256², 2 px in its half-scale copy: more cells make a
+/// stronger mark, larger ones a more robust one; measured on clip-b, 64 cells beat 48 on every
+/// attack, its half scale included).
+pub(crate) const COARSE_CELLS: usize = 64;
+pub(crate) const FINE_CELLS: usize = 80;
 pub(crate) const FINE_FROM: u32 = 512;
 
 /// Cells across the short side of a frame marked at `short` pixels.
@@ -71,7 +72,7 @@ const CLIP: f32 = 3.0;
 /// Local luma RMS (8-bit levels, over about one cell) up to which an area counts as flat.
 pub(crate) const MASK_FLOOR: f32 = 3.0;
 /// Peak amplitude (8-bit levels) of the pattern on flat areas.
-pub(crate) const FLAT_AMPLITUDE: f32 = 1.6;
+pub(crate) const FLAT_AMPLITUDE: f32 = 2.0;
 /// Extra peak amplitude per level of local RMS above [`MASK_FLOOR`].
 pub(crate) const TEXTURE_GAIN: f32 = 0.12;
 /// Largest peak amplitude.
@@ -480,11 +481,11 @@ mod tests {
     #[test]
     fn scale_grid_contains_the_nominal_and_the_cropped_cell() {
         // Hypothesis 2 of each family is the nominal cell exactly (uncropped, any rescale).
-        assert!((cell_size(2, 480.0) - 10.0).abs() < 1e-9);
-        assert!((cell_size(SCALES_PER_FAMILY + 2, 512.0) - 8.0).abs() < 1e-9);
+        assert!((cell_size(2, 480.0) - 7.5).abs() < 1e-9);
+        assert!((cell_size(SCALES_PER_FAMILY + 2, 512.0) - 6.4).abs() < 1e-9);
         // A 10 % crop on each side of the short side (cell 1.25× the nominal) is within half
         // a step of a hypothesis.
-        let want = 1.25 * 8.0;
+        let want = 1.25 * 6.4;
         let nearest = (SCALES_PER_FAMILY..N_SCALES)
             .map(|k| (cell_size(k, 512.0) / want).ln().abs())
             .fold(f64::INFINITY, f64::min);
