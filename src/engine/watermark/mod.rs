@@ -125,6 +125,51 @@ pub fn mark_synthesized_frame(
 mod tests {
     use super::*;
 
+    /// The import cycle `detect.rs` ↔ `invisible.rs` stays broken: the shared signal lives in
+    /// `sync.rs` and `grid.rs` (their non-test code names neither the detector nor an embedder).
+    #[test]
+    fn embedders_and_detector_do_not_import_each_other() {
+        fn code(text: &str) -> &str {
+            text.find("#[cfg(test)]").map_or(text, |at| &text[..at])
+        }
+        let rules: [(&str, &str, &[&str]); 4] = [
+            (
+                "detect.rs",
+                include_str!("detect.rs"),
+                &["invisible::", "v1::"],
+            ),
+            (
+                "invisible.rs",
+                include_str!("invisible.rs"),
+                &["detect::", "v1::"],
+            ),
+            (
+                "sync.rs",
+                include_str!("sync.rs"),
+                &["detect::", "invisible::"],
+            ),
+            (
+                "grid.rs",
+                include_str!("grid.rs"),
+                &["detect::", "invisible::", "v1::"],
+            ),
+        ];
+        for (name, text, forbidden) in rules {
+            for line in code(text)
+                .lines()
+                .filter(|l| l.trim_start().starts_with("use "))
+            {
+                for f in forbidden {
+                    assert!(!line.contains(f), "{name} imports {f}: {line}");
+                }
+            }
+        }
+        assert!(
+            code("use super::detect::x;\n#[cfg(test)] use super::invisible::y;")
+                .contains("detect::")
+        );
+    }
+
     #[test]
     fn types_can_cross_threads() {
         fn send_sync<T: Send + Sync>() {}
