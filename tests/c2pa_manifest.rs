@@ -105,15 +105,18 @@ fn organisation_identity(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
          authorityKeyIdentifier=keyid\n",
     )
     .unwrap();
-    run(&[
-        "ecparam",
-        "-name",
-        "prime256v1",
-        "-genkey",
-        "-noout",
-        "-out",
-        "org-ca.key",
-    ]);
+    let new_key = |file: &str| {
+        run(&[
+            "ecparam",
+            "-name",
+            "prime256v1",
+            "-genkey",
+            "-noout",
+            "-out",
+            file,
+        ])
+    };
+    new_key("org-ca.key");
     run(&[
         "req",
         "-x509",
@@ -132,15 +135,7 @@ fn organisation_identity(dir: &Path) -> (PathBuf, PathBuf, PathBuf) {
         "-out",
         "org-ca.pem",
     ]);
-    run(&[
-        "ecparam",
-        "-name",
-        "prime256v1",
-        "-genkey",
-        "-noout",
-        "-out",
-        "org.key",
-    ]);
+    new_key("org.key");
     run(&[
         "req",
         "-new",
