@@ -110,19 +110,28 @@ pub fn local_trust_anchor() -> Option<String> {
 }
 
 impl Identity {
-    /// The local identity in `dir`, made there on first use; a signing certificate close to
-    /// expiry is renewed by the local CA.
+    /// The local identity in `dir`, made there on first use. A signing certificate close to
+    /// expiry, or one whose key no longer matches (a renewal interrupted between writing
+    /// the key and the chain), is renewed by the local CA.
     pub fn local(dir: &Path) -> Result<Identity, SignError> {
         if !dir.join(SIGNER_KEY_FILE).exists() {
             create_local(dir)?;
         }
-        let identity =
-            Identity::from_files(&dir.join(SIGNER_CHAIN_FILE), &dir.join(SIGNER_KEY_FILE))?;
-        if expires_within(&identity.chain_pem, RENEW_BEFORE) {
-            renew_signer(dir)?;
-            return Identity::from_files(&dir.join(SIGNER_CHAIN_FILE), &dir.join(SIGNER_KEY_FILE));
+        let load =
+            || Identity::from_files(&dir.join(SIGNER_CHAIN_FILE), &dir.join(SIGNER_KEY_FILE));
+        match load() {
+            Ok(identity) if !expires_within(&identity.chain_pem, RENEW_BEFORE) => Ok(identity),
+            Ok(_) => {
+                renew_signer(dir)?;
+                load()
+            }
+            // Only the CA can mend it; without its key the first error is the one to show.
+            Err(first) if dir.join(CA_KEY_FILE).exists() => {
+                renew_signer(dir).map_err(|_| first)?;
+                load()
+            }
+            Err(e) => Err(e),
         }
-        Ok(identity)
     }
 
     /// A chain (PEM, end entity first) and its private key, checked: both parse, the key is
@@ -471,6 +480,23 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("P-256"), "{err}");
+    }
+
+    #[test]
+    fn an_interrupted_renewal_is_mended_by_the_ca() {
+        let dir = tempfile::tempdir().unwrap();
+        let first = Identity::local(dir.path()).unwrap();
+        // A new key written, the chain not yet: key and certificate differ.
+        let other = tempfile::tempdir().unwrap();
+        Identity::local(other.path()).unwrap();
+        std::fs::copy(
+            other.path().join(SIGNER_KEY_FILE),
+            dir.path().join(SIGNER_KEY_FILE),
+        )
+        .unwrap();
+        let mended = Identity::local(dir.path()).unwrap();
+        assert_eq!(mended.issuer, first.issuer, "renewed by the same CA");
+        assert_ne!(mended.key_pem, first.key_pem);
     }
 
     #[test]

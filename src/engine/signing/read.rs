@@ -151,3 +151,21 @@ fn report(reader: &Reader) -> C2paReport {
 fn is_trust_only(code: &str) -> bool {
     code == "signingCredential.untrusted"
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_missing_or_foreign_file_is_a_finding_not_an_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let r = read_manifest(&dir.path().join("none.mp4"), &[]);
+        assert!(!r.present && r.finding.contains("cannot read"), "{r:?}");
+        let junk = dir.path().join("junk.mp4");
+        std::fs::write(&junk, vec![0x5au8; 4096]).unwrap();
+        let r = read_manifest(&junk, &[]);
+        assert!(!r.present || !r.valid, "{r:?}");
+        let r = read_manifest(&junk, &["not a certificate".into()]);
+        assert!(!r.valid, "{r:?}");
+    }
+}
