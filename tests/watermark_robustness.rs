@@ -169,7 +169,17 @@ fn apply(a: &Attack, src: &Path, fps: f64, dir: &Path, cut: Option<(f64, f64)>) 
             "1",
         ]);
     } else {
-        cmd.args(["-c:v", "libx264", "-crf", &a.crf.to_string()]);
+        // The bench re-encodes whole files with -preset veryfast (what a platform's transcoder
+        // would use, 3-4× faster here); the sample's short cuts use x264's default (medium).
+        let preset = if cut.is_some() { "medium" } else { "veryfast" };
+        cmd.args([
+            "-c:v",
+            "libx264",
+            "-preset",
+            preset,
+            "-crf",
+            &a.crf.to_string(),
+        ]);
     }
     cmd.args(["-pix_fmt", "yuv420p", "-an"]).arg(&out);
     let o = cmd.output().expect("ffmpeg");
@@ -231,15 +241,17 @@ struct Row {
     extra_s: f64,
 }
 
-/// Seconds of the first synthesized range the sample attacks (with 2 s on each side).
-const SAMPLE_S: f64 = 3.0;
+/// Seconds of the first synthesized range the sample attacks, and the margin around a cut.
+const SAMPLE_S: f64 = 4.0;
+const MARGIN_S: f64 = 2.0;
 
-/// Runs `attacks` on `e`; with `window`, only the first [`SAMPLE_S`] seconds of the first
-/// synthesized range ± 1 s are attacked and verified (the sample), else the whole file.
-fn run_attacks(e: &Export, attacks: &[Attack], dir: &Path, window: bool) -> Vec<Row> {
-    let cut = window.then(|| {
-        let from = (e.truth[0][0] - 1.0).max(0.0);
-        (from, e.truth[0][1].min(e.truth[0][0] + SAMPLE_S) + 1.0)
+/// Runs `attacks` on `e`; with `window = Some(s)`, only the first `s` seconds of the first
+/// synthesized range ± [`MARGIN_S`] are attacked and verified (the sample: [`SAMPLE_S`]), with `None`
+/// the whole file.
+fn run_attacks(e: &Export, attacks: &[Attack], dir: &Path, window: Option<f64>) -> Vec<Row> {
+    let cut = window.map(|max_s| {
+        let from = (e.truth[0][0] - MARGIN_S).max(0.0);
+        (from, e.truth[0][1].min(e.truth[0][0] + max_s) + MARGIN_S)
     });
     // The synthesized seconds inside the (cut) file, on its own clock.
     let (offset, end) = cut.unwrap_or((0.0, f64::INFINITY));
@@ -395,7 +407,7 @@ fn sample_single_attacks_on_clip_c_and_clip_b() {
             return;
         };
         eprintln!("{clip}: synthesized {:?}", e.truth);
-        rows.extend(run_attacks(&e, SINGLE, dir.path(), true));
+        rows.extend(run_attacks(&e, SINGLE, dir.path(), Some(SAMPLE_S)));
     }
     print_table(&rows, &["clip-c", "clip-b"]);
     eprintln!("sample took {:.0} s", t0.elapsed().as_secs_f64());
@@ -436,61 +448,86 @@ fn sample_false_positives() {
     assert!(max < threshold);
 }
 
-/// The full table for `make bench`: clips a, b, c and f, every single attack and the pairs
-/// on the whole export, clip-b's half scale (128²) included; and more than 1,000 s of
-/// unmarked video.
-#[test]
-#[ignore]
-fn bench_full_table_and_false_positives() {
+/// The full table for `make bench`, one clip per test (they run in parallel): every single
+/// attack and the pairs, clip-b's half scale (128²) included; on the whole export for clips b
+/// and c, on the synthesized range ± 2 s for the long (f) and large (a, 1080×1920) ones.
+fn bench_clip(clip: &'static str, window: Option<f64>) {
     let dir = tempfile::tempdir().unwrap();
     let t0 = Instant::now();
-    let mut rows = Vec::new();
-    let clips = ["clip-a", "clip-b", "clip-c", "clip-f"];
-    for clip in clips {
-        let Some(e) = export(clip, dir.path()) else {
-            return;
-        };
-        eprintln!("{clip}: synthesized {:?}", e.truth);
-        rows.extend(run_attacks(&e, SINGLE, dir.path(), false));
-        rows.extend(run_attacks(&e, PAIRS, dir.path(), false));
-    }
-    print_table(&rows, &clips);
-    let singles: Vec<&Row> = rows
-        .iter()
-        .filter(|r| SINGLE.iter().any(|a| a.name == r.attack))
-        .collect();
-    let min_single = singles.iter().map(|r| r.share).fold(1.0, f64::min);
-    let min_pair = rows
-        .iter()
-        .filter(|r| PAIRS.iter().any(|a| a.name == r.attack))
-        .map(|r| r.share)
-        .fold(1.0, f64::min);
+    let Some(e) = export(clip, dir.path()) else {
+        return;
+    };
+    eprintln!("{clip}: synthesized {:?}", e.truth);
+    let mut rows = run_attacks(&e, SINGLE, dir.path(), window);
+    rows.extend(run_attacks(&e, PAIRS, dir.path(), window));
+    print_table(&rows, &[clip]);
+    let low = |set: &[Attack]| {
+        rows.iter()
+            .filter(|r| set.iter().any(|a| a.name == r.attack))
+            .map(|r| r.share)
+            .fold(1.0, f64::min)
+    };
     eprintln!(
-        "lowest share: single attacks {:.1} % (goal 99 %), pairs {:.1} % (goal 95 %); table took {:.0} s",
-        100.0 * min_single,
-        100.0 * min_pair,
+        "{clip}: lowest share: single attacks {:.1} % (goal 99 %), pairs {:.1} % (goal 95 %); {:.0} s",
+        100.0 * low(SINGLE),
+        100.0 * low(PAIRS),
         t0.elapsed().as_secs_f64()
     );
-    // False positives over more than 1,000 s.
-    let variants: Vec<&Attack> = [1, 3, 5, 6, 7, 10, 12]
-        .iter()
-        .map(|&i| &SINGLE[i])
-        .collect();
-    let mut files = Vec::new();
-    for clip in common::ALL_CLIPS.iter().chain(["clip-f.mp4"].iter()) {
+    let none = rows.iter().find(|r| r.attack == SINGLE[0].name).unwrap();
+    assert!(
+        none.share >= 0.99,
+        "{clip}: {:.1} % without attack",
+        100.0 * none.share
+    );
+}
+
+#[test]
+#[ignore]
+fn bench_table_clip_a() {
+    bench_clip("clip-a", Some(f64::INFINITY));
+}
+
+#[test]
+#[ignore]
+fn bench_table_clip_b() {
+    bench_clip("clip-b", None);
+}
+
+#[test]
+#[ignore]
+fn bench_table_clip_c() {
+    bench_clip("clip-c", None);
+}
+
+#[test]
+#[ignore]
+fn bench_table_clip_f() {
+    bench_clip("clip-f", Some(f64::INFINITY));
+}
+
+/// More than 1,000 s of unmarked video for `make bench`: clips b to f with six variants each,
+/// clip-a and its half scale, and generated noise and flat colours; no range, highest score
+/// below the threshold.
+#[test]
+#[ignore]
+fn bench_false_positives() {
+    let dir = tempfile::tempdir().unwrap();
+    let variants: Vec<&Attack> = [1, 3, 5, 7, 10, 12].iter().map(|&i| &SINGLE[i]).collect();
+    let mut files = unmarked_variants("clip-a.mp4", dir.path(), &[&SINGLE[3]]);
+    for clip in [
+        "clip-b.mp4",
+        "clip-c.mp4",
+        "clip-d.mp4",
+        "clip-e.mpg",
+        "clip-f.mp4",
+    ] {
         files.extend(unmarked_variants(clip, dir.path(), &variants));
     }
-    files.extend(generated(dir.path(), 20));
+    if files.is_empty() {
+        return;
+    }
+    files.extend(generated(dir.path(), 30));
     let (seconds, max, threshold) = false_positives(&files);
     assert!(seconds >= 1000.0, "only {seconds:.1} s tested");
     assert!(max < threshold);
-    let none = rows.iter().filter(|r| r.attack == SINGLE[0].name);
-    for r in none {
-        assert!(
-            r.share >= 0.99,
-            "{}: {:.1} % without attack",
-            r.clip,
-            100.0 * r.share
-        );
-    }
 }
