@@ -219,7 +219,15 @@ fn a_one_word_insertion_in_clip_f_is_signed_validated_and_found_when_stripped() 
     assert_eq!(c["issuer"], "retake", "{c}");
     assert_eq!(c["synthetic_ranges"], ranges, "{c}");
     assert_eq!(c["source_sha256"], record["source"]["sha256"], "{c}");
-    eprintln!("verify: {}", c["finding"]);
+    eprintln!(
+        "verify: {} (mark matches: {})",
+        c["finding"], c["mark_matches"]
+    );
+    assert_ne!(
+        c["mark_matches"], false,
+        "the pixels' payload is the manifest's: {v}"
+    );
+    assert!(c["mark_project_id"].is_u64(), "{c}");
 
     // The independent reader's.
     let python = reader_python();

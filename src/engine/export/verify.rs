@@ -72,7 +72,7 @@ pub fn verify_trusting(
     let tags = container_tags(path)?;
     let mut trusted: Vec<String> = anchors.to_vec();
     trusted.extend(crate::engine::signing::local_trust_anchor());
-    let c2pa = crate::engine::signing::read_manifest(path, &trusted);
+    let mut c2pa = crate::engine::signing::read_manifest(path, &trusted);
     let mut reader = VideoReader::open(path)?;
     let fps = reader.info().fps.max(1e-3);
     let total = reader.info().frames.max(1);
@@ -96,6 +96,15 @@ pub fn verify_trusting(
         }
     }
     let d = det.finish();
+    let pixel_project = d
+        .ranges
+        .iter()
+        .find_map(|r| r.payload)
+        .map(|p| p.project_id);
+    c2pa.mark_matches = c2pa
+        .mark_project_id
+        .zip(pixel_project)
+        .map(|(named, found)| named == found);
     let (provenance, provenance_problem) = provenance_of(path);
     Ok(VerifyReport {
         file: path.to_path_buf(),

@@ -32,6 +32,13 @@ pub struct C2paReport {
     /// The source's SHA-256 recorded as its ingredient.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub source_sha256: Option<String>,
+    /// The project id the manifest says the invisible mark carries (its soft binding).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mark_project_id: Option<u32>,
+    /// Whether the payload found in the pixels is the one the manifest names (`None`: one
+    /// of them is missing). Set by `verify`, which has both.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mark_matches: Option<bool>,
     /// In words: "signed by …", "signed by an unknown issuer …", "tampered: …", "no manifest".
     pub finding: String,
     /// The validator's failure codes (e.g. `assertion.bmffHash.mismatch`).
@@ -106,6 +113,15 @@ fn report(reader: &Reader) -> C2paReport {
         .and_then(|v| v.get("source_sha256"))
         .and_then(|s| s.as_str())
         .map(str::to_owned);
+    // The first soft-binding block's value: project id (8 hex digits) and segment.
+    let mark_project_id = manifest.and_then(|m| {
+        m.assertions()
+            .iter()
+            .find(|a| a.label().starts_with("c2pa.soft-binding"))
+            .and_then(|a| a.value().ok())
+            .and_then(|v| v.pointer("/blocks/0/value").and_then(|x| x.as_str()))
+            .and_then(|hex| u32::from_str_radix(hex.get(..8)?, 16).ok())
+    });
     let valid = matches!(state, ValidationState::Valid | ValidationState::Trusted)
         && !failures.iter().any(|c| !is_trust_only(c));
     let trusted = valid && state == ValidationState::Trusted;
@@ -142,6 +158,8 @@ fn report(reader: &Reader) -> C2paReport {
         signer,
         synthetic_ranges,
         source_sha256,
+        mark_project_id,
+        mark_matches: None,
         finding,
         failures,
     }
