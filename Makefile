@@ -50,6 +50,7 @@ bench: setup
 	$(CARGO) test --release --test typing_latency -- --ignored --nocapture
 	$(CARGO) test --release --test preview_on_gpu -- --ignored --nocapture
 	$(CARGO) test --release --test intelligibility -- --ignored --nocapture
+	$(CARGO) test --release --test watermark_robustness -- --ignored --nocapture --test-threads 2
 	$(CARGO) run --release -- bench-search --text "$(abspath ../shared/paper/fried2019-text-based-editing-of-talking-head-video.md)"
 
 # An hour of video (issue 27): clip-f repeated 8x (9.5 min) and 50x (60 min), annotated once
