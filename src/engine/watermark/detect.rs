@@ -13,13 +13,16 @@
 //! **Why the threshold is principled.** The pilot chips `p` are independent ±1 signs, and
 //! for a fixed window and hypothesis the tile values `t` of an unmarked video do not depend
 //! on them, so Hoeffding's inequality gives `P(z(W, h) ≥ τ) ≤ exp(-τ²/2)`, whatever the
-//! content. A reported v2 range is one window (contiguous frames) scored at one hypothesis;
-//! a video of `n` frames has `n(n+1)/2` windows and [`HYPOTHESES`] = `H` hypotheses, so the
-//! union bound gives `P(any false v2 range) ≤ n(n+1)/2 · H · exp(-τ²/2)`. For `n = 10⁶`
-//! frames (9 h at 30 fps) and `H = 15·1024`, [`THRESHOLD`] = 10.1 keeps that below 10⁻⁶
-//! (`5·10¹¹ · 15360 · exp(-51.0) ≈ 5·10⁻⁷`). A range scoring at least [`WEAK_THRESHOLD`] = 8.9
-//! is also accepted when its payload decodes with a valid CRC-16 (the payload chips are
-//! independent of the pilot's, chance 2⁻¹⁶): `7.7·10¹⁵ · exp(-39.6) · 2⁻¹⁶ ≈ 7·10⁻⁸`.
+//! content. A reported v2 range is made of windows that each passed on their own, and the
+//! windows scored are of [`WINDOWS`] lengths starting at every multiple of half their length
+//! (plus the trailing one of each length): fewer than `2n + 5` for a video of `n` frames.
+//! With [`HYPOTHESES`] = `H` = 30·1024 hypotheses the union bound gives
+//! `P(any false v2 range) ≤ (2n + 5) · H · exp(-τ²/2)`. For `n = 10⁶` frames (9 h at
+//! 30 fps), [`THRESHOLD`] = 8.8 keeps that below 10⁻⁶ (`6.1·10¹⁰ · exp(-38.7) ≈ 9·10⁻⁷`). A
+//! window scoring at least [`WEAK_THRESHOLD`] = 7.5 is also accepted when its payload
+//! decodes with a valid CRC-16 (the payload chips are independent of the pilot's, chance
+//! 2⁻¹⁶): `≈ 4·10⁻⁷`. The unit test `threshold_follows_from_the_stated_probability` checks
+//! these numbers.
 //!
 //! **v1** as before: a range's score `Σ corr / Σ norm` is at most its largest frame `z`, one
 //! hypothesis, so `P ≤ n·exp(-τ₁²/2)` with `τ₁` = 7.5 (6.0 with a valid CRC): below 10⁻⁶ for
