@@ -35,6 +35,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::ecc::{self, CODED_BITS};
+use super::fold;
 use super::grid::{cell_means, residual, Grid, Layout, NORM_FLOOR_PER_CELL, PILOT};
 use super::sync::{self, Hypothesis, HYPOTHESES, N_SCALES, TILE_VALUES};
 use super::{check_size, DetectedRange, Detection, Payload, WatermarkError};
@@ -150,7 +151,7 @@ pub fn frame_evidence(
             ev.soft = soft;
         }
     }
-    if let Some(tiles) = sync::fold_frame(rgba, width, height) {
+    if let Some(tiles) = fold::fold_frame(rgba, width, height) {
         let (h, z) = sync::search(&tiles);
         ev.best = z;
         ev.hyp = Some(h);

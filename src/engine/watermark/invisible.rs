@@ -16,6 +16,8 @@
 
 use std::sync::Arc;
 
+use rayon::prelude::*;
+
 use super::ecc;
 use super::sync::{cells_short, luma, mask_amplitude, Integral, TileLayout, MIN_SHORT_SIDE, TILE};
 use super::{Payload, WatermarkError};
@@ -103,63 +105,77 @@ impl InvisibleMark {
 
     /// Adds the mark to an RGBA8 frame of that size (never panics; `Err` on size mismatch).
     /// Alpha is left alone; R, G and B get the same offset, saturating at 0 and 255.
-    /// Deterministic: the same frame always gets the same mark.
+    /// Deterministic: the same frame always gets the same mark (rows are worked on in
+    /// parallel, and the energy is summed in row order).
     pub fn apply(&self, rgba: &mut [u8]) -> Result<(), WatermarkError> {
         super::check_size(rgba.len(), self.width, self.height)?;
         let Some(plan) = &self.plan else {
             return Ok(());
         };
-        let offsets = self.offsets(rgba, plan);
-        for (px, &d) in rgba.chunks_exact_mut(4).zip(&offsets) {
-            for c in &mut px[..3] {
-                *c = (i16::from(*c) + i16::from(d)).clamp(0, 255) as u8;
-            }
-        }
+        let w = self.width as usize;
+        let (shaped, gain) = self.shaped(rgba, plan);
+        rgba.par_chunks_exact_mut(4 * w)
+            .zip(shaped.par_chunks_exact(w))
+            .for_each(|(row, shaped)| {
+                for (px, &d) in row.chunks_exact_mut(4).zip(shaped) {
+                    let d = (d * gain).round().clamp(-60.0, 60.0) as i16;
+                    for c in &mut px[..3] {
+                        *c = (i16::from(*c) + d).clamp(0, 255) as u8;
+                    }
+                }
+            });
         Ok(())
     }
 
-    /// The rounded luma offset of every pixel for this host.
-    fn offsets(&self, rgba: &[u8], plan: &Plan) -> Vec<i8> {
+    /// The mark shaped by this host's mask, and the gain that brings it to the energy budget.
+    fn shaped(&self, rgba: &[u8], plan: &Plan) -> (Vec<f32>, f32) {
         let (w, h) = (self.width as usize, self.height as usize);
-        let mask = local_rms(&luma(rgba), w, h, plan.radius);
-        let mut energy = 0f64;
-        let shaped: Vec<f32> = mask
-            .iter()
-            .zip(&plan.field)
-            .map(|(&m, &g)| {
-                let d = mask_amplitude(m) * g;
-                energy += f64::from(d * d);
-                d
-            })
-            .collect();
-        let mean = energy / shaped.len().max(1) as f64;
+        let mut shaped = local_rms(&luma(rgba), w, h, plan.radius);
+        let mut row_energy = vec![0f64; h];
+        shaped
+            .par_chunks_exact_mut(w)
+            .zip(plan.field.par_chunks_exact(w))
+            .zip(row_energy.par_iter_mut())
+            .for_each(|((row, field), energy)| {
+                for (m, &g) in row.iter_mut().zip(field) {
+                    let d = mask_amplitude(*m) * g;
+                    *energy += f64::from(d * d);
+                    *m = d;
+                }
+            });
+        let mean = row_energy.iter().sum::<f64>() / shaped.len().max(1) as f64;
         let gain = if mean > target_mse() {
             (target_mse() / mean).sqrt() as f32
         } else {
             1.0
         };
-        shaped
-            .iter()
-            .map(|&d| (d * gain).round().clamp(-60.0, 60.0) as i8)
-            .collect()
+        (shaped, gain)
     }
 }
 
 /// Per pixel, the RMS of luma about its mean over the `(2r+1)²` box (clamped to the frame).
 pub(crate) fn local_rms(y: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
     let sq: Vec<f32> = y.iter().map(|v| v * v).collect();
-    let (s1, s2) = (Integral::new(y, w, h), Integral::new(&sq, w, h));
-    let mut out = vec![0f32; w * h];
-    for yy in 0..h {
-        let (y0, y1) = (yy.saturating_sub(r), (yy + r + 1).min(h));
-        for xx in 0..w {
+    let (s1, s2) = rayon::join(|| Integral::new(y, w, h), || Integral::new(&sq, w, h));
+    let columns: Vec<(usize, usize, f64)> = (0..w)
+        .map(|xx| {
             let (x0, x1) = (xx.saturating_sub(r), (xx + r + 1).min(w));
-            let n = ((x1 - x0) * (y1 - y0)) as f64;
-            let m = s1.rect(x0, y0, x1, y1) / n;
-            let m2 = s2.rect(x0, y0, x1, y1) / n;
-            out[yy * w + xx] = (m2 - m * m).max(0.0).sqrt() as f32;
-        }
-    }
+            (x0, x1, 1.0 / (x1 - x0) as f64)
+        })
+        .collect();
+    let mut out = vec![0f32; w * h];
+    out.par_chunks_exact_mut(w.max(1))
+        .enumerate()
+        .for_each(|(yy, row)| {
+            let (y0, y1) = (yy.saturating_sub(r), (yy + r + 1).min(h));
+            let per_row = 1.0 / (y1 - y0) as f64;
+            for (v, &(x0, x1, per_column)) in row.iter_mut().zip(&columns) {
+                let inv = per_row * per_column;
+                let m = s1.rect(x0, y0, x1, y1) * inv;
+                let m2 = s2.rect(x0, y0, x1, y1) * inv;
+                *v = (m2 - m * m).max(0.0).sqrt() as f32;
+            }
+        });
     out
 }
 

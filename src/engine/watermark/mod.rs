@@ -5,8 +5,8 @@
 //! [`frame_evidence`] + [`Detector`] find the synthesized time ranges and their payloads from
 //! the pixels alone (`retake verify`), for v2 and for the v1 mark of older exports.
 //!
-//! Layout: [`sync`] (v2 tile, geometry hypotheses, folding) and [`grid`] (v1 grid and cell
-//! means) are the shared signal; [`invisible`] embeds v2, [`v1`] embeds v1 (tests only),
+//! Layout: [`sync`] (v2 tile, geometry hypotheses, search), [`fold`] (the detector's view
+//! of a frame) and [`grid`] (v1 grid and cell means) are the shared signal; [`invisible`] embeds v2, [`v1`] embeds v1 (tests only),
 //! [`detect`] decides; neither embedder imports the detector or the other way round.
 //!
 //! Order per synthesized frame: the label first, then the invisible mark
@@ -17,6 +17,7 @@
 
 mod detect;
 mod ecc;
+mod fold;
 mod grid;
 mod invisible;
 mod label;
@@ -132,7 +133,7 @@ mod tests {
         fn code(text: &str) -> &str {
             text.find("#[cfg(test)]").map_or(text, |at| &text[..at])
         }
-        let rules: [(&str, &str, &[&str]); 4] = [
+        let rules: [(&str, &str, &[&str]); 5] = [
             (
                 "detect.rs",
                 include_str!("detect.rs"),
@@ -147,6 +148,11 @@ mod tests {
                 "sync.rs",
                 include_str!("sync.rs"),
                 &["detect::", "invisible::"],
+            ),
+            (
+                "fold.rs",
+                include_str!("fold.rs"),
+                &["detect::", "invisible::", "v1::"],
             ),
             (
                 "grid.rs",

@@ -1,8 +1,7 @@
 //! The shared signal of the version-2 mark: a periodic tile of keyed cells that both the
 //! embedder ([`super::invisible`]) and the detector ([`super::detect`]) derive from the key
 //! alone, the geometry hypotheses the detector searches (scale × cyclic shift), and the
-//! detector's view of a frame: luma sampled at half-cell steps for every scale hypothesis,
-//! high-passed, normalized by its local RMS and folded modulo the tile period.
+//! search over a frame's folded tiles ([`super::fold`] makes them).
 //!
 //! Geometry: at embedding, the cell size is the frame's short side / [`CELLS_SHORT`] and the
 //! pattern repeats every [`TILE`] cells in both directions, so a crop only shifts the tile
@@ -15,9 +14,11 @@
 //! independent keyed ±1 chips and `b` the code bit (±1) assigned to that cell: the pilot
 //! finds the geometry and decides; the payload is read at the geometry found.
 //!
-//! Must not embed or decide: pixels to folded tiles, tiles to scores, keys to layouts.
+//! Must not embed or decide: tiles to scores, keys to layouts.
 
 use std::sync::OnceLock;
+
+use rayon::prelude::*;
 
 use super::ecc::CODED_BITS;
 use super::prng::SplitMix64;
@@ -62,12 +63,6 @@ pub(crate) const PAYLOAD_WEIGHT: f32 = 0.436;
 pub(crate) const MIN_SHORT_SIDE: u32 = 2 * COARSE_CELLS as u32;
 /// The v2 key ("retakeW2").
 const KEY: u64 = 0x7265_7461_6B65_5732;
-/// Floor of the local RMS (8-bit levels).
-const RMS_FLOOR: f32 = 0.5;
-/// Residuals below this (8-bit levels) are float rounding, not signal.
-const DEAD_ZONE: f32 = 1e-3;
-/// Normalized residuals are clipped to ±this.
-const CLIP: f32 = 3.0;
 
 /// Local luma RMS (8-bit levels, over about one cell) up to which an area counts as flat.
 pub(crate) const MASK_FLOOR: f32 = 3.0;
@@ -179,8 +174,8 @@ impl Integral {
         a + (b - a) * fx + (c - a) * fy + (a - b - c + d) * fx * fy
     }
 
-    /// The integral at every point `(xs[i], ys[j])` (row-major by `j`).
-    pub(crate) fn lattice(&self, xs: &[f64], ys: &[f64]) -> Vec<f64> {
+    /// Into `out`, the integral at every point `(xs[i], ys[j])` (row-major by `j`).
+    pub(crate) fn lattice_into(&self, xs: &[f64], ys: &[f64], out: &mut Vec<f64>) {
         let s = self.w + 1;
         let split = |v: f64, max: usize| {
             let v = v.clamp(0.0, max as f64);
@@ -188,20 +183,20 @@ impl Integral {
             ((i0, (i0 + 1).min(max)), v - i0 as f64)
         };
         let cx: Vec<_> = xs.iter().map(|&x| split(x, self.w)).collect();
-        let mut out = Vec::with_capacity(xs.len() * ys.len());
+        out.clear();
+        out.reserve(xs.len() * ys.len());
         for &y in ys {
             let ((y0, y1), fy) = split(y, self.h);
             let (r0, r1) = (
                 &self.sum[y0 * s..(y0 + 1) * s],
                 &self.sum[y1 * s..(y1 + 1) * s],
             );
-            for &((x0, x1), fx) in &cx {
+            out.extend(cx.iter().map(|&((x0, x1), fx)| {
                 let top = r0[x0] + (r0[x1] - r0[x0]) * fx;
                 let bottom = r1[x0] + (r1[x1] - r1[x0]) * fx;
-                out.push(top + (bottom - top) * fy);
-            }
+                top + (bottom - top) * fy
+            }));
         }
-        out
     }
 
     /// Sum over the whole-pixel box `[x0, x1) × [y0, y1)`.
@@ -219,127 +214,6 @@ impl Integral {
             return 0.0;
         }
         ((self.at(x1, y1) - self.at(x0, y1) - self.at(x1, y0) + self.at(x0, y0)) / area) as f32
-    }
-}
-
-/// Sample positions along one axis for cell size `c`: centres of cell-sized boxes at half-cell
-/// steps, placed symmetrically about the frame's centre (so a scale error drifts least).
-fn sample_centres(pixels: usize, c: f64) -> Vec<f64> {
-    let step = c / 2.0;
-    if (pixels as f64) < c {
-        return Vec::new();
-    }
-    let count = ((pixels as f64 - c) / step).floor() as usize + 1;
-    let first = pixels as f64 / 2.0 - (count - 1) as f64 * step / 2.0;
-    (0..count).map(|i| first + i as f64 * step).collect()
-}
-
-/// The detector's folded tiles of one frame: for every scale hypothesis, [`TILE_VALUES`]
-/// sums of normalized residuals (scale-major). `None` when the frame is too small.
-pub(crate) fn fold_frame(rgba: &[u8], width: u32, height: u32) -> Option<Vec<f32>> {
-    if width.min(height) < MIN_SHORT_SIDE {
-        return None;
-    }
-    let (w, h) = (width as usize, height as usize);
-    let y = luma(rgba);
-    let integral = Integral::new(&y, w, h);
-    let short = w.min(h) as f64;
-    let mut out = vec![0f32; HYPOTHESES];
-    for (k, tile) in out.chunks_exact_mut(TILE_VALUES).enumerate() {
-        let c = cell_size(k, short);
-        if c < 1.5 {
-            continue;
-        }
-        let (xs, ys) = (sample_centres(w, c), sample_centres(h, c));
-        let (nx, ny) = (xs.len(), ys.len());
-        if nx < 5 || ny < 5 {
-            continue;
-        }
-        // Box edges lie on a lattice of half-cell steps: box (i, j) spans lattice points
-        // i..i+2 and j..j+2, so the table is read once per lattice point.
-        let half = c / 2.0;
-        let ex: Vec<f64> = (0..nx + 2)
-            .map(|i| xs[0] - half + i as f64 * half)
-            .collect();
-        let ey: Vec<f64> = (0..ny + 2)
-            .map(|j| ys[0] - half + j as f64 * half)
-            .collect();
-        let lattice = integral.lattice(&ex, &ey);
-        let lw = nx + 2;
-        let area = c * c;
-        let box_of = |l: &[f64], i: usize, j: usize| {
-            (l[(j + 2) * lw + i + 2] - l[j * lw + i + 2] - l[(j + 2) * lw + i] + l[j * lw + i])
-                / area
-        };
-        let mut s = vec![0f32; nx * ny];
-        for j in 0..ny {
-            for i in 0..nx {
-                s[j * nx + i] = box_of(&lattice, i, j) as f32;
-            }
-        }
-        fold_residual(&s, nx, ny, tile);
-    }
-    Some(out)
-}
-
-/// Mean over the cell-spaced `(2k+1)²` neighbourhood (offsets of 2 samples), clamped:
-/// separable, by prefix sums over each parity along rows, then along columns.
-fn cell_box_mean(v: &[f32], nx: usize, ny: usize, k: usize) -> Vec<f32> {
-    /// One pass along `n` values read and written with `stride`, starting at `base`.
-    fn pass(
-        src: &[f32],
-        dst: &mut [f32],
-        base: usize,
-        n: usize,
-        stride: usize,
-        k: usize,
-        pre: &mut Vec<f32>,
-    ) {
-        pre.clear();
-        pre.resize(n + 2, 0.0);
-        // pre[i + 2] = src[i] + pre[i] (prefix sum over indices of i's parity).
-        for i in 0..n {
-            pre[i + 2] = src[base + i * stride] + pre[i];
-        }
-        for i in 0..n {
-            let hi = i + 2 * k.min((n - 1 - i) / 2);
-            let lo_steps = k.min(i / 2);
-            let lo = i - 2 * lo_steps;
-            let sum = pre[hi + 2] - pre[lo];
-            let count = ((hi - lo) / 2 + 1) as f32;
-            dst[base + i * stride] = sum / count;
-        }
-    }
-    let mut pre = Vec::new();
-    let mut horiz = vec![0f32; nx * ny];
-    for j in 0..ny {
-        pass(v, &mut horiz, j * nx, nx, 1, k, &mut pre);
-    }
-    let mut out = vec![0f32; nx * ny];
-    for i in 0..nx {
-        pass(&horiz, &mut out, i, ny, nx, k, &mut pre);
-    }
-    out
-}
-
-/// High-pass (sample minus its cell-spaced 3×3 mean), normalize by the cell-spaced 5×5 RMS,
-/// clip, and add into the tile modulo [`TS`].
-fn fold_residual(s: &[f32], nx: usize, ny: usize, tile: &mut [f32]) {
-    let mean = cell_box_mean(s, nx, ny, 1);
-    let r: Vec<f32> = s.iter().zip(&mean).map(|(a, m)| a - m).collect();
-    let sq: Vec<f32> = r.iter().map(|v| v * v).collect();
-    let energy = cell_box_mean(&sq, nx, ny, 2);
-    for j in 0..ny {
-        for i in 0..nx {
-            let k = j * nx + i;
-            // Float rounding of a flat area is no residual.
-            if r[k].abs() < DEAD_ZONE {
-                continue;
-            }
-            let sigma = (energy[k] + RMS_FLOOR * RMS_FLOOR).sqrt();
-            let v = (r[k] / sigma).clamp(-CLIP, CLIP) / sigma;
-            tile[(j % TS) * TS + i % TS] += v;
-        }
     }
 }
 
@@ -371,12 +245,34 @@ pub(crate) fn pilot_at(tile: &[f32], sx: usize, sy: usize) -> (f64, f64) {
     (corr, norm2)
 }
 
-/// The best hypothesis over all scales and shifts of `tiles` (scale-major) and its score.
+/// The best hypothesis over all scales and shifts of `tiles` (scale-major) and its score
+/// (scales are searched in parallel; ties go to the lowest scale, then the first shift).
 pub(crate) fn search(tiles: &[f32]) -> (Hypothesis, f32) {
+    let none = (
+        Hypothesis {
+            scale: 0,
+            sx: 0,
+            sy: 0,
+        },
+        f32::NEG_INFINITY,
+    );
+    let mut best = tiles
+        .par_chunks_exact(TILE_VALUES)
+        .enumerate()
+        .map(|(scale, tile)| search_scale(scale, tile))
+        .reduce(|| none, |a, b| if b.1 > a.1 { b } else { a });
+    if !best.1.is_finite() {
+        best.1 = 0.0;
+    }
+    best
+}
+
+/// The best shift of one scale's tile.
+fn search_scale(scale: usize, tile: &[f32]) -> (Hypothesis, f32) {
     let layout = TileLayout::get();
     let mut best = (
         Hypothesis {
-            scale: 0,
+            scale,
             sx: 0,
             sy: 0,
         },
@@ -385,52 +281,50 @@ pub(crate) fn search(tiles: &[f32]) -> (Hypothesis, f32) {
     // One parity class at a time: the 16×16 sub-tile the cells land on, stored twice in both
     // directions so that every cyclic shift reads contiguous rows (vectorizes).
     let mut sub2 = [0f32; 4 * TILE_CELLS];
-    let pilot: Vec<f32> = layout.pilot.iter().map(|&p| f32::from(p)).collect();
-    for (scale, tile) in tiles.chunks_exact(TILE_VALUES).enumerate() {
-        for py in 0..2 {
-            for px in 0..2 {
-                let mut norm2 = 0f64;
-                for v in 0..2 * TILE {
-                    for u in 0..2 * TILE {
-                        let t = tile[(2 * (v % TILE) + py) * TS + 2 * (u % TILE) + px];
-                        sub2[v * 2 * TILE + u] = t;
-                        if v < TILE && u < TILE {
-                            norm2 += f64::from(t * t);
-                        }
+    let mut pilot = [0f32; TILE_CELLS];
+    for (p, &chip) in pilot.iter_mut().zip(&layout.pilot) {
+        *p = f32::from(chip);
+    }
+    for py in 0..2 {
+        for px in 0..2 {
+            let mut norm2 = 0f64;
+            for v in 0..2 * TILE {
+                for u in 0..2 * TILE {
+                    let t = tile[(2 * (v % TILE) + py) * TS + 2 * (u % TILE) + px];
+                    sub2[v * 2 * TILE + u] = t;
+                    if v < TILE && u < TILE {
+                        norm2 += f64::from(t * t);
                     }
                 }
-                if norm2 <= 1e-9 {
-                    continue;
-                }
-                let inv = 1.0 / norm2.sqrt() as f32;
-                for b in 0..TILE {
-                    for a in 0..TILE {
-                        let mut acc = [0f32; TILE];
-                        for v in 0..TILE {
-                            let row = &sub2[(v + b) * 2 * TILE + a..(v + b) * 2 * TILE + a + TILE];
-                            let prow = &pilot[v * TILE..(v + 1) * TILE];
-                            for ((x, &p), &t) in acc.iter_mut().zip(prow).zip(row) {
-                                *x += p * t;
-                            }
+            }
+            if norm2 <= 1e-9 {
+                continue;
+            }
+            let inv = 1.0 / norm2.sqrt() as f32;
+            for b in 0..TILE {
+                for a in 0..TILE {
+                    let mut acc = [0f32; TILE];
+                    for v in 0..TILE {
+                        let row = &sub2[(v + b) * 2 * TILE + a..(v + b) * 2 * TILE + a + TILE];
+                        let prow = &pilot[v * TILE..(v + 1) * TILE];
+                        for ((x, &p), &t) in acc.iter_mut().zip(prow).zip(row) {
+                            *x += p * t;
                         }
-                        let z = acc.iter().sum::<f32>() * inv;
-                        if z > best.1 {
-                            best = (
-                                Hypothesis {
-                                    scale,
-                                    sx: 2 * a + px,
-                                    sy: 2 * b + py,
-                                },
-                                z,
-                            );
-                        }
+                    }
+                    let z = acc.iter().sum::<f32>() * inv;
+                    if z > best.1 {
+                        best = (
+                            Hypothesis {
+                                scale,
+                                sx: 2 * a + px,
+                                sy: 2 * b + py,
+                            },
+                            z,
+                        );
                     }
                 }
             }
         }
-    }
-    if !best.1.is_finite() {
-        best.1 = 0.0;
     }
     best
 }
@@ -462,7 +356,6 @@ pub(crate) fn pilot_of(tiles: &[f32], h: Hypothesis) -> (f64, f64) {
 
 #[cfg(test)]
 mod tests {
-    use super::super::testutil::synthetic_frame;
     use super::*;
 
     #[test]
@@ -518,17 +411,5 @@ mod tests {
             ii.rect(0, 0, w, h),
             plane.iter().map(|&v| f64::from(v)).sum::<f64>()
         );
-    }
-
-    #[test]
-    fn flat_and_tiny_frames_give_no_score() {
-        let flat = vec![200u8; 320 * 240 * 4];
-        let tiles = fold_frame(&flat, 320, 240).unwrap();
-        assert!(tiles.iter().all(|v| v.abs() < 1e-3));
-        assert_eq!(search(&tiles).1, 0.0);
-        assert!(fold_frame(&[0u8; 63 * 63 * 4], 63, 63).is_none());
-        let host = synthetic_frame(320, 240, 9);
-        let z = search(&fold_frame(&host, 320, 240).unwrap()).1;
-        assert!(z < 6.0, "unmarked best score {z}");
     }
 }
