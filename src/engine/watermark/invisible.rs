@@ -169,10 +169,11 @@ pub(crate) fn local_rms(y: &[f32], w: usize, h: usize, r: usize) -> Vec<f32> {
         .for_each(|(yy, row)| {
             let (y0, y1) = (yy.saturating_sub(r), (yy + r + 1).min(h));
             let per_row = 1.0 / (y1 - y0) as f64;
+            let (a0, a1, b0, b1) = (s1.row(y0), s1.row(y1), s2.row(y0), s2.row(y1));
             for (v, &(x0, x1, per_column)) in row.iter_mut().zip(&columns) {
                 let inv = per_row * per_column;
-                let m = s1.rect(x0, y0, x1, y1) * inv;
-                let m2 = s2.rect(x0, y0, x1, y1) * inv;
+                let m = (a1[x1] - a0[x1] - a1[x0] + a0[x0]) * inv;
+                let m2 = (b1[x1] - b0[x1] - b1[x0] + b0[x0]) * inv;
                 *v = (m2 - m * m).max(0.0).sqrt() as f32;
             }
         });

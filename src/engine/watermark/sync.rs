@@ -144,17 +144,38 @@ pub(crate) struct Integral {
 }
 
 impl Integral {
+    /// The table of `plane` (`w`×`h`, row-major): the rows' prefix sums in parallel, then
+    /// each table row plus the one above it (the same additions, in the same order, as the
+    /// textbook recurrence).
     pub(crate) fn new(plane: &[f32], w: usize, h: usize) -> Self {
         let stride = w + 1;
         let mut sum = vec![0f64; stride * (h + 1)];
-        for y in 0..h {
-            let mut row = 0f64;
-            for x in 0..w {
-                row += f64::from(plane[y * w + x]);
-                sum[(y + 1) * stride + x + 1] = sum[y * stride + x + 1] + row;
+        if w > 0 && h > 0 {
+            sum[stride..]
+                .par_chunks_exact_mut(stride)
+                .zip(plane.par_chunks_exact(w))
+                .for_each(|(out, row)| {
+                    let mut acc = 0f64;
+                    for (o, &v) in out[1..].iter_mut().zip(row) {
+                        acc += f64::from(v);
+                        *o = acc;
+                    }
+                });
+            for y in 2..=h {
+                let (above, rest) = sum.split_at_mut(y * stride);
+                let above = &above[(y - 1) * stride..];
+                for (o, &a) in rest[..stride].iter_mut().zip(above) {
+                    *o += a;
+                }
             }
         }
         Self { w, h, sum }
+    }
+
+    /// The table's row `y` (`w + 1` values).
+    pub(crate) fn row(&self, y: usize) -> &[f64] {
+        let s = self.w + 1;
+        &self.sum[y * s..(y + 1) * s]
     }
 
     /// The integral up to the real point (x, y) (bilinear between the table's points, which
@@ -200,6 +221,7 @@ impl Integral {
     }
 
     /// Sum over the whole-pixel box `[x0, x1) × [y0, y1)`.
+    #[cfg(test)]
     pub(crate) fn rect(&self, x0: usize, y0: usize, x1: usize, y1: usize) -> f64 {
         let s = self.w + 1;
         self.sum[y1 * s + x1] - self.sum[y0 * s + x1] - self.sum[y1 * s + x0]
