@@ -11,37 +11,17 @@ use std::process::Command;
 use std::time::Duration;
 
 use common::x11::{open_editor, start_display, usable, xdotool};
-use retake::engine::annotate::{annotate, AnnotateRequest};
-use retake::engine::job::JobContext;
 use retake::engine::project::Project;
 
 #[test]
 fn kill_9_during_editing_keeps_the_edit() {
-    let Some(video) = common::clip("clip-d.mp4") else {
-        return;
-    };
-    if !usable() {
+    if common::clip("clip-d.mp4").is_none() || !usable() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let transcript = dir.path().join("t.txt");
-    std::fs::write(
-        &transcript,
-        std::fs::read_to_string(common::media_dir().join("clip-d.transcript.auto.txt")).unwrap(),
-    )
-    .unwrap();
-    let project = dir.path().join("d.retake");
-    annotate(
-        &AnnotateRequest {
-            video,
-            transcript: Some(transcript),
-            out: project.clone(),
-            language: Some("en".into()),
-            replace: false,
-        },
-        &JobContext::silent(),
-    )
-    .unwrap();
+    let Some(project) = common::annotated("clip-d.mp4", dir.path()) else {
+        return;
+    };
     let before = Project::open(&project).unwrap().transcript.words.len();
 
     let (display, _xvfb) = start_display(0);

@@ -12,9 +12,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
-use retake::engine::annotate::{annotate, AnnotateRequest};
 use retake::engine::compose::{FaceRig, FrameComposer, FrameRequest, RendererKind};
-use retake::engine::job::JobContext;
 use retake::engine::media::{probe, RgbaConverter, VideoReader};
 use retake::engine::project::Project;
 use retake::gpu::GpuContext;
@@ -30,23 +28,9 @@ struct Fixture {
 fn fixture() -> Option<&'static Fixture> {
     static F: OnceLock<Option<Fixture>> = OnceLock::new();
     F.get_or_init(|| {
-        let src = common::clip("clip-a.mp4")?;
         let text = common::media_text("clip-a.transcript.auto.txt")?;
         let dir = tempfile::tempdir().unwrap().keep();
-        let t = dir.join("t.txt");
-        std::fs::write(&t, &text).unwrap();
-        let project = dir.join("a.retake");
-        annotate(
-            &AnnotateRequest {
-                video: src,
-                transcript: Some(t),
-                out: project.clone(),
-                language: Some("en".into()),
-                replace: false,
-            },
-            &JobContext::silent(),
-        )
-        .unwrap();
+        let project = common::annotated("clip-a.mp4", &dir)?;
         Some(Fixture { dir, project, text })
     })
     .as_ref()

@@ -16,9 +16,6 @@ mod common;
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
-use retake::engine::annotate::{annotate, AnnotateRequest};
-use retake::engine::job::JobContext;
-
 struct Fixture {
     dir: PathBuf,
     project: PathBuf,
@@ -27,23 +24,8 @@ struct Fixture {
 fn fixture() -> Option<&'static Fixture> {
     static F: OnceLock<Option<Fixture>> = OnceLock::new();
     F.get_or_init(|| {
-        let src = common::clip("clip-a.mp4")?;
-        let text = common::media_text("clip-a.transcript.auto.txt")?;
         let dir = tempfile::tempdir().unwrap().keep();
-        let t = dir.join("t.txt");
-        std::fs::write(&t, &text).unwrap();
-        let project = dir.join("a.retake");
-        annotate(
-            &AnnotateRequest {
-                video: src,
-                transcript: Some(t),
-                out: project.clone(),
-                language: Some("en".into()),
-                replace: false,
-            },
-            &JobContext::silent(),
-        )
-        .unwrap();
+        let project = common::annotated("clip-a.mp4", &dir)?;
         Some(Fixture { dir, project })
     })
     .as_ref()

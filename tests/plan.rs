@@ -5,11 +5,9 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use proptest::prelude::*;
-use retake::engine::annotate::{annotate, AnnotateRequest};
 use retake::engine::blend::{PlanOptions, Planner};
 use retake::engine::eval::leave_one_out::{p99, seam_steps, within_steps};
 use retake::engine::eval::{LeaveOneOutOptions, LeaveOneOutReport, Warp};
@@ -24,23 +22,9 @@ and go out and have a good day.";
 
 /// An annotated project of `clip` in a temp dir kept for the whole test run.
 fn project(clip: &str, text: &str) -> Option<Project> {
-    let src = common::clip(clip)?;
     let dir = tempfile::tempdir().unwrap().keep();
-    let transcript = dir.join("t.txt");
-    std::fs::write(&transcript, text).unwrap();
-    let out: PathBuf = dir.join("clip.retake");
-    annotate(
-        &AnnotateRequest {
-            video: src,
-            transcript: Some(transcript),
-            out: out.clone(),
-            language: Some("en".into()),
-            replace: false,
-        },
-        &JobContext::silent(),
-    )
-    .unwrap();
-    Some(Project::open(Path::new(&out)).unwrap())
+    let out = common::annotated_text(clip, text, &dir)?;
+    Some(Project::open(&out).unwrap())
 }
 
 fn clip_d() -> Option<&'static Project> {

@@ -275,25 +275,147 @@ pub fn peak_mb(time_v_stderr: &str) -> f64 {
         .map_or(f64::NAN, |kb| kb / 1024.0)
 }
 
-/// `clip` (a file of the media folder) annotated with its automatic transcript into
-/// `dir/STEM.retake` (alignment and face tracking); `None` when the clip is missing.
+/// `clip` (a file of the media folder) annotated with its automatic transcript
+/// (`STEM.transcript.auto.txt`, English) as a fresh copy at `dir/STEM.retake` (alignment,
+/// face tracking and the caches annotate fills); `None` when the clip is missing. The
+/// annotation runs once per build, see [`annotated_entry`].
 pub fn annotated(clip: &str, dir: &Path) -> Option<PathBuf> {
+    let transcript = self::clip(&format!("{}.transcript.auto.txt", clip_stem(clip)))?;
+    annotated_with(clip, &transcript, dir)
+}
+
+/// `clip` annotated with the transcript file `transcript` (English) as a fresh copy at
+/// `dir/STEM.retake`; `None` when the clip is missing. See [`annotated_entry`].
+pub fn annotated_with(clip: &str, transcript: &Path, dir: &Path) -> Option<PathBuf> {
+    let entry = annotated_entry(clip, transcript, "en")?;
+    let out = dir.join(format!("{}.retake", clip_stem(clip)));
+    copy_project(&entry, &out);
+    Some(out)
+}
+
+/// `clip` annotated with the transcript `text` (English) as a fresh copy at
+/// `dir/STEM.retake`. The text is kept as a file named by its SHA-256 in the annotation cache
+/// (written once), so that the same text finds the same entry.
+pub fn annotated_text(clip: &str, text: &str, dir: &Path) -> Option<PathBuf> {
+    use sha2::Digest;
+    let texts = annotation_cache().join("texts");
+    std::fs::create_dir_all(&texts).unwrap();
+    let hex = format!("{:x}", sha2::Sha256::digest(text.as_bytes()));
+    let file = texts.join(format!("{}.txt", &hex[..32]));
+    if !file.is_file() {
+        let part = tempfile::NamedTempFile::new_in(&texts).unwrap();
+        std::fs::write(part.path(), text).unwrap();
+        // A racing writer wrote the same bytes; either file is the one.
+        part.persist(&file).unwrap();
+    }
+    annotated_with(clip, &file, dir)
+}
+
+/// `env!("CARGO_TARGET_TMPDIR")/annotated`: the annotation cache, shared by every test binary
+/// of one build (`target/tmp` starts empty in CI's clean clone).
+pub fn annotation_cache() -> PathBuf {
+    Path::new(env!("CARGO_TARGET_TMPDIR")).join("annotated")
+}
+
+/// The cached project of `clip` (a file of the media folder) annotated by the library's
+/// `annotate` with `transcript` in `language`, made now if absent; `None` when the clip is
+/// missing. Hand it out only through a copy ([`annotated`], [`copy_project`]): it is shared.
+///
+/// The entry is `annotation_cache()/KEY/STEM.retake`, KEY being `CLIP-LANGUAGE-H`, H the first
+/// 16 hex digits of a SHA-256 of: the clip's file name and path, its size and modification
+/// time; the transcript file's path, size and modification time; the language; and the size
+/// and modification time of `env!("CARGO_BIN_EXE_retake")`, which cargo relinks whenever the
+/// library (and so annotate) changes. A changed clip, transcript or annotate gets a new
+/// entry; models installed outside the build (`make setup`) are not part of the key.
+///
+/// Races: one lock file per entry (`KEY.lock`) makes threads and processes wait for the one
+/// that annotates. Even without it (or after a kill) no half-made entry is seen: annotate
+/// writes into a unique hidden staging folder beside the entry, which is renamed into place
+/// when complete; when the rename finds the entry already there, the winner's is used and the
+/// staging folder deleted.
+pub fn annotated_entry(clip: &str, transcript: &Path, language: &str) -> Option<PathBuf> {
     use retake::engine::annotate::{annotate, AnnotateRequest};
+    use sha2::Digest;
     let video = self::clip(clip)?;
-    let stem = clip.split('.').next().unwrap_or(clip);
-    let out = dir.join(format!("{stem}.retake"));
+    let identity = |p: &Path| {
+        let m = std::fs::metadata(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        let t = m.modified().unwrap();
+        let t = t.duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
+        format!("{}|{}|{}", m.len(), t.as_secs(), t.subsec_nanos())
+    };
+    let key_text = [
+        clip.to_owned(),
+        video.display().to_string(),
+        identity(&video),
+        transcript.display().to_string(),
+        identity(transcript),
+        language.to_owned(),
+        identity(Path::new(env!("CARGO_BIN_EXE_retake"))),
+    ]
+    .join("\n");
+    let hex = format!("{:x}", sha2::Sha256::digest(key_text.as_bytes()));
+    let key = format!("{clip}-{language}-{}", &hex[..16]);
+    let root = annotation_cache();
+    std::fs::create_dir_all(&root).unwrap();
+    let entry = root.join(&key);
+    let project = entry.join(format!("{}.retake", clip_stem(clip)));
+    // Held until return (dropping the file unlocks). Best effort: the staging rename alone
+    // is safe too, only slower (racers each annotate).
+    let lock = std::fs::File::create(root.join(format!("{key}.lock"))).unwrap();
+    let _ = lock.lock();
+    if entry.exists() {
+        return Some(project);
+    }
+    let staging = tempfile::Builder::new()
+        .prefix(&format!(".{key}.staging-"))
+        .tempdir_in(&root)
+        .unwrap();
     annotate(
         &AnnotateRequest {
             video,
-            transcript: Some(media_dir().join(format!("{stem}.transcript.auto.txt"))),
-            out: out.clone(),
-            language: Some("en".into()),
+            transcript: Some(transcript.to_path_buf()),
+            out: staging.path().join(format!("{}.retake", clip_stem(clip))),
+            language: Some(language.to_owned()),
             replace: false,
         },
         &retake::engine::job::JobContext::silent(),
     )
     .unwrap();
-    Some(out)
+    match std::fs::rename(staging.path(), &entry) {
+        Ok(()) => drop(staging.keep()),
+        // Lost the race: the winner's entry is complete (it was renamed in whole).
+        Err(_) if entry.exists() => drop(staging),
+        Err(e) => panic!("rename into {}: {e}", entry.display()),
+    }
+    Some(project)
+}
+
+/// A fresh recursive copy of the project folder `from` at `to` (which must not exist, or be
+/// an empty folder, as for annotate). Nothing in a project names its own folder (the
+/// absolute paths in it are the source video's and the transcript file's), so a copy opens
+/// and edits like the original.
+pub fn copy_project(from: &Path, to: &Path) {
+    let empty = std::fs::read_dir(to).is_ok_and(|mut d| d.next().is_none());
+    assert!(!to.exists() || empty, "{} already exists", to.display());
+    copy_tree(from, to);
+}
+
+fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let (src, dst) = (e.path(), to.join(e.file_name()));
+        if e.file_type().unwrap().is_dir() {
+            copy_tree(&src, &dst);
+        } else {
+            std::fs::copy(&src, &dst).unwrap_or_else(|err| panic!("copy {}: {err}", src.display()));
+        }
+    }
+}
+
+/// "clip-a" of "clip-a.mp4".
+fn clip_stem(clip: &str) -> &str {
+    clip.split('.').next().unwrap_or(clip)
 }
 
 /// `video` annotated with the transcript `text` into `dir/NAME.retake`.
