@@ -29,11 +29,11 @@ run: build
 	./target/release/retake $(if $(OPEN),open "$(OPEN)",)
 
 lint: setup
-	$(CARGO) fmt --check
-	$(CARGO) clippy --all-targets -- -D warnings
+	$(CARGO) fmt --all --check
+	$(CARGO) clippy --workspace --all-targets -- -D warnings
 
 unit: setup train-env nle-env
-	$(CARGO) test
+	$(CARGO) test --workspace
 	cd model_training && "$(TRAIN_PYTHON)" -m pytest -q tests
 
 test: lint unit
@@ -75,7 +75,7 @@ test-deb: setup
 	@bash installer/test-deb.sh
 
 fmt:
-	$(CARGO) fmt
+	$(CARGO) fmt --all
 
 clean:
 	$(CARGO) clean

@@ -29,4 +29,6 @@ pub mod signing;
 pub mod train;
 pub mod transcribe;
 pub mod voice;
-pub mod watermark;
+/// The watermark: its own crate (`crates/watermark/`, optimized in test builds too), with its
+/// source in `src/engine/watermark/`.
+pub use retake_watermark as watermark;
