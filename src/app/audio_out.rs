@@ -8,11 +8,13 @@ use std::sync::{Arc, Mutex};
 
 use cpal::traits::{DeviceTrait, HostTrait, StreamTrait};
 
+use crate::engine::project::audio_cache::SourceAudio as Samples;
 use crate::engine::voice::edit_audio::EditAudio;
 
 /// What is playing.
 struct Shared {
-    samples: Arc<Vec<f32>>,
+    /// The source's samples (mapped from the project's audio cache).
+    samples: Arc<Samples>,
     /// The edited output's sound over `samples` (the source's), when an edit plays.
     edit: Option<Arc<EditAudio>>,
     channels: usize,
@@ -34,7 +36,7 @@ impl AudioOut {
     /// The default output device, or a silent player saying why there is none.
     pub fn open() -> Self {
         let shared = Arc::new(Mutex::new(Shared {
-            samples: Arc::new(Vec::new()),
+            samples: Arc::new(Vec::new().into()),
             edit: None,
             channels: 1,
             rate: 48_000,
@@ -62,16 +64,16 @@ impl AudioOut {
     }
 
     /// Replace what plays (interleaved `samples` at `rate` with `channels`), keeping the time.
-    pub fn set_clip(&self, samples: Arc<Vec<f32>>, rate: u32, channels: u16) {
+    pub fn set_clip(&self, samples: Arc<Samples>, rate: u32, channels: u16) {
         self.set(samples, None, rate, channels);
     }
 
     /// Play the edited output `edit`, read over the source's `samples`, keeping the time.
-    pub fn set_edit(&self, edit: Arc<EditAudio>, samples: Arc<Vec<f32>>, rate: u32, channels: u16) {
+    pub fn set_edit(&self, edit: Arc<EditAudio>, samples: Arc<Samples>, rate: u32, channels: u16) {
         self.set(samples, Some(edit), rate, channels);
     }
 
-    fn set(&self, samples: Arc<Vec<f32>>, edit: Option<Arc<EditAudio>>, rate: u32, channels: u16) {
+    fn set(&self, samples: Arc<Samples>, edit: Option<Arc<EditAudio>>, rate: u32, channels: u16) {
         if let Ok(mut s) = self.shared.lock() {
             let t = s.pos / f64::from(s.rate.max(1));
             s.samples = samples;
@@ -180,7 +182,7 @@ mod tests {
     #[test]
     fn fill_resamples_and_stops_at_the_end() {
         let state = Mutex::new(Shared {
-            samples: Arc::new((0..100).map(|i| i as f32).collect()),
+            samples: Arc::new((0..100).map(|i| i as f32).collect::<Vec<_>>().into()),
             edit: None,
             channels: 1,
             rate: 24_000,
@@ -202,7 +204,7 @@ mod tests {
     #[test]
     fn paused_plays_silence() {
         let state = Mutex::new(Shared {
-            samples: Arc::new(vec![1.0; 100]),
+            samples: Arc::new(vec![1.0; 100].into()),
             edit: None,
             channels: 1,
             rate: 48_000,

@@ -7,6 +7,8 @@
 use std::path::PathBuf;
 
 use crate::engine::job::JobHandle;
+use crate::engine::project::audio_cache::{self, SourceAudio as Samples};
+use crate::engine::project::Project;
 use std::sync::mpsc::{channel, Receiver, Sender};
 
 use crate::engine::media::{AudioReader, RgbaConverter, VideoFrame, VideoReader};
@@ -125,29 +127,28 @@ pub fn spawn_waveform(
 }
 
 /// The source's audio at its own rate and channels (interleaved), for playback and for
-/// rendering the edited output's audio.
+/// rendering the edited output's audio: mapped from the project's audio cache (an hour of
+/// stereo is 1.3 GB, which the editor never holds in memory), decoded into it if missing.
 pub struct SourceAudio {
-    pub samples: std::sync::Arc<Vec<f32>>,
+    pub samples: std::sync::Arc<Samples>,
     pub rate: u32,
     pub channels: u16,
 }
 
 pub fn spawn_source_audio(
-    video: PathBuf,
+    project: Project,
     rate: u32,
     channels: u16,
     repaint: egui::Context,
 ) -> JobHandle<Result<SourceAudio, String>> {
     load(
         move || {
-            let reader = AudioReader::open(&video, Some(rate), Some(channels))
-                .map_err(|e| e.to_string())?
-                .ok_or_else(|| format!("{}: no audio", video.display()))?;
-            let audio = reader.read_all().map_err(|e| e.to_string())?;
+            let samples = audio_cache::source_audio(&project, rate, channels)
+                .map_err(|e| format!("{}: {e}", project.source_path().display()))?;
             Ok(SourceAudio {
-                samples: std::sync::Arc::new(audio.data),
-                rate: audio.sample_rate,
-                channels: audio.channels,
+                samples: std::sync::Arc::new(samples),
+                rate,
+                channels,
             })
         },
         repaint,

@@ -77,7 +77,12 @@ impl RetakeApp {
         self.waveform = None;
         self.sound.reset();
         self.sound.source_job = doc.project.meta.media.audio.as_ref().map(|a| {
-            media_worker::spawn_source_audio(source, a.sample_rate, a.channels, self.ctx.clone())
+            media_worker::spawn_source_audio(
+                doc.project.clone(),
+                a.sample_rate,
+                a.channels.max(1),
+                self.ctx.clone(),
+            )
         });
         self.transport = Transport {
             time_s: 0.0,
