@@ -8,6 +8,7 @@
 //! through the project store.
 
 use std::ops::Range;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use crate::engine::project::{EditsDoc, Project, ProjectError};
@@ -36,8 +37,9 @@ pub struct Document {
     pub project: Project,
     edit: Transaction,
     respelled: Respellings,
-    /// `edit` applied to the original, respelled (kept in step with every change).
-    words: Vec<Word>,
+    /// `edit` applied to the original, respelled (kept in step with every change; shared, so
+    /// a plan job takes it without copying an hour's words).
+    words: Arc<Vec<Word>>,
     undo: Vec<Step>,
     redo: Vec<Step>,
     revision: u64,
@@ -74,7 +76,7 @@ impl Document {
             project,
             edit,
             respelled,
-            words,
+            words: Arc::new(words),
             undo: Vec::new(),
             redo: Vec::new(),
             revision: u64::from(recovered),
@@ -85,6 +87,11 @@ impl Document {
 
     pub fn words(&self) -> &[Word] {
         &self.words
+    }
+
+    /// The words as a shared handle (no copy).
+    pub fn shared_words(&self) -> Arc<Vec<Word>> {
+        Arc::clone(&self.words)
     }
 
     pub fn original_words(&self) -> &[Word] {
@@ -100,7 +107,7 @@ impl Document {
     pub fn edited(&self) -> word_edit::EditedTranscript {
         word_edit::EditedTranscript {
             edit: self.edit.clone(),
-            words: self.words.clone(),
+            words: self.words.to_vec(),
         }
     }
 
@@ -134,11 +141,15 @@ impl Document {
 
     /// The edited transcript as plain text (what `--render --transcript` takes).
     pub fn text(&self) -> String {
-        EditsDoc::new(self.words.clone()).text
+        EditsDoc::new(self.words.to_vec()).text
     }
 
     fn set(&mut self, edit: Transaction) -> Result<(), EditError> {
-        self.words = word_edit::render(self.original_words(), &edit, &self.respelled)?;
+        self.words = Arc::new(word_edit::render(
+            self.original_words(),
+            &edit,
+            &self.respelled,
+        )?);
         self.edit = edit;
         self.revision += 1;
         Ok(())
@@ -291,7 +302,7 @@ impl Document {
 
     fn edits_doc(&self) -> EditsDoc {
         EditsDoc::with_edit(
-            self.words.clone(),
+            self.words.to_vec(),
             self.edit.clone(),
             self.respelled.clone(),
         )

@@ -220,7 +220,7 @@ impl RetakeApp {
         p.revision = Some(rev);
         p.job_started = now;
         p.plans_started += 1;
-        let (edit, words) = (doc.edit().clone(), doc.words().to_vec());
+        let (edit, words) = (doc.edit().clone(), doc.shared_words());
         let repaint = self.ctx.clone();
         p.job = Some(crate::engine::job::spawn(
             move |jc| {
