@@ -755,6 +755,49 @@ mod tests {
         }
     }
 
+    /// Exports marked with the first v2 amplitudes (before the pilot got more of the energy)
+    /// verify as before: same tile, keys and cells, so the same detector.
+    #[test]
+    fn first_v2_exports_still_verify() {
+        for (w, h) in [(256u32, 256u32), (512, 512)] {
+            let host = synthetic_frame(w, h, 7);
+            let mark = InvisibleMark::with_weights(w, h, P, sync::Weights::FIRST);
+            let frames: Vec<Vec<u8>> = (0..14usize)
+                .map(|i| {
+                    let mut f = host.clone();
+                    jitter(&mut f, i as u64, 2);
+                    if (3..11).contains(&i) {
+                        mark.apply(&mut f).unwrap();
+                    }
+                    f
+                })
+                .collect();
+            let d = detect(&frames, w, h);
+            assert_eq!(d.ranges.len(), 1, "{w}x{h}: {d:?}");
+            assert!(d.ranges[0].score >= THRESHOLD, "{w}x{h}: {d:?}");
+            assert!(
+                covered(&d, 3.0 / 25.0, 11.0 / 25.0) >= 0.99,
+                "{w}x{h}: {d:?}"
+            );
+        }
+    }
+
+    /// A 10 % crop of a 256² export at half scale is 102 px: still sampled (2-px cells), and
+    /// the marked frames are found.
+    #[test]
+    fn small_crops_at_half_scale_are_sampled() {
+        let (w, h) = (256u32, 256u32);
+        let frames = clip(w, h, 14, 2..12);
+        let attacked: Vec<Vec<u8>> = frames
+            .iter()
+            .map(|f| half(&crop(f, w, 26, 26, 204, 204), 204, 204))
+            .collect();
+        let d = detect(&attacked, 102, 102);
+        eprintln!("crop + half at 102²: {d:?}");
+        assert!(covered(&d, 2.0 / 25.0, 12.0 / 25.0) >= 0.99, "{d:?}");
+        assert!(fold::fold_frame(&vec![0u8; 95 * 95 * 4], 95, 95).is_none());
+    }
+
     /// Each attack simulated on the buffers: the marked frames are still found.
     #[test]
     fn survives_crop_scale_levels_and_blur() {

@@ -14,7 +14,7 @@ use std::cell::RefCell;
 
 use rayon::prelude::*;
 
-use super::sync::{cell_size, luma, Integral, HYPOTHESES, MIN_SHORT_SIDE, TILE_VALUES, TS};
+use super::sync::{cell_size, luma, Integral, HYPOTHESES, MIN_SAMPLED_SIDE, TILE_VALUES, TS};
 
 /// Floor of the local RMS (8-bit levels).
 const RMS_FLOOR: f32 = 0.5;
@@ -59,7 +59,7 @@ fn sample_centres(pixels: usize, c: f64, out: &mut Vec<f64>) {
 /// The detector's folded tiles of one frame: for every scale hypothesis, [`TILE_VALUES`]
 /// sums of normalized residuals (scale-major). `None` when the frame is too small.
 pub(crate) fn fold_frame(rgba: &[u8], width: u32, height: u32) -> Option<Vec<f32>> {
-    if width.min(height) < MIN_SHORT_SIDE {
+    if width.min(height) < MIN_SAMPLED_SIDE {
         return None;
     }
     let (w, h) = (width as usize, height as usize);

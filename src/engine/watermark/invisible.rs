@@ -2,11 +2,11 @@
 //! interpolated to pixels, shaped by a perceptual mask and added equally to R, G and B (so only
 //! luma changes).
 //!
-//! The cell is the frame's short side / 32 and the pattern repeats every 16 cells, so crops
-//! shift it cyclically and the detector can find it again; every cell carries the pilot and a
-//! share of the payload's code bits. The mask is the host's local luma RMS over about one cell,
-//! limited to `[MASK_FLOOR, MASK_CAP]`: textured areas (hair, faces, fabric) take most of the
-//! energy, flat areas (walls, shirts, sky) a small fraction, so no mottling shows there. The
+//! The cell is the frame's short side / 64 (under 512 px) or / 80 and the pattern repeats
+//! every 16 cells, so crops shift it cyclically and the detector can find it again; every cell
+//! carries the pilot and a share of the payload's code bits. The mask follows the host's local
+//! luma RMS over about one cell ([`super::sync::mask_amplitude`]): flat areas (walls, shirts,
+//! sky) get a low amplitude, so no mottling shows there, textured ones up to about twice it. The
 //! per-frame amplitude is set so that the mark's mean squared error is exactly the budget
 //! ([`TARGET_PSNR_DB`]), whatever the host.
 //!
@@ -19,7 +19,9 @@ use std::sync::Arc;
 use rayon::prelude::*;
 
 use super::ecc;
-use super::sync::{cells_short, luma, mask_amplitude, Integral, TileLayout, MIN_SHORT_SIDE, TILE};
+use super::sync::{
+    cells_short, luma, mask_amplitude, Integral, TileLayout, Weights, MIN_SHORT_SIDE, TILE,
+};
 use super::{Payload, WatermarkError};
 
 /// The mark's PSNR against the frame it is added to, before rounding and clipping (rounding
@@ -37,6 +39,8 @@ struct Plan {
     field: Vec<f32>,
     /// Half the side of the mask's local-RMS box, in pixels.
     radius: usize,
+    /// Flat-area peak amplitude of the mask.
+    flat: f32,
 }
 
 /// Precomputed invisible mark for one frame size and payload (cheap to clone).
@@ -52,12 +56,25 @@ impl InvisibleMark {
     /// Prepares the mark for `width`×`height` frames carrying `payload` (a few ms for
     /// 1080×1920; keep it for every frame of the segment).
     pub fn new(width: u32, height: u32, payload: Payload) -> Self {
+        Self::with_weights(width, height, payload, Weights::NOW)
+    }
+
+    /// The mark with amplitudes `weights` (`new` uses today's; tests also make the first v2
+    /// exports' to check that they still verify).
+    pub(crate) fn with_weights(
+        width: u32,
+        height: u32,
+        payload: Payload,
+        weights: Weights,
+    ) -> Self {
         let plan = (width.min(height) >= MIN_SHORT_SIDE).then(|| {
             let (w, h) = (width as usize, height as usize);
             let c = w.min(h) as f64 / cells_short(width.min(height)) as f64;
             let layout = TileLayout::get();
             let code = ecc::encode(payload);
-            let values: Vec<f32> = (0..TILE * TILE).map(|k| layout.value(k, &code)).collect();
+            let values: Vec<f32> = (0..TILE * TILE)
+                .map(|k| layout.value(k, &code, weights))
+                .collect();
             let taps = |pixels: usize| -> Vec<(usize, f32)> {
                 (0..pixels)
                     .map(|p| {
@@ -83,6 +100,7 @@ impl InvisibleMark {
             Arc::new(Plan {
                 field,
                 radius: ((c / 2.0).round() as usize).max(1),
+                flat: weights.flat,
             })
         });
         Self {
@@ -138,7 +156,7 @@ impl InvisibleMark {
             .zip(row_energy.par_iter_mut())
             .for_each(|((row, field), energy)| {
                 for (m, &g) in row.iter_mut().zip(field) {
-                    let d = mask_amplitude(*m) * g;
+                    let d = mask_amplitude(plan.flat, *m) * g;
                     *energy += f64::from(d * d);
                     *m = d;
                 }

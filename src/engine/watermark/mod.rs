@@ -22,6 +22,8 @@ mod grid;
 mod invisible;
 mod label;
 mod prng;
+#[cfg(test)]
+mod proxy;
 mod sync;
 #[cfg(test)]
 pub(crate) mod testutil;

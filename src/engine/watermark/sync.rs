@@ -57,26 +57,56 @@ pub(crate) const F_STEP: f64 = 1.02;
 /// Geometry hypotheses the detector searches: scales × half-cell cyclic shifts.
 pub(crate) const HYPOTHESES: usize = N_SCALES * TILE_VALUES;
 /// Share of the cell amplitude on the pilot and on the payload (squares sum to 1).
-pub(crate) const PILOT_WEIGHT: f32 = 0.9;
-pub(crate) const PAYLOAD_WEIGHT: f32 = 0.436;
+pub(crate) const PILOT_WEIGHT: f32 = 0.95;
+pub(crate) const PAYLOAD_WEIGHT: f32 = 0.312;
 /// Smallest short side (pixels) marked or sampled: coarse cells of at least 2 pixels.
 pub(crate) const MIN_SHORT_SIDE: u32 = 2 * COARSE_CELLS as u32;
+/// Smallest short side (pixels) the detector samples: a 10 % crop of a 256² frame at half
+/// scale is 102 px, its cells 2 px (coarse cells of at least 1.5 px at the largest scale).
+pub(crate) const MIN_SAMPLED_SIDE: u32 = 96;
 /// The v2 key ("retakeW2").
 const KEY: u64 = 0x7265_7461_6B65_5732;
 
 /// Local luma RMS (8-bit levels, over about one cell) up to which an area counts as flat.
 pub(crate) const MASK_FLOOR: f32 = 3.0;
 /// Peak amplitude (8-bit levels) of the pattern on flat areas.
-pub(crate) const FLAT_AMPLITUDE: f32 = 2.0;
+pub(crate) const FLAT_AMPLITUDE: f32 = 2.1;
 /// Extra peak amplitude per level of local RMS above [`MASK_FLOOR`].
 pub(crate) const TEXTURE_GAIN: f32 = 0.12;
 /// Largest peak amplitude.
 pub(crate) const MAX_AMPLITUDE: f32 = 4.0;
 
 /// The perceptual mask: the pattern's peak amplitude where the host's local luma RMS is
-/// `texture` (before the frame's energy budget scales it down).
-pub(crate) fn mask_amplitude(texture: f32) -> f32 {
-    (FLAT_AMPLITUDE + TEXTURE_GAIN * (texture - MASK_FLOOR).max(0.0)).min(MAX_AMPLITUDE)
+/// `texture` (before the frame's energy budget scales it down), for flat-area amplitude
+/// `flat` ([`FLAT_AMPLITUDE`] now; 2.0 in the first v2 exports).
+pub(crate) fn mask_amplitude(flat: f32, texture: f32) -> f32 {
+    (flat + TEXTURE_GAIN * (texture - MASK_FLOOR).max(0.0)).min(MAX_AMPLITUDE)
+}
+
+/// The amplitudes of one v2 mark: the pilot's and the payload's share of the cell value
+/// (squares sum to 1) and the flat-area peak amplitude.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Weights {
+    pub(crate) pilot: f32,
+    pub(crate) payload: f32,
+    pub(crate) flat: f32,
+}
+
+impl Weights {
+    /// What every export embeds now.
+    pub(crate) const NOW: Weights = Weights {
+        pilot: PILOT_WEIGHT,
+        payload: PAYLOAD_WEIGHT,
+        flat: FLAT_AMPLITUDE,
+    };
+    /// The first v2 exports (same tile, keys and cells; less pilot, more payload, 2.0 levels
+    /// on flat areas): the detector reads both alike, tests check that they still verify.
+    #[cfg(test)]
+    pub(crate) const FIRST: Weights = Weights {
+        pilot: 0.9,
+        payload: 0.436,
+        flat: 2.0,
+    };
 }
 
 /// The keyed tile: pilot chips, payload chips and the code bit of every cell (row-major).
@@ -111,11 +141,9 @@ impl TileLayout {
     }
 
     /// The cell's amplitude (before scaling) for a payload's code bits.
-    pub(crate) fn value(&self, cell: usize, code: &[i8; CODED_BITS]) -> f32 {
-        PILOT_WEIGHT * f32::from(self.pilot[cell])
-            + PAYLOAD_WEIGHT
-                * f32::from(self.chip[cell])
-                * f32::from(code[usize::from(self.role[cell])])
+    pub(crate) fn value(&self, cell: usize, code: &[i8; CODED_BITS], w: Weights) -> f32 {
+        w.pilot * f32::from(self.pilot[cell])
+            + w.payload * f32::from(self.chip[cell]) * f32::from(code[usize::from(self.role[cell])])
     }
 }
 
@@ -390,7 +418,12 @@ mod tests {
             per_bit[usize::from(r)] += 1;
         }
         assert!(per_bit.iter().all(|&n| (1..=2).contains(&n)), "{per_bit:?}");
-        assert!((PILOT_WEIGHT.powi(2) + PAYLOAD_WEIGHT.powi(2) - 1.0).abs() < 1e-3);
+        for w in [Weights::NOW, Weights::FIRST] {
+            assert!(
+                (w.pilot.powi(2) + w.payload.powi(2) - 1.0).abs() < 1e-3,
+                "{w:?}"
+            );
+        }
     }
 
     #[test]
