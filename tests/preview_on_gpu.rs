@@ -78,6 +78,20 @@ fn edited_frame(
     h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::ArrowLeft);
     h.run_steps(1);
     common::ui::type_text(&mut h, "very ");
+    // Once the plan of the typed text is in, the playhead goes to the new word itself: where
+    // the viewer's follow of the typing lands depends on which plans finished while typing
+    // (on a loaded machine, "very" or "first"), and both runs must show the same frame.
+    let t = std::time::Instant::now();
+    while app(&h).edit_plan().is_none() && t.elapsed().as_secs() < 120 {
+        h.run_steps(1);
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let very = app(&h)
+        .doc
+        .as_ref()
+        .and_then(|d| d.words().iter().position(|w| w.text == "very"))
+        .expect("the typed word");
+    app_mut(&mut h).seek_word(very);
     let t = std::time::Instant::now();
     let mut shown = None;
     while t.elapsed().as_secs() < 120 {

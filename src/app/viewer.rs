@@ -9,7 +9,7 @@ use super::media_worker::FrameSource;
 use super::preview_worker::{PreviewImage, PreviewRequest, PreviewWorker};
 use super::RetakeApp;
 use crate::engine::compose::RendererKind;
-use crate::timeline::plan::{Plan, RegionKind};
+use crate::timeline::plan::{Expression, Plan, RegionKind};
 
 #[derive(Default)]
 pub struct Viewer {
@@ -233,7 +233,7 @@ impl RetakeApp {
 }
 
 /// (background, expression) of every frame in an edited region of `plan`.
-pub fn edited_frames(plan: &Plan) -> Vec<(u32, Vec<f32>)> {
+pub fn edited_frames(plan: &Plan) -> Vec<(u32, Expression)> {
     plan.frames
         .iter()
         .filter(|f| {

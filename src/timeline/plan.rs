@@ -72,6 +72,9 @@ pub struct Region {
     pub matches: Vec<MatchedRange>,
 }
 
+/// A frame's expression vector δ (shared, cheap to clone).
+pub type Expression = std::sync::Arc<[f32]>;
+
 /// One output frame.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlanFrame {
@@ -83,8 +86,9 @@ pub struct PlanFrame {
     pub seam_weight: f32,
     /// Expression parameters δ; empty when the plan has no face parameters
     /// (see [`Plan::expressions_available`]), or in untouched footage where the source frame
-    /// has no tracked face.
-    pub expression: Vec<f32>,
+    /// has no tracked face. Shared: in untouched footage it is the source frame's own vector
+    /// (an hour's plan would otherwise copy 90 k of them on every keystroke).
+    pub expression: Expression,
 }
 
 /// One own-voice unit: a contiguous corpus audio range, time-stretched (pitch kept).
@@ -363,7 +367,7 @@ mod tests {
                     background: FrameIndex(0),
                     region: None,
                     seam_weight: 0.0,
-                    expression: Vec::new(),
+                    expression: Expression::from([]),
                 };
                 2
             ],
@@ -394,7 +398,7 @@ mod tests {
         p.frames[1].region = Some(0); // a copy region is not an edited one
         assert!(matches!(p.check(), Err(PlanCheckError::Frame { .. })));
         let mut p = tiny();
-        p.frames[0].expression = vec![0.0];
+        p.frames[0].expression = vec![0.0].into();
         assert!(matches!(p.check(), Err(PlanCheckError::Frame { .. })));
     }
 

@@ -28,6 +28,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use crate::engine::compose::RendererKind;
+use crate::timeline::plan::Expression;
 
 /// One output frame to preview.
 #[derive(Debug, Clone, PartialEq)]
@@ -39,7 +40,7 @@ pub struct PreviewRequest {
     /// Source frame shown as background.
     pub background: u32,
     /// Planned expression (empty: show the background as it is).
-    pub expression: Vec<f32>,
+    pub expression: Expression,
     /// Whether the frame is in an edited region (re-rendered).
     pub edited: bool,
 }
@@ -48,7 +49,7 @@ enum Msg {
     Frame(PreviewRequest),
     /// Edited frames of a new plan: (background, expression) — their donors are decoded
     /// while the worker is idle.
-    Prefetch(Vec<(u32, Vec<f32>)>),
+    Prefetch(Vec<(u32, Expression)>),
     /// The source frame under a paused playhead: decode the frames around it while idle
     /// ([`warm_window`]), so an edit made there previews without a cold seek into the video
     /// (the retimed background of an edit is a source frame near the playhead).
@@ -253,7 +254,7 @@ impl PreviewWorker {
     }
 
     /// Decode the donors of these edited frames while idle.
-    pub fn prefetch(&self, frames: Vec<(u32, Vec<f32>)>) {
+    pub fn prefetch(&self, frames: Vec<(u32, Expression)>) {
         self.send(Msg::Prefetch(frames));
     }
 

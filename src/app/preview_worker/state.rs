@@ -14,6 +14,7 @@ use crate::engine::compose::{
 };
 use crate::engine::media::{scaled_size, RgbaConverter, RgbaImage, VideoReader};
 use crate::gpu::GpuContext;
+use crate::timeline::plan::Expression;
 
 const PROXY_MAX_SIDE: u32 = 960;
 /// Decoded backgrounds kept besides the warm window.
@@ -90,7 +91,7 @@ pub(super) struct State {
     /// Edited frames of the newest plan whose donors are still to be chosen (done when the
     /// prefetch is due, not on arrival: choosing them for a whole region takes tens of ms,
     /// and the first frame request of the edit comes right behind the plan).
-    pub(super) prefetch_frames: Vec<(u32, Vec<f32>)>,
+    pub(super) prefetch_frames: Vec<(u32, Expression)>,
     pub(super) prefetch: BTreeSet<u32>,
     /// Donor decoding starts no earlier than this (see the loop).
     pub(super) prefetch_after: Instant,
@@ -362,7 +363,7 @@ impl State {
     }
 
     /// A new plan's edited frames: their donors are decoded from `PREFETCH_DELAY` on.
-    pub(super) fn prefetch(&mut self, frames: Vec<(u32, Vec<f32>)>) {
+    pub(super) fn prefetch(&mut self, frames: Vec<(u32, Expression)>) {
         self.prefetch_after = Instant::now() + PREFETCH_DELAY;
         self.prefetch.clear();
         self.prefetch_frames = frames;
@@ -384,7 +385,7 @@ impl State {
         self.prefetch.pop_first()
     }
 
-    pub(super) fn choose_prefetch(&mut self, frames: &[(u32, Vec<f32>)]) {
+    pub(super) fn choose_prefetch(&mut self, frames: &[(u32, Expression)]) {
         let (Some(rig), Some(index)) = (self.rig.as_ref(), self.donors.as_ref()) else {
             return;
         };

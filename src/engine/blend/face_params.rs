@@ -6,10 +6,13 @@ use std::path::Path;
 
 use super::FrameParams;
 use crate::engine::face::{FaceError, FaceParams};
+use crate::timeline::plan::Expression;
 
 /// Expression vectors of a project's `face/` folder.
 pub struct ProjectFaceParams {
     params: FaceParams,
+    /// The usable frames' smoothed vectors, shared with the plans that use them.
+    shared: Vec<Option<Expression>>,
 }
 
 impl ProjectFaceParams {
@@ -19,9 +22,13 @@ impl ProjectFaceParams {
         if !dir.join(crate::engine::face::MODEL_FILE).is_file() {
             return Ok(None);
         }
-        Ok(Some(Self {
-            params: FaceParams::load(&dir)?,
-        }))
+        let params = FaceParams::load(&dir)?;
+        let shared = params
+            .smoothed
+            .iter()
+            .map(|f| f.usable.then(|| Expression::from(f.expression.as_slice())))
+            .collect();
+        Ok(Some(Self { params, shared }))
     }
 }
 
@@ -36,5 +43,9 @@ impl FrameParams for ProjectFaceParams {
             .get(frame as usize)
             .filter(|f| f.usable)
             .map(|f| f.expression.as_slice())
+    }
+
+    fn shared_expression(&self, frame: u32) -> Option<Expression> {
+        self.shared.get(frame as usize)?.clone()
     }
 }

@@ -13,7 +13,9 @@ use super::layout::{Env, Layout, SpanKind};
 use super::mouth_model::PhoneTimeline;
 use super::regions::Reg;
 use super::{FrameParams, PlanError};
-use crate::timeline::plan::{PlanFrame, RegionKind};
+use std::sync::Arc;
+
+use crate::timeline::plan::{Expression, PlanFrame, RegionKind};
 use crate::timeline::{FrameIndex, Rational};
 
 /// A linear piece of the expression time map: output `out0..out1` (seconds) plays source
@@ -254,9 +256,8 @@ pub(super) fn frames(
         if r.kind == RegionKind::Copy {
             let bg = nearest(audio_map.get(audio_piece).map_or(t, |m| m.at(t)));
             let expression = params
-                .and_then(|pr| pr.expression(bg.0))
-                .map(<[f32]>::to_vec)
-                .unwrap_or_default();
+                .and_then(|pr| pr.shared_expression(bg.0))
+                .unwrap_or_else(|| Expression::from([]));
             out.push(PlanFrame {
                 background: bg,
                 region: None,
@@ -312,7 +313,7 @@ pub(super) fn frames(
             background: bg,
             region: Some(region_id),
             seam_weight: seam_weight.clamp(0.0, 1.0),
-            expression,
+            expression: expression.into(),
         });
     }
     if let (Some(f), Some(pr)) = (faceless, params) {
@@ -357,8 +358,10 @@ fn restore_articulation(out: &mut [PlanFrame], matched: &[Matched], full: f32) {
             let gain = (sm / sb).clamp(1.0, MAX_GAIN);
             for m in run {
                 let g = 1.0 + (gain - 1.0) * f64::from(m.1 / full).min(1.0);
-                let e = &mut out[m.0].expression[d];
-                *e = (mb + (f64::from(*e) - mb) * g) as f32;
+                // Edited frames' vectors were made for this plan alone (unique).
+                if let Some(e) = Arc::get_mut(&mut out[m.0].expression) {
+                    e[d] = (mb + (f64::from(e[d]) - mb) * g) as f32;
+                }
             }
         }
     }
@@ -439,7 +442,7 @@ mod tests {
             background: FrameIndex(0),
             region: Some(0),
             seam_weight: 0.0,
-            expression: e,
+            expression: e.into(),
         }
     }
 
@@ -465,7 +468,7 @@ mod tests {
             assert!((e[1] - 0.3 * v).abs() < 1e-6, "{e:?}");
         }
         // Frames outside the run are untouched.
-        assert_eq!(out[0].expression, vec![9.0, 9.0]);
+        assert_eq!(*out[0].expression, [9.0, 9.0]);
         // Where the model's weight fades, so does the gain.
         let mut faded: Vec<Matched> = matched.clone();
         faded[0].1 = 0.0;

@@ -71,6 +71,11 @@ pub trait FrameParams: Sync {
     fn dims(&self) -> usize;
     /// Expression δ of source frame `frame`; `None` where no face was tracked.
     fn expression(&self, frame: u32) -> Option<&[f32]>;
+    /// The same as a shared vector, for the plan's untouched frames: implementations that
+    /// hold their vectors shared hand out a reference (the default copies).
+    fn shared_expression(&self, frame: u32) -> Option<crate::timeline::plan::Expression> {
+        self.expression(frame).map(Into::into)
+    }
 }
 
 /// Expression vectors held in memory (tests, caches): `frames[i]` is source frame `i`.

@@ -180,7 +180,7 @@ fn identity_edit_copies_every_source_frame_and_sample() {
     for (k, f) in plan.frames.iter().enumerate() {
         assert_eq!(f.background.0 as usize, k);
         assert_eq!(f.region, None);
-        assert_eq!(f.expression, params.frames[k].clone().unwrap());
+        assert_eq!(*f.expression, *params.frames[k].clone().unwrap());
     }
     assert_eq!(plan.audio.len(), 1);
     assert_eq!(plan.audio[0].source, AudioSource::Source { start: 0 });
@@ -222,8 +222,8 @@ fn delete_shortens_by_the_words_span_and_retimes_its_sentence_only() {
         .all(|w| w[1].background.0 == w[0].background.0 + 1));
     for f in &after {
         assert_eq!(
-            f.expression,
-            params.frames[f.background.0 as usize].clone().unwrap()
+            *f.expression,
+            *params.frames[f.background.0 as usize].clone().unwrap()
         );
         assert_eq!(f.seam_weight, 0.0);
     }
@@ -237,7 +237,7 @@ fn max_step(plan: &Plan, which: impl Fn(&PlanFrame) -> bool) -> f32 {
         .map(|w| {
             w[0].expression
                 .iter()
-                .zip(&w[1].expression)
+                .zip(w[1].expression.iter())
                 .map(|(a, b)| (a - b).abs())
                 .fold(0.0, f32::max)
         })
