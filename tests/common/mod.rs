@@ -552,8 +552,16 @@ pub fn long_video(times: usize) -> Option<LongVideo> {
         }
     };
     // A project cached before a planning cache existed gets it now (annotate makes it).
-    retake::engine::annotate::warm_caches(
-        &retake::engine::project::Project::open(&project).unwrap(),
+    let opened = retake::engine::project::Project::open(&project).unwrap();
+    retake::engine::annotate::warm_caches(&opened);
+    // The cached project is handed out unedited: an editor opened on it by an earlier run
+    // left its crash-recovery copy, which the next editor would restore (each run's typing
+    // piled onto the last: the keystroke benchmark then planned hundreds of phones).
+    opened.discard_autosave().unwrap();
+    assert!(
+        opened.load_edits().unwrap().is_none(),
+        "the cached long video's project has saved edits: {}",
+        project.display()
     );
     Some(LongVideo {
         video,

@@ -405,7 +405,13 @@ fn searched(
         )?;
         super::trace("plan: query");
         let result = searcher.search(&query, &ctx.sub(k as f32 / n, (k + 1) as f32 / n))?;
-        super::trace("plan: search");
+        super::trace(&format!(
+            "plan: search [{}] {} matched {} reused {} cells",
+            query.labels().join(" "),
+            result.stats.pieces_matched,
+            result.stats.pieces_reused,
+            result.stats.cells
+        ));
         lengths.extend(query.phones.iter().map(|p| p.duration));
         for mut seg in result.segments {
             seg.query_start += part.start;
@@ -491,7 +497,10 @@ fn sounds(
             Some(at_s),
         )?;
         let result = searcher.search(&query, ctx)?;
-        super::trace("plan: sound search");
+        super::trace(&format!(
+            "plan: sound search {} matched {} reused {} cells",
+            result.stats.pieces_matched, result.stats.pieces_reused, result.stats.cells
+        ));
         for seg in result.segments {
             for (q, c) in seg.pairs {
                 let (Some(q), Some(c)) = (q, c) else { continue };
