@@ -12,16 +12,20 @@
 //!
 //! **Why the threshold is principled.** The pilot chips `p` are independent ±1 signs, and
 //! for a fixed window and hypothesis the tile values `t` of an unmarked video do not depend
-//! on them, so Hoeffding's inequality gives `P(z(W, h) ≥ τ) ≤ exp(-τ²/2)`, whatever the
-//! content. A reported v2 range is made of windows that each passed on their own, and the
-//! windows scored are of [`WINDOWS`] lengths starting at every multiple of half their length
-//! (plus the trailing one of each length): fewer than `2n + 5` for a video of `n` frames.
-//! With [`HYPOTHESES`] = `H` = 30·1024 hypotheses the union bound gives
-//! `P(any false v2 range) ≤ (2n + 5) · H · exp(-τ²/2)`. For `n = 10⁶` frames (9 h at
-//! 30 fps), [`THRESHOLD`] = 8.8 keeps that below 10⁻⁶ (`6.1·10¹⁰ · exp(-38.7) ≈ 9·10⁻⁷`). A
-//! window scoring at least [`WEAK_THRESHOLD`] = 7.5 is also accepted when its payload
-//! decodes with a valid CRC-16 (the payload chips are independent of the pilot's, chance
-//! 2⁻¹⁶): `≈ 4·10⁻⁷`. The unit test `threshold_follows_from_the_stated_probability` checks
+//! on them, so `z(W, h)` is a Rademacher sum with coefficients of unit norm, whatever the
+//! content. Bentkus & Dzindzalieta (Bernoulli 21(2), 2015) bound its tail by the Gaussian's
+//! times a constant: `P(z ≥ τ) ≤ c·Q(τ) ≤ c·φ(τ)/τ` with `c = 1/(4·Q(√2)) ≈ 3.18` (`Q` the
+//! standard normal tail, `φ` its density); Hoeffding's `exp(-τ²/2)`, used before, is about
+//! seven times looser at these τ. A reported v2 range is made of windows that each passed on
+//! their own, and the windows scored are of [`WINDOWS`] lengths starting at every multiple
+//! of half their length (plus the trailing one of each length): fewer than `2n + 5` for a
+//! video of `n` frames. With [`HYPOTHESES`] = `H` = 30·1024 hypotheses the union bound gives
+//! `P(any false v2 range) ≤ (2n + 5) · H · c·φ(τ)/τ`. For `n = 10⁶` frames (9 h at 30 fps),
+//! [`THRESHOLD`] = 8.6 keeps that below 10⁻⁶ (`1.95·10¹¹ · 4.0·10⁻¹⁸ ≈ 7.9·10⁻⁷`; 8.8 before,
+//! under Hoeffding's bound). A window scoring at least [`WEAK_THRESHOLD`] = 7.3 is also
+//! accepted when its payload decodes with a valid CRC-16 (the payload chips are independent
+//! of the pilot's, chance 2⁻¹⁶): `≈ 4.4·10⁻⁷`. Together no more than the 1.3·10⁻⁶ of the
+//! Hoeffding thresholds. The unit test `threshold_follows_from_the_stated_probability` checks
 //! these numbers.
 //!
 //! **v1** as before: a range's score `Σ corr / Σ norm` is at most its largest frame `z`, one
@@ -41,14 +45,26 @@ use super::sync::{self, Hypothesis, HYPOTHESES, N_SCALES, TILE_VALUES};
 use super::{check_size, DetectedRange, Detection, Payload, WatermarkError};
 
 /// A range is accepted at this score without a payload (see the module doc).
-pub const THRESHOLD: f32 = 8.8;
+pub const THRESHOLD: f32 = 8.6;
 /// A range is accepted at this score when its payload passes the CRC.
-pub const WEAK_THRESHOLD: f32 = 7.5;
+pub const WEAK_THRESHOLD: f32 = 7.3;
 /// The v1 mark's thresholds on its own scale.
 const V1_THRESHOLD: f32 = 7.5;
 const V1_WEAK_THRESHOLD: f32 = 6.0;
 /// v1 scores are multiplied by this for reports.
 const V1_SCALE: f32 = THRESHOLD / V1_THRESHOLD;
+/// Bentkus & Dzindzalieta's constant: `P(Σ aᵢεᵢ ≥ τ) ≤ c·Q(τ)` for Rademacher `εᵢ` and
+/// `Σ aᵢ² ≤ 1` (`c = 1/(4·Q(√2))`, `Q` the standard normal tail).
+#[cfg(test)]
+const RADEMACHER_C: f64 = 3.178_655_6;
+
+/// Upper bound of the chance that one unmarked window scores at least `tau` at one hypothesis
+/// (`tau > 0`): `c·φ(τ)/τ`, with `φ(τ)/τ ≥ Q(τ)` (Mills' ratio).
+#[cfg(test)]
+fn rademacher_tail_bound(tau: f64) -> f64 {
+    let density = (-tau * tau / 2.0).exp() / (2.0 * std::f64::consts::PI).sqrt();
+    RADEMACHER_C * density / tau
+}
 /// v1 frames at or above this per-frame score seed candidate ranges.
 const FRAME_THRESHOLD: f32 = 4.0;
 /// A v2 window whose best score reaches this keeps its frames' tiles for the edges of the
@@ -721,16 +737,27 @@ mod tests {
 
     #[test]
     fn threshold_follows_from_the_stated_probability() {
-        // (2n + 5) windows × H hypotheses × exp(-τ²/2) ≤ 10⁻⁶ for n = 10⁶ frames.
+        // (2n + 5) windows × H hypotheses × c·φ(τ)/τ ≤ 10⁻⁶ for n = 10⁶ frames.
         let windows = 2.0 * 1e6 + 5.0;
         let h = HYPOTHESES as f64;
-        let tail = |t: f32| (-f64::from(t).powi(2) / 2.0).exp();
+        let tail = |t: f32| rademacher_tail_bound(f64::from(t));
         assert!(windows * h * tail(THRESHOLD) <= 1e-6);
-        assert!(windows * h * tail(WEAK_THRESHOLD) / 65536.0 <= 1e-6);
-        assert!(1e6 * tail(V1_THRESHOLD) <= 1e-6);
-        assert!(1e6 * tail(V1_WEAK_THRESHOLD) / 65536.0 <= 1e-6);
-        // And not needlessly high: 0.3 lower would break the bound.
-        assert!(windows * h * tail(THRESHOLD - 0.3) > 1e-6);
+        assert!(windows * h * tail(WEAK_THRESHOLD) / 65536.0 <= 0.5e-6);
+        // The v2 budget is no larger than the Hoeffding thresholds' (8.8, 7.5) was.
+        let hoeffding = |t: f64| (-t * t / 2.0).exp();
+        assert!(
+            windows * h * (tail(THRESHOLD) + tail(WEAK_THRESHOLD) / 65536.0)
+                <= windows * h * (hoeffding(8.8) + hoeffding(7.5) / 65536.0)
+        );
+        let v1_tail = |t: f32| hoeffding(f64::from(t));
+        assert!(1e6 * v1_tail(V1_THRESHOLD) <= 1e-6);
+        assert!(1e6 * v1_tail(V1_WEAK_THRESHOLD) / 65536.0 <= 1e-6);
+        // And not needlessly high: 0.1 lower would break the bound.
+        assert!(windows * h * tail(THRESHOLD - 0.1) > 1e-6);
+        // The bound is a bound: above the Gaussian tail itself (Q(8.6) ≈ 3.99·10⁻¹⁸ by the
+        // asymptotic series), and c is 1/(4·Q(√2)) with Q(√2) ≈ 0.0786496.
+        assert!(tail(8.6) >= 3.178 * 3.99e-18 && tail(8.6) < 3.2 * 4.1e-18);
+        assert!((1.0 / (4.0 * 0.078_649_6) - RADEMACHER_C).abs() < 1e-4);
     }
 
     #[test]
