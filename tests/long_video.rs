@@ -3,8 +3,8 @@
 //! clip-f (71 s) concatenated 8× (≈ 9.5 min) and 50× (≈ 60 min) with its transcript repeated
 //! ([`common::long_video`], annotated once and cached in `~/.cache/retake/long-video/`), and
 //! on each, the rows of one table: annotate (wall time, peak memory), opening the project,
-//! planning a one-word insertion, the editor's keystroke → preview latency, and the one-word
-//! export (smart rendering). The edit is the same in both: "really" before the middle word of
+//! planning a one-word insertion, the editor's keystroke → preview latency (a new word, then
+//! a new sentence typed after it), and the one-word export (smart rendering). The edit is the same in both: "really" before the middle word of
 //! the middle copy. Times are printed, not asserted (speed targets are reported); what is
 //! asserted is that every step succeeds. `RETAKE_LONG_TIMES=8` runs only the 9.5-minute case.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -34,11 +34,46 @@ struct Rows {
     key_p95_ms: f64,
     key_p50_ms: f64,
     key_note: String,
+    /// The same, for the letters of a new sentence typed after the word.
+    sentence_p95_ms: f64,
+    sentence_p50_ms: f64,
+    sentence_note: String,
     /// Plans of a word typed letter by letter on one kept planner, as the editor makes them.
     letter_plan_ms: Vec<f64>,
     export_s: f64,
     export_mb: f64,
     export_note: String,
+}
+
+/// Typed after the word, as a creator writes a new sentence (8 words, 40 letters).
+const SENTENCE: &str = " and then we all went home for dinner.";
+
+/// p50, p95 and what else one typing run measured.
+fn summary(typed: &common::ui::Typed) -> (f64, f64, String) {
+    let pct = |v: &[f64], p: f64| {
+        if v.is_empty() {
+            f64::NAN
+        } else {
+            percentile(v, p)
+        }
+    };
+    let reached = typed.key_ms.len();
+    assert!(
+        reached > 0,
+        "no keystroke reached the viewer in two minutes"
+    );
+    (
+        percentile(&typed.key_ms, 0.5),
+        percentile(&typed.key_ms, 0.95),
+        format!(
+            "{reached} of {} keystrokes shown; keystroke → plan p50 {:.0} / p95 {:.0} ms, worker p50 {:.0} / p95 {:.0} ms",
+            typed.typed,
+            pct(&typed.plan_ms, 0.5),
+            pct(&typed.plan_ms, 0.95),
+            pct(&typed.worker_ms, 0.5),
+            pct(&typed.worker_ms, 0.95)
+        ),
+    )
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -148,7 +183,7 @@ fn measure(times: usize, dir: &Path) -> Option<Rows> {
         edit.as_os_str(),
     ]);
     // The editor: caret before the word the export inserts at, 20 letters at 8 per second.
-    let (key_p50_ms, key_p95_ms, key_note) = {
+    let typing = {
         let mut h = opened(project);
         let first = long.text.split_whitespace().next().unwrap().to_string();
         h.query_all_by_label(&first).next().unwrap().click();
@@ -159,25 +194,14 @@ fn measure(times: usize, dir: &Path) -> Option<Rows> {
         app_mut(&mut h).seek_word(at);
         press(&mut h, Modifiers::COMMAND, Key::ArrowLeft);
         wait_until_ready(&mut h, 600);
-        let typed = type_and_time(&mut h, "supercalifragilistic", Duration::from_millis(125));
-        let reached = typed.key_ms.len();
-        assert!(
-            reached > 0,
-            "no keystroke reached the viewer in two minutes"
-        );
-        (
-            percentile(&typed.key_ms, 0.5),
-            percentile(&typed.key_ms, 0.95),
-            format!(
-                "{reached} of {} keystrokes shown; keystroke → plan p50 {:.0} / p95 {:.0} ms, worker p50 {:.0} / p95 {:.0} ms",
-                typed.typed,
-                percentile(&typed.plan_ms, 0.5),
-                percentile(&typed.plan_ms, 0.95),
-                percentile(&typed.worker_ms, 0.5),
-                percentile(&typed.worker_ms, 0.95)
-            ),
-        )
+        let word = type_and_time(&mut h, "supercalifragilistic", Duration::from_millis(125));
+        // Then a new sentence after it: every letter re-plans the whole run of new words
+        // (one query of all their phones), the case a creator meets when writing new text.
+        let sentence = type_and_time(&mut h, SENTENCE, Duration::from_millis(125));
+        (summary(&word), summary(&sentence))
     };
+    let ((key_p50_ms, key_p95_ms, key_note), (sentence_p50_ms, sentence_p95_ms, sentence_note)) =
+        typing;
     let out = dir.join(format!("export-{times}x.mp4"));
     let (export_s, export_mb, json) = timed_cli(&[
         "--render".as_ref(),
@@ -210,6 +234,9 @@ fn measure(times: usize, dir: &Path) -> Option<Rows> {
         key_p95_ms,
         key_p50_ms,
         key_note,
+        sentence_p95_ms,
+        sentence_p50_ms,
+        sentence_note,
         letter_plan_ms,
         export_s,
         export_mb,
@@ -253,6 +280,13 @@ fn bench_long_video() {
         println!(
             "| editor keystroke → preview | p95 {:.0} ms (p50 {:.0} ms), 20 letters at 8/s, {} | p95 ≤ 100 ms |",
             r.key_p95_ms, r.key_p50_ms, r.key_note
+        );
+        println!(
+            "| editor keystroke → preview, typing a new sentence after it | p95 {:.0} ms (p50 {:.0} ms), {} letters at 8/s, {} | p95 ≤ 100 ms |",
+            r.sentence_p95_ms,
+            r.sentence_p50_ms,
+            SENTENCE.len(),
+            r.sentence_note
         );
         println!(
             "| one-word export (smart) | {:.2} s, peak {:.0} MB ({}) | |",
