@@ -8,7 +8,8 @@
 //! A benchmark, `make bench` (`cargo test --release --test intelligibility -- --ignored
 //! --nocapture`): annotating the three clips and 50 recognitions take minutes.
 //! `RETAKE_BENCH_TTS=en-us` picks another espeak-ng voice for the TTS rows (default: what `--voice tts` picks
-//! for an English project, `en-us`).
+//! for an English project, `en-us`). `RETAKE_BENCH_OWN_ONLY=1` skips the TTS rows;
+//! `RETAKE_BENCH_UNITS=1` lists each own-voice unit (source phones and stretch).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
@@ -145,6 +146,38 @@ fn insertion(p: &Project, place: &str, new: &str) -> Insertion {
     }
 }
 
+/// The own-voice units of `plan`: each unit's source phones (as the source words' phone
+/// alignment names them) and its stretch.
+fn print_units(plan: &retake::timeline::plan::Plan, words: &[retake::timeline::Word]) {
+    let rate = f64::from(plan.sample_rate);
+    for piece in &plan.audio {
+        let retake::timeline::plan::AudioSource::OwnVoice { units, .. } = &piece.source else {
+            continue;
+        };
+        let mut line = String::new();
+        for u in units {
+            let (a, b) = (
+                u.source_start as f64 / rate,
+                (u.source_start + u.source_len()) as f64 / rate,
+            );
+            let phones: Vec<&str> = words
+                .iter()
+                .flat_map(|w| &w.phones)
+                .filter(|p| p.end.0 > a + 0.005 && p.start.0 < b - 0.005)
+                .map(|p| p.symbol.as_str())
+                .collect();
+            line += &format!(
+                " [{:.2}-{:.2} {} x{:.2}]",
+                a,
+                b,
+                phones.join(" "),
+                u.out_len() as f64 / u.source_len().max(1) as f64
+            );
+        }
+        println!("        units:{line}");
+    }
+}
+
 #[test]
 #[ignore = "benchmark: make bench"]
 fn bench_inserted_words_are_understood() {
@@ -175,7 +208,12 @@ fn bench_inserted_words_are_understood() {
             }
             let text = edited.join(" ");
             let edit = EditedTranscript::of_text(words, &text);
+            let own_only = std::env::var_os("RETAKE_BENCH_OWN_ONLY").is_some();
             for (v, total) in totals.iter_mut().enumerate() {
+                if v == 1 && own_only {
+                    total.4 += 1;
+                    continue;
+                }
                 let voice = if v == 0 {
                     VoiceChoice::Own
                 } else {
@@ -187,6 +225,9 @@ fn bench_inserted_words_are_understood() {
                 let (_, plan) =
                     retake::engine::export::plan_for_export(&p, &edit, voice, &ctx).unwrap();
                 let audio = retake::engine::voice::render_project(&plan, &p).unwrap();
+                if v == 0 && std::env::var_os("RETAKE_BENCH_UNITS").is_some() {
+                    print_units(&plan, words);
+                }
                 // The edited sentence: its first word to its last (shifted by the insertion).
                 let first = plan.word_times[ins.sentence.start][0];
                 let last = plan.word_times[ins.sentence.end - 1 + ins.words.len()][1];

@@ -472,48 +472,65 @@ fn source_samples(corpus: &crate::engine::search::Corpus, c: usize, rate: f64) -
 }
 
 /// The own voice's sound of each phone: the same phones, at the lengths the mouth got,
-/// matched to the corpus by phoneme ([`Env::audio_searcher`]), so a new /b/ is cut from a
-/// /b/ the speaker said and not from the /p/ or /m/ the mouth search may have chosen. A
-/// phone the recording lacks keeps the mouth's match.
+/// chosen from the corpus by phoneme ([`Env::audio_searcher`]'s corpus) with unit selection
+/// ([`voice::units::select`]: neighbours in the recording, stretch, and join costs), so a new
+/// /b/ is cut from a /b/ the speaker said — preferably in a run of the phones around it —
+/// and not from the /p/ or /m/ the mouth search may have chosen. A phone the recording
+/// lacks keeps the mouth's match.
 fn sounds(
     env: &Env<'_>,
     phones: &mut [VoicePhone],
-    word_starts: &[usize],
+    _word_starts: &[usize],
     at_s: f64,
     ctx: &JobContext,
 ) -> Result<(), PlanError> {
+    use crate::transcript::viseme::phoneme_identity;
     let Some(searcher) = env.audio_searcher else {
         return Ok(());
     };
+    ctx.check_cancelled()?;
     let rate = env.clip.sample_rate as f64;
-    let labels: Vec<String> = phones.iter().map(|p| p.label.clone()).collect();
-    let lengths: Vec<f64> = phones.iter().map(|p| p.out_len as f64 / rate).collect();
     let corpus = searcher.corpus();
-    for part in query_parts(labels.len(), word_starts) {
-        let query = Query::from_labels(
-            &labels[part.clone()],
-            Some(&lengths[part.clone()]),
-            env.model,
-            Some(at_s),
-        )?;
-        let result = searcher.search(&query, ctx)?;
-        super::trace(&format!(
-            "plan: sound search {} matched {} reused {} cells",
-            result.stats.pieces_matched, result.stats.pieces_reused, result.stats.cells
-        ));
-        for seg in result.segments {
-            for (q, c) in seg.pairs {
-                let (Some(q), Some(c)) = (q, c) else { continue };
-                let same = corpus
-                    .label(c)
-                    .map(crate::transcript::viseme::phoneme_identity)
-                    == Some(crate::transcript::viseme::phoneme_identity(
-                        &labels[part.start + q],
-                    ));
-                if let Some(p) = phones.get_mut(part.start + q).filter(|_| same) {
-                    p.sound = Some((c, source_samples(corpus, c, rate)));
-                }
-            }
+    let sounds: Vec<voice::units::Sound<'_>> = (0..corpus.len())
+        .map(|c| voice::units::Sound {
+            phoneme: corpus.label(c).map_or("sp", phoneme_identity),
+            range: source_samples(corpus, c, rate),
+        })
+        .collect();
+    // The phones said just before and after the insertion point.
+    let speech = |s: &&voice::units::Sound<'_>| s.phoneme != "sp";
+    let at = (at_s * rate).round().max(0.0) as u64;
+    let slack = (0.02 * rate) as u64;
+    let left = sounds
+        .iter()
+        .filter(speech)
+        .take_while(|s| s.range.end <= at + slack)
+        .last()
+        .map(|s| s.phoneme);
+    let right = sounds
+        .iter()
+        .filter(speech)
+        .find(|s| s.range.start + slack >= at)
+        .map(|s| s.phoneme);
+    let wanted: Vec<voice::units::Wanted<'_>> = phones
+        .iter()
+        .map(|p| voice::units::Wanted {
+            phoneme: phoneme_identity(&p.label),
+            len: p.out_len,
+        })
+        .collect();
+    let chosen = voice::units::select(
+        &sounds,
+        &wanted,
+        left,
+        right,
+        env.mono,
+        env.clip.sample_rate,
+    );
+    super::trace("plan: sounds selected");
+    for (p, c) in phones.iter_mut().zip(chosen) {
+        if let Some(c) = c {
+            p.sound = sounds.get(c).map(|s| (c, s.range.clone()));
         }
     }
     Ok(())

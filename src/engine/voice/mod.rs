@@ -13,6 +13,7 @@ pub mod take;
 #[cfg(test)]
 mod tests;
 pub mod tts;
+pub mod units;
 pub mod wsola;
 
 use std::ops::Range;

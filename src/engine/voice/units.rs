@@ -1,0 +1,417 @@
+//! Unit selection for the own voice (Hunt & Black 1996): for every phone of new words, the
+//! corpus phone of the same phoneme whose sound fits best, chosen for the whole insertion at
+//! once by dynamic programming over
+//! - a target cost: the corpus phone's neighbours in the recording against the new phone's
+//!   neighbours (coarticulation: a /t/ said before /r/ sounds unlike one before /iy/), and
+//!   how far its length must be stretched;
+//! - a join cost: nothing for phones that follow each other in the recording (a run plays
+//!   as the speaker said it), else a fixed price plus how unlike the natural continuation
+//!   the join is — the spectrum (band energies, so loudness too) of what followed the
+//!   previous phone in the recording against the next phone's start, and the same at the
+//!   other side, plus the pitch jump.
+//!
+//! Reads only the mono audio of candidate phones and their neighbours; must not decide phone
+//! lengths (the mouth's plan gives them). Pure computation.
+
+use std::ops::Range;
+
+use super::MonoView;
+
+/// Weights of the costs (roughly: a mismatched neighbour costs as much as 1.0).
+const CONTEXT: f64 = 1.0;
+/// Per unit of |ln(output length / source length)|.
+const DURATION: f64 = 1.2;
+/// Extra price of a stretch outside [`STRETCH`]: WSOLA at such factors smears or clips.
+const FAR_STRETCH: f64 = 3.0;
+const STRETCH: (f64, f64) = (0.5, 2.2);
+/// Fixed price of a join between phones not consecutive in the recording.
+const JOIN: f64 = 1.5;
+/// Per 10 dB of mean band-energy difference at a join.
+const SPECTRAL: f64 = 1.0;
+/// Per 4 semitones of pitch jump at a join (both sides voiced).
+const PITCH: f64 = 1.0;
+/// Candidates kept per phone (the best by target cost), so long recordings stay fast.
+const KEEP: usize = 80;
+
+/// A corpus phone: its phoneme (stress removed; `sp` for silence) and source samples.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sound<'a> {
+    pub phoneme: &'a str,
+    pub range: Range<u64>,
+}
+
+/// A phone to say: its phoneme and output length in samples.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Wanted<'a> {
+    pub phoneme: &'a str,
+    pub len: u64,
+}
+
+/// The sound of one edge of a phone: band energies (dB) and pitch (Hz, `None` unvoiced).
+#[derive(Debug, Clone, PartialEq)]
+struct Edge {
+    bands: Vec<f64>,
+    f0: Option<f64>,
+}
+
+/// Per wanted phone, the chosen corpus phone (index into `corpus`), `None` where the
+/// recording has no phone of that phoneme. `left` / `right`: the phonemes said just before
+/// and after the new phones (context of the first and last). `mono` and `rate`: the audio
+/// the ranges index.
+pub fn select(
+    corpus: &[Sound<'_>],
+    wanted: &[Wanted<'_>],
+    left: Option<&str>,
+    right: Option<&str>,
+    mono: MonoView<'_>,
+    rate: u32,
+) -> Vec<Option<usize>> {
+    let mut edges = EdgeCache::new(mono, rate, corpus.len());
+    let mut chosen = vec![None; wanted.len()];
+    // Candidates per wanted phone with their target costs.
+    let candidates: Vec<Vec<(usize, f64)>> = wanted
+        .iter()
+        .enumerate()
+        .map(|(q, w)| {
+            let before = if q == 0 {
+                left
+            } else {
+                Some(wanted[q - 1].phoneme)
+            };
+            let after = wanted.get(q + 1).map(|n| n.phoneme).or(right);
+            let mut c: Vec<(usize, f64)> = corpus
+                .iter()
+                .enumerate()
+                .filter(|(_, s)| s.phoneme == w.phoneme && s.range.end > s.range.start)
+                .map(|(i, s)| (i, target_cost(corpus, i, s, w.len, before, after)))
+                .collect();
+            c.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+            c.truncate(KEEP);
+            c
+        })
+        .collect();
+    // Viterbi over each run of phones that have candidates.
+    let mut q = 0;
+    while q < wanted.len() {
+        if candidates[q].is_empty() {
+            q += 1;
+            continue;
+        }
+        let start = q;
+        while q < wanted.len() && !candidates[q].is_empty() {
+            q += 1;
+        }
+        let run = start..q;
+        // cost[k][j]: best total ending with candidate j at run position k; back pointers.
+        let mut cost: Vec<Vec<f64>> = vec![candidates[start].iter().map(|c| c.1).collect()];
+        let mut back: Vec<Vec<usize>> = vec![vec![0; candidates[start].len()]];
+        for p in run.clone().skip(1) {
+            let prev = &candidates[p - 1];
+            let prev_cost = cost.last().map(Vec::as_slice).unwrap_or(&[]);
+            let mut row = Vec::with_capacity(candidates[p].len());
+            let mut brow = Vec::with_capacity(candidates[p].len());
+            for &(c, t) in &candidates[p] {
+                let mut best = (f64::INFINITY, 0usize);
+                for (j, &(pc, _)) in prev.iter().enumerate() {
+                    let total = prev_cost[j] + join_cost(corpus, &mut edges, pc, c);
+                    if total < best.0 {
+                        best = (total, j);
+                    }
+                }
+                row.push(best.0 + t);
+                brow.push(best.1);
+            }
+            cost.push(row);
+            back.push(brow);
+        }
+        let last = cost.last().map(Vec::as_slice).unwrap_or(&[]);
+        let mut j = (0..last.len())
+            .min_by(|&a, &b| last[a].total_cmp(&last[b]))
+            .unwrap_or(0);
+        for (k, p) in run.clone().enumerate().rev() {
+            chosen[p] = candidates[p].get(j).map(|c| c.0);
+            j = back[k].get(j).copied().unwrap_or(0);
+        }
+    }
+    chosen
+}
+
+/// Target cost of corpus phone `i` (`s`) for a phone of `len` samples between `before`
+/// and `after`.
+fn target_cost(
+    corpus: &[Sound<'_>],
+    i: usize,
+    s: &Sound<'_>,
+    len: u64,
+    before: Option<&str>,
+    after: Option<&str>,
+) -> f64 {
+    let neighbour = |j: Option<usize>| j.and_then(|j| corpus.get(j)).map(|n| n.phoneme);
+    let mismatch = |want: Option<&str>, got: Option<&str>| match want {
+        Some(w) if got != Some(w) => CONTEXT,
+        _ => 0.0,
+    };
+    let src = (s.range.end - s.range.start).max(1) as f64;
+    let ratio = len.max(1) as f64 / src;
+    let far = if ratio < STRETCH.0 || ratio > STRETCH.1 {
+        FAR_STRETCH
+    } else {
+        0.0
+    };
+    mismatch(before, neighbour(i.checked_sub(1)))
+        + mismatch(after, neighbour(Some(i + 1)))
+        + DURATION * ratio.ln().abs()
+        + far
+}
+
+/// Cost of playing corpus phone `c` right after corpus phone `p`.
+fn join_cost(corpus: &[Sound<'_>], edges: &mut EdgeCache<'_>, p: usize, c: usize) -> f64 {
+    let contiguous = |a: usize, b: usize| {
+        corpus
+            .get(a)
+            .zip(corpus.get(b))
+            .is_some_and(|(x, y)| x.range.end == y.range.start)
+    };
+    if c == p + 1 && contiguous(p, c) {
+        return 0.0;
+    }
+    let mut cost = JOIN;
+    // What followed `p` in the recording against how `c` starts.
+    let successor = (p + 1 < corpus.len()).then(|| edges.head(corpus, p + 1));
+    let start = edges.head(corpus, c);
+    if let Some(Some(s)) = &successor {
+        if let Some(h) = &start {
+            cost += SPECTRAL * band_distance(&s.bands, &h.bands) / 10.0 / 2.0;
+        }
+    }
+    // What preceded `c` in the recording against how `p` ends.
+    let predecessor = c.checked_sub(1).map(|b| edges.tail(corpus, b));
+    let end = edges.tail(corpus, p);
+    if let Some(Some(b)) = &predecessor {
+        if let Some(t) = &end {
+            cost += SPECTRAL * band_distance(&b.bands, &t.bands) / 10.0 / 2.0;
+        }
+    }
+    if let (Some(t), Some(h)) = (&end, &start) {
+        if let (Some(a), Some(b)) = (t.f0, h.f0) {
+            cost += PITCH * (12.0 * (a / b).log2()).abs() / 4.0;
+        }
+    }
+    cost
+}
+
+/// Mean absolute difference of two band-energy vectors (dB).
+fn band_distance(a: &[f64], b: &[f64]) -> f64 {
+    if a.is_empty() || a.len() != b.len() {
+        return 0.0;
+    }
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum::<f64>() / a.len() as f64
+}
+
+/// Edge sounds of corpus phones, computed when first asked for.
+struct EdgeCache<'a> {
+    mono: MonoView<'a>,
+    rate: u32,
+    heads: Vec<Option<Option<Edge>>>,
+    tails: Vec<Option<Option<Edge>>>,
+}
+
+/// Length of the frame an edge is measured over (seconds).
+const EDGE_S: f64 = 0.025;
+
+impl<'a> EdgeCache<'a> {
+    fn new(mono: MonoView<'a>, rate: u32, n: usize) -> Self {
+        Self {
+            mono,
+            rate,
+            heads: vec![None; n],
+            tails: vec![None; n],
+        }
+    }
+
+    /// The first [`EDGE_S`] of phone `i`.
+    fn head(&mut self, corpus: &[Sound<'_>], i: usize) -> Option<Edge> {
+        if let Some(Some(e)) = self.heads.get(i) {
+            return e.clone();
+        }
+        let s = corpus.get(i)?.range.start as usize;
+        let n = (EDGE_S * self.rate as f64) as usize;
+        let e = edge(self.mono, s..s + n, self.rate);
+        if let Some(slot) = self.heads.get_mut(i) {
+            *slot = Some(e.clone());
+        }
+        e
+    }
+
+    /// The last [`EDGE_S`] of phone `i`.
+    fn tail(&mut self, corpus: &[Sound<'_>], i: usize) -> Option<Edge> {
+        if let Some(Some(e)) = self.tails.get(i) {
+            return e.clone();
+        }
+        let end = corpus.get(i)?.range.end as usize;
+        let n = (EDGE_S * self.rate as f64) as usize;
+        let e = edge(self.mono, end.saturating_sub(n)..end, self.rate);
+        if let Some(slot) = self.tails.get_mut(i) {
+            *slot = Some(e.clone());
+        }
+        e
+    }
+}
+
+/// Band energies and pitch of mono samples `range` (`None` when there are too few).
+fn edge(mono: MonoView<'_>, range: Range<usize>, rate: u32) -> Option<Edge> {
+    // Decimate to about 11 kHz by block means (a crude low-pass, enough for band energies
+    // up to 5 kHz and for pitch).
+    let d = ((rate as f64 / 11_025.0).round() as usize).max(1);
+    let raw: Vec<f32> = mono.samples(range).collect();
+    let x: Vec<f64> = raw
+        .chunks_exact(d)
+        .map(|c| c.iter().map(|&s| s as f64).sum::<f64>() / d as f64)
+        .collect();
+    let fs = rate as f64 / d as f64;
+    if x.len() < 64 {
+        return None;
+    }
+    Some(Edge {
+        bands: band_energies(&x, fs),
+        f0: pitch(&x, fs),
+    })
+}
+
+/// Energies (dB) of 12 bands, log-spaced from 100 Hz to 5 kHz, of Hann-windowed `x` at `fs`.
+fn band_energies(x: &[f64], fs: f64) -> Vec<f64> {
+    let n = x.len();
+    let w: Vec<f64> = (0..n)
+        .map(|i| x[i] * (0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / n as f64).cos()))
+        .collect();
+    const BANDS: usize = 12;
+    const PER_BAND: usize = 3;
+    let (lo, hi) = (100.0f64, 5000.0f64.min(fs / 2.0 * 0.95));
+    (0..BANDS)
+        .map(|b| {
+            let mut e = 0.0;
+            for k in 0..PER_BAND {
+                let t = (b * PER_BAND + k) as f64 / (BANDS * PER_BAND - 1) as f64;
+                let f = lo * (hi / lo).powf(t);
+                let omega = std::f64::consts::TAU * f / fs;
+                let (mut re, mut im) = (0.0, 0.0);
+                for (i, &s) in w.iter().enumerate() {
+                    let a = omega * i as f64;
+                    re += s * a.cos();
+                    im -= s * a.sin();
+                }
+                e += re * re + im * im;
+            }
+            10.0 * (e / PER_BAND as f64 / n as f64 + 1e-10).log10()
+        })
+        .collect()
+}
+
+/// Pitch (Hz) of `x` at `fs` by normalized autocorrelation over 70–400 Hz; `None` when the
+/// best peak is below 0.5 (unvoiced or silent).
+fn pitch(x: &[f64], fs: f64) -> Option<f64> {
+    let n = x.len();
+    let (lo, hi) = ((fs / 400.0) as usize, ((fs / 70.0) as usize).min(n * 2 / 3));
+    let mut best = (0.5, None);
+    for lag in lo.max(1)..=hi {
+        let (mut xy, mut xx, mut yy) = (0.0, 0.0, 0.0);
+        for i in 0..n - lag {
+            xy += x[i] * x[i + lag];
+            xx += x[i] * x[i];
+            yy += x[i + lag] * x[i + lag];
+        }
+        let r = xy / (xx * yy).sqrt().max(1e-12);
+        if r > best.0 {
+            best = (r, Some(lag));
+        }
+    }
+    best.1.map(|lag| fs / lag as f64)
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    fn tone(freq: f64, rate: u32, n: usize, amp: f64) -> Vec<f32> {
+        (0..n)
+            .map(|i| (amp * (std::f64::consts::TAU * freq * i as f64 / rate as f64).sin()) as f32)
+            .collect()
+    }
+
+    #[test]
+    fn pitch_of_a_tone_and_none_for_silence() {
+        let fs = 11_025.0;
+        let x: Vec<f64> = tone(150.0, 11_025, 400, 0.5)
+            .iter()
+            .map(|&s| s as f64)
+            .collect();
+        let f = pitch(&x, fs).unwrap();
+        assert!((f - 150.0).abs() < 5.0, "{f}");
+        assert_eq!(pitch(&[0.0; 400], fs), None);
+    }
+
+    #[test]
+    fn band_energies_see_where_the_energy_is() {
+        let fs = 11_025.0;
+        let low: Vec<f64> = tone(200.0, 11_025, 300, 0.5)
+            .iter()
+            .map(|&s| s as f64)
+            .collect();
+        let high: Vec<f64> = tone(3000.0, 11_025, 300, 0.5)
+            .iter()
+            .map(|&s| s as f64)
+            .collect();
+        let (a, b) = (band_energies(&low, fs), band_energies(&high, fs));
+        assert!(a[1] > b[1] + 20.0, "{a:?} {b:?}");
+        assert!(b[10] > a[10] + 20.0, "{a:?} {b:?}");
+        assert!(band_distance(&a, &a) == 0.0 && band_distance(&a, &b) > 10.0);
+    }
+
+    /// A recording "a b c | b c" where the first "b c" is consecutive: asking for "b c"
+    /// takes that run; asking for "c" alone takes the one whose length fits.
+    #[test]
+    fn runs_and_lengths_are_preferred() {
+        let rate = 16_000;
+        let mut audio = Vec::new();
+        for f in [200.0, 300.0, 400.0, 0.0, 300.0, 400.0] {
+            audio.extend(tone(f, rate, 1600, 0.3));
+        }
+        let mono = MonoView::new(&audio, 1);
+        let names = ["a", "b", "c", "sp", "b", "c"];
+        let mut corpus: Vec<Sound> = names
+            .iter()
+            .enumerate()
+            .map(|(i, p)| Sound {
+                phoneme: p,
+                range: (i as u64 * 1600)..(i as u64 + 1) * 1600,
+            })
+            .collect();
+        let want = |p: &'static str, len: u64| Wanted { phoneme: p, len };
+        // "b c" after "a": the first run (context and contiguity).
+        let got = select(
+            &corpus,
+            &[want("b", 1600), want("c", 1600)],
+            Some("a"),
+            None,
+            mono,
+            rate,
+        );
+        assert_eq!(got, vec![Some(1), Some(2)]);
+        // Without context, but the second "c" is as long as wanted and the first is not.
+        corpus[2].range = 3200..3400;
+        let got = select(&corpus, &[want("c", 1600)], None, None, mono, rate);
+        assert_eq!(got, vec![Some(5)]);
+        // A phoneme the recording lacks is None; the others are still chosen.
+        let got = select(
+            &corpus,
+            &[want("x", 800), want("b", 1600)],
+            None,
+            None,
+            mono,
+            rate,
+        );
+        assert_eq!(got[0], None);
+        assert!(got[1].is_some());
+    }
+}
