@@ -9,6 +9,8 @@
 //! `cargo test --test watermark_robustness` runs the sample (every single attack on clip-c and
 //! clip-b, about 100 s of unmarked video); `-- --ignored` runs the full table (clips a, b, c,
 //! f, single attacks and pairs, and more than 1,000 s of unmarked video) for `make bench`.
+//! `RETAKE_BENCH_ATTACKS="CRF 35,+"` limits the table to the attacks whose names contain one
+//! of the comma-separated parts (for re-measuring a few rows; unset: all of them).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 mod common;
@@ -248,6 +250,15 @@ const MARGIN_S: f64 = 2.0;
 /// Runs `attacks` on `e`; with `window = Some(s)`, only the first `s` seconds of the first
 /// synthesized range ± [`MARGIN_S`] are attacked and verified (the sample: [`SAMPLE_S`]), with `None`
 /// the whole file.
+/// Whether the attack named `name` is in `RETAKE_BENCH_ATTACKS` (all are when it is unset).
+fn selected(name: &str) -> bool {
+    std::env::var("RETAKE_BENCH_ATTACKS").map_or(true, |parts| {
+        parts
+            .split(',')
+            .any(|p| !p.trim().is_empty() && name.contains(p.trim()))
+    })
+}
+
 fn run_attacks(e: &Export, attacks: &[Attack], dir: &Path, window: Option<f64>) -> Vec<Row> {
     let cut = window.map(|max_s| {
         let from = (e.truth[0][0] - MARGIN_S).max(0.0);
@@ -262,7 +273,7 @@ fn run_attacks(e: &Export, attacks: &[Attack], dir: &Path, window: Option<f64>) 
         .map(|r| [r[0].max(offset) - offset, r[1].min(end) - offset])
         .collect();
     let mut rows = Vec::new();
-    for a in attacks {
+    for a in attacks.iter().filter(|a| selected(a.name)) {
         let t0 = Instant::now();
         let file = apply(a, &e.out, e.fps, dir, cut);
         let fps = retake::engine::media::probe(&file).unwrap().fps;
@@ -473,12 +484,13 @@ fn bench_clip(clip: &'static str, window: Option<f64>) {
         100.0 * low(PAIRS),
         t0.elapsed().as_secs_f64()
     );
-    let none = rows.iter().find(|r| r.attack == SINGLE[0].name).unwrap();
-    assert!(
-        none.share >= 0.99,
-        "{clip}: {:.1} % without attack",
-        100.0 * none.share
-    );
+    if let Some(none) = rows.iter().find(|r| r.attack == SINGLE[0].name) {
+        assert!(
+            none.share >= 0.99,
+            "{clip}: {:.1} % without attack",
+            100.0 * none.share
+        );
+    }
 }
 
 #[test]
