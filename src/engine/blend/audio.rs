@@ -1,5 +1,6 @@
 //! The plan's audio pieces and the assembled [`Plan`]: one piece per span (kept source
-//! audio, or own-voice units made of the matched corpus phones), equal-power cross-fades
+//! audio, or own-voice units made of the matched corpus phones, joined in a phone's middle
+//! where the recording allows), equal-power cross-fades
 //! at every join (the source side reads on past its cut; own voice is never extended beyond
 //! its corpus ranges), own voice matched in loudness to the kept audio around it, and the
 //! tail padded or trimmed to a whole number of frames.
@@ -18,35 +19,73 @@ use crate::timeline::plan::{
 };
 use crate::timeline::Rational;
 
+/// A run of consecutive corpus phones on its way to a [`VoiceUnit`], with the corpus
+/// phones around it that are the new words' neighbour phones ([`VoicePhone::around`]).
+struct Run {
+    unit: VoiceUnit,
+    before: Option<Range<u64>>,
+    after: Option<Range<u64>>,
+}
+
 /// Own-voice units: runs of phones whose sounds ([`VoicePhone::sound`], else the mouth's
 /// match) are consecutive corpus phones. A phone without a partner lengthens the phone
-/// before it (or after it, at the start).
+/// before it (or after it, at the start). Joins move into a phone's middle where the
+/// recording allows ([`mid_phone_join`]).
 fn units(phones: &[VoicePhone]) -> Vec<VoiceUnit> {
-    let mut units: Vec<VoiceUnit> = Vec::new();
+    let mut runs: Vec<Run> = Vec::new();
     let mut last_corpus: Option<usize> = None;
     let mut pending = 0u64;
+    let mut gap = false;
     for p in phones {
         match p.sound.as_ref().or(p.corpus.as_ref()) {
             Some((c, r)) => {
                 let src_len = r.end.saturating_sub(r.start);
                 let out = p.out_len + std::mem::take(&mut pending);
-                match units.last_mut() {
-                    Some(u) if last_corpus.is_some_and(|l| l + 1 == *c) => {
-                        u.phones.push([src_len, out]);
+                let around = if p.sound.is_some() {
+                    p.around.clone()
+                } else {
+                    [None, None]
+                };
+                match runs.last_mut() {
+                    Some(run) if last_corpus.is_some_and(|l| l + 1 == *c) && !gap => {
+                        run.unit.phones.push([src_len, out]);
+                        run.after = around[1].clone();
                     }
-                    _ => units.push(VoiceUnit {
-                        source_start: r.start,
-                        phones: vec![[src_len, out]],
-                    }),
+                    _ => {
+                        let [before, after] = around;
+                        runs.push(Run {
+                            unit: VoiceUnit {
+                                source_start: r.start,
+                                phones: vec![[src_len, out]],
+                            },
+                            before: if gap { None } else { before },
+                            after,
+                        });
+                    }
                 }
                 last_corpus = Some(*c);
+                gap = false;
             }
-            None => match units.last_mut().and_then(|u| u.phones.last_mut()) {
-                Some(last) => last[1] += p.out_len,
-                None => pending += p.out_len,
-            },
+            None => {
+                gap = true;
+                match runs.last_mut() {
+                    Some(run) => {
+                        run.after = None;
+                        if let Some(last) = run.unit.phones.last_mut() {
+                            last[1] += p.out_len;
+                        }
+                    }
+                    None => pending += p.out_len,
+                }
+            }
         }
     }
+    for i in 1..runs.len() {
+        let (l, r) = runs.split_at_mut(i);
+        let (a, b) = (&mut l[i - 1], &mut r[0]);
+        mid_phone_join(a, b);
+    }
+    let mut units: Vec<VoiceUnit> = runs.into_iter().map(|r| r.unit).collect();
     // Zero-length source phones cannot be stretched; give their time to a neighbour.
     for u in &mut units {
         let mut carry = 0;
@@ -66,6 +105,57 @@ fn units(phones: &[VoicePhone]) -> Vec<VoiceUnit> {
     }
     units.retain(|u| u.source_len() > 0);
     units
+}
+
+/// Moves the join between runs `a` and `b` from the aligner's phone boundary into the
+/// middle of a phone, where the sound is steady: when the recording continues `a`'s last
+/// phone with the phoneme `b` starts with, `a` reads on into that phone and `b` starts
+/// in its own first phone's middle; else, when the recording has `a`'s last phoneme just
+/// before `b`, `b` starts inside that one and `a` ends in its last phone's middle. The
+/// extension is stretched at the rate of the phone it extends, and the other side gives up
+/// the same output time, so every phone keeps its output length in total.
+fn mid_phone_join(a: &mut Run, b: &mut Run) {
+    let (Some(&[src_a, out_a]), Some(&[src_b, out_b])) =
+        (a.unit.phones.last(), b.unit.phones.first())
+    else {
+        return;
+    };
+    if src_a == 0 || out_a == 0 || src_b == 0 || out_b == 0 {
+        return;
+    }
+    if let Some(next) = a.after.as_ref() {
+        // `a` reads on into `next` (the phoneme of `b`'s first phone) for up to half of
+        // `b`'s first phone's output.
+        let room = next.end.saturating_sub(next.start) * 6 / 10;
+        let s1 = ((out_b / 2) as f64 * src_a as f64 / out_a as f64).min(room as f64);
+        let h = (s1 * out_a as f64 / src_a as f64).round() as u64;
+        let s1 = s1.round() as u64;
+        let skip = ((h as f64 * src_b as f64 / out_b as f64).round() as u64).min(src_b - 1);
+        if h > 0 && s1 > 0 && h < out_b {
+            if let (Some(la), Some(fb)) = (a.unit.phones.last_mut(), b.unit.phones.first_mut()) {
+                *la = [src_a + s1, out_a + h];
+                *fb = [src_b - skip, out_b - h];
+                b.unit.source_start += skip;
+            }
+            return;
+        }
+    }
+    if let Some(prev) = b.before.as_ref() {
+        // `b` starts inside `prev` (the phoneme of `a`'s last phone), taking up to half of
+        // `a`'s last phone's output.
+        let room = prev.end.saturating_sub(prev.start) * 6 / 10;
+        let s1 = ((out_a / 2) as f64 * src_b as f64 / out_b as f64).min(room as f64);
+        let h = (s1 * out_b as f64 / src_b as f64).round() as u64;
+        let s1 = (s1.round() as u64).min(b.unit.source_start);
+        let cut = ((h as f64 * src_a as f64 / out_a as f64).round() as u64).min(src_a - 1);
+        if h > 0 && s1 > 0 && h < out_a {
+            if let (Some(la), Some(fb)) = (a.unit.phones.last_mut(), b.unit.phones.first_mut()) {
+                *la = [src_a - cut, out_a - h];
+                *fb = [src_b + s1, out_b + h];
+                b.unit.source_start -= s1;
+            }
+        }
+    }
 }
 
 /// Builds the plan from its parts.

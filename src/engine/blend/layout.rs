@@ -53,6 +53,11 @@ pub(super) struct VoicePhone {
     pub corpus: Option<(usize, Range<u64>)>,
     /// The corpus phone whose sound says it (matched by phoneme; own voice only).
     pub sound: Option<(usize, Range<u64>)>,
+    /// The source samples of the corpus phones just before and after [`VoicePhone::sound`]
+    /// in the recording, each given only when it is the phoneme that comes before / after
+    /// this phone in the new words: a join can then be cut in that phone's middle, where
+    /// the sound is steady, instead of at the aligner's boundary.
+    pub around: [Option<Range<u64>>; 2],
 }
 
 /// A search segment: query phones `query` (indices into the span's phones) ← corpus phones.
@@ -439,6 +444,7 @@ fn searched(
             out_len: bounds[j + 1] - bounds[j],
             corpus: None,
             sound: None,
+            around: [None, None],
         })
         .collect();
     let mut matches = Vec::new();
@@ -512,10 +518,15 @@ fn sounds(
         .filter(speech)
         .find(|s| s.range.start + slack >= at)
         .map(|s| s.phoneme);
-    let wanted: Vec<voice::units::Wanted<'_>> = phones
+    let ids: Vec<String> = phones
         .iter()
-        .map(|p| voice::units::Wanted {
-            phoneme: phoneme_identity(&p.label),
+        .map(|p| phoneme_identity(&p.label).to_string())
+        .collect();
+    let wanted: Vec<voice::units::Wanted<'_>> = ids
+        .iter()
+        .zip(phones.iter())
+        .map(|(id, p)| voice::units::Wanted {
+            phoneme: id,
             len: p.out_len,
         })
         .collect();
@@ -528,9 +539,26 @@ fn sounds(
         env.clip.sample_rate,
     );
     super::trace("plan: sounds selected");
-    for (p, c) in phones.iter_mut().zip(chosen) {
-        if let Some(c) = c {
-            p.sound = sounds.get(c).map(|s| (c, s.range.clone()));
+    for (q, c) in chosen.iter().enumerate() {
+        let Some(c) = *c else { continue };
+        let Some(s) = sounds.get(c) else { continue };
+        // A neighbour in the recording that is the new words' neighbour phone, touching.
+        let fits = |n: Option<usize>, want: Option<&str>| {
+            let n = sounds.get(n?)?;
+            (Some(n.phoneme) == want
+                && n.phoneme != "sp"
+                && (n.range.end == s.range.start || n.range.start == s.range.end))
+                .then(|| n.range.clone())
+        };
+        let before = q
+            .checked_sub(1)
+            .and_then(|k| wanted.get(k))
+            .map(|w| w.phoneme);
+        let after = wanted.get(q + 1).map(|w| w.phoneme);
+        let around = [fits(c.checked_sub(1), before), fits(Some(c + 1), after)];
+        if let Some(p) = phones.get_mut(q) {
+            p.sound = Some((c, s.range.clone()));
+            p.around = around;
         }
     }
     Ok(())

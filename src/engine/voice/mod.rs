@@ -335,7 +335,8 @@ fn read_from(samples: &[f32], first: i64, n: usize, ch: usize) -> Vec<f32> {
 }
 
 /// Own-voice units stretched to their phone lengths and joined with `join`-sample
-/// equal-power cross-fades (each unit but the last runs `join` samples longer, into the next).
+/// equal-power cross-fades (each unit but the last runs `join` samples longer, into the next:
+/// its last phone is stretched that much more).
 fn own_voice(
     units: &[crate::timeline::plan::VoiceUnit],
     join: usize,
@@ -359,7 +360,13 @@ fn own_voice(
         let b = ((u.source_start + u.source_len()) as usize * ch).min(source.len());
         let mut input = source[a..b].to_vec();
         input.resize(u.source_len() as usize * ch, 0.0);
-        let y = wsola::stretch(&input, ch, &u.phones, j_out, rate);
+        // The cross-fade into the next unit is this unit's own ending, stretched a little
+        // (reading on past its samples would repeat its last window, doubling a burst).
+        let mut phones = u.phones.clone();
+        if let Some(last) = phones.last_mut() {
+            last[1] += j_out as u64;
+        }
+        let y = wsola::stretch(&input, ch, &phones, 0, rate);
         let m = y.len() / ch;
         for (i, frame) in y.chunks_exact(ch).enumerate() {
             let mut g = 1.0;

@@ -25,7 +25,7 @@ const DURATION: f64 = 1.2;
 const FAR_STRETCH: f64 = 3.0;
 const STRETCH: (f64, f64) = (0.5, 2.2);
 /// Fixed price of a join between phones not consecutive in the recording.
-const JOIN: f64 = 1.5;
+const JOIN: f64 = 2.5;
 /// Per 10 dB of mean band-energy difference at a join.
 const SPECTRAL: f64 = 1.0;
 /// Per 4 semitones of pitch jump at a join (both sides voiced).
@@ -307,25 +307,37 @@ fn band_energies(x: &[f64], fs: f64) -> Vec<f64> {
         .collect()
 }
 
-/// Pitch (Hz) of `x` at `fs` by normalized autocorrelation over 70–400 Hz; `None` when the
-/// best peak is below 0.5 (unvoiced or silent).
+/// Pitch (Hz) of `x` at `fs` by normalized autocorrelation over 70–400 Hz: the shortest
+/// lag whose peak is within 10 % of the best (so not an octave below); `None` when the best
+/// is below 0.5 (unvoiced or silent).
 fn pitch(x: &[f64], fs: f64) -> Option<f64> {
     let n = x.len();
-    let (lo, hi) = ((fs / 400.0) as usize, ((fs / 70.0) as usize).min(n * 2 / 3));
-    let mut best = (0.5, None);
-    for lag in lo.max(1)..=hi {
-        let (mut xy, mut xx, mut yy) = (0.0, 0.0, 0.0);
-        for i in 0..n - lag {
-            xy += x[i] * x[i + lag];
-            xx += x[i] * x[i];
-            yy += x[i + lag] * x[i + lag];
-        }
-        let r = xy / (xx * yy).sqrt().max(1e-12);
-        if r > best.0 {
-            best = (r, Some(lag));
-        }
+    let (lo, hi) = (
+        ((fs / 400.0) as usize).max(1),
+        ((fs / 70.0) as usize).min(n * 2 / 3),
+    );
+    if hi <= lo + 1 {
+        return None;
     }
-    best.1.map(|lag| fs / lag as f64)
+    let r: Vec<f64> = (lo..=hi)
+        .map(|lag| {
+            let (mut xy, mut xx, mut yy) = (0.0, 0.0, 0.0);
+            for i in 0..n - lag {
+                xy += x[i] * x[i + lag];
+                xx += x[i] * x[i];
+                yy += x[i + lag] * x[i + lag];
+            }
+            xy / (xx * yy).sqrt().max(1e-12)
+        })
+        .collect();
+    let best = r.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if best < 0.5 {
+        return None;
+    }
+    let k = (1..r.len() - 1)
+        .find(|&k| r[k] >= 0.9 * best && r[k] >= r[k - 1] && r[k] >= r[k + 1])
+        .or_else(|| r.iter().position(|&v| v == best))?;
+    Some(fs / (lo + k) as f64)
 }
 
 #[cfg(test)]
