@@ -77,9 +77,11 @@ fn check_shape(v: &Value, fraction: f64) {
 }
 
 /// The whole corpus. Measured (the method of `tests/plan.rs`'s leave-one-out test,
-/// which now calls the same engine function): r 0.619 over 523 frames of 5 sentences, mae
-/// 0.0293 (mean real opening 0.077), seam ratio 0.799. The issue asks r ≥ 0.65, which is not
-/// met yet; this holds the floor measured today, 0.6.
+/// which now calls the same engine function): r 0.644 over 523 frames of 5 sentences, mae
+/// 0.0278 (mean real opening 0.077), seam ratio 0.562 (before the mouth model's ridge
+/// penalty was chosen by cross-validation and its weight raised to 0.7: 0.619, 0.0293,
+/// 0.799). Issue 25 asks r ≥ 0.65, which is not met yet; this holds 0.62, the measured
+/// value less a margin for the run-to-run noise of the parallel fit.
 #[test]
 fn leave_one_out_json_report_on_clip_a() {
     let Some(v) = full_report() else { return };
@@ -92,8 +94,8 @@ fn leave_one_out_json_report_on_clip_a() {
         v["frames"]
     );
     assert!(
-        r >= 0.6,
-        "planned mouth follows the real one too little: r {r:.3} < 0.6"
+        r >= 0.62,
+        "planned mouth follows the real one too little: r {r:.3} < 0.62"
     );
     let seams = num(v, "seam_ratio");
     assert!(
@@ -103,7 +105,7 @@ fn leave_one_out_json_report_on_clip_a() {
 }
 
 /// Half the footage as corpus: the same sentences are evaluated (each also held out), and
-/// with less to match from the mouth follows the real one less (measured 0.563 vs 0.619).
+/// with less to match from the mouth follows the real one less (measured 0.553 vs 0.644).
 #[test]
 fn a_smaller_corpus_plans_a_worse_mouth() {
     let (Some(p), Some(full)) = (clip_a(), full_report()) else {

@@ -334,9 +334,11 @@ fn leave_one_out(p: &Project, warp: Warp, held_out: bool, mouth_model: f64) -> L
 /// r ≥ 0.6 on clip-a; this test holds clip-a's frame-weighted r over its sentences to it.
 /// Measured with the estimated visual lead, the speaker's pronunciations (typed words in
 /// connected speech: weak forms of function words, verb readings of heteronyms), the
-/// speaker's mouth model blended in and the articulation restored (the default): clip-a
-/// 0.619 frame-weighted (median 0.637; per sentence 0.678, 0.551, 0.572, 0.637, 0.687),
-/// clip-b 0.513; the paper's blending of matched frames alone 0.562 and 0.436. Earlier
+/// speaker's mouth model (ridge penalty by cross-validation, weight 0.7) blended in and the
+/// articulation restored (the default): clip-a 0.644 frame-weighted, clip-b 0.529 (with the
+/// penalty fixed at 10 and weight 0.5: 0.619 and 0.513); the paper's blending of matched
+/// frames alone 0.562 and 0.436. Floors: clip-a 0.62, clip-b 0.5 (measured less a margin
+/// for the run-to-run noise of the parallel fit; issue 25 asks 0.65 on clip-a). Earlier
 /// measurements: without the lead 0.43 and 0.17; with the sentence left in the corpus 0.90
 /// and 0.82 (`leave_one_out_ceiling`). The test prints every r, with a word-level and a
 /// phone-level time warp, and fails if clip-a falls below the acceptance, the mouth model
@@ -372,7 +374,7 @@ fn leave_one_out_mouth_opening_follows_the_real_one() {
             weighted > paper + 0.02,
             "{name}: the mouth model should improve the planned mouth (r {weighted:.3} with it, {paper:.3} without)"
         );
-        let floor = if name == "clip-a" { 0.6 } else { 0.3 };
+        let floor = if name == "clip-a" { 0.62 } else { 0.5 };
         assert!(
             weighted >= floor,
             "{name}: planned mouth follows the real one too little (r {weighted:.3} < {floor})"

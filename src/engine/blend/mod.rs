@@ -136,8 +136,12 @@ pub struct PlanOptions {
     /// Weight of the speaker's mouth model in the δ of new words (0..=1): each frame of new
     /// words shows `(1 − w)·δ(matched frames) + w·δ(model)`, the model being a ridge
     /// regression from the surrounding phones to δ fitted on the recording
-    /// (`blend/mouth_model.rs`); it fades out over `seam_s` into kept footage. 0 is the paper's
-    /// blending alone.
+    /// (`blend/mouth_model.rs`, its ridge penalty chosen by cross-validation on the
+    /// recording); it fades out over `seam_s` into kept footage. 0 is the paper's blending
+    /// alone. The default 0.7 (0.5 before the penalty was cross-validated) is one value for
+    /// all footage, read off `retake eval --leave-one-out` on clip-a, -b and -f (0.5 / 0.7 /
+    /// 0.85 gave r 0.622 / 0.644 / 0.645 on clip-a, 0.508 / 0.529 / 0.534 on clip-b, 0.568 /
+    /// 0.586 / 0.583 on clip-f; seam ratios fall as it rises).
     pub mouth_model: f64,
 }
 
@@ -154,7 +158,7 @@ impl Default for PlanOptions {
             voice: VoiceChoice::Own,
             visual_lead_s: None,
             speaker_pronunciations: true,
-            mouth_model: 0.5,
+            mouth_model: 0.7,
         }
     }
 }
@@ -334,7 +338,7 @@ impl<'a> Planner<'a> {
                     clip.fps.as_f64(),
                     clip.frames,
                     &options.exclude_from_corpus,
-                    mouth_model::LAMBDA,
+                    &mouth_model::LAMBDAS,
                 )
             });
         trace("mouth model");

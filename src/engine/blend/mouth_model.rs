@@ -10,6 +10,15 @@
 //! prediction with the matched frames ([`super::PlanOptions::mouth_model`]). Measured by the
 //! leave-one-out test in `tests/plan.rs`.
 //!
+//! The ridge penalty is chosen per recording by cross-validation ([`LAMBDAS`], [`FOLDS`]
+//! contiguous stretches, squared δ error on the held-out stretch): a 20 s clip has about as
+//! many features (≈ 370) as seconds × 20 frames, and wants a much stronger penalty (100 on
+//! clip-a) than an hour does. Measured by `retake eval --leave-one-out` (with the blend
+//! weight raised from 0.5 to 0.7 at the same time): r 0.619 → 0.644 on clip-a, 0.513 →
+//! 0.529 on clip-b, 0.576 → 0.586 on clip-f. Richer features (offsets −160..+240 ms, a
+//! phone-duration interaction per viseme, wider windows) were tried and did not help on
+//! these clips (r within ±0.01, clip-b worse), so they are not in.
+//!
 //! Pure computation; no I/O.
 
 use rayon::prelude::*;
@@ -29,6 +38,13 @@ const WINDOW_S: f64 = 0.04;
 
 /// Active features of one instant: `(index, weight)`, weights in 0..=1.
 type Features = Vec<(usize, f32)>;
+
+/// Ridge penalties the planner's fit chooses from by cross-validation.
+pub(super) const LAMBDAS: [f64; 6] = [3.0, 10.0, 30.0, 100.0, 300.0, 1000.0];
+/// Folds of that cross-validation (contiguous stretches of the recording).
+const FOLDS: usize = 4;
+/// Most frames of each fold the cross-validation predicts (a stride over longer folds).
+const CV_FRAMES: usize = 3000;
 
 /// Fewest usable frames to fit on (below that the model is not built).
 const MIN_FRAMES: usize = 60;
@@ -72,7 +88,7 @@ impl PhoneTimeline {
     /// The share of a triangular window (centre `c`, half-width `h`) each phone fills,
     /// calls `f(label, share)`; what no phone fills goes to `"sp"`. The shares sum to 1 and
     /// change continuously with `c`.
-    fn shares(&self, c: f64, h: f64, mut f: impl FnMut(&str, f32)) {
+    fn shares(&self, c: f64, h: f64, mut f: impl FnMut(&str, f32, f64)) {
         // Cumulative weight of the window up to `x` seconds from its centre.
         let cdf = |x: f64| {
             let x = x.clamp(-h, h) / h;
@@ -88,11 +104,11 @@ impl PhoneTimeline {
             let w = cdf(p.1 - c) - cdf(p.0 - c);
             if w > 0.0 {
                 filled += w;
-                f(&p.2, w as f32);
+                f(&p.2, w as f32, p.1 - p.0);
             }
         }
         if filled < 1.0 {
-            f("sp", (1.0 - filled) as f32);
+            f("sp", (1.0 - filled) as f32, 0.0);
         }
     }
 }
@@ -106,6 +122,8 @@ pub(super) struct MouthModel {
     mean: Vec<f32>,
     /// Row-major `features × dims`.
     weights: Vec<f32>,
+    /// The ridge penalty it was fitted with.
+    lambda: f64,
 }
 
 /// Viseme classes, silence included.
@@ -152,6 +170,52 @@ impl Sums {
         self.rows += 1;
     }
 
+    fn merge_ref(mut self, other: &Self) -> Self {
+        let add = |x: &mut [f64], y: &[f64]| x.iter_mut().zip(y).for_each(|(a, b)| *a += b);
+        add(&mut self.a, &other.a);
+        add(&mut self.wd, &other.wd);
+        add(&mut self.w, &other.w);
+        add(&mut self.delta, &other.delta);
+        self.rows += other.rows;
+        self
+    }
+
+    /// These sums without `other`'s (a subset of them).
+    fn minus(&self, other: &Self) -> Self {
+        let sub = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(a, b)| a - b).collect();
+        Self {
+            a: sub(&self.a, &other.a),
+            wd: sub(&self.wd, &other.wd),
+            w: sub(&self.w, &other.w),
+            delta: sub(&self.delta, &other.delta),
+            rows: self.rows - other.rows.min(self.rows),
+        }
+    }
+
+    /// The ridge solution with penalty `lambda`: the mean δ and the `features × dims`
+    /// weights; `None` without rows or when the system is singular.
+    fn solve(&self, lambda: f64) -> Option<(Vec<f32>, Vec<f32>)> {
+        let (nf, dims) = (self.w.len(), self.delta.len());
+        if self.rows == 0 {
+            return None;
+        }
+        let n = self.rows as f64;
+        let mean: Vec<f64> = self.delta.iter().map(|v| v / n).collect();
+        let mut a = self.a.clone();
+        let mut b = self.wd.clone();
+        for i in 0..nf {
+            for d in 0..dims {
+                b[i * dims + d] -= mean[d] * self.w[i];
+            }
+            a[i * nf + i] += lambda.max(1e-6);
+        }
+        solve_spd(&mut a, &mut b, nf, dims)?;
+        Some((
+            mean.iter().map(|&m| m as f32).collect(),
+            b.iter().map(|&v| v as f32).collect(),
+        ))
+    }
+
     fn merge(mut self, other: Self) -> Self {
         let add = |x: &mut [f64], y: &[f64]| x.iter_mut().zip(y).for_each(|(a, b)| *a += b);
         add(&mut self.a, &other.a);
@@ -164,15 +228,18 @@ impl Sums {
 }
 
 impl MouthModel {
-    /// Fits on every usable frame of the recording outside `exclude` (source seconds);
-    /// `None` when fewer than [`MIN_FRAMES`] frames qualify or the system is singular.
+    /// Fits on every usable frame of the recording outside `exclude` (source seconds), with
+    /// the ridge penalty among `lambdas` that predicts held-out footage best ([`FOLDS`]-fold
+    /// cross-validation over contiguous stretches of the recording; one candidate: no
+    /// cross-validation); `None` when fewer than [`MIN_FRAMES`] frames qualify or the
+    /// system is singular.
     pub fn fit(
         phones: &[CorpusPhone],
         params: &dyn FrameParams,
         fps: f64,
         frames: u32,
         exclude: &[[f64; 2]],
-        lambda: f64,
+        lambdas: &[f64],
     ) -> Option<Self> {
         let timeline = PhoneTimeline::from_corpus(phones);
         let mut labels: Vec<String> = timeline.phones.iter().map(|p| p.2.clone()).collect();
@@ -184,45 +251,99 @@ impl MouthModel {
             dims,
             mean: vec![0.0; dims],
             weights: Vec::new(),
+            lambda: lambdas.first().copied().unwrap_or(LAMBDA),
         };
-        // One pass over the frames, in parallel (an hour is 90 000 of them): each thread
-        // sums its frames' normal equations, with δ uncentred (Σ wᵢ·δ and Σ wᵢ), so the
-        // mean is taken out afterwards: Σ wᵢ·(δ − m) = Σ wᵢ·δ − m·Σ wᵢ.
-        let nf = model.feature_count();
-        let sums = (0..frames)
-            .into_par_iter()
-            .with_min_len(1024)
-            .fold(
-                || Sums::new(nf, dims),
-                |mut sums, i| {
-                    let t = i as f64 / fps;
-                    if exclude.iter().any(|r| t >= r[0] && t < r[1]) {
-                        return sums;
-                    }
-                    if let Some(e) = params.expression(i).filter(|e| e.len() == dims) {
-                        sums.add(&model.features(&timeline, t), e);
-                    }
-                    sums
-                },
-            )
-            .reduce(|| Sums::new(nf, dims), Sums::merge);
-        if sums.rows < MIN_FRAMES || dims == 0 {
+        if dims == 0 {
             return None;
         }
-        let n = sums.rows as f64;
-        let mean: Vec<f64> = sums.delta.iter().map(|v| v / n).collect();
-        let mut a = sums.a;
-        let mut b = sums.wd;
-        for i in 0..nf {
-            for d in 0..dims {
-                b[i * dims + d] -= mean[d] * sums.w[i];
+        let nf = model.feature_count();
+        let usable = |i: u32| {
+            let t = i as f64 / fps;
+            if exclude.iter().any(|r| t >= r[0] && t < r[1]) {
+                return None;
             }
-            a[i * nf + i] += lambda.max(1e-6);
+            params.expression(i).filter(|e| e.len() == dims)
+        };
+        // One pass over the frames per fold, in parallel (an hour is 90 000 of them): each
+        // thread sums its frames' normal equations, with δ uncentred (Σ wᵢ·δ and Σ wᵢ), so
+        // the mean is taken out afterwards: Σ wᵢ·(δ − m) = Σ wᵢ·δ − m·Σ wᵢ.
+        let folds = if lambdas.len() > 1 { FOLDS } else { 1 };
+        let range = |k: usize| {
+            let f = u64::from(frames);
+            ((f * k as u64 / folds as u64) as u32)..((f * (k as u64 + 1) / folds as u64) as u32)
+        };
+        let fold_sums: Vec<Sums> = (0..folds)
+            .map(|k| {
+                range(k)
+                    .into_par_iter()
+                    .with_min_len(1024)
+                    .fold(
+                        || Sums::new(nf, dims),
+                        |mut sums, i| {
+                            if let Some(e) = usable(i) {
+                                sums.add(&model.features(&timeline, i as f64 / fps), e);
+                            }
+                            sums
+                        },
+                    )
+                    .reduce(|| Sums::new(nf, dims), Sums::merge)
+            })
+            .collect();
+        let total = fold_sums
+            .iter()
+            .fold(Sums::new(nf, dims), |acc, s| acc.merge_ref(s));
+        if total.rows < MIN_FRAMES {
+            return None;
         }
-        solve_spd(&mut a, &mut b, nf, dims)?;
-        model.mean = mean.iter().map(|&m| m as f32).collect();
-        model.weights = b.iter().map(|&v| v as f32).collect();
+        if folds > 1 {
+            // Held-out squared error of penalty `l` summed over the folds: fit on the other
+            // folds, predict (at most CV_FRAMES frames of) this one; `None` when a system is
+            // singular.
+            let held_out_error = |l: f64| -> Option<f64> {
+                let errors: Vec<Option<f64>> = (0..folds)
+                    .into_par_iter()
+                    .map(|k| {
+                        let train = total.minus(&fold_sums[k]);
+                        if train.rows < MIN_FRAMES || fold_sums[k].rows == 0 {
+                            return Some(0.0);
+                        }
+                        let (mean, weights) = train.solve(l)?;
+                        let m = Self {
+                            mean,
+                            weights,
+                            ..model.clone()
+                        };
+                        let r = range(k);
+                        let stride = ((r.end - r.start) as usize / CV_FRAMES).max(1);
+                        let mut out = vec![0f32; dims];
+                        let mut err = 0.0;
+                        for i in r.step_by(stride) {
+                            if let Some(e) = usable(i) {
+                                m.predict(&timeline, i as f64 / fps, &mut out);
+                                err += out
+                                    .iter()
+                                    .zip(e)
+                                    .map(|(p, v)| f64::from(p - v).powi(2))
+                                    .sum::<f64>();
+                            }
+                        }
+                        Some(err * stride as f64)
+                    })
+                    .collect();
+                errors.into_iter().sum()
+            };
+            model.lambda = lambdas[best_candidate(lambdas.len(), |i| held_out_error(lambdas[i]))?];
+        }
+        let (mean, weights) = total.solve(model.lambda)?;
+        model.mean = mean;
+        model.weights = weights;
         Some(model)
+    }
+
+    /// The ridge penalty the fit chose.
+    #[cfg(test)]
+    pub fn lambda(&self) -> f64 {
+        self.lambda
     }
 
     pub fn dims(&self) -> usize {
@@ -245,7 +366,7 @@ impl MouthModel {
             None => out.push((i, w)),
         };
         for (k, d) in OFFSETS.iter().enumerate() {
-            timeline.shares(t + d, WINDOW_S, |label, w| {
+            timeline.shares(t + d, WINDOW_S, |label, w, _| {
                 if let Ok(i) = self.labels.binary_search_by(|l| l.as_str().cmp(label)) {
                     add(k * nl + i, w);
                 }
@@ -267,6 +388,48 @@ impl MouthModel {
             }
         }
     }
+}
+
+/// The index in `0..n` with the least `error`, searched from the middle outwards: the
+/// neighbour that is better gives the direction, which is followed while the error falls
+/// (the held-out error of a ridge penalty is close to unimodal over a log-spaced grid, so
+/// this evaluates about half the grid). Candidates whose error is `None` are skipped;
+/// `None` when none has one.
+fn best_candidate(n: usize, mut error: impl FnMut(usize) -> Option<f64>) -> Option<usize> {
+    if n == 0 {
+        return None;
+    }
+    let mut known: Vec<Option<Option<f64>>> = vec![None; n];
+    let mut err = |i: usize| *known[i].get_or_insert_with(|| error(i));
+    let mid = (n - 1) / 2;
+    let mut best: Option<(usize, f64)> = None;
+    // Tries `i`; true when it is the best so far.
+    let mut consider = |i: usize, best: &mut Option<(usize, f64)>| match err(i) {
+        Some(e) if best.map_or(true, |b| e < b.1) => {
+            *best = Some((i, e));
+            true
+        }
+        _ => false,
+    };
+    consider(mid, &mut best);
+    if mid + 1 < n && consider(mid + 1, &mut best) {
+        let mut i = mid + 2;
+        while i < n && consider(i, &mut best) {
+            i += 1;
+        }
+    } else {
+        let mut i = mid;
+        while i > 0 && consider(i - 1, &mut best) {
+            i -= 1;
+        }
+    }
+    if best.is_none() {
+        // Every candidate tried so far failed: try the rest.
+        for i in 0..n {
+            consider(i, &mut best);
+        }
+    }
+    best.map(|b| b.0)
 }
 
 /// Solves `A X = B` in place for symmetric positive definite `A` (`n × n`, row-major) by
@@ -363,7 +526,7 @@ mod tests {
     fn learns_which_phones_open_the_mouth_and_how_early() {
         let (phones, track) = recording();
         let frames = track.frames.len() as u32;
-        let m = MouthModel::fit(&phones, &track, 50.0, frames, &[], 1.0).unwrap();
+        let m = MouthModel::fit(&phones, &track, 50.0, frames, &[], &[1.0]).unwrap();
         // A new timeline: silence, IY, then AA from 1.0 to 1.12 s, then M.
         let mut tl = PhoneTimeline::default();
         tl.push(0.5, 0.88, "sp");
@@ -390,7 +553,7 @@ mod tests {
     fn the_predicted_mouth_moves_continuously_across_phone_boundaries() {
         let (phones, track) = recording();
         let frames = track.frames.len() as u32;
-        let m = MouthModel::fit(&phones, &track, 50.0, frames, &[], 1.0).unwrap();
+        let m = MouthModel::fit(&phones, &track, 50.0, frames, &[], &[1.0]).unwrap();
         let mut tl = PhoneTimeline::default();
         tl.push(0.5, 1.0, "M");
         tl.push(1.0, 1.2, "AA1");
@@ -424,7 +587,7 @@ mod tests {
         tl.push(1.1, 1.3, "M");
         let get = |c: f64| {
             let mut v: Vec<(String, f32)> = Vec::new();
-            tl.shares(c, 0.04, |l, w| v.push((l.to_string(), w)));
+            tl.shares(c, 0.04, |l, w, _| v.push((l.to_string(), w)));
             v
         };
         for c in [0.9, 0.98, 1.0, 1.05, 1.1, 1.29, 1.4] {
@@ -457,9 +620,9 @@ mod tests {
         let (phones, track) = recording();
         let frames = track.frames.len() as u32;
         // Excluding everything leaves too few frames to fit.
-        assert!(MouthModel::fit(&phones, &track, 50.0, frames, &[[0.0, 1e9]], 1.0).is_none());
-        let all = MouthModel::fit(&phones, &track, 50.0, frames, &[], 1.0).unwrap();
-        let part = MouthModel::fit(&phones, &track, 50.0, frames, &[[0.0, 2.0]], 1.0).unwrap();
+        assert!(MouthModel::fit(&phones, &track, 50.0, frames, &[[0.0, 1e9]], &[1.0]).is_none());
+        let all = MouthModel::fit(&phones, &track, 50.0, frames, &[], &[1.0]).unwrap();
+        let part = MouthModel::fit(&phones, &track, 50.0, frames, &[[0.0, 2.0]], &[1.0]).unwrap();
         assert_ne!(all.weights, part.weights);
     }
 
@@ -499,7 +662,7 @@ mod tests {
                 .collect(),
         };
         let t0 = std::time::Instant::now();
-        let m = MouthModel::fit(&phones, &track, fps, frames as u32, &[], LAMBDA).unwrap();
+        let m = MouthModel::fit(&phones, &track, fps, frames as u32, &[], &LAMBDAS).unwrap();
         let fit = t0.elapsed();
         let timeline = PhoneTimeline::from_corpus(&phones);
         let mut out = vec![0f32; dims];
@@ -517,6 +680,52 @@ mod tests {
             predict.as_secs_f64() * 1e3
         );
         assert!(out.iter().all(|v| v.is_finite()));
+    }
+
+    #[test]
+    fn the_candidate_search_finds_the_least_error_and_skips_failures() {
+        let errs = [5.0, 3.0, 2.0, 1.0, 4.0, 6.0];
+        let mut calls = 0;
+        let best = best_candidate(errs.len(), |i| {
+            calls += 1;
+            Some(errs[i])
+        });
+        assert_eq!(best, Some(3));
+        assert!(calls < errs.len(), "{calls} evaluations");
+        // Decreasing towards the start.
+        assert_eq!(best_candidate(5, |i| Some(i as f64)), Some(0));
+        // Failures are skipped; all failing gives none.
+        assert_eq!(
+            best_candidate(4, |i| (i != 1).then_some((i as f64 - 2.5).abs())),
+            Some(2)
+        );
+        assert_eq!(best_candidate(3, |_| None), None);
+        assert_eq!(best_candidate(0, |_| Some(0.0)), None);
+    }
+
+    #[test]
+    fn cross_validation_penalises_noise_more_than_signal() {
+        let (phones, mut track) = recording();
+        let frames = track.frames.len() as u32;
+        let lambdas = [0.1, 1.0, 10.0, 100.0, 1000.0];
+        // Clean: δ₀ follows the phones exactly, a weak penalty fits best.
+        let clean = MouthModel::fit(&phones, &track, 50.0, frames, &[], &lambdas).unwrap();
+        // Noise: δ₀ is unrelated to the phones, a strong penalty fits best.
+        let mut seed = 7u64;
+        for f in track.frames.iter_mut().flatten() {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            f[0] = (seed >> 40) as f32 / (1u64 << 24) as f32;
+        }
+        let noisy = MouthModel::fit(&phones, &track, 50.0, frames, &[], &lambdas).unwrap();
+        assert!(
+            clean.lambda() < noisy.lambda(),
+            "clean {} noisy {}",
+            clean.lambda(),
+            noisy.lambda()
+        );
+        assert!(clean.lambda() <= 10.0, "clean {}", clean.lambda());
     }
 
     #[test]
