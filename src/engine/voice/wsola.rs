@@ -25,14 +25,20 @@ pub fn stretch(
         return Vec::new();
     }
     let map = TimeMap::new(phones, len);
-    let mut n = ((0.020 * rate as f64).round() as usize).min(len) & !1;
-    if n < 16 {
+    let n = ((0.020 * rate as f64).round() as usize) & !1;
+    if n < 16 || len < 2 {
         return resample(input, ch, &map, total);
     }
-    if n > len {
-        n = len & !1;
-    }
     let hop = n / 2;
+    // Half a window of silence each side, so the frames centred on the first and last output
+    // samples are centred on the first and last input samples too (clamped into the input,
+    // they would read the unit's onset 10 ms late and lose its ending).
+    let pad = hop;
+    let plen = len + 2 * pad;
+    let mut padded = vec![0f32; plen * ch];
+    padded[pad * ch..(pad + len) * ch].copy_from_slice(&input[..len * ch]);
+    let input = padded.as_slice();
+    let len = plen;
     let delta = ((0.006 * rate as f64).round() as usize).min(hop);
     let guide: Vec<f32> = input
         .chunks_exact(ch)
@@ -53,7 +59,7 @@ pub fn stretch(
     let mut k = 0usize;
     while k * hop < total + hop {
         let center = (k * hop) as f64;
-        let ideal = (map.at(center) - hop as f64)
+        let ideal = (map.at(center) + pad as f64 - hop as f64)
             .round()
             .clamp(0.0, max_start as f64) as usize;
         let start = match prev {
@@ -237,6 +243,32 @@ mod tests {
                 // A plain resample would have moved the pitch by the factor.
                 assert!((f - freq / factor).abs() > 0.05 * freq || (factor - 1.0).abs() < 0.05);
             }
+        }
+    }
+
+    /// A unit's first and last milliseconds (a stop's burst, say) stay where they are: the
+    /// frames at the edges read the input's edges, not half a window inside it.
+    #[test]
+    fn onset_and_ending_stay_in_place() {
+        let rate = 16_000;
+        let n = 1600; // 100 ms: a 4 ms burst at each end, silence between
+        let burst = 64;
+        let mut x = vec![0f32; n];
+        for i in 0..burst {
+            let s = if i % 2 == 0 { 0.5 } else { -0.5 };
+            x[i] = s;
+            x[n - 1 - i] = s;
+        }
+        let energy = |v: &[f32]| v.iter().map(|s| s * s).sum::<f32>();
+        let e = energy(&x[..burst]);
+        for out in [1600u64, 2000, 1200] {
+            let y = stretch(&x, 1, &[[n as u64, out]], 0, rate);
+            let m = y.len();
+            assert_eq!(m as u64, out);
+            let head = energy(&y[..2 * burst]);
+            let tail = energy(&y[m - 2 * burst..]);
+            assert!(head > 0.6 * e, "onset kept (×{out}): {head} of {e}");
+            assert!(tail > 0.6 * e, "ending kept (×{out}): {tail} of {e}");
         }
     }
 
