@@ -405,7 +405,7 @@ fn best_candidate(n: usize, mut error: impl FnMut(usize) -> Option<f64>) -> Opti
     let mut best: Option<(usize, f64)> = None;
     // Tries `i`; true when it is the best so far.
     let mut consider = |i: usize, best: &mut Option<(usize, f64)>| match err(i) {
-        Some(e) if best.map_or(true, |b| e < b.1) => {
+        Some(e) if best.is_none_or(|b| e < b.1) => {
             *best = Some((i, e));
             true
         }
