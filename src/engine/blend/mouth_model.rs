@@ -45,6 +45,12 @@ pub(super) const LAMBDAS: [f64; 6] = [3.0, 10.0, 30.0, 100.0, 300.0, 1000.0];
 const FOLDS: usize = 4;
 /// Most frames of each fold the cross-validation predicts (a stride over longer folds).
 const CV_FRAMES: usize = 3000;
+/// Recordings longer than this many frames (10 min at 30 fps) skip the cross-validation and
+/// take [`LAMBDA`]: with tens of thousands of frames the evidence for every common feature
+/// outweighs any penalty of the grid, while the validation fits (20-odd solves of the
+/// ≈ 400-feature system) would add about a second to every planner open (an hour: 1.6 s
+/// instead of 0.5 s, measured by `mouth_model_on_an_hour`).
+const CV_MAX_FRAMES: u32 = 18_000;
 
 /// Fewest usable frames to fit on (below that the model is not built).
 const MIN_FRAMES: usize = 60;
@@ -230,8 +236,9 @@ impl Sums {
 impl MouthModel {
     /// Fits on every usable frame of the recording outside `exclude` (source seconds), with
     /// the ridge penalty among `lambdas` that predicts held-out footage best ([`FOLDS`]-fold
-    /// cross-validation over contiguous stretches of the recording; one candidate: no
-    /// cross-validation); `None` when fewer than [`MIN_FRAMES`] frames qualify or the
+    /// cross-validation over contiguous stretches of the recording; one candidate, or more
+    /// than [`CV_MAX_FRAMES`] frames: no cross-validation, the first candidate or [`LAMBDA`]
+    /// respectively); `None` when fewer than [`MIN_FRAMES`] frames qualify or the
     /// system is singular.
     pub fn fit(
         phones: &[CorpusPhone],
@@ -267,7 +274,11 @@ impl MouthModel {
         // One pass over the frames per fold, in parallel (an hour is 90 000 of them): each
         // thread sums its frames' normal equations, with δ uncentred (Σ wᵢ·δ and Σ wᵢ), so
         // the mean is taken out afterwards: Σ wᵢ·(δ − m) = Σ wᵢ·δ − m·Σ wᵢ.
-        let folds = if lambdas.len() > 1 { FOLDS } else { 1 };
+        let cross_validate = lambdas.len() > 1 && frames <= CV_MAX_FRAMES;
+        if lambdas.len() > 1 && !cross_validate {
+            model.lambda = LAMBDA;
+        }
+        let folds = if cross_validate { FOLDS } else { 1 };
         let range = |k: usize| {
             let f = u64::from(frames);
             ((f * k as u64 / folds as u64) as u32)..((f * (k as u64 + 1) / folds as u64) as u32)
@@ -726,6 +737,15 @@ mod tests {
             noisy.lambda()
         );
         assert!(clean.lambda() <= 10.0, "clean {}", clean.lambda());
+        // A recording past CV_MAX_FRAMES is not cross-validated: the fixed penalty.
+        let long =
+            MouthModel::fit(&phones, &track, 50.0, CV_MAX_FRAMES + 1, &[], &lambdas).unwrap();
+        assert_ne!(
+            noisy.lambda(),
+            LAMBDA,
+            "the noisy fit must tell the cases apart"
+        );
+        assert_eq!(long.lambda(), LAMBDA);
     }
 
     #[test]
