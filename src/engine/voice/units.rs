@@ -2,7 +2,8 @@
 //! corpus phone of the same phoneme whose sound fits best, chosen for the whole insertion at
 //! once by dynamic programming over
 //! - a target cost: the corpus phone's neighbours in the recording against the new phone's
-//!   neighbours (coarticulation: a /t/ said before /r/ sounds unlike one before /iy/), and
+//!   neighbours (coarticulation: a /t/ said before /r/ sounds unlike one before /iy/; a
+//!   neighbour of the same viseme class costs half), and
 //!   how far its length must be stretched;
 //! - a join cost: nothing for phones that follow each other in the recording (a run plays
 //!   as the speaker said it), else a fixed price plus how unlike the natural continuation
@@ -147,9 +148,11 @@ fn target_cost(
     after: Option<&str>,
 ) -> f64 {
     let neighbour = |j: Option<usize>| j.and_then(|j| corpus.get(j)).map(|n| n.phoneme);
-    let mismatch = |want: Option<&str>, got: Option<&str>| match want {
-        Some(w) if got != Some(w) => CONTEXT,
-        _ => 0.0,
+    // A neighbour of the same viseme class coarticulates much as the wanted one: half price.
+    let mismatch = |want: Option<&str>, got: Option<&str>| match (want, got) {
+        (Some(w), Some(g)) => CONTEXT * crate::transcript::viseme::c_vis(w, g),
+        (Some(_), None) => CONTEXT,
+        (None, _) => 0.0,
     };
     let src = (s.range.end - s.range.start).max(1) as f64;
     let ratio = len.max(1) as f64 / src;
@@ -378,6 +381,24 @@ mod tests {
         assert!(a[1] > b[1] + 20.0, "{a:?} {b:?}");
         assert!(b[10] > a[10] + 20.0, "{a:?} {b:?}");
         assert!(band_distance(&a, &a) == 0.0 && band_distance(&a, &b) > 10.0);
+    }
+
+    #[test]
+    fn neighbours_and_stretch_price_a_candidate() {
+        let sound = |p: &'static str, i: u64| Sound {
+            phoneme: p,
+            range: i * 100..(i + 1) * 100,
+        };
+        // "B AA S": the AA (index 1) between B and S.
+        let corpus = [sound("B", 0), sound("AA", 1), sound("S", 2)];
+        let cost = |before, after, len| target_cost(&corpus, 1, &corpus[1], len, before, after);
+        assert_eq!(cost(Some("B"), Some("S"), 100), 0.0);
+        // P looks like B (same viseme): half the price of T, which does not.
+        let (p, t) = (cost(Some("P"), None, 100), cost(Some("T"), None, 100));
+        assert!(p > 0.0 && p < t, "{p} {t}");
+        // Stretching costs, and far more beyond what WSOLA does well.
+        let (a, b) = (cost(None, None, 150), cost(None, None, 400));
+        assert!(a > 0.0 && b > a + FAR_STRETCH, "{a} {b}");
     }
 
     /// A recording "a b c | b c" where the first "b c" is consecutive: asking for "b c"
