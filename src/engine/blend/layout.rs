@@ -33,6 +33,9 @@ pub(super) struct Env<'a> {
     pub mouth: Option<&'a super::mouth_model::MouthModel>,
     /// The source's cuts ([`cuts`]), made once per planner.
     pub cuts: std::sync::Arc<Vec<u64>>,
+    /// Edge sounds of the phonemic corpus's phones measured by earlier plans (the own
+    /// voice's unit selection), kept by the planner.
+    pub unit_edges: &'a voice::units::EdgeStore,
 }
 
 /// The words of one insertion in a prepared take.
@@ -537,6 +540,7 @@ fn sounds(
         right,
         env.mono,
         env.clip.sample_rate,
+        env.unit_edges,
     );
     super::trace("plan: sounds selected");
     for (q, c) in chosen.iter().enumerate() {

@@ -271,6 +271,9 @@ pub struct Planner<'a> {
     /// they depend on the source only, so the editor's re-plan after every keystroke does
     /// not scan the pauses of the whole video again).
     cuts: std::sync::Mutex<Option<(f64, Arc<Vec<u64>>)>>,
+    /// Edge sounds of `audio_searcher`'s corpus phones measured by the own voice's unit
+    /// selection so far (each keystroke's plan measures only new candidates).
+    unit_edges: crate::engine::voice::units::EdgeStore,
     pub options: PlanOptions,
 }
 
@@ -352,6 +355,7 @@ impl<'a> Planner<'a> {
             model,
             mouth,
             cuts: std::sync::Mutex::new(None),
+            unit_edges: Default::default(),
             options,
         })
     }
@@ -452,6 +456,7 @@ impl<'a> Planner<'a> {
             voice: &voice,
             mouth: self.mouth.as_ref(),
             cuts,
+            unit_edges: &self.unit_edges,
         };
         ctx.report(0.1, "layout and search");
         let lay = layout::layout(&env, tx, edited, ctx)?;

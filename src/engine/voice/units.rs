@@ -32,7 +32,7 @@ const SPECTRAL: f64 = 1.0;
 /// Per 4 semitones of pitch jump at a join (both sides voiced).
 const PITCH: f64 = 1.0;
 /// Candidates kept per phone (the best by target cost), so long recordings stay fast.
-const KEEP: usize = 80;
+const KEEP: usize = 40;
 
 /// A corpus phone: its phoneme (stress removed; `sp` for silence) and source samples.
 #[derive(Debug, Clone, PartialEq)]
@@ -49,16 +49,17 @@ pub struct Wanted<'a> {
 }
 
 /// The sound of one edge of a phone: band energies (dB) and pitch (Hz, `None` unvoiced).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct Edge {
-    bands: Vec<f64>,
+    bands: [f64; BANDS],
     f0: Option<f64>,
 }
 
 /// Per wanted phone, the chosen corpus phone (index into `corpus`), `None` where the
 /// recording has no phone of that phoneme. `left` / `right`: the phonemes said just before
 /// and after the new phones (context of the first and last). `mono` and `rate`: the audio
-/// the ranges index.
+/// the ranges index; `store`: the edge sounds of `corpus` measured by earlier selections
+/// (kept by the planner, so a keystroke measures only the candidates it has not seen).
 pub fn select(
     corpus: &[Sound<'_>],
     wanted: &[Wanted<'_>],
@@ -66,10 +67,23 @@ pub fn select(
     right: Option<&str>,
     mono: MonoView<'_>,
     rate: u32,
+    store: &EdgeStore,
 ) -> Vec<Option<usize>> {
-    let mut edges = EdgeCache::new(mono, rate, corpus.len());
+    let mut edges = EdgeCache::new(mono, rate, store);
     let mut chosen = vec![None; wanted.len()];
-    // Candidates per wanted phone with their target costs.
+    // The corpus phones of each wanted phoneme, in one pass over the corpus (an hour holds
+    // 100 k phones; a pass per wanted phone cost more than the rest of a keystroke's plan).
+    let mut of_phoneme: std::collections::HashMap<&str, Vec<usize>> =
+        wanted.iter().map(|w| (w.phoneme, Vec::new())).collect();
+    for (i, s) in corpus.iter().enumerate() {
+        if s.range.end > s.range.start {
+            if let Some(v) = of_phoneme.get_mut(s.phoneme) {
+                v.push(i);
+            }
+        }
+    }
+    // Candidates per wanted phone with their target costs: the KEEP cheapest, cheapest
+    // first (ties by corpus order).
     let candidates: Vec<Vec<(usize, f64)>> = wanted
         .iter()
         .enumerate()
@@ -80,14 +94,20 @@ pub fn select(
                 Some(wanted[q - 1].phoneme)
             };
             let after = wanted.get(q + 1).map(|n| n.phoneme).or(right);
-            let mut c: Vec<(usize, f64)> = corpus
+            let mut c: Vec<(usize, f64)> = of_phoneme
+                .get(w.phoneme)
+                .map(Vec::as_slice)
+                .unwrap_or_default()
                 .iter()
-                .enumerate()
-                .filter(|(_, s)| s.phoneme == w.phoneme && s.range.end > s.range.start)
-                .map(|(i, s)| (i, target_cost(corpus, i, s, w.len, before, after)))
+                .map(|&i| (i, target_cost(corpus, i, &corpus[i], w.len, before, after)))
                 .collect();
-            c.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
-            c.truncate(KEEP);
+            let order =
+                |a: &(usize, f64), b: &(usize, f64)| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0));
+            if c.len() > KEEP {
+                c.select_nth_unstable_by(KEEP, order);
+                c.truncate(KEEP);
+            }
+            c.sort_by(order);
             c
         })
         .collect();
@@ -211,52 +231,89 @@ fn band_distance(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum::<f64>() / a.len() as f64
 }
 
-/// Edge sounds of corpus phones, computed when first asked for.
+/// Edge sounds of one corpus's phones — (phone, tail?) → the edge — measured by earlier
+/// selections: the planner keeps one per corpus, so typing a word measures each candidate's
+/// edges once, not at every keystroke (an edge costs tens of microseconds; a keystroke's
+/// selection asks for thousands).
+#[derive(Debug, Default)]
+pub struct EdgeStore {
+    edges: std::sync::Mutex<std::collections::HashMap<(usize, bool), Option<Edge>>>,
+}
+
+impl EdgeStore {
+    fn get(&self, key: (usize, bool)) -> Option<Option<Edge>> {
+        self.edges.lock().ok()?.get(&key).copied()
+    }
+
+    fn put(&self, key: (usize, bool), e: Option<Edge>) {
+        if let Ok(mut m) = self.edges.lock() {
+            m.insert(key, e);
+        }
+    }
+
+    /// Edges kept so far.
+    pub fn len(&self) -> usize {
+        self.edges.lock().map_or(0, |m| m.len())
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// Edge sounds of corpus phones for one selection, computed when first asked for (or taken
+/// from the [`EdgeStore`]).
 struct EdgeCache<'a> {
     mono: MonoView<'a>,
     rate: u32,
-    heads: Vec<Option<Option<Edge>>>,
-    tails: Vec<Option<Option<Edge>>>,
+    heads: std::collections::HashMap<usize, Option<Edge>>,
+    tails: std::collections::HashMap<usize, Option<Edge>>,
+    store: &'a EdgeStore,
 }
 
 /// Length of the frame an edge is measured over (seconds).
 const EDGE_S: f64 = 0.025;
 
 impl<'a> EdgeCache<'a> {
-    fn new(mono: MonoView<'a>, rate: u32, n: usize) -> Self {
+    fn new(mono: MonoView<'a>, rate: u32, store: &'a EdgeStore) -> Self {
         Self {
             mono,
             rate,
-            heads: vec![None; n],
-            tails: vec![None; n],
+            heads: Default::default(),
+            tails: Default::default(),
+            store,
         }
     }
 
     /// The first [`EDGE_S`] of phone `i`.
     fn head(&mut self, corpus: &[Sound<'_>], i: usize) -> Option<Edge> {
-        if let Some(Some(e)) = self.heads.get(i) {
-            return e.clone();
+        if let Some(e) = self.heads.get(&i) {
+            return *e;
         }
         let s = corpus.get(i)?.range.start as usize;
         let n = (EDGE_S * self.rate as f64) as usize;
-        let e = edge(self.mono, s..s + n, self.rate);
-        if let Some(slot) = self.heads.get_mut(i) {
-            *slot = Some(e.clone());
-        }
+        let e = self.store.get((i, false)).unwrap_or_else(|| {
+            let e = edge(self.mono, s..s + n, self.rate);
+            self.store.put((i, false), e);
+            e
+        });
+        self.heads.insert(i, e);
         e
     }
 
     /// The last [`EDGE_S`] of phone `i`.
     fn tail(&mut self, corpus: &[Sound<'_>], i: usize) -> Option<Edge> {
-        if let Some(Some(e)) = self.tails.get(i) {
-            return e.clone();
+        if let Some(e) = self.tails.get(&i) {
+            return *e;
         }
         let end = corpus.get(i)?.range.end as usize;
         let n = (EDGE_S * self.rate as f64) as usize;
-        let e = edge(self.mono, end.saturating_sub(n)..end, self.rate);
-        if let Some(slot) = self.tails.get_mut(i) {
-            *slot = Some(e.clone());
-        }
+        let e = self.store.get((i, true)).unwrap_or_else(|| {
+            let e = edge(self.mono, end.saturating_sub(n)..end, self.rate);
+            self.store.put((i, true), e);
+            e
+        });
+        self.tails.insert(i, e);
         e
     }
 }
@@ -276,18 +333,26 @@ fn edge(mono: MonoView<'_>, range: Range<usize>, rate: u32) -> Option<Edge> {
         return None;
     }
     Some(Edge {
-        bands: band_energies(&x, fs),
+        bands: {
+            let mut b = [0.0; BANDS];
+            for (d, v) in b.iter_mut().zip(band_energies(&x, fs)) {
+                *d = v;
+            }
+            b
+        },
         f0: pitch(&x, fs),
     })
 }
 
-/// Energies (dB) of 12 bands, log-spaced from 100 Hz to 5 kHz, of Hann-windowed `x` at `fs`.
+/// Bands of an edge's spectrum.
+const BANDS: usize = 12;
+
+/// Energies (dB) of [`BANDS`] bands, log-spaced from 100 Hz to 5 kHz, of Hann-windowed `x` at `fs`.
 fn band_energies(x: &[f64], fs: f64) -> Vec<f64> {
     let n = x.len();
     let w: Vec<f64> = (0..n)
         .map(|i| x[i] * (0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / n as f64).cos()))
         .collect();
-    const BANDS: usize = 12;
     const PER_BAND: usize = 3;
     let (lo, hi) = (100.0f64, 5000.0f64.min(fs / 2.0 * 0.95));
     (0..BANDS)
@@ -296,14 +361,16 @@ fn band_energies(x: &[f64], fs: f64) -> Vec<f64> {
             for k in 0..PER_BAND {
                 let t = (b * PER_BAND + k) as f64 / (BANDS * PER_BAND - 1) as f64;
                 let f = lo * (hi / lo).powf(t);
-                let omega = std::f64::consts::TAU * f / fs;
-                let (mut re, mut im) = (0.0, 0.0);
-                for (i, &s) in w.iter().enumerate() {
-                    let a = omega * i as f64;
-                    re += s * a.cos();
-                    im -= s * a.sin();
+                // |Σ wᵢ·e^(−jωi)|² by Goertzel's recurrence: one cosine per frequency, not
+                // two per sample (a plan computes thousands of edges while the user types).
+                let c = 2.0 * (std::f64::consts::TAU * f / fs).cos();
+                let (mut s1, mut s2) = (0.0f64, 0.0f64);
+                for &v in &w {
+                    let s0 = v + c * s1 - s2;
+                    s2 = s1;
+                    s1 = s0;
                 }
-                e += re * re + im * im;
+                e += (s1 * s1 + s2 * s2 - c * s1 * s2).max(0.0);
             }
             10.0 * (e / PER_BAND as f64 / n as f64 + 1e-10).log10()
         })
@@ -322,14 +389,16 @@ fn pitch(x: &[f64], fs: f64) -> Option<f64> {
     if hi <= lo + 1 {
         return None;
     }
+    // Energies of x[..n − lag] and x[lag..] from prefix sums of x².
+    let mut sq = Vec::with_capacity(n + 1);
+    sq.push(0.0);
+    for &v in x {
+        sq.push(sq[sq.len() - 1] + v * v);
+    }
     let r: Vec<f64> = (lo..=hi)
         .map(|lag| {
-            let (mut xy, mut xx, mut yy) = (0.0, 0.0, 0.0);
-            for i in 0..n - lag {
-                xy += x[i] * x[i + lag];
-                xx += x[i] * x[i];
-                yy += x[i + lag] * x[i + lag];
-            }
+            let xy: f64 = x[..n - lag].iter().zip(&x[lag..]).map(|(a, b)| a * b).sum();
+            let (xx, yy) = (sq[n - lag], sq[n] - sq[lag]);
             xy / (xx * yy).sqrt().max(1e-12)
         })
         .collect();
@@ -422,18 +491,36 @@ mod tests {
             .collect();
         let want = |p: &'static str, len: u64| Wanted { phoneme: p, len };
         // "b c" after "a": the first run (context and contiguity).
+        let store = EdgeStore::default();
+        let pick = |store: &EdgeStore| {
+            select(
+                &corpus,
+                &[want("b", 1600), want("c", 1600)],
+                Some("a"),
+                None,
+                mono,
+                rate,
+                store,
+            )
+        };
+        assert_eq!(pick(&store), vec![Some(1), Some(2)]);
+        // The edges it measured are kept, and a second selection from them agrees.
+        let kept = store.len();
+        assert!(kept > 0);
+        assert_eq!(pick(&store), vec![Some(1), Some(2)]);
+        assert_eq!(store.len(), kept);
+        // Without context, but the second "c" is as long as wanted and the first is not.
+        corpus[2].range = 3200..3400;
+        // (A changed corpus: a store of its own.)
         let got = select(
             &corpus,
-            &[want("b", 1600), want("c", 1600)],
-            Some("a"),
+            &[want("c", 1600)],
+            None,
             None,
             mono,
             rate,
+            &EdgeStore::default(),
         );
-        assert_eq!(got, vec![Some(1), Some(2)]);
-        // Without context, but the second "c" is as long as wanted and the first is not.
-        corpus[2].range = 3200..3400;
-        let got = select(&corpus, &[want("c", 1600)], None, None, mono, rate);
         assert_eq!(got, vec![Some(5)]);
         // A phoneme the recording lacks is None; the others are still chosen.
         let got = select(
@@ -443,6 +530,7 @@ mod tests {
             None,
             mono,
             rate,
+            &EdgeStore::default(),
         );
         assert_eq!(got[0], None);
         assert!(got[1].is_some());
