@@ -222,14 +222,8 @@ impl Sums {
         ))
     }
 
-    fn merge(mut self, other: Self) -> Self {
-        let add = |x: &mut [f64], y: &[f64]| x.iter_mut().zip(y).for_each(|(a, b)| *a += b);
-        add(&mut self.a, &other.a);
-        add(&mut self.wd, &other.wd);
-        add(&mut self.w, &other.w);
-        add(&mut self.delta, &other.delta);
-        self.rows += other.rows;
-        self
+    fn merge(self, other: Self) -> Self {
+        self.merge_ref(&other)
     }
 }
 

@@ -287,33 +287,38 @@ impl<'a> EdgeCache<'a> {
 
     /// The first [`EDGE_S`] of phone `i`.
     fn head(&mut self, corpus: &[Sound<'_>], i: usize) -> Option<Edge> {
-        if let Some(e) = self.heads.get(&i) {
-            return *e;
-        }
-        let s = corpus.get(i)?.range.start as usize;
-        let n = (EDGE_S * self.rate as f64) as usize;
-        let e = self.store.get((i, false)).unwrap_or_else(|| {
-            let e = edge(self.mono, s..s + n, self.rate);
-            self.store.put((i, false), e);
-            e
-        });
-        self.heads.insert(i, e);
-        e
+        self.edge_of(corpus, i, false)
     }
 
     /// The last [`EDGE_S`] of phone `i`.
     fn tail(&mut self, corpus: &[Sound<'_>], i: usize) -> Option<Edge> {
-        if let Some(e) = self.tails.get(&i) {
+        self.edge_of(corpus, i, true)
+    }
+
+    /// The first (`tail` false) or last [`EDGE_S`] of phone `i`: from this selection's
+    /// map, else the store, else measured (and kept in both).
+    fn edge_of(&mut self, corpus: &[Sound<'_>], i: usize, tail: bool) -> Option<Edge> {
+        let seen = if tail { &self.tails } else { &self.heads };
+        if let Some(e) = seen.get(&i) {
             return *e;
         }
-        let end = corpus.get(i)?.range.end as usize;
+        let range = &corpus.get(i)?.range;
         let n = (EDGE_S * self.rate as f64) as usize;
-        let e = self.store.get((i, true)).unwrap_or_else(|| {
-            let e = edge(self.mono, end.saturating_sub(n)..end, self.rate);
-            self.store.put((i, true), e);
+        let samples = if tail {
+            (range.end as usize).saturating_sub(n)..range.end as usize
+        } else {
+            range.start as usize..range.start as usize + n
+        };
+        let e = self.store.get((i, tail)).unwrap_or_else(|| {
+            let e = edge(self.mono, samples, self.rate);
+            self.store.put((i, tail), e);
             e
         });
-        self.tails.insert(i, e);
+        if tail {
+            self.tails.insert(i, e);
+        } else {
+            self.heads.insert(i, e);
+        }
         e
     }
 }
