@@ -431,3 +431,65 @@ fn join(pieces: &mut [AudioPiece], fade: u64) {
         b.fade_in = f as u32;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(source_start: u64, phones: Vec<[u64; 2]>) -> Run {
+        Run {
+            unit: VoiceUnit {
+                source_start,
+                phones,
+            },
+            before: None,
+            after: None,
+        }
+    }
+
+    fn out_total(runs: &[&Run]) -> u64 {
+        runs.iter().flat_map(|r| &r.unit.phones).map(|p| p[1]).sum()
+    }
+
+    fn source_end(r: &Run) -> u64 {
+        r.unit.source_start + r.unit.phones.iter().map(|p| p[0]).sum::<u64>()
+    }
+
+    #[test]
+    fn a_join_moves_into_the_phone_the_recording_continues_with() {
+        // `a` (source 1000..1400, said in 800 output frames) is followed in the recording by
+        // the phoneme `b` starts with (1400..1900): `a` reads on into it and `b` starts
+        // later in its own first phone; the output length of the pair is unchanged.
+        let (mut a, mut b) = (run(1000, vec![[400, 800]]), run(5000, vec![[600, 600]]));
+        a.after = Some(1400..1900);
+        let total = out_total(&[&a, &b]);
+        mid_phone_join(&mut a, &mut b);
+        assert_eq!(out_total(&[&a, &b]), total);
+        assert!(a.unit.phones[0][1] > 800, "{:?}", a.unit.phones);
+        assert!(source_end(&a) > 1400 && source_end(&a) <= 1400 + 300);
+        assert!(b.unit.source_start > 5000);
+        assert_eq!(source_end(&b), 5600, "b still ends where its phone ends");
+    }
+
+    #[test]
+    fn else_the_join_moves_into_the_phone_before_b() {
+        // The recording has `a`'s last phoneme just before `b` (4500..5000): `b` starts
+        // inside it and `a` ends earlier.
+        let (mut a, mut b) = (run(1000, vec![[400, 800]]), run(5000, vec![[600, 600]]));
+        b.before = Some(4500..5000);
+        let total = out_total(&[&a, &b]);
+        mid_phone_join(&mut a, &mut b);
+        assert_eq!(out_total(&[&a, &b]), total);
+        assert!(b.unit.source_start < 5000 && b.unit.source_start >= 5000 - 300);
+        assert!(source_end(&a) < 1400);
+        assert_eq!(a.unit.source_start, 1000);
+        assert_eq!(source_end(&b), 5600);
+        // Without neighbours in the recording the join stays where it is.
+        let (mut c, mut d) = (run(1000, vec![[400, 800]]), run(5000, vec![[600, 600]]));
+        mid_phone_join(&mut c, &mut d);
+        assert_eq!(
+            (c.unit.phones.clone(), d.unit.source_start),
+            (vec![[400, 800]], 5000)
+        );
+    }
+}
