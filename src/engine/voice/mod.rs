@@ -366,7 +366,7 @@ fn own_voice(
         if let Some(last) = phones.last_mut() {
             last[1] += j_out as u64;
         }
-        let y = wsola::stretch(&input, ch, &phones, 0, rate);
+        let y = wsola::stretch(&input, ch, &phones, rate);
         let m = y.len() / ch;
         for (i, frame) in y.chunks_exact(ch).enumerate() {
             let mut g = 1.0;

@@ -9,18 +9,11 @@
 
 /// Stretches interleaved `input` (`channels` channels) so that each phone `[source
 /// length, output length]` of `phones` (in order, covering the input) lasts its output
-/// length; `extra` more samples continue at the last phone's rate. Returns interleaved
-/// samples, `Σ output lengths + extra` frames.
-pub fn stretch(
-    input: &[f32],
-    channels: usize,
-    phones: &[[u64; 2]],
-    extra: usize,
-    rate: u32,
-) -> Vec<f32> {
+/// length. Returns interleaved samples, `Σ output lengths` frames.
+pub fn stretch(input: &[f32], channels: usize, phones: &[[u64; 2]], rate: u32) -> Vec<f32> {
     let ch = channels.max(1);
     let len = input.len() / ch;
-    let total = phones.iter().map(|p| p[1] as usize).sum::<usize>() + extra;
+    let total = phones.iter().map(|p| p[1] as usize).sum::<usize>();
     if total == 0 {
         return Vec::new();
     }
@@ -228,7 +221,7 @@ mod tests {
                 let x = tone(freq, rate, 0.4);
                 let n = x.len() as u64;
                 let out_len = (n as f64 * factor) as u64;
-                let y = stretch(&x, 1, &[[n, out_len]], 0, rate);
+                let y = stretch(&x, 1, &[[n, out_len]], rate);
                 assert_eq!(y.len() as u64, out_len);
                 let skip = (0.03 * rate as f64) as usize;
                 let f = frequency(&y[skip..y.len() - skip], rate);
@@ -263,7 +256,7 @@ mod tests {
         let energy = |v: &[f32]| v.iter().map(|s| s * s).sum::<f32>();
         let e = energy(&x[..burst]);
         for out in [1600u64, 2000, 1200] {
-            let y = stretch(&x, 1, &[[n as u64, out]], 0, rate);
+            let y = stretch(&x, 1, &[[n as u64, out]], rate);
             let m = y.len();
             assert_eq!(m as u64, out);
             let head = energy(&y[..2 * burst]);
@@ -285,7 +278,7 @@ mod tests {
             x.extend([s, 0.0]);
         }
         x.extend(std::iter::repeat_n(0.0, 1600 * 2));
-        let y = stretch(&x, 2, &[[1600, 3200], [1600, 800]], 0, rate);
+        let y = stretch(&x, 2, &[[1600, 3200], [1600, 800]], rate);
         assert_eq!(y.len(), 4000 * 2);
         let rms = |a: usize, b: usize, c: usize| {
             let v: Vec<f32> = y[a * 2..b * 2].chunks(2).map(|f| f[c]).collect();
