@@ -40,6 +40,8 @@ struct Rows {
     sentence_note: String,
     /// Plans of a word typed letter by letter on one kept planner, as the editor makes them.
     letter_plan_ms: Vec<f64>,
+    /// The same, for the letters of the sentence typed after the word.
+    sentence_plan_ms: Vec<f64>,
     export_s: f64,
     export_mb: f64,
     export_note: String,
@@ -88,6 +90,40 @@ fn edited(text: &str, times: usize) -> (String, usize) {
     let at = (times / 2) * per_copy + per_copy / 2;
     words.insert(at, "really");
     (words.join(" "), at)
+}
+
+/// The word typed letter by letter.
+const WORD: &str = "supercalifragilistic";
+
+/// Plan times (ms, sorted) of every prefix of [`WORD`] and then of [`SENTENCE`] after it,
+/// inserted before word `at` of `text`, on one kept planner as the editor makes them.
+fn letter_plans(planner: &Planner<'_>, text: &str, at: usize) -> (Vec<f64>, Vec<f64>) {
+    let original = retake::transcript::words_from_text(text);
+    let timed = |typed: &str| {
+        let mut words = original.clone();
+        let new: Vec<_> = typed
+            .split_whitespace()
+            .map(retake::timeline::Word::untimed)
+            .collect();
+        words.splice(at..at, new);
+        let tx = retake::transcript::diff(&planner.clip().words, &words);
+        let t = Instant::now();
+        planner
+            .plan_transaction(&tx, &words, &JobContext::silent())
+            .unwrap();
+        t.elapsed().as_secs_f64() * 1000.0
+    };
+    let sorted = |mut ms: Vec<f64>| {
+        ms.sort_by(f64::total_cmp);
+        ms
+    };
+    let word = sorted((1..=WORD.len()).map(|n| timed(&WORD[..n])).collect());
+    let sentence = sorted(
+        (1..=SENTENCE.len())
+            .map(|n| timed(&format!("{WORD}{}", &SENTENCE[..n])))
+            .collect(),
+    );
+    (word, sentence)
 }
 
 /// `/usr/bin/time -v retake ARGS`: wall seconds, peak MB, stdout; fails the test on failure.
@@ -155,26 +191,10 @@ fn measure(times: usize, dir: &Path) -> Option<Rows> {
         plan.frames.len() as u32 > p.meta.media.frames,
         "the word adds frames"
     );
-    // The editor's plans while a word is typed: one kept planner (its search cache carries
-    // over), each prefix of the word inserted where the edit above inserts "really".
-    let letter_plan_ms = {
-        let mut words = retake::transcript::words_from_text(&long.text);
-        let word = "supercalifragilistic";
-        words.insert(at, retake::timeline::Word::untimed(""));
-        let mut ms: Vec<f64> = (1..=word.len())
-            .map(|n| {
-                words[at] = retake::timeline::Word::untimed(&word[..n]);
-                let tx = retake::transcript::diff(&planner.clip().words, &words);
-                let t = Instant::now();
-                planner
-                    .plan_transaction(&tx, &words, &JobContext::silent())
-                    .unwrap();
-                t.elapsed().as_secs_f64() * 1000.0
-            })
-            .collect();
-        ms.sort_by(f64::total_cmp);
-        ms
-    };
+    // The editor's plans while a word, then a sentence after it, is typed: one kept planner
+    // (its search cache carries over), each prefix inserted where the edit above inserts
+    // "really".
+    let (letter_plan_ms, sentence_plan_ms) = letter_plans(&planner, &long.text, at);
     drop(planner);
     let (plan_cli_s, plan_cli_mb, _) = timed_cli(&[
         "plan".as_ref(),
@@ -194,7 +214,7 @@ fn measure(times: usize, dir: &Path) -> Option<Rows> {
         app_mut(&mut h).seek_word(at);
         press(&mut h, Modifiers::COMMAND, Key::ArrowLeft);
         wait_until_ready(&mut h, 600);
-        let word = type_and_time(&mut h, "supercalifragilistic", Duration::from_millis(125));
+        let word = type_and_time(&mut h, WORD, Duration::from_millis(125));
         // Then a new sentence after it: every letter re-plans the whole run of new words
         // (one query of all their phones), the case a creator meets when writing new text.
         let sentence = type_and_time(&mut h, SENTENCE, Duration::from_millis(125));
@@ -238,6 +258,7 @@ fn measure(times: usize, dir: &Path) -> Option<Rows> {
         sentence_p50_ms,
         sentence_note,
         letter_plan_ms,
+        sentence_plan_ms,
         export_s,
         export_mb,
         export_note,
@@ -278,6 +299,12 @@ fn bench_long_video() {
             percentile(&r.letter_plan_ms, 0.95)
         );
         println!(
+            "| plan per letter of the sentence after it (kept planner, no UI) | p50 {:.0} ms, p95 {:.0} ms, {} letters | |",
+            percentile(&r.sentence_plan_ms, 0.5),
+            percentile(&r.sentence_plan_ms, 0.95),
+            SENTENCE.len()
+        );
+        println!(
             "| editor keystroke → preview | p95 {:.0} ms (p50 {:.0} ms), 20 letters at 8/s, {} | p95 ≤ 100 ms |",
             r.key_p95_ms, r.key_p50_ms, r.key_note
         );
@@ -291,6 +318,34 @@ fn bench_long_video() {
         println!(
             "| one-word export (smart) | {:.2} s, peak {:.0} MB ({}) | |",
             r.export_s, r.export_mb, r.export_note
+        );
+    }
+}
+
+/// The planning rows alone (no editor, no export), for profiling a plan of a long video:
+/// `RETAKE_TRACE_PLAN=1 cargo test --release --test long_video plan_letters -- --ignored`.
+#[test]
+#[ignore = "benchmark: the per-letter plan rows of make bench-long alone"]
+fn bench_long_plan_letters() {
+    let times: usize = std::env::var("RETAKE_LONG_TIMES")
+        .ok()
+        .and_then(|t| t.trim().parse().ok())
+        .unwrap_or(50);
+    let Some(long) = common::long_video(times) else {
+        return;
+    };
+    let p = Project::open(&long.project).unwrap();
+    let face = ProjectFaceParams::load(&long.project).unwrap();
+    let params = face.as_ref().map(|f| f as &dyn FrameParams);
+    let planner = Planner::open(&p, params, PlanOptions::default()).unwrap();
+    let (_, at) = edited(&long.text, times);
+    let (word, sentence) = letter_plans(&planner, &long.text, at);
+    for (name, ms) in [("word", word), ("sentence", sentence)] {
+        println!(
+            "clip-f {times}x: plan per letter of the {name}: p50 {:.0} ms, p95 {:.0} ms, max {:.0} ms",
+            percentile(&ms, 0.5),
+            percentile(&ms, 0.95),
+            ms.last().copied().unwrap_or(f64::NAN)
         );
     }
 }

@@ -21,9 +21,6 @@ pub(super) struct Env<'a> {
     pub mono: voice::MonoView<'a>,
     pub pronounce: &'a dyn Pronounce,
     pub searcher: Option<&'a Searcher>,
-    /// The corpus matched by phoneme ([`crate::engine::search::Corpus::new_phonemic`]):
-    /// the own voice's sounds of new words.
-    pub audio_searcher: Option<&'a Searcher>,
     pub model: &'a DurationModel,
     pub options: &'a PlanOptions,
     /// Per insertion (in order), the take that speaks it, when the voice is not the own
@@ -33,8 +30,11 @@ pub(super) struct Env<'a> {
     pub mouth: Option<&'a super::mouth_model::MouthModel>,
     /// The source's cuts ([`cuts`]), made once per planner.
     pub cuts: std::sync::Arc<Vec<u64>>,
-    /// Edge sounds of the phonemic corpus's phones measured by earlier plans (the own
-    /// voice's unit selection), kept by the planner.
+    /// The corpus matched by phoneme ([`crate::engine::search::Corpus::new_phonemic`]) as
+    /// the own voice's unit selection reads them (`None` without a corpus), indexed once by
+    /// the planner: where the sounds of new words are cut.
+    pub unit_sounds: Option<&'a voice::sound_table::SoundTable>,
+    /// Edge sounds of those phones measured by earlier plans, kept by the planner.
     pub unit_edges: &'a voice::units::EdgeStore,
 }
 
@@ -474,14 +474,18 @@ fn searched(
 }
 
 /// Corpus phone `c`'s source samples at `rate`.
-fn source_samples(corpus: &crate::engine::search::Corpus, c: usize, rate: f64) -> Range<u64> {
+pub(super) fn source_samples(
+    corpus: &crate::engine::search::Corpus,
+    c: usize,
+    rate: f64,
+) -> Range<u64> {
     let sample = |s: f64| (s * rate).round().max(0.0) as u64;
     let start = corpus.time_at(c);
     sample(start)..sample(start + corpus.duration(c).unwrap_or(0.0))
 }
 
 /// The own voice's sound of each phone: the same phones, at the lengths the mouth got,
-/// chosen from the corpus by phoneme ([`Env::audio_searcher`]'s corpus) with unit selection
+/// chosen from the corpus by phoneme ([`Env::unit_sounds`]) with unit selection
 /// ([`voice::units::select`]: neighbours in the recording, stretch, and join costs), so a new
 /// /b/ is cut from a /b/ the speaker said — preferably in a run of the phones around it —
 /// and not from the /p/ or /m/ the mouth search may have chosen. A phone the recording
@@ -494,33 +498,18 @@ fn sounds(
     ctx: &JobContext,
 ) -> Result<(), PlanError> {
     use crate::transcript::viseme::phoneme_identity;
-    let Some(searcher) = env.audio_searcher else {
+    let Some(sounds) = env.unit_sounds else {
         return Ok(());
     };
     ctx.check_cancelled()?;
     let rate = env.clip.sample_rate as f64;
-    let corpus = searcher.corpus();
-    let sounds: Vec<voice::units::Sound<'_>> = (0..corpus.len())
-        .map(|c| voice::units::Sound {
-            phoneme: corpus.label(c).map_or("sp", phoneme_identity),
-            range: source_samples(corpus, c, rate),
-        })
-        .collect();
     // The phones said just before and after the insertion point.
-    let speech = |s: &&voice::units::Sound<'_>| s.phoneme != "sp";
     let at = (at_s * rate).round().max(0.0) as u64;
-    let slack = (0.02 * rate) as u64;
-    let left = sounds
-        .iter()
-        .filter(speech)
-        .take_while(|s| s.range.end <= at + slack)
-        .last()
-        .map(|s| s.phoneme);
-    let right = sounds
-        .iter()
-        .filter(speech)
-        .find(|s| s.range.start + slack >= at)
-        .map(|s| s.phoneme);
+    let (left, right) = sounds.around(at, (0.02 * rate) as u64);
+    let (left, right) = (
+        left.and_then(|i| sounds.phoneme(i)),
+        right.and_then(|i| sounds.phoneme(i)),
+    );
     let ids: Vec<String> = phones
         .iter()
         .map(|p| phoneme_identity(&p.label).to_string())
@@ -534,7 +523,7 @@ fn sounds(
         })
         .collect();
     let chosen = voice::units::select(
-        &sounds,
+        sounds,
         &wanted,
         left,
         right,
@@ -545,10 +534,10 @@ fn sounds(
     super::trace("plan: sounds selected");
     for (q, c) in chosen.iter().enumerate() {
         let Some(c) = *c else { continue };
-        let Some(s) = sounds.get(c) else { continue };
+        let Some(s) = sounds.sound(c) else { continue };
         // A neighbour in the recording that is the new words' neighbour phone, touching.
         let fits = |n: Option<usize>, want: Option<&str>| {
-            let n = sounds.get(n?)?;
+            let n = sounds.sound(n?)?;
             (Some(n.phoneme) == want
                 && n.phoneme != "sp"
                 && (n.range.end == s.range.start || n.range.start == s.range.end))

@@ -253,6 +253,18 @@ pub struct SourceClip {
     pub name: String,
 }
 
+/// The phones of a phonemic corpus with their samples at `rate`, for the own voice's unit
+/// selection.
+fn unit_sounds(corpus: &Corpus, rate: u32) -> crate::engine::voice::sound_table::SoundTable {
+    use crate::transcript::viseme::phoneme_identity;
+    crate::engine::voice::sound_table::SoundTable::new((0..corpus.len()).map(|c| {
+        crate::engine::voice::units::Sound {
+            phoneme: corpus.label(c).map_or("sp", phoneme_identity),
+            range: layout::source_samples(corpus, c, rate as f64),
+        }
+    }))
+}
+
 /// A loaded source, ready to plan edits of it (keeps the search cache between edits).
 pub struct Planner<'a> {
     clip: SourceClip,
@@ -261,8 +273,6 @@ pub struct Planner<'a> {
     shared: Option<Arc<dyn FrameParams + Send>>,
     pronounce: Box<dyn Pronounce + 'a>,
     searcher: Option<Searcher>,
-    /// The same corpus matched by phoneme, not viseme: where the own voice's sounds are cut.
-    audio_searcher: Option<Searcher>,
     model: DurationModel,
     /// The speaker's mouth model (`None` without face parameters or with
     /// `options.mouth_model` 0).
@@ -271,9 +281,12 @@ pub struct Planner<'a> {
     /// they depend on the source only, so the editor's re-plan after every keystroke does
     /// not scan the pauses of the whole video again).
     cuts: std::sync::Mutex<Option<(f64, Arc<Vec<u64>>)>>,
-    /// Edge sounds of `audio_searcher`'s corpus phones measured by the own voice's unit
-    /// selection so far (each keystroke's plan measures only new candidates).
+    /// Edge sounds of `unit_sounds`' phones measured by the own voice's unit selection so
+    /// far (each keystroke's plan measures only new candidates).
     unit_edges: crate::engine::voice::units::EdgeStore,
+    /// The same corpus matched by phoneme, not viseme (where the own voice's sounds are
+    /// cut), indexed for the unit selection once (an hour holds 100 k phones).
+    unit_sounds: Option<crate::engine::voice::sound_table::SoundTable>,
     pub options: PlanOptions,
 }
 
@@ -310,15 +323,15 @@ impl<'a> Planner<'a> {
             options.visual_lead_s = Some(lead.unwrap_or(0.0));
             trace("visual lead");
         }
-        let (searcher, audio_searcher, model) = if phones.is_empty() {
+        let (searcher, unit_sounds, model) = if phones.is_empty() {
             (None, None, DurationModel::typical())
         } else {
             let corpus = Arc::new(Corpus::new(&phones)?);
             let model = DurationModel::from_corpus(&corpus);
-            let sounds = Arc::new(Corpus::new_phonemic(&phones)?);
+            let sounds = Corpus::new_phonemic(&phones)?;
             (
                 Some(Searcher::new(corpus, options.search)?),
-                Some(Searcher::new(sounds, options.search)?),
+                Some(unit_sounds(&sounds, clip.sample_rate)),
                 model,
             )
         };
@@ -351,11 +364,11 @@ impl<'a> Planner<'a> {
             shared: None,
             pronounce,
             searcher,
-            audio_searcher,
             model,
             mouth,
             cuts: std::sync::Mutex::new(None),
             unit_edges: Default::default(),
+            unit_sounds,
             options,
         })
     }
@@ -450,12 +463,12 @@ impl<'a> Planner<'a> {
             mono: crate::engine::voice::MonoView::new(&self.clip.audio, self.clip.channels),
             pronounce: self.pronounce.as_ref(),
             searcher: self.searcher.as_ref(),
-            audio_searcher: self.audio_searcher.as_ref(),
             model: &self.model,
             options: &self.options,
             voice: &voice,
             mouth: self.mouth.as_ref(),
             cuts,
+            unit_sounds: self.unit_sounds.as_ref(),
             unit_edges: &self.unit_edges,
         };
         ctx.report(0.1, "layout and search");

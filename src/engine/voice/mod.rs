@@ -9,6 +9,7 @@
 //! Must not decide the plan; reads audio only in [`render_project`].
 
 pub mod edit_audio;
+pub mod sound_table;
 pub mod take;
 #[cfg(test)]
 mod tests;

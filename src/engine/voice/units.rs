@@ -16,6 +16,7 @@
 
 use std::ops::Range;
 
+use super::sound_table::SoundTable;
 use super::MonoView;
 
 /// Weights of the costs (roughly: a mismatched neighbour costs as much as 1.0).
@@ -61,7 +62,7 @@ struct Edge {
 /// the ranges index; `store`: the edge sounds of `corpus` measured by earlier selections
 /// (kept by the planner, so a keystroke measures only the candidates it has not seen).
 pub fn select(
-    corpus: &[Sound<'_>],
+    corpus: &SoundTable,
     wanted: &[Wanted<'_>],
     left: Option<&str>,
     right: Option<&str>,
@@ -71,19 +72,9 @@ pub fn select(
 ) -> Vec<Option<usize>> {
     let mut edges = EdgeCache::new(mono, rate, store);
     let mut chosen = vec![None; wanted.len()];
-    // The corpus phones of each wanted phoneme, in one pass over the corpus (an hour holds
-    // 100 k phones; a pass per wanted phone cost more than the rest of a keystroke's plan).
-    let mut of_phoneme: std::collections::HashMap<&str, Vec<usize>> =
-        wanted.iter().map(|w| (w.phoneme, Vec::new())).collect();
-    for (i, s) in corpus.iter().enumerate() {
-        if s.range.end > s.range.start {
-            if let Some(v) = of_phoneme.get_mut(s.phoneme) {
-                v.push(i);
-            }
-        }
-    }
     // Candidates per wanted phone with their target costs: the KEEP cheapest, cheapest
-    // first (ties by corpus order).
+    // first (ties by corpus order). The table lists each phoneme's phones, so an hour's
+    // 100 k phones are not scanned.
     let candidates: Vec<Vec<(usize, f64)>> = wanted
         .iter()
         .enumerate()
@@ -94,12 +85,10 @@ pub fn select(
                 Some(wanted[q - 1].phoneme)
             };
             let after = wanted.get(q + 1).map(|n| n.phoneme).or(right);
-            let mut c: Vec<(usize, f64)> = of_phoneme
-                .get(w.phoneme)
-                .map(Vec::as_slice)
-                .unwrap_or_default()
+            let mut c: Vec<(usize, f64)> = corpus
+                .of_phoneme(w.phoneme)
                 .iter()
-                .map(|&i| (i, target_cost(corpus, i, &corpus[i], w.len, before, after)))
+                .map(|&i| (i, target_cost(corpus, i, w.len, before, after)))
                 .collect();
             let order =
                 |a: &(usize, f64), b: &(usize, f64)| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0));
@@ -109,6 +98,31 @@ pub fn select(
             }
             c.sort_by(order);
             c
+        })
+        .collect();
+    // The edge sounds every join of a candidate reads, measured once per candidate (the
+    // Viterbi below asks for each of them KEEP times per neighbour); those no earlier
+    // selection measured are measured in parallel first (a new word's letter brings a few
+    // hundred).
+    edges.measure(
+        corpus,
+        candidates.iter().flatten().flat_map(|&(c, _)| {
+            [
+                Some((c, false)),
+                Some((c, true)),
+                Some((c + 1, false)),
+                c.checked_sub(1).map(|b| (b, true)),
+            ]
+            .into_iter()
+            .flatten()
+        }),
+    );
+    let ends: Vec<Vec<Ends>> = candidates
+        .iter()
+        .map(|cs| {
+            cs.iter()
+                .map(|&(c, _)| Ends::of(corpus, &mut edges, c))
+                .collect()
         })
         .collect();
     // Viterbi over each run of phones that have candidates.
@@ -131,10 +145,10 @@ pub fn select(
             let prev_cost = cost.last().map(Vec::as_slice).unwrap_or(&[]);
             let mut row = Vec::with_capacity(candidates[p].len());
             let mut brow = Vec::with_capacity(candidates[p].len());
-            for &(c, t) in &candidates[p] {
+            for (&(c, t), c_ends) in candidates[p].iter().zip(&ends[p]) {
                 let mut best = (f64::INFINITY, 0usize);
-                for (j, &(pc, _)) in prev.iter().enumerate() {
-                    let total = prev_cost[j] + join_cost(corpus, &mut edges, pc, c);
+                for (j, (&(pc, _), p_ends)) in prev.iter().zip(&ends[p - 1]).enumerate() {
+                    let total = prev_cost[j] + join_cost(corpus, (pc, p_ends), (c, c_ends));
                     if total < best.0 {
                         best = (total, j);
                     }
@@ -157,24 +171,47 @@ pub fn select(
     chosen
 }
 
-/// Target cost of corpus phone `i` (`s`) for a phone of `len` samples between `before`
-/// and `after`.
+/// The edge sounds a join with one corpus phone reads: its own first and last
+/// [`EDGE_S`], the start of the phone after it and the end of the phone before it in the
+/// recording (what naturally surrounded it).
+#[derive(Debug, Clone, Copy)]
+struct Ends {
+    head: Option<Edge>,
+    tail: Option<Edge>,
+    next_head: Option<Edge>,
+    prev_tail: Option<Edge>,
+}
+
+impl Ends {
+    fn of(corpus: &SoundTable, edges: &mut EdgeCache<'_>, i: usize) -> Self {
+        Self {
+            head: edges.head(corpus, i),
+            tail: edges.tail(corpus, i),
+            next_head: (i + 1 < corpus.len())
+                .then(|| edges.head(corpus, i + 1))
+                .flatten(),
+            prev_tail: i.checked_sub(1).and_then(|b| edges.tail(corpus, b)),
+        }
+    }
+}
+
+/// Target cost of corpus phone `i` for a phone of `len` samples between `before` and
+/// `after`.
 fn target_cost(
-    corpus: &[Sound<'_>],
+    corpus: &SoundTable,
     i: usize,
-    s: &Sound<'_>,
     len: u64,
     before: Option<&str>,
     after: Option<&str>,
 ) -> f64 {
-    let neighbour = |j: Option<usize>| j.and_then(|j| corpus.get(j)).map(|n| n.phoneme);
+    let neighbour = |j: Option<usize>| j.and_then(|j| corpus.phoneme(j));
     // A neighbour of the same viseme class coarticulates much as the wanted one: half price.
     let mismatch = |want: Option<&str>, got: Option<&str>| match (want, got) {
         (Some(w), Some(g)) => CONTEXT * crate::transcript::viseme::c_vis(w, g),
         (Some(_), None) => CONTEXT,
         (None, _) => 0.0,
     };
-    let src = (s.range.end - s.range.start).max(1) as f64;
+    let src = corpus.range(i).map_or(1, |r| (r.end - r.start).max(1)) as f64;
     let ratio = len.max(1) as f64 / src;
     let far = if ratio < STRETCH.0 || ratio > STRETCH.1 {
         FAR_STRETCH
@@ -187,35 +224,21 @@ fn target_cost(
         + far
 }
 
-/// Cost of playing corpus phone `c` right after corpus phone `p`.
-fn join_cost(corpus: &[Sound<'_>], edges: &mut EdgeCache<'_>, p: usize, c: usize) -> f64 {
-    let contiguous = |a: usize, b: usize| {
-        corpus
-            .get(a)
-            .zip(corpus.get(b))
-            .is_some_and(|(x, y)| x.range.end == y.range.start)
-    };
-    if c == p + 1 && contiguous(p, c) {
+/// Cost of playing corpus phone `c` right after corpus phone `p` (each with its [`Ends`]).
+fn join_cost(corpus: &SoundTable, (p, pe): (usize, &Ends), (c, ce): (usize, &Ends)) -> f64 {
+    if c == p + 1 && corpus.touching(p, c) {
         return 0.0;
     }
     let mut cost = JOIN;
     // What followed `p` in the recording against how `c` starts.
-    let successor = (p + 1 < corpus.len()).then(|| edges.head(corpus, p + 1));
-    let start = edges.head(corpus, c);
-    if let Some(Some(s)) = &successor {
-        if let Some(h) = &start {
-            cost += SPECTRAL * band_distance(&s.bands, &h.bands) / 10.0 / 2.0;
-        }
+    if let (Some(s), Some(h)) = (&pe.next_head, &ce.head) {
+        cost += SPECTRAL * band_distance(&s.bands, &h.bands) / 10.0 / 2.0;
     }
     // What preceded `c` in the recording against how `p` ends.
-    let predecessor = c.checked_sub(1).map(|b| edges.tail(corpus, b));
-    let end = edges.tail(corpus, p);
-    if let Some(Some(b)) = &predecessor {
-        if let Some(t) = &end {
-            cost += SPECTRAL * band_distance(&b.bands, &t.bands) / 10.0 / 2.0;
-        }
+    if let (Some(b), Some(t)) = (&ce.prev_tail, &pe.tail) {
+        cost += SPECTRAL * band_distance(&b.bands, &t.bands) / 10.0 / 2.0;
     }
-    if let (Some(t), Some(h)) = (&end, &start) {
+    if let (Some(t), Some(h)) = (&pe.tail, &ce.head) {
         if let (Some(a), Some(b)) = (t.f0, h.f0) {
             cost += PITCH * (12.0 * (a / b).log2()).abs() / 4.0;
         }
@@ -248,6 +271,23 @@ impl EdgeStore {
     fn put(&self, key: (usize, bool), e: Option<Edge>) {
         if let Ok(mut m) = self.edges.lock() {
             m.insert(key, e);
+        }
+    }
+
+    /// The keys of `keys` not kept yet.
+    fn missing(&self, keys: impl Iterator<Item = (usize, bool)>) -> Vec<(usize, bool)> {
+        let Ok(m) = self.edges.lock() else {
+            return Vec::new();
+        };
+        let mut missing: Vec<(usize, bool)> = keys.filter(|k| !m.contains_key(k)).collect();
+        missing.sort_unstable();
+        missing.dedup();
+        missing
+    }
+
+    fn put_all(&self, measured: Vec<((usize, bool), Option<Edge>)>) {
+        if let Ok(mut m) = self.edges.lock() {
+            m.extend(measured);
         }
     }
 
@@ -286,31 +326,25 @@ impl<'a> EdgeCache<'a> {
     }
 
     /// The first [`EDGE_S`] of phone `i`.
-    fn head(&mut self, corpus: &[Sound<'_>], i: usize) -> Option<Edge> {
+    fn head(&mut self, corpus: &SoundTable, i: usize) -> Option<Edge> {
         self.edge_of(corpus, i, false)
     }
 
     /// The last [`EDGE_S`] of phone `i`.
-    fn tail(&mut self, corpus: &[Sound<'_>], i: usize) -> Option<Edge> {
+    fn tail(&mut self, corpus: &SoundTable, i: usize) -> Option<Edge> {
         self.edge_of(corpus, i, true)
     }
 
     /// The first (`tail` false) or last [`EDGE_S`] of phone `i`: from this selection's
     /// map, else the store, else measured (and kept in both).
-    fn edge_of(&mut self, corpus: &[Sound<'_>], i: usize, tail: bool) -> Option<Edge> {
+    fn edge_of(&mut self, corpus: &SoundTable, i: usize, tail: bool) -> Option<Edge> {
         let seen = if tail { &self.tails } else { &self.heads };
         if let Some(e) = seen.get(&i) {
             return *e;
         }
-        let range = &corpus.get(i)?.range;
-        let n = (EDGE_S * self.rate as f64) as usize;
-        let samples = if tail {
-            (range.end as usize).saturating_sub(n)..range.end as usize
-        } else {
-            range.start as usize..range.start as usize + n
-        };
+        let range = corpus.range(i)?;
         let e = self.store.get((i, tail)).unwrap_or_else(|| {
-            let e = edge(self.mono, samples, self.rate);
+            let e = edge(self.mono, edge_samples(range, tail, self.rate), self.rate);
             self.store.put((i, tail), e);
             e
         });
@@ -320,6 +354,35 @@ impl<'a> EdgeCache<'a> {
             self.heads.insert(i, e);
         }
         e
+    }
+}
+
+impl EdgeCache<'_> {
+    /// Measures the edges `keys` ((phone, tail?)) that the store does not hold, in
+    /// parallel, and keeps them there.
+    fn measure(&self, corpus: &SoundTable, keys: impl Iterator<Item = (usize, bool)>) {
+        use rayon::prelude::*;
+        let missing = self.store.missing(keys);
+        let measured: Vec<((usize, bool), Option<Edge>)> = missing
+            .into_par_iter()
+            .filter_map(|(i, tail)| {
+                let range = corpus.range(i)?;
+                let e = edge(self.mono, edge_samples(range, tail, self.rate), self.rate);
+                Some(((i, tail), e))
+            })
+            .collect();
+        self.store.put_all(measured);
+    }
+}
+
+/// The samples an edge of a phone of source samples `range` is measured over: its first
+/// (`tail` false) or last [`EDGE_S`].
+fn edge_samples(range: &Range<u64>, tail: bool, rate: u32) -> Range<usize> {
+    let n = (EDGE_S * rate as f64) as usize;
+    if tail {
+        (range.end as usize).saturating_sub(n)..range.end as usize
+    } else {
+        range.start as usize..range.start as usize + n
     }
 }
 
@@ -355,9 +418,7 @@ const BANDS: usize = 12;
 /// Energies (dB) of [`BANDS`] bands, log-spaced from 100 Hz to 5 kHz, of Hann-windowed `x` at `fs`.
 fn band_energies(x: &[f64], fs: f64) -> Vec<f64> {
     let n = x.len();
-    let w: Vec<f64> = (0..n)
-        .map(|i| x[i] * (0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / n as f64).cos()))
-        .collect();
+    let w: Vec<f64> = with_hann(n, |hann| x.iter().zip(hann).map(|(v, h)| v * h).collect());
     const PER_BAND: usize = 3;
     let (lo, hi) = (100.0f64, 5000.0f64.min(fs / 2.0 * 0.95));
     (0..BANDS)
@@ -380,6 +441,23 @@ fn band_energies(x: &[f64], fs: f64) -> Vec<f64> {
             10.0 * (e / PER_BAND as f64 / n as f64 + 1e-10).log10()
         })
         .collect()
+}
+
+/// `f` of the Hann window of `n` samples, kept per thread (every edge has the same length,
+/// and its cosines cost as much as the band energies).
+fn with_hann<T>(n: usize, f: impl FnOnce(&[f64]) -> T) -> T {
+    thread_local! {
+        static HANN: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) };
+    }
+    HANN.with(|h| {
+        let mut h = h.borrow_mut();
+        if h.len() != n {
+            *h = (0..n)
+                .map(|i| 0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / n as f64).cos())
+                .collect();
+        }
+        f(&h)
+    })
 }
 
 /// Pitch (Hz) of `x` at `fs` by normalized autocorrelation over 70–400 Hz: the shortest
@@ -464,8 +542,8 @@ mod tests {
             range: i * 100..(i + 1) * 100,
         };
         // "B AA S": the AA (index 1) between B and S.
-        let corpus = [sound("B", 0), sound("AA", 1), sound("S", 2)];
-        let cost = |before, after, len| target_cost(&corpus, 1, &corpus[1], len, before, after);
+        let corpus = SoundTable::new([sound("B", 0), sound("AA", 1), sound("S", 2)]);
+        let cost = |before, after, len| target_cost(&corpus, 1, len, before, after);
         assert_eq!(cost(Some("B"), Some("S"), 100), 0.0);
         // P looks like B (same viseme): half the price of T, which does not.
         let (p, t) = (cost(Some("P"), None, 100), cost(Some("T"), None, 100));
@@ -497,9 +575,10 @@ mod tests {
         let want = |p: &'static str, len: u64| Wanted { phoneme: p, len };
         // "b c" after "a": the first run (context and contiguity).
         let store = EdgeStore::default();
+        let table = SoundTable::new(corpus.clone());
         let pick = |store: &EdgeStore| {
             select(
-                &corpus,
+                &table,
                 &[want("b", 1600), want("c", 1600)],
                 Some("a"),
                 None,
@@ -516,9 +595,10 @@ mod tests {
         assert_eq!(store.len(), kept);
         // Without context, but the second "c" is as long as wanted and the first is not.
         corpus[2].range = 3200..3400;
+        let table = SoundTable::new(corpus.clone());
         // (A changed corpus: a store of its own.)
         let got = select(
-            &corpus,
+            &table,
             &[want("c", 1600)],
             None,
             None,
@@ -529,7 +609,7 @@ mod tests {
         assert_eq!(got, vec![Some(5)]);
         // A phoneme the recording lacks is None; the others are still chosen.
         let got = select(
-            &corpus,
+            &table,
             &[want("x", 800), want("b", 1600)],
             None,
             None,
@@ -539,5 +619,78 @@ mod tests {
         );
         assert_eq!(got[0], None);
         assert!(got[1].is_some());
+    }
+
+    proptest::proptest! {
+        /// The Viterbi's choice costs what the best of every combination costs (all
+        /// candidates kept: each phoneme has fewer than KEEP phones here).
+        #[test]
+        fn selection_is_optimal(
+            kinds in proptest::collection::vec(0usize..3, 1..12),
+            freqs in proptest::collection::vec(100.0f64..900.0, 12),
+            wanted in proptest::collection::vec((0usize..3, 800u64..4000), 1..4),
+            left in proptest::option::of(0usize..3),
+        ) {
+            let rate = 16_000;
+            let names = ["a", "b", "sp"];
+            let mut audio = Vec::new();
+            for (k, f) in kinds.iter().zip(&freqs) {
+                audio.extend(tone(if *k == 2 { 0.0 } else { *f }, rate, 1600, 0.3));
+            }
+            let mono = MonoView::new(&audio, 1);
+            let table = SoundTable::new(kinds.iter().enumerate().map(|(i, &k)| Sound {
+                phoneme: names[k],
+                range: i as u64 * 1600..(i as u64 + 1) * 1600,
+            }));
+            let want: Vec<Wanted> = wanted
+                .iter()
+                .map(|&(k, len)| Wanted { phoneme: names[k % 2], len })
+                .collect();
+            let left = left.map(|k| names[k]);
+            let store = EdgeStore::default();
+            let got = select(&table, &want, left, None, mono, rate, &store);
+            // Total cost of a choice (every wanted phone has one here, or none at all).
+            let mut edges = EdgeCache::new(mono, rate, &store);
+            let mut total = |choice: &[usize]| {
+                let mut t = 0.0;
+                for (q, &c) in choice.iter().enumerate() {
+                    let before = if q == 0 { left } else { Some(want[q - 1].phoneme) };
+                    let after = want.get(q + 1).map(|w| w.phoneme);
+                    t += target_cost(&table, c, want[q].len, before, after);
+                    if q > 0 {
+                        let p = choice[q - 1];
+                        let (pe, ce) = (Ends::of(&table, &mut edges, p), Ends::of(&table, &mut edges, c));
+                        t += join_cost(&table, (p, &pe), (c, &ce));
+                    }
+                }
+                t
+            };
+            let options: Vec<&[usize]> = want.iter().map(|w| table.of_phoneme(w.phoneme)).collect();
+            if options.iter().any(|o| o.is_empty()) {
+                // A phoneme the recording lacks splits the runs; covered elsewhere.
+                return Ok(());
+            }
+            let mut best = f64::INFINITY;
+            let mut idx = vec![0usize; want.len()];
+            loop {
+                let choice: Vec<usize> = idx.iter().zip(&options).map(|(&i, o)| o[i]).collect();
+                best = best.min(total(&choice));
+                let mut k = 0;
+                while k < idx.len() {
+                    idx[k] += 1;
+                    if idx[k] < options[k].len() {
+                        break;
+                    }
+                    idx[k] = 0;
+                    k += 1;
+                }
+                if k == idx.len() {
+                    break;
+                }
+            }
+            let got: Vec<usize> = got.into_iter().map(|c| c.unwrap()).collect();
+            let cost = total(&got);
+            proptest::prop_assert!((cost - best).abs() < 1e-9, "chosen {cost}, best {best}");
+        }
     }
 }
