@@ -1,13 +1,15 @@
 //! Detection of the invisible mark from pixels alone: per-frame evidence from any RGBA8 frame
 //! of any size, and a [`Detector`] that accumulates it over time into synthesized ranges with
-//! their payloads. Both mark versions are looked for: v2 (synchronised periodic tile, every
-//! export since) and v1 (normalized-coordinate grid, older exports).
+//! their payloads. All mark versions are looked for: v3 (every export since issue 26's fourth
+//! session: a synchronised periodic tile of 32 × 32 cells), v2 (the same with 16 × 16 cells and
+//! its own key) and v1 (normalized-coordinate grid, older exports).
 //!
-//! **v2, per frame** ([`super::sync`]): luma is sampled at half-cell steps for each of the
-//! [`N_SCALES`] cell sizes, high-passed, normalized by its local RMS and folded modulo the tile
-//! period. **Over time**: the [`Detector`] sums folded tiles over windows of frames (temporal
-//! integration: codec noise and motion average out, the mark adds up), and for a window `W`
-//! and hypothesis `h` (scale, cyclic half-cell shift; [`HYPOTHESES`] of them) the pilot gives
+//! **v2 and v3, per frame** ([`super::sync`]): luma is sampled at half-cell steps for each of
+//! the [`N_SCALES`] cell sizes, high-passed, normalized by its local RMS and folded modulo the
+//! v3 tile period (the v2 tile is the sum of its quadrants). **Over time**: the [`Detector`]
+//! sums folded tiles over windows of frames (temporal integration: codec noise and motion
+//! average out, the mark adds up), and for a window `W` and hypothesis `h` (version, scale,
+//! cyclic half-cell shift; `H` = [`sync::HYPOTHESES`] of them) the pilot gives
 //! `z(W, h) = Σ p·t / √Σ t²`.
 //!
 //! **Why the threshold is principled.** The pilot chips `p` are independent ±1 signs, and
@@ -15,18 +17,16 @@
 //! on them, so `z(W, h)` is a Rademacher sum with coefficients of unit norm, whatever the
 //! content. Bentkus & Dzindzalieta (Bernoulli 21(2), 2015) bound its tail by the Gaussian's
 //! times a constant: `P(z ≥ τ) ≤ c·Q(τ) ≤ c·φ(τ)/τ` with `c = 1/(4·Q(√2)) ≈ 3.18` (`Q` the
-//! standard normal tail, `φ` its density); Hoeffding's `exp(-τ²/2)`, used before, is about
-//! seven times looser at these τ. A reported v2 range is made of windows that each passed on
-//! their own, and the windows scored are of [`WINDOWS`] lengths starting at every multiple
-//! of half their length (plus the trailing one of each length): fewer than `2n + 5` for a
-//! video of `n` frames. With [`HYPOTHESES`] = `H` = 30·1024 hypotheses the union bound gives
-//! `P(any false v2 range) ≤ (2n + 5) · H · c·φ(τ)/τ`. For `n = 10⁶` frames (9 h at 30 fps),
-//! [`THRESHOLD`] = 8.6 keeps that below 10⁻⁶ (`1.95·10¹¹ · 4.0·10⁻¹⁸ ≈ 7.9·10⁻⁷`; 8.8 before,
-//! under Hoeffding's bound). A window scoring at least [`WEAK_THRESHOLD`] = 7.3 is also
+//! standard normal tail, `φ` its density). A reported range is made of windows that each
+//! passed on their own, and the windows scored are of [`WINDOWS`] lengths starting at every
+//! multiple of half their length (plus the trailing one of each length): fewer than `2n + 5`
+//! for a video of `n` frames. With `H` = 30·(1024 + 4096) = 153,600 hypotheses (v2 and v3)
+//! the union bound gives `P(any false range) ≤ (2n + 5) · H · c·φ(τ)/τ`. For `n = 10⁶` frames
+//! (9 h at 30 fps), [`THRESHOLD`] = 8.8 keeps that below 10⁻⁶ (`≈ 6.8·10⁻⁷`; 8.6 with v2's
+//! 30·1024 hypotheses alone). A window scoring at least [`WEAK_THRESHOLD`] = 7.5 is also
 //! accepted when its payload decodes with a valid CRC-16 (the payload chips are independent
-//! of the pilot's, chance 2⁻¹⁶): `≈ 4.4·10⁻⁷`. Together no more than the 1.3·10⁻⁶ of the
-//! Hoeffding thresholds. The unit test `threshold_follows_from_the_stated_probability` checks
-//! these numbers.
+//! of the pilot's, chance 2⁻¹⁶): `≈ 4.8·10⁻⁷`. The unit test
+//! `threshold_follows_from_the_stated_probability` checks these numbers.
 //!
 //! **v1** as before: a range's score `Σ corr / Σ norm` is at most its largest frame `z`, one
 //! hypothesis, so `P ≤ n·exp(-τ₁²/2)` with `τ₁` = 7.5 (6.0 with a valid CRC): below 10⁻⁶ for
@@ -41,13 +41,13 @@ use serde::{Deserialize, Serialize};
 use super::ecc::{self, CODED_BITS};
 use super::fold;
 use super::grid::{cell_means, residual, Grid, Layout, NORM_FLOOR_PER_CELL, PILOT};
-use super::sync::{self, Hypothesis, HYPOTHESES, N_SCALES, TILE_VALUES};
+use super::sync::{self, Hypothesis, FOLDED, FOLD_VALUES, N_SCALES};
 use super::{check_size, DetectedRange, Detection, Payload, WatermarkError};
 
 /// A range is accepted at this score without a payload (see the module doc).
-pub const THRESHOLD: f32 = 8.6;
+pub const THRESHOLD: f32 = 8.8;
 /// A range is accepted at this score when its payload passes the CRC.
-pub const WEAK_THRESHOLD: f32 = 7.3;
+pub const WEAK_THRESHOLD: f32 = 7.5;
 /// The v1 mark's thresholds on its own scale.
 const V1_THRESHOLD: f32 = 7.5;
 const V1_WEAK_THRESHOLD: f32 = 6.0;
@@ -93,7 +93,7 @@ const SMOOTHING: [usize; 6] = [0, 1, 2, 3, 5, 8];
 const CLEAR_LEVEL: f32 = 4.0;
 
 /// Evidence for the mark in one frame: the v1 pilot correlation and soft bits (about 600
-/// bytes), and the v2 folded tiles of every scale (60 KB; a [`Detector`] keeps them only for
+/// bytes), and the folded tiles of every scale (480 KB; a [`Detector`] keeps them only for
 /// frames that may belong to a range).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FrameEvidence {
@@ -198,7 +198,7 @@ fn v1_evidence(r: &[f32], layout: &Layout) -> (f32, f32, Vec<f32>) {
     (corr as f32, norm as f32, soft)
 }
 
-/// Folded tiles stored at 8 bits (per scale: a factor and 1024 values), dequantized when
+/// Folded tiles stored at 8 bits (per scale: a factor and 4096 values), dequantized when
 /// summed; the rounding is far below the tiles' own noise.
 #[derive(Debug)]
 struct Packed {
@@ -209,11 +209,11 @@ struct Packed {
 impl Packed {
     fn new(tiles: &[f32]) -> Self {
         let mut factor = [0f32; N_SCALES];
-        let mut q = vec![0i8; HYPOTHESES];
+        let mut q = vec![0i8; FOLDED];
         for ((f, t), out) in factor
             .iter_mut()
-            .zip(tiles.chunks_exact(TILE_VALUES))
-            .zip(q.chunks_exact_mut(TILE_VALUES))
+            .zip(tiles.chunks_exact(FOLD_VALUES))
+            .zip(q.chunks_exact_mut(FOLD_VALUES))
         {
             let max = t.iter().fold(0f32, |m, v| m.max(v.abs()));
             *f = if max > 0.0 { max / 127.0 } else { 0.0 };
@@ -231,8 +231,8 @@ impl Packed {
 
     fn add_to(&self, sum: &mut [f32]) {
         for ((s, q), f) in sum
-            .chunks_exact_mut(TILE_VALUES)
-            .zip(self.q.chunks_exact(TILE_VALUES))
+            .chunks_exact_mut(FOLD_VALUES)
+            .zip(self.q.chunks_exact(FOLD_VALUES))
             .zip(self.factor)
         {
             for (a, &b) in s.iter_mut().zip(q) {
@@ -242,7 +242,7 @@ impl Packed {
     }
 
     fn tiles(&self) -> Vec<f32> {
-        let mut t = vec![0f32; HYPOTHESES];
+        let mut t = vec![0f32; FOLDED];
         self.add_to(&mut t);
         t
     }
@@ -305,7 +305,7 @@ impl Detector {
         let idx = self.v2.len();
         self.v2.push(V2Frame {
             time_s,
-            tiles: (tiles.len() == HYPOTHESES).then(|| Packed::new(&tiles)),
+            tiles: (tiles.len() == FOLDED).then(|| Packed::new(&tiles)),
             keep: false,
         });
         for len in WINDOWS {
@@ -325,7 +325,7 @@ impl Detector {
     /// Scores the window `v2[start..end]` at its best hypothesis; records it when it reaches
     /// [`WEAK_THRESHOLD`] and keeps its frames' tiles when it reaches [`SEED`].
     fn window(&mut self, start: usize, end: usize, known: Option<(Hypothesis, f32)>) {
-        let mut sum = vec![0f32; HYPOTHESES];
+        let mut sum = vec![0f32; FOLDED];
         for f in &self.v2[start..end] {
             match &f.tiles {
                 Some(t) => t.add_to(&mut sum),
@@ -685,6 +685,9 @@ fn split_by_payload(frames: &[(f64, FrameEvidence)], run: &Run) -> Vec<Run> {
 }
 
 const _: () = assert!(N_SCALES > 0);
+// [`THRESHOLD`] and [`WEAK_THRESHOLD`] are derived for this many hypotheses (module doc):
+// a change of the search must derive them again.
+const _: () = assert!(sync::HYPOTHESES == 153_600);
 
 #[cfg(test)]
 mod tests {
@@ -739,7 +742,7 @@ mod tests {
     fn threshold_follows_from_the_stated_probability() {
         // (2n + 5) windows × H hypotheses × c·φ(τ)/τ ≤ 10⁻⁶ for n = 10⁶ frames.
         let windows = 2.0 * 1e6 + 5.0;
-        let h = HYPOTHESES as f64;
+        let h = sync::HYPOTHESES as f64;
         let tail = |t: f32| rademacher_tail_bound(f64::from(t));
         assert!(windows * h * tail(THRESHOLD) <= 1e-6);
         assert!(windows * h * tail(WEAK_THRESHOLD) / 65536.0 <= 0.5e-6);
@@ -782,13 +785,17 @@ mod tests {
         }
     }
 
-    /// Exports marked with the first v2 amplitudes (before the pilot got more of the energy)
-    /// verify as before: same tile, keys and cells, so the same detector.
+    /// v2 exports verify: those with the first v2 amplitudes (before the pilot got more of
+    /// the energy) and those with the last v2 weights (16-cell tile, v2 key), next to v3.
     #[test]
     fn first_v2_exports_still_verify() {
-        for (w, h) in [(256u32, 256u32), (512, 512)] {
+        let v2 = [sync::Weights::FIRST, sync::Weights::NOW];
+        for ((w, h), weights) in [(256u32, 256u32), (512, 512)]
+            .into_iter()
+            .flat_map(|s| v2.into_iter().map(move |w| (s, w)))
+        {
             let host = synthetic_frame(w, h, 7);
-            let mark = InvisibleMark::with_weights(w, h, P, sync::Weights::FIRST);
+            let mark = InvisibleMark::with_weights(w, h, P, weights, sync::Version::V2);
             let frames: Vec<Vec<u8>> = (0..14usize)
                 .map(|i| {
                     let mut f = host.clone();

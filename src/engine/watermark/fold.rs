@@ -1,6 +1,6 @@
-//! The detector's view of a frame for the version-2 mark: luma sampled at half-cell steps for
+//! The detector's view of a frame for the version-2 and -3 marks: luma sampled at half-cell steps for
 //! every scale hypothesis of [`super::sync`], high-passed, normalized by its local RMS and
-//! folded modulo the tile period into one tile per scale.
+//! folded modulo the v3 tile period into one tile per scale (the v2 tile is its quadrants' sum).
 //!
 //! This is the detector's hot loop (every frame of `retake verify`, ~600 k samples a frame at
 //! 512²), so the scales are folded in parallel, each worker thread reuses its buffers across
@@ -14,7 +14,7 @@ use std::cell::RefCell;
 
 use rayon::prelude::*;
 
-use super::sync::{cell_size, luma, Integral, HYPOTHESES, MIN_SAMPLED_SIDE, TILE_VALUES, TS};
+use super::sync::{cell_size, luma, Integral, FOLDED, FOLD_VALUES, MIN_SAMPLED_SIDE, TS3};
 
 /// Floor of the local RMS (8-bit levels).
 const RMS_FLOOR: f32 = 0.5;
@@ -56,8 +56,8 @@ fn sample_centres(pixels: usize, c: f64, out: &mut Vec<f64>) {
     out.extend((0..count).map(|i| first + i as f64 * step));
 }
 
-/// The detector's folded tiles of one frame: for every scale hypothesis, [`TILE_VALUES`]
-/// sums of normalized residuals (scale-major). `None` when the frame is too small.
+/// The detector's folded tiles of one frame: for every scale hypothesis, [`FOLD_VALUES`]
+/// sums of normalized residuals modulo the v3 period (scale-major). `None` when the frame is too small.
 pub(crate) fn fold_frame(rgba: &[u8], width: u32, height: u32) -> Option<Vec<f32>> {
     if width.min(height) < MIN_SAMPLED_SIDE {
         return None;
@@ -65,8 +65,8 @@ pub(crate) fn fold_frame(rgba: &[u8], width: u32, height: u32) -> Option<Vec<f32
     let (w, h) = (width as usize, height as usize);
     let integral = Integral::new(&luma(rgba), w, h);
     let short = w.min(h) as f64;
-    let mut out = vec![0f32; HYPOTHESES];
-    out.par_chunks_exact_mut(TILE_VALUES)
+    let mut out = vec![0f32; FOLDED];
+    out.par_chunks_exact_mut(FOLD_VALUES)
         .enumerate()
         .for_each(|(k, tile)| {
             SCRATCH.with(|s| {
@@ -117,7 +117,7 @@ fn fold_scale(integral: &Integral, w: usize, h: usize, c: f64, tile: &mut [f32],
 }
 
 /// High-pass (sample minus its cell-spaced 3×3 mean), normalize by the cell-spaced 5×5 RMS,
-/// clip, and add into the tile modulo [`TS`].
+/// clip, and add into the tile modulo [`TS3`].
 fn fold_residual(s: &mut Scratch, nx: usize, ny: usize, tile: &mut [f32]) {
     cell_box_mean(&s.samples, nx, ny, 1, &mut s.rows, &mut s.mean);
     // The residual replaces the samples.
@@ -137,8 +137,8 @@ fn fold_residual(s: &mut Scratch, nx: usize, ny: usize, tile: &mut [f32]) {
         };
     }
     for (j, row) in s.samples.chunks_exact(nx).enumerate() {
-        let t = &mut tile[(j % TS) * TS..(j % TS + 1) * TS];
-        for chunk in row.chunks(TS) {
+        let t = &mut tile[(j % TS3) * TS3..(j % TS3 + 1) * TS3];
+        for chunk in row.chunks(TS3) {
             for (a, &v) in t.iter_mut().zip(chunk) {
                 *a += v;
             }

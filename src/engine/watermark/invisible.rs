@@ -1,9 +1,9 @@
-//! The invisible mark (version 2): a periodic tile of keyed cells ([`super::sync`]) smoothly
-//! interpolated to pixels, shaped by a perceptual mask and added equally to R, G and B (so only
-//! luma changes).
+//! The invisible mark (version 3; version 2 for tests of older exports): a periodic tile of
+//! keyed cells ([`super::sync`]) smoothly interpolated to pixels, shaped by a perceptual mask
+//! and added equally to R, G and B (so only luma changes).
 //!
 //! The cell is the frame's short side / 64 (under 512 px) or / 80 and the pattern repeats
-//! every 16 cells, so crops shift it cyclically and the detector can find it again; every cell
+//! every 32 cells (v3; 16 for v2), so crops shift it cyclically and the detector can find it again; every cell
 //! carries the pilot and a share of the payload's code bits. The mask follows the host's local
 //! luma RMS over about one cell ([`super::sync::mask_amplitude`]): flat areas (walls, shirts,
 //! sky) get a low amplitude, so no mottling shows there, textured ones up to about twice it. The
@@ -20,7 +20,7 @@ use rayon::prelude::*;
 
 use super::ecc;
 use super::sync::{
-    cells_short, luma, mask_amplitude, Integral, TileLayout, Weights, MIN_SHORT_SIDE, TILE,
+    cells_short, luma, mask_amplitude, Integral, TileLayout, Version, Weights, MIN_SHORT_SIDE,
 };
 use super::{Payload, WatermarkError};
 
@@ -56,23 +56,25 @@ impl InvisibleMark {
     /// Prepares the mark for `width`×`height` frames carrying `payload` (a few ms for
     /// 1080×1920; keep it for every frame of the segment).
     pub fn new(width: u32, height: u32, payload: Payload) -> Self {
-        Self::with_weights(width, height, payload, Weights::NOW)
+        Self::with_weights(width, height, payload, Weights::NOW, Version::V3)
     }
 
-    /// The mark with amplitudes `weights` (`new` uses today's; tests also make the first v2
-    /// exports' to check that they still verify).
+    /// The mark of `version` with amplitudes `weights` (`new` uses today's v3; tests also make
+    /// the v2 exports' to check that they still verify).
     pub(crate) fn with_weights(
         width: u32,
         height: u32,
         payload: Payload,
         weights: Weights,
+        version: Version,
     ) -> Self {
         let plan = (width.min(height) >= MIN_SHORT_SIDE).then(|| {
             let (w, h) = (width as usize, height as usize);
             let c = w.min(h) as f64 / cells_short(width.min(height)) as f64;
-            let layout = TileLayout::get();
+            let layout = TileLayout::get(version);
+            let tile = layout.side;
             let code = ecc::encode(payload);
-            let values: Vec<f32> = (0..TILE * TILE)
+            let values: Vec<f32> = (0..tile * tile)
                 .map(|k| layout.value(k, &code, weights))
                 .collect();
             let taps = |pixels: usize| -> Vec<(usize, f32)> {
@@ -82,18 +84,18 @@ impl InvisibleMark {
                         let i0 = u.floor();
                         let f = u - i0;
                         let wgt = (std::f64::consts::FRAC_PI_2 * f).cos().powi(2);
-                        ((i0 as i64).rem_euclid(TILE as i64) as usize, wgt as f32)
+                        ((i0 as i64).rem_euclid(tile as i64) as usize, wgt as f32)
                     })
                     .collect()
             };
             let (tx, ty) = (taps(w), taps(h));
             let mut field = vec![0f32; w * h];
             for (row, &(j0, wy)) in field.chunks_exact_mut(w).zip(&ty) {
-                let j1 = (j0 + 1) % TILE;
+                let j1 = (j0 + 1) % tile;
                 for (v, &(i0, wx)) in row.iter_mut().zip(&tx) {
-                    let i1 = (i0 + 1) % TILE;
-                    let top = values[j0 * TILE + i0] * wx + values[j0 * TILE + i1] * (1.0 - wx);
-                    let bottom = values[j1 * TILE + i0] * wx + values[j1 * TILE + i1] * (1.0 - wx);
+                    let i1 = (i0 + 1) % tile;
+                    let top = values[j0 * tile + i0] * wx + values[j0 * tile + i1] * (1.0 - wx);
+                    let bottom = values[j1 * tile + i0] * wx + values[j1 * tile + i1] * (1.0 - wx);
                     *v = top * wy + bottom * (1.0 - wy);
                 }
             }

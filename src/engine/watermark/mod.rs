@@ -1,12 +1,12 @@
 //! The mandatory watermark of every exported video that contains synthesized frames:
-//! a visible "AI-edited" label ([`Label`]) and an invisible mark ([`InvisibleMark`], version 2:
+//! a visible "AI-edited" label ([`Label`]) and an invisible mark ([`InvisibleMark`], version 3:
 //! a synchronised periodic tile that survives crops, rescales, compression, level changes and
 //! blur) in every synthesized frame, carrying a [`Payload`] (project id and segment index).
 //! [`frame_evidence`] + [`Detector`] find the synthesized time ranges and their payloads from
-//! the pixels alone (`retake verify`), for v2 and for the v1 mark of older exports.
+//! the pixels alone (`retake verify`), for v3 and for the v2 and v1 marks of older exports.
 //!
-//! Layout: [`sync`] (v2 tile, geometry hypotheses, search), [`fold`] (the detector's view
-//! of a frame) and [`grid`] (v1 grid and cell means) are the shared signal; [`invisible`] embeds v2, [`v1`] embeds v1 (tests only),
+//! Layout: [`sync`] (v2/v3 tiles, geometry hypotheses, search), [`fft`] (the v3 search),
+//! [`fold`] (the detector's view of a frame) and [`grid`] (v1 grid and cell means) are the shared signal; [`invisible`] embeds v3 (and v2 for tests), [`v1`] embeds v1 (tests only),
 //! [`detect`] decides; neither embedder imports the detector or the other way round.
 //!
 //! Order per synthesized frame: the label first, then the invisible mark
@@ -17,6 +17,7 @@
 
 mod detect;
 mod ecc;
+mod fft;
 mod fold;
 mod grid;
 mod invisible;
@@ -135,7 +136,7 @@ mod tests {
         fn code(text: &str) -> &str {
             text.find("#[cfg(test)]").map_or(text, |at| &text[..at])
         }
-        let rules: [(&str, &str, &[&str]); 5] = [
+        let rules: [(&str, &str, &[&str]); 6] = [
             (
                 "detect.rs",
                 include_str!("detect.rs"),
@@ -150,6 +151,11 @@ mod tests {
                 "sync.rs",
                 include_str!("sync.rs"),
                 &["detect::", "invisible::"],
+            ),
+            (
+                "fft.rs",
+                include_str!("fft.rs"),
+                &["detect::", "invisible::", "v1::"],
             ),
             (
                 "fold.rs",

@@ -1,18 +1,24 @@
-//! The shared signal of the version-2 mark: a periodic tile of keyed cells that both the
-//! embedder ([`super::invisible`]) and the detector ([`super::detect`]) derive from the key
-//! alone, the geometry hypotheses the detector searches (scale × cyclic shift), and the
-//! search over a frame's folded tiles ([`super::fold`] makes them).
+//! The shared signal of the version-2 and version-3 marks: a periodic tile of keyed cells that
+//! both the embedder ([`super::invisible`]) and the detector ([`super::detect`]) derive from
+//! the key alone, the geometry hypotheses the detector searches (scale × cyclic shift), and
+//! the search over a frame's folded tiles ([`super::fold`] makes them).
 //!
-//! Geometry: at embedding, the cell size is the frame's short side / [`CELLS_SHORT`] and the
-//! pattern repeats every [`TILE`] cells in both directions, so a crop only shifts the tile
-//! (cyclically) and makes the short side smaller (the cell, in units of the attacked frame's
-//! short side, grows by up to 1/0.8 for 10 % per side); a uniform rescale changes nothing in
-//! those units. The detector tries [`N_SCALES`] cell sizes from [`F_MIN`] to about 1.3 times
-//! the nominal one and, for each, all `(2·TILE)²` half-cell shifts: [`HYPOTHESES`] in all.
+//! Geometry: at embedding, the cell size is the frame's short side / [`cells_short`] and the
+//! pattern repeats every [`Version::side`] cells in both directions (16 for v2, 32 for v3), so a
+//! crop only shifts the tile (cyclically) and makes the short side smaller (the cell, in units
+//! of the attacked frame's short side, grows by up to 1/0.8 for 10 % per side); a uniform
+//! rescale changes nothing in those units. The detector tries [`N_SCALES`] cell sizes from
+//! [`F_MIN`] to about 1.3 times the nominal one and, for each, all `(2·side)²` half-cell
+//! shifts of both versions: [`HYPOTHESES`] in all. The frame is folded once modulo the v3
+//! period ([`FOLD_VALUES`] per scale); the v2 tile is the sum of its four quadrants.
 //!
 //! Every tile cell carries `PILOT_WEIGHT·p + PAYLOAD_WEIGHT·q·b`, with `p` and `q`
 //! independent keyed ±1 chips and `b` the code bit (±1) assigned to that cell: the pilot
-//! finds the geometry and decides; the payload is read at the geometry found.
+//! finds the geometry and decides; the payload is read at the geometry found. The pilot's
+//! normalized correlation `Σ p·t / √Σ t²` is at most √(cells per tile), 16 for v2: clean v2
+//! frames score 12–14, near that ceiling, so the mark's own energy fills much of the
+//! denominator. v3's 1024 chips (ceiling 32) spend the same energy over 4 times as many
+//! independent cells (see docs/watermark.md, "v3").
 //!
 //! Must not embed or decide: tiles to scores, keys to layouts.
 
@@ -40,22 +46,28 @@ pub(crate) fn cells_short(short: u32) -> usize {
         COARSE_CELLS
     }
 }
-/// Cells per tile side (the pattern's period in cells).
+/// Cells per v2 tile side (the v2 pattern's period in cells).
 pub(crate) const TILE: usize = 16;
-/// Cells in one tile.
-pub(crate) const TILE_CELLS: usize = TILE * TILE;
-/// Samples per tile side in the detector (two per cell).
+/// Samples per v2 tile side in the detector (two per cell).
 pub(crate) const TS: usize = 2 * TILE;
-/// Values of one folded tile.
+/// Values of one folded v2 tile.
 pub(crate) const TILE_VALUES: usize = TS * TS;
+/// Cells per v3 tile side.
+pub(crate) const TILE3: usize = 32;
+/// Samples per v3 tile side in the detector: the fold's period.
+pub(crate) const TS3: usize = 2 * TILE3;
+/// Values of one scale's fold (a v3 tile; its four quadrants sum to the v2 tile).
+pub(crate) const FOLD_VALUES: usize = TS3 * TS3;
+/// Values of one frame's folds, all scales.
+pub(crate) const FOLDED: usize = N_SCALES * FOLD_VALUES;
 /// Scale hypotheses: per family (coarse, fine), cell sizes `F_MIN·F_STEP^k` times the nominal
 /// `short side / cells`, `k < SCALES_PER_FAMILY`.
 pub(crate) const SCALES_PER_FAMILY: usize = 15;
 pub(crate) const N_SCALES: usize = 2 * SCALES_PER_FAMILY;
 pub(crate) const F_MIN: f64 = 1.0 / (1.02 * 1.02);
 pub(crate) const F_STEP: f64 = 1.02;
-/// Geometry hypotheses the detector searches: scales × half-cell cyclic shifts.
-pub(crate) const HYPOTHESES: usize = N_SCALES * TILE_VALUES;
+/// Geometry hypotheses the detector searches: scales × half-cell cyclic shifts, v2 and v3.
+pub(crate) const HYPOTHESES: usize = N_SCALES * (TILE_VALUES + FOLD_VALUES);
 /// Share of the cell amplitude on the pilot and on the payload (squares sum to 1).
 pub(crate) const PILOT_WEIGHT: f32 = 0.95;
 pub(crate) const PAYLOAD_WEIGHT: f32 = 0.312;
@@ -65,7 +77,28 @@ pub(crate) const MIN_SHORT_SIDE: u32 = 2 * COARSE_CELLS as u32;
 /// scale is 102 px, its cells 2 px (coarse cells of at least 1.5 px at the largest scale).
 pub(crate) const MIN_SAMPLED_SIDE: u32 = 96;
 /// The v2 key ("retakeW2").
-const KEY: u64 = 0x7265_7461_6B65_5732;
+const KEY_V2: u64 = 0x7265_7461_6B65_5732;
+/// The v3 key ("retakeW3").
+const KEY_V3: u64 = 0x7265_7461_6B65_5733;
+
+/// The periodic mark's versions (v1, the grid mark, is [`super::grid`]'s).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Version {
+    /// 16 × 16 cells per tile, key "retakeW2" (exports of issue 26's first sessions).
+    V2,
+    /// 32 × 32 cells per tile, key "retakeW3" (every export since).
+    V3,
+}
+
+impl Version {
+    /// Cells per tile side.
+    pub(crate) const fn side(self) -> usize {
+        match self {
+            Version::V2 => TILE,
+            Version::V3 => TILE3,
+        }
+    }
+}
 
 /// Local luma RMS (8-bit levels, over about one cell) up to which an area counts as flat.
 pub(crate) const MASK_FLOOR: f32 = 3.0;
@@ -109,35 +142,51 @@ impl Weights {
     };
 }
 
-/// The keyed tile: pilot chips, payload chips and the code bit of every cell (row-major).
+/// The keyed tile of one version: pilot chips, payload chips and the code bit of every cell
+/// (row-major, `side²` cells).
 #[derive(Debug)]
 pub(crate) struct TileLayout {
-    pub(crate) pilot: [i8; TILE_CELLS],
-    pub(crate) chip: [i8; TILE_CELLS],
-    pub(crate) role: [u8; TILE_CELLS],
+    pub(crate) side: usize,
+    pub(crate) pilot: Vec<i8>,
+    pub(crate) chip: Vec<i8>,
+    pub(crate) role: Vec<u8>,
 }
 
 impl TileLayout {
-    pub(crate) fn get() -> &'static TileLayout {
-        static L: OnceLock<TileLayout> = OnceLock::new();
-        L.get_or_init(|| {
-            let mut rng = SplitMix64::new(KEY);
-            let mut pilot = [0i8; TILE_CELLS];
-            let mut chip = [0i8; TILE_CELLS];
-            for (p, c) in pilot.iter_mut().zip(chip.iter_mut()) {
-                *p = rng.chip();
-                *c = rng.chip();
-            }
-            let mut order: Vec<usize> = (0..TILE_CELLS).collect();
-            for i in (1..TILE_CELLS).rev() {
-                order.swap(i, rng.below(i + 1));
-            }
-            let mut role = [0u8; TILE_CELLS];
-            for (k, &cell) in order.iter().enumerate() {
-                role[cell] = (k % CODED_BITS) as u8;
-            }
-            TileLayout { pilot, chip, role }
-        })
+    pub(crate) fn get(version: Version) -> &'static TileLayout {
+        static V2: OnceLock<TileLayout> = OnceLock::new();
+        static V3: OnceLock<TileLayout> = OnceLock::new();
+        match version {
+            Version::V2 => V2.get_or_init(|| Self::keyed(KEY_V2, version.side())),
+            Version::V3 => V3.get_or_init(|| Self::keyed(KEY_V3, version.side())),
+        }
+    }
+
+    /// The layout drawn from `key` (v2's draws are unchanged: chips cell by cell, then the
+    /// code bits' shuffle).
+    fn keyed(key: u64, side: usize) -> TileLayout {
+        let cells = side * side;
+        let mut rng = SplitMix64::new(key);
+        let mut pilot = vec![0i8; cells];
+        let mut chip = vec![0i8; cells];
+        for (p, c) in pilot.iter_mut().zip(chip.iter_mut()) {
+            *p = rng.chip();
+            *c = rng.chip();
+        }
+        let mut order: Vec<usize> = (0..cells).collect();
+        for i in (1..cells).rev() {
+            order.swap(i, rng.below(i + 1));
+        }
+        let mut role = vec![0u8; cells];
+        for (k, &cell) in order.iter().enumerate() {
+            role[cell] = (k % CODED_BITS) as u8;
+        }
+        TileLayout {
+            side,
+            pilot,
+            chip,
+            role,
+        }
     }
 
     /// The cell's amplitude (before scaling) for a payload's code bits.
@@ -267,49 +316,86 @@ impl Integral {
     }
 }
 
-/// One geometry hypothesis: scale index and shift (in samples) of the tile's cell (0, 0).
+/// One geometry hypothesis: version, scale index and shift (in samples) of the tile's cell
+/// (0, 0).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) struct Hypothesis {
+    pub(crate) version: Version,
     pub(crate) scale: usize,
     pub(crate) sx: usize,
     pub(crate) sy: usize,
 }
 
-/// The sample of the folded tile that cell `(u, v)` lands on under shift `(sx, sy)`.
-#[inline]
-fn at(u: usize, v: usize, sx: usize, sy: usize) -> usize {
-    ((2 * v + sy) % TS) * TS + (2 * u + sx) % TS
+/// The v2 tile (`TS`², the fold modulo the v2 period) of one scale's fold (`TS3`²): the sum
+/// of its four quadrants.
+pub(crate) fn v2_tile(fold: &[f32]) -> Vec<f32> {
+    let mut t = vec![0f32; TILE_VALUES];
+    for (y, row) in fold.chunks_exact(TS3).enumerate() {
+        let out = &mut t[(y % TS) * TS..(y % TS + 1) * TS];
+        for half in row.chunks_exact(TS) {
+            for (o, &v) in out.iter_mut().zip(half) {
+                *o += v;
+            }
+        }
+    }
+    t
 }
 
-/// Pilot correlation and norm² of one scale's tile at one shift.
-pub(crate) fn pilot_at(tile: &[f32], sx: usize, sy: usize) -> (f64, f64) {
-    let layout = TileLayout::get();
+/// The tile of `version` that hypothesis scale `scale` of `folds` (scale-major) gives.
+fn tile_of(folds: &[f32], version: Version, scale: usize) -> Option<Vec<f32>> {
+    let fold = folds.chunks_exact(FOLD_VALUES).nth(scale)?;
+    Some(match version {
+        Version::V2 => v2_tile(fold),
+        Version::V3 => fold.to_vec(),
+    })
+}
+
+/// The sample of a tile of `side` cells that cell `(u, v)` lands on under shift `(sx, sy)`.
+#[inline]
+fn at(side: usize, u: usize, v: usize, sx: usize, sy: usize) -> usize {
+    let ts = 2 * side;
+    ((2 * v + sy) % ts) * ts + (2 * u + sx) % ts
+}
+
+/// Pilot correlation and norm² of one tile of `layout`'s version at one shift.
+pub(crate) fn pilot_at(layout: &TileLayout, tile: &[f32], sx: usize, sy: usize) -> (f64, f64) {
+    let side = layout.side;
     let (mut corr, mut norm2) = (0f64, 0f64);
-    for v in 0..TILE {
-        for u in 0..TILE {
-            let t = f64::from(tile[at(u, v, sx, sy)]);
-            corr += f64::from(layout.pilot[v * TILE + u]) * t;
+    for v in 0..side {
+        for u in 0..side {
+            let t = f64::from(tile[at(side, u, v, sx, sy)]);
+            corr += f64::from(layout.pilot[v * side + u]) * t;
             norm2 += t * t;
         }
     }
     (corr, norm2)
 }
 
-/// The best hypothesis over all scales and shifts of `tiles` (scale-major) and its score
-/// (scales are searched in parallel; ties go to the lowest scale, then the first shift).
-pub(crate) fn search(tiles: &[f32]) -> (Hypothesis, f32) {
+/// The best hypothesis over both versions, all scales and shifts of `folds` (scale-major,
+/// [`FOLD_VALUES`] per scale) and its score (scales are searched in parallel; ties go to the
+/// lowest scale, v2 before v3, then the first shift).
+pub(crate) fn search(folds: &[f32]) -> (Hypothesis, f32) {
     let none = (
         Hypothesis {
+            version: Version::V2,
             scale: 0,
             sx: 0,
             sy: 0,
         },
         f32::NEG_INFINITY,
     );
-    let mut best = tiles
-        .par_chunks_exact(TILE_VALUES)
+    let mut best = folds
+        .par_chunks_exact(FOLD_VALUES)
         .enumerate()
-        .map(|(scale, tile)| search_scale(scale, tile))
+        .map(|(scale, fold)| {
+            let v2 = search_scale(scale, &v2_tile(fold));
+            let v3 = super::fft::search_v3(scale, fold);
+            if v3.1 > v2.1 {
+                v3
+            } else {
+                v2
+            }
+        })
         .reduce(|| none, |a, b| if b.1 > a.1 { b } else { a });
     if !best.1.is_finite() {
         best.1 = 0.0;
@@ -317,11 +403,12 @@ pub(crate) fn search(tiles: &[f32]) -> (Hypothesis, f32) {
     best
 }
 
-/// The best shift of one scale's tile.
+/// The best v2 shift of one scale's v2 tile.
 fn search_scale(scale: usize, tile: &[f32]) -> (Hypothesis, f32) {
-    let layout = TileLayout::get();
+    let layout = TileLayout::get(Version::V2);
     let mut best = (
         Hypothesis {
+            version: Version::V2,
             scale,
             sx: 0,
             sy: 0,
@@ -330,8 +417,8 @@ fn search_scale(scale: usize, tile: &[f32]) -> (Hypothesis, f32) {
     );
     // One parity class at a time: the 16×16 sub-tile the cells land on, stored twice in both
     // directions so that every cyclic shift reads contiguous rows (vectorizes).
-    let mut sub2 = [0f32; 4 * TILE_CELLS];
-    let mut pilot = [0f32; TILE_CELLS];
+    let mut sub2 = [0f32; 4 * TILE * TILE];
+    let mut pilot = [0f32; TILE * TILE];
     for (p, &chip) in pilot.iter_mut().zip(&layout.pilot) {
         *p = f32::from(chip);
     }
@@ -365,6 +452,7 @@ fn search_scale(scale: usize, tile: &[f32]) -> (Hypothesis, f32) {
                     if z > best.1 {
                         best = (
                             Hypothesis {
+                                version: Version::V2,
                                 scale,
                                 sx: 2 * a + px,
                                 sy: 2 * b + py,
@@ -379,29 +467,29 @@ fn search_scale(scale: usize, tile: &[f32]) -> (Hypothesis, f32) {
     best
 }
 
-/// Soft code-bit values of `tiles` (scale-major) under hypothesis `h`.
-pub(crate) fn soft_at(tiles: &[f32], h: Hypothesis) -> Vec<f32> {
-    let layout = TileLayout::get();
+/// Soft code-bit values of `folds` (scale-major) under hypothesis `h`.
+pub(crate) fn soft_at(folds: &[f32], h: Hypothesis) -> Vec<f32> {
+    let layout = TileLayout::get(h.version);
+    let side = layout.side;
     let mut soft = vec![0f32; CODED_BITS];
-    let Some(tile) = tiles.chunks_exact(TILE_VALUES).nth(h.scale) else {
+    let Some(tile) = tile_of(folds, h.version, h.scale) else {
         return soft;
     };
-    for v in 0..TILE {
-        for u in 0..TILE {
-            let cell = v * TILE + u;
+    for v in 0..side {
+        for u in 0..side {
+            let cell = v * side + u;
             soft[usize::from(layout.role[cell])] +=
-                f32::from(layout.chip[cell]) * tile[at(u, v, h.sx, h.sy)];
+                f32::from(layout.chip[cell]) * tile[at(side, u, v, h.sx, h.sy)];
         }
     }
     soft
 }
 
-/// Pilot correlation and norm² of `tiles` (scale-major) under hypothesis `h`.
-pub(crate) fn pilot_of(tiles: &[f32], h: Hypothesis) -> (f64, f64) {
-    tiles
-        .chunks_exact(TILE_VALUES)
-        .nth(h.scale)
-        .map_or((0.0, 0.0), |t| pilot_at(t, h.sx, h.sy))
+/// Pilot correlation and norm² of `folds` (scale-major) under hypothesis `h`.
+pub(crate) fn pilot_of(folds: &[f32], h: Hypothesis) -> (f64, f64) {
+    tile_of(folds, h.version, h.scale).map_or((0.0, 0.0), |t| {
+        pilot_at(TileLayout::get(h.version), &t, h.sx, h.sy)
+    })
 }
 
 #[cfg(test)]
@@ -410,14 +498,26 @@ mod tests {
 
     #[test]
     fn layout_is_balanced_and_covers_every_code_bit() {
-        let l = TileLayout::get();
-        let sum: i32 = l.pilot.iter().map(|&p| i32::from(p)).sum();
-        assert!(sum.abs() <= 40, "pilot sum {sum}");
-        let mut per_bit = [0usize; CODED_BITS];
-        for &r in &l.role {
-            per_bit[usize::from(r)] += 1;
+        for (version, cells_per_bit, max_sum) in
+            [(Version::V2, 1..=2, 40), (Version::V3, 7..=8, 80)]
+        {
+            let l = TileLayout::get(version);
+            assert_eq!(l.pilot.len(), version.side() * version.side());
+            let sum: i32 = l.pilot.iter().map(|&p| i32::from(p)).sum();
+            assert!(sum.abs() <= max_sum, "{version:?} pilot sum {sum}");
+            let mut per_bit = [0usize; CODED_BITS];
+            for &r in &l.role {
+                per_bit[usize::from(r)] += 1;
+            }
+            assert!(
+                per_bit.iter().all(|n| cells_per_bit.contains(n)),
+                "{version:?} {per_bit:?}"
+            );
         }
-        assert!(per_bit.iter().all(|&n| (1..=2).contains(&n)), "{per_bit:?}");
+        // v2's chips are the ones its exports carry (the first cells' pilot and payload).
+        let v2 = TileLayout::get(Version::V2);
+        let v3 = TileLayout::get(Version::V3);
+        assert_ne!(v2.pilot[..64], v3.pilot[..64]);
         for w in [Weights::NOW, Weights::FIRST] {
             assert!(
                 (w.pilot.powi(2) + w.payload.powi(2) - 1.0).abs() < 1e-3,
@@ -440,7 +540,7 @@ mod tests {
         assert!(nearest <= F_STEP.ln() / 2.0 + 1e-9, "{nearest}");
         assert_eq!(cells_short(511), COARSE_CELLS);
         assert_eq!(cells_short(512), FINE_CELLS);
-        assert_eq!(HYPOTHESES, 30 * 1024);
+        assert_eq!(HYPOTHESES, 30 * (1024 + 4096));
     }
 
     #[test]
