@@ -104,26 +104,63 @@ pub(super) fn led(map: &[MapPiece], lead: f64) -> Vec<MapPiece> {
     out
 }
 
-/// The phones of the whole output in output seconds (kept source phones moved with their
-/// span, query phones of new words at their planned lengths), and the output intervals of
-/// new words.
-fn output_phones(env: &Env<'_>, lay: &Layout) -> (PhoneTimeline, Vec<[f64; 2]>) {
+/// How far from new words (beyond the mouth model's fade) the output phones are listed:
+/// the model reads phones at most 0.2 s from the frame it predicts
+/// ([`super::mouth_model::MouthModel::predict`]), so listing farther ones changes nothing.
+pub(super) const PHONES_MARGIN_S: f64 = 0.5;
+
+/// The phones of the output near new words, in output seconds (kept source phones moved
+/// with their span, query phones of new words at their planned lengths), and the output
+/// intervals of new words. Only phones within `margin` seconds of new words are listed
+/// (an hour's 100 k phones are not copied per keystroke).
+pub(super) fn output_phones(
+    env: &Env<'_>,
+    lay: &Layout,
+    margin: f64,
+) -> (PhoneTimeline, Vec<[f64; 2]>) {
     let rate = env.clip.sample_rate as f64;
     let mut timeline = PhoneTimeline::default();
-    let mut voice = Vec::new();
+    let voice: Vec<[f64; 2]> = lay
+        .spans
+        .iter()
+        .filter(|s| matches!(s.kind, SpanKind::Voice { .. }))
+        .map(|s| [s.out_start as f64 / rate, s.out_end() as f64 / rate])
+        .collect();
+    // The output times phones are listed for: new words widened by `margin`, merged.
+    let mut near: Vec<[f64; 2]> = Vec::with_capacity(voice.len());
+    for v in &voice {
+        let w = [v[0] - margin, v[1] + margin];
+        match near.last_mut() {
+            Some(last) if w[0] <= last[1] => last[1] = last[1].max(w[1]),
+            _ => near.push(w),
+        }
+    }
+    let phones = &env.clip.phones;
     for s in &lay.spans {
         let (o0, o1) = (s.out_start as f64 / rate, s.out_end() as f64 / rate);
         match &s.kind {
             SpanKind::Source { src_start } => {
                 let s0 = *src_start as f64 / rate;
                 let s1 = s0 + (o1 - o0);
-                for p in env
-                    .clip
-                    .phones
-                    .iter()
-                    .filter(|p| p.end > s0 && p.start < s1)
-                {
-                    timeline.push(o0 + p.start.max(s0) - s0, o0 + p.end.min(s1) - s0, &p.label);
+                // Source phones of this span inside a near window, each once.
+                let mut from = 0usize;
+                for w in near.iter().filter(|w| w[0] < o1 && w[1] > o0) {
+                    let (w0, w1) = (s0 + (w[0].max(o0) - o0), s0 + (w[1].min(o1) - o0));
+                    let mut i = phones.partition_point(|p| p.start < w0).max(from);
+                    while i > from && phones[i - 1].end > w0 {
+                        i -= 1;
+                    }
+                    while let Some(p) = phones.get(i).filter(|p| p.start < w1) {
+                        if p.end > s0 && p.start < s1 {
+                            timeline.push(
+                                o0 + p.start.max(s0) - s0,
+                                o0 + p.end.min(s1) - s0,
+                                &p.label,
+                            );
+                        }
+                        i += 1;
+                    }
+                    from = i;
                 }
             }
             SpanKind::Voice { phones, .. } => {
@@ -133,7 +170,6 @@ fn output_phones(env: &Env<'_>, lay: &Layout) -> (PhoneTimeline, Vec<[f64; 2]>) 
                     timeline.push(t, t + d, &p.label);
                     t += d;
                 }
-                voice.push([o0, o1]);
             }
         }
     }
@@ -228,7 +264,7 @@ pub(super) fn frames(
         .mouth
         .filter(|m| m.dims() == dims && env.options.mouth_model > 0.0);
     let (phones_out, voice_out) = match mouth {
-        Some(_) => output_phones(env, lay),
+        Some(_) => output_phones(env, lay, env.options.seam_s + PHONES_MARGIN_S),
         None => Default::default(),
     };
     let nearest = |s: f64| FrameIndex(((s * src_fps).round().max(0.0) as u32).min(last));

@@ -458,19 +458,7 @@ impl<'a> Planner<'a> {
         trace("plan: voice");
         let cuts = self.cuts();
         trace("plan: cuts");
-        let env = layout::Env {
-            clip: &self.clip,
-            mono: crate::engine::voice::MonoView::new(&self.clip.audio, self.clip.channels),
-            pronounce: self.pronounce.as_ref(),
-            searcher: self.searcher.as_ref(),
-            model: &self.model,
-            options: &self.options,
-            voice: &voice,
-            mouth: self.mouth.as_ref(),
-            cuts,
-            unit_sounds: self.unit_sounds.as_ref(),
-            unit_edges: &self.unit_edges,
-        };
+        let env = self.env(&voice, cuts);
         ctx.report(0.1, "layout and search");
         let lay = layout::layout(&env, tx, edited, ctx)?;
         trace("plan: layout and search");
@@ -492,6 +480,24 @@ impl<'a> Planner<'a> {
         trace("plan: audio");
         ctx.report(1.0, "done");
         Ok(plan)
+    }
+
+    /// What layout, regions, frames and audio read of this planner, for one plan's
+    /// `voice` slices and the source's `cuts`.
+    fn env<'v>(&'v self, voice: &'v [layout::VoiceSlice], cuts: Arc<Vec<u64>>) -> layout::Env<'v> {
+        layout::Env {
+            clip: &self.clip,
+            mono: crate::engine::voice::MonoView::new(&self.clip.audio, self.clip.channels),
+            pronounce: self.pronounce.as_ref(),
+            searcher: self.searcher.as_ref(),
+            model: &self.model,
+            options: &self.options,
+            voice,
+            mouth: self.mouth.as_ref(),
+            cuts,
+            unit_sounds: self.unit_sounds.as_ref(),
+            unit_edges: &self.unit_edges,
+        }
     }
 }
 

@@ -74,6 +74,12 @@ impl PhoneTimeline {
         self.phones.sort_by(|a, b| a.0.total_cmp(&b.0));
     }
 
+    /// Phones listed.
+    #[cfg(test)]
+    pub fn len(&self) -> usize {
+        self.phones.len()
+    }
+
     fn from_corpus(phones: &[CorpusPhone]) -> Self {
         let mut t = Self::default();
         for p in phones {

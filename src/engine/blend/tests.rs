@@ -543,3 +543,42 @@ fn typed_function_words_take_their_weak_form_except_at_a_phrase_end() {
     assert_eq!(phones("was", None), ["W", "AA1", "Z"], "end of the text");
     assert_eq!(phones("train", Some("that")), ["T", "R", "EY1", "N"]);
 }
+
+/// The mouth model reads only the output phones near new words: listing those alone
+/// (what a plan does, so an hour's phones are not copied per keystroke) predicts exactly
+/// what the whole output's phones predict wherever the model weighs in.
+#[test]
+fn output_phones_near_new_words_predict_what_all_of_them_do() {
+    let params = expressions(130, 0..0);
+    let p = planner(Some(&params), PlanOptions::default());
+    let mouth = p
+        .mouth
+        .as_ref()
+        .expect("the synthetic clip fits a mouth model");
+    let edited = words("one two three. four fun five six. seven eight");
+    let tx = crate::transcript::diff(&p.clip.words, &edited);
+    let ctx = JobContext::silent();
+    let voice = p.voice_slices(&tx, &ctx).unwrap();
+    let env = p.env(&voice, p.cuts());
+    let lay = layout::layout(&env, &tx, &edited, &ctx).unwrap();
+    let seam = env.options.seam_s;
+    let (all, new_words) = frames::output_phones(&env, &lay, f64::INFINITY);
+    let (near, same) = frames::output_phones(&env, &lay, seam + frames::PHONES_MARGIN_S);
+    assert_eq!(new_words, same);
+    assert!(
+        near.len() < all.len(),
+        "{} of {} phones listed",
+        near.len(),
+        all.len()
+    );
+    let (mut a, mut b) = (vec![0f32; 2], vec![0f32; 2]);
+    for v in &new_words {
+        let mut t = v[0] - seam;
+        while t <= v[1] + seam {
+            mouth.predict(&all, t, &mut a);
+            mouth.predict(&near, t, &mut b);
+            assert_eq!(a, b, "at {t:.3} s");
+            t += 0.005;
+        }
+    }
+}
