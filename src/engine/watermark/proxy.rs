@@ -281,3 +281,48 @@ fn proxy_invisibility() {
         );
     }
 }
+
+/// The look of the mark on a flat area: clip-c's wall (frame at 2 s, top-left 160 × 120)
+/// unmarked, marked, and their difference ×16 around mid-grey, side by side at 200 %, as a
+/// PPM in `RETAKE_CROP_OUT` (default: the temp folder). For the eye, not asserted.
+#[test]
+#[ignore = "writes an image to look at"]
+fn proxy_flat_crop() {
+    let clip = "clip-c.mp4";
+    let (w, h, fps) = probe(clip);
+    let Some(frames) = clip_frames(clip, 2.0, 1, w, h) else {
+        return;
+    };
+    let Some(f) = frames.first() else {
+        return;
+    };
+    let mut m = f.clone();
+    InvisibleMark::new(w, h, P).apply(&mut m).unwrap();
+    let _ = fps;
+    let (cw, ch) = (160usize, 120usize);
+    let at = |img: &[u8], x: usize, y: usize, c: usize| img[(y * w as usize + x) * 4 + c];
+    let (ow, oh) = (cw * 2 * 3, ch * 2);
+    let mut out = Vec::with_capacity(ow * oh * 3);
+    for y in 0..oh {
+        for panel in 0..3 {
+            for x in 0..cw * 2 {
+                let (sx, sy) = (x / 2, y / 2);
+                for c in 0..3 {
+                    let (a, b) = (at(f, sx, sy, c), at(&m, sx, sy, c));
+                    out.push(match panel {
+                        0 => a,
+                        1 => b,
+                        _ => (128 + (i32::from(b) - i32::from(a)) * 16).clamp(0, 255) as u8,
+                    });
+                }
+            }
+        }
+    }
+    let path = std::env::var_os("RETAKE_CROP_OUT")
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| std::env::temp_dir().join("flat-crop.ppm"));
+    let mut file = format!("P6\n{ow} {oh}\n255\n").into_bytes();
+    file.extend(out);
+    std::fs::write(&path, file).unwrap();
+    println!("wrote {}", path.display());
+}
