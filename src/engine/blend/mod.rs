@@ -211,6 +211,9 @@ pub trait Pronounce: Send + Sync {
     ) -> Result<Vec<String>, String>;
 }
 
+/// Pronounced once when a kept planner opens: not in CMUdict, so espeak-ng answers too.
+const WARM_UP_TOKEN: &str = "retakeq";
+
 /// CMUdict with the espeak-ng fallback.
 struct DictPronouncer {
     espeak: EspeakNg,
@@ -405,6 +408,11 @@ impl<'a> Planner<'a> {
         let mut planner = Planner::build(clip, None, corpus_params, pronounce, options)?;
         planner.shared = params;
         planner.use_cached_cuts(project);
+        // A kept planner re-plans at every keystroke, and a word being typed is rarely in the
+        // dictionary: load CMUdict and start espeak-ng's library now (about 200 ms, in the
+        // loader's job) rather than in the first keystroke's plan.
+        let _ = planner.pronounce.phones(WARM_UP_TOKEN, None, None);
+        trace("pronouncer warmed");
         Ok(planner)
     }
 
