@@ -111,7 +111,10 @@ fn open_planner(project: &Project) -> Result<Planner<'static>, AppError> {
             problem: e.to_string(),
         })?
         .map(|f| Arc::new(f) as Arc<dyn FrameParams + Send>);
-    Planner::open_owned(project, face, PlanOptions::default()).map_err(AppError::plan)
+    let planner =
+        Planner::open_owned(project, face, PlanOptions::default()).map_err(AppError::plan)?;
+    planner.warm_pronouncer();
+    Ok(planner)
 }
 
 impl RetakeApp {

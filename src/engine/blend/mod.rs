@@ -211,7 +211,7 @@ pub trait Pronounce: Send + Sync {
     ) -> Result<Vec<String>, String>;
 }
 
-/// Pronounced once when a kept planner opens: not in CMUdict, so espeak-ng answers too.
+/// Pronounced by [`Planner::warm_pronouncer`]: not in CMUdict, so espeak-ng answers too.
 const WARM_UP_TOKEN: &str = "retakeq";
 
 /// CMUdict with the espeak-ng fallback.
@@ -408,16 +408,20 @@ impl<'a> Planner<'a> {
         let mut planner = Planner::build(clip, None, corpus_params, pronounce, options)?;
         planner.shared = params;
         planner.use_cached_cuts(project);
-        // A kept planner re-plans at every keystroke, and a word being typed is rarely in the
-        // dictionary: load CMUdict and start espeak-ng's library now (about 200 ms, in the
-        // loader's job) rather than in the first keystroke's plan.
-        let _ = planner.pronounce.phones(WARM_UP_TOKEN, None, None);
-        trace("pronouncer warmed");
         Ok(planner)
     }
 
     pub fn clip(&self) -> &SourceClip {
         &self.clip
+    }
+
+    /// Loads what pronouncing new words needs (CMUdict, espeak-ng's library: about 200 ms)
+    /// now. The editor calls it in its planner's loader: it re-plans at every keystroke, and
+    /// a word being typed is rarely in the dictionary, so the first keystroke's plan paid it.
+    pub fn warm_pronouncer(&self) {
+        // A pronouncer that cannot answer fails again, and says why, at the first plan.
+        let _ = self.pronounce.phones(WARM_UP_TOKEN, None, None);
+        trace("pronouncer warmed");
     }
 
     /// DP cells the viseme search has computed over every plan of this planner (its piece
