@@ -70,7 +70,7 @@ pub fn select(
     rate: u32,
     store: &EdgeStore,
 ) -> Vec<Option<usize>> {
-    let mut edges = EdgeCache::new(mono, rate, store);
+    let edges = EdgeReader::new(mono, rate, store);
     let mut chosen = vec![None; wanted.len()];
     // Candidates per wanted phone with their target costs: the KEEP cheapest, cheapest
     // first (ties by corpus order). The table lists each phoneme's phones, so an hour's
@@ -121,7 +121,7 @@ pub fn select(
         .iter()
         .map(|cs| {
             cs.iter()
-                .map(|&(c, _)| Ends::of(corpus, &mut edges, c))
+                .map(|&(c, _)| Ends::of(corpus, &edges, c))
                 .collect()
         })
         .collect();
@@ -183,7 +183,7 @@ struct Ends {
 }
 
 impl Ends {
-    fn of(corpus: &SoundTable, edges: &mut EdgeCache<'_>, i: usize) -> Self {
+    fn of(corpus: &SoundTable, edges: &EdgeReader<'_>, i: usize) -> Self {
         Self {
             head: edges.head(corpus, i),
             tail: edges.tail(corpus, i),
@@ -301,63 +301,41 @@ impl EdgeStore {
     }
 }
 
-/// Edge sounds of corpus phones for one selection, computed when first asked for (or taken
-/// from the [`EdgeStore`]).
-struct EdgeCache<'a> {
+/// The edge sounds of one corpus as a selection reads them: from the planner's
+/// [`EdgeStore`], else measured in the audio (and kept there).
+struct EdgeReader<'a> {
     mono: MonoView<'a>,
     rate: u32,
-    heads: std::collections::HashMap<usize, Option<Edge>>,
-    tails: std::collections::HashMap<usize, Option<Edge>>,
     store: &'a EdgeStore,
 }
 
 /// Length of the frame an edge is measured over (seconds).
 const EDGE_S: f64 = 0.025;
 
-impl<'a> EdgeCache<'a> {
+impl<'a> EdgeReader<'a> {
     fn new(mono: MonoView<'a>, rate: u32, store: &'a EdgeStore) -> Self {
-        Self {
-            mono,
-            rate,
-            heads: Default::default(),
-            tails: Default::default(),
-            store,
-        }
+        Self { mono, rate, store }
     }
 
     /// The first [`EDGE_S`] of phone `i`.
-    fn head(&mut self, corpus: &SoundTable, i: usize) -> Option<Edge> {
+    fn head(&self, corpus: &SoundTable, i: usize) -> Option<Edge> {
         self.edge_of(corpus, i, false)
     }
 
     /// The last [`EDGE_S`] of phone `i`.
-    fn tail(&mut self, corpus: &SoundTable, i: usize) -> Option<Edge> {
+    fn tail(&self, corpus: &SoundTable, i: usize) -> Option<Edge> {
         self.edge_of(corpus, i, true)
     }
 
-    /// The first (`tail` false) or last [`EDGE_S`] of phone `i`: from this selection's
-    /// map, else the store, else measured (and kept in both).
-    fn edge_of(&mut self, corpus: &SoundTable, i: usize, tail: bool) -> Option<Edge> {
-        let seen = if tail { &self.tails } else { &self.heads };
-        if let Some(e) = seen.get(&i) {
-            return *e;
-        }
+    /// The first (`tail` false) or last [`EDGE_S`] of phone `i`.
+    fn edge_of(&self, corpus: &SoundTable, i: usize, tail: bool) -> Option<Edge> {
         let range = corpus.range(i)?;
-        let e = self.store.get((i, tail)).unwrap_or_else(|| {
+        self.store.get((i, tail)).unwrap_or_else(|| {
             let e = edge(self.mono, edge_samples(range, tail, self.rate), self.rate);
             self.store.put((i, tail), e);
             e
-        });
-        if tail {
-            self.tails.insert(i, e);
-        } else {
-            self.heads.insert(i, e);
-        }
-        e
+        })
     }
-}
-
-impl EdgeCache<'_> {
     /// Measures the edges `keys` ((phone, tail?)) that the store does not hold, in
     /// parallel, and keeps them there.
     fn measure(&self, corpus: &SoundTable, keys: impl Iterator<Item = (usize, bool)>) {
@@ -650,8 +628,8 @@ mod tests {
             let store = EdgeStore::default();
             let got = select(&table, &want, left, None, mono, rate, &store);
             // Total cost of a choice (every wanted phone has one here, or none at all).
-            let mut edges = EdgeCache::new(mono, rate, &store);
-            let mut total = |choice: &[usize]| {
+            let edges = EdgeReader::new(mono, rate, &store);
+            let total = |choice: &[usize]| {
                 let mut t = 0.0;
                 for (q, &c) in choice.iter().enumerate() {
                     let before = if q == 0 { left } else { Some(want[q - 1].phoneme) };
@@ -659,7 +637,7 @@ mod tests {
                     t += target_cost(&table, c, want[q].len, before, after);
                     if q > 0 {
                         let p = choice[q - 1];
-                        let (pe, ce) = (Ends::of(&table, &mut edges, p), Ends::of(&table, &mut edges, c));
+                        let (pe, ce) = (Ends::of(&table, &edges, p), Ends::of(&table, &edges, c));
                         t += join_cost(&table, (p, &pe), (c, &ce));
                     }
                 }
