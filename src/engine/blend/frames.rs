@@ -105,9 +105,9 @@ pub(super) fn led(map: &[MapPiece], lead: f64) -> Vec<MapPiece> {
 }
 
 /// How far from new words (beyond the mouth model's fade) the output phones are listed:
-/// the model reads phones at most 0.2 s from the frame it predicts
-/// ([`super::mouth_model::MouthModel::predict`]), so listing farther ones changes nothing.
-pub(super) const PHONES_MARGIN_S: f64 = 0.5;
+/// as far as the model reads from a frame it predicts ([`super::mouth_model::REACH_S`]),
+/// plus a frame's rounding to spare, so listing farther ones changes nothing.
+pub(super) const PHONES_MARGIN_S: f64 = super::mouth_model::REACH_S + 0.05;
 
 /// The phones of the output near new words, in output seconds (kept source phones moved
 /// with their span, query phones of new words at their planned lengths), and the output

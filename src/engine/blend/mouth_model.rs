@@ -35,6 +35,20 @@ const OFFSETS: [f64; 7] = [-0.08, -0.04, 0.0, 0.04, 0.08, 0.12, 0.16];
 pub(super) const LAMBDA: f64 = 10.0;
 /// Half-width of the triangular window each offset's phone is read over, seconds.
 const WINDOW_S: f64 = 0.04;
+/// How far from the instant it predicts the model reads phones, seconds: the farthest
+/// offset plus its window.
+pub(super) const REACH_S: f64 = {
+    let mut reach = 0.0;
+    let mut i = 0;
+    while i < OFFSETS.len() {
+        let d = OFFSETS[i].abs();
+        if d > reach {
+            reach = d;
+        }
+        i += 1;
+    }
+    reach + WINDOW_S
+};
 
 /// Active features of one instant: `(index, weight)`, weights in 0..=1.
 type Features = Vec<(usize, f32)>;
