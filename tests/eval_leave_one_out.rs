@@ -80,8 +80,9 @@ fn check_shape(v: &Value, fraction: f64) {
 /// which now calls the same engine function): r 0.644 over 523 frames of 5 sentences, mae
 /// 0.0278 (mean real opening 0.077), seam ratio 0.562 (before the mouth model's ridge
 /// penalty was chosen by cross-validation and its weight raised to 0.7: 0.619, 0.0293,
-/// 0.799). Issue 25 asks r ≥ 0.65, which is not met yet; this holds 0.62, the measured
-/// value less a margin for the run-to-run noise of the parallel fit.
+/// 0.799). Issue 25 asks r ≥ 0.65, which the footage alone does not meet (the prior of
+/// other speakers does, see below); this holds 0.62, the measured value less a margin for
+/// the run-to-run noise of the parallel fit.
 #[test]
 fn leave_one_out_json_report_on_clip_a() {
     let Some(v) = full_report() else { return };
@@ -102,6 +103,66 @@ fn leave_one_out_json_report_on_clip_a() {
         seams <= 1.0,
         "seams rougher than the footage: p99 ratio {seams:.3} > 1"
     );
+}
+
+/// Issue 25 acceptance 1's floor on clip-a (r ≥ 0.65), met with a speaker-independent
+/// prior (`--prior-from`, `blend/mouth_prior.rs`): the mouth model pulled towards one fitted
+/// on four other speakers (clips b, c, d and f; their deformations, not their δ) instead
+/// of towards zero. Measured: r 0.644 alone → 0.690 with the prior (median 0.687), seam
+/// ratio 0.594; with clip-e as a fifth speaker 0.690 too. The test holds 0.65 (the issue's
+/// floor) and a gain of 0.02 over the run without a prior; it names the recordings the
+/// prior came from in the report.
+#[test]
+fn a_prior_from_other_speakers_lifts_clip_a_over_the_floor() {
+    let (Some(p), Some(alone)) = (clip_a(), full_report()) else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap().keep();
+    let mut args: Vec<String> = Vec::new();
+    for clip in ["clip-b.mp4", "clip-c.mp4", "clip-d.mp4", "clip-f.mp4"] {
+        let Some(other) = common::annotated(clip, &dir) else {
+            return;
+        };
+        args.push("--prior-from".into());
+        args.push(other.display().to_string());
+    }
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let v = report(p, &args);
+    check_shape(&v, 1.0);
+    let (with, without) = (num(&v, "r"), num(alone, "r"));
+    let sources = v["mouth_prior"]["sources"]
+        .as_array()
+        .expect("the prior is reported");
+    assert_eq!(sources.len(), 4, "{}", v["mouth_prior"]);
+    assert!(
+        num(&v["mouth_prior"], "frames") > 1000.0,
+        "{}",
+        v["mouth_prior"]
+    );
+    eprintln!(
+        "clip-a leave-one-out r: alone {without:.3}, with the prior of 4 other speakers {with:.3} (seam ratio {:.3})",
+        num(&v, "seam_ratio")
+    );
+    assert!(with >= 0.65, "r {with:.3} < 0.65 with the prior");
+    assert!(
+        with > without + 0.02,
+        "the prior should help clip-a's 20 s: r {with:.3} with it, {without:.3} alone"
+    );
+    assert!(num(&v, "seam_ratio") <= 1.0);
+    // The same video as its own prior is refused (it would see the held-out sentences).
+    let o = common::run(
+        common::retake()
+            .arg("eval")
+            .arg(p)
+            .args(["--leave-one-out", "--prior-from"])
+            .arg(p),
+    );
+    let err = common::stderr(&o);
+    assert!(
+        !o.status.success(),
+        "its own project was accepted as a prior"
+    );
+    assert!(err.contains("same video"), "{err}");
 }
 
 /// Half the footage as corpus: the same sentences are evaluated (each also held out), and

@@ -370,6 +370,10 @@ enum Command {
         /// every sentence is still evaluated, each also held out.
         #[arg(long, value_name = "F", requires = "leave_one_out")]
         fraction: Option<f64>,
+        /// With --leave-one-out: pull the speaker's mouth model towards one fitted on these
+        /// other annotated projects (other speakers; repeat the option for each).
+        #[arg(long, value_name = "PROJECT", requires = "leave_one_out")]
+        prior_from: Vec<PathBuf>,
         #[arg(long)]
         json: bool,
     },
@@ -557,9 +561,10 @@ pub fn run() -> ExitCode {
             project,
             leave_one_out: true,
             fraction,
+            prior_from,
             json,
             ..
-        }) => neural_cmds::leave_one_out_cmd(&project, fraction.unwrap_or(1.0), json),
+        }) => neural_cmds::leave_one_out_cmd(&project, fraction.unwrap_or(1.0), &prior_from, json),
         Some(Command::Eval {
             project,
             out,

@@ -128,14 +128,47 @@ pub fn eval_cmd(
 
 /// `retake eval PROJECT --leave-one-out [--fraction F]`: a table of the sentences, then the
 /// frame-weighted totals (or the report as JSON).
-pub fn leave_one_out_cmd(project: &Path, fraction: f64, json: bool) -> Result<()> {
+pub fn leave_one_out_cmd(
+    project: &Path,
+    fraction: f64,
+    prior_from: &[PathBuf],
+    json: bool,
+) -> Result<()> {
+    use retake::engine::project::Project;
     anyhow::ensure!(
         fraction > 0.0 && fraction <= 1.0,
         "--fraction {fraction}: expected a fraction of the footage in (0, 1]"
     );
-    let p = retake::engine::project::Project::open(project)?;
+    let p = Project::open(project)?;
+    let others = prior_from
+        .iter()
+        .map(|o| {
+            let other = Project::open(o)?;
+            anyhow::ensure!(
+                other.meta.source.sha256 != p.meta.source.sha256,
+                "--prior-from {}: that project is of the same video as {} (the prior must be other footage)",
+                o.display(),
+                project.display()
+            );
+            Ok(other)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let mouth_prior = if others.is_empty() {
+        None
+    } else {
+        let refs: Vec<&Project> = others.iter().collect();
+        let prior = retake::engine::blend::MouthPrior::from_projects(&refs)?;
+        eprintln!(
+            "mouth prior: {} frames of {} other recordings, ridge penalty {}",
+            prior.frames,
+            prior.sources.len(),
+            prior.lambda()
+        );
+        Some(std::sync::Arc::new(prior))
+    };
     let opts = LeaveOneOutOptions {
         fraction,
+        mouth_prior,
         ..LeaveOneOutOptions::default()
     };
     let r = leave_one_out(&p, &opts, &stderr_context("eval"))?;

@@ -32,6 +32,13 @@ impl ProjectFaceParams {
     }
 }
 
+impl ProjectFaceParams {
+    /// The face model's expression basis (δ → pose-normalized deformation).
+    pub fn basis(&self) -> &[Vec<f32>] {
+        &self.params.model.basis
+    }
+}
+
 impl FrameParams for ProjectFaceParams {
     fn dims(&self) -> usize {
         self.params.model.components()
@@ -47,5 +54,9 @@ impl FrameParams for ProjectFaceParams {
 
     fn shared_expression(&self, frame: u32) -> Option<Expression> {
         self.shared.get(frame as usize)?.clone()
+    }
+
+    fn basis(&self) -> Option<&[Vec<f32>]> {
+        Some(&self.params.model.basis)
     }
 }

@@ -39,6 +39,7 @@ mod layout;
 mod lead;
 mod lexicon;
 mod mouth_model;
+mod mouth_prior;
 mod regions;
 #[cfg(test)]
 pub(crate) mod tests;
@@ -65,6 +66,7 @@ pub use face_params::ProjectFaceParams;
 pub use lead::estimate_visual_lead;
 pub use lexicon::SpeakerLexicon;
 use mouth_model::MouthModel;
+pub use mouth_prior::{MouthPrior, MouthPriorError};
 
 pub trait FrameParams: Sync {
     /// Length of every expression vector.
@@ -75,6 +77,12 @@ pub trait FrameParams: Sync {
     /// hold their vectors shared hand out a reference (the default copies).
     fn shared_expression(&self, frame: u32) -> Option<crate::timeline::plan::Expression> {
         self.expression(frame).map(Into::into)
+    }
+    /// The orthonormal basis taking δ to the pose-normalized landmark deformation
+    /// ([`crate::engine::face::FaceModel::basis`]); `None` where δ has no such basis (the
+    /// mouth model then fits without a [`MouthPrior`]).
+    fn basis(&self) -> Option<&[Vec<f32>]> {
+        None
     }
 }
 
@@ -143,6 +151,9 @@ pub struct PlanOptions {
     /// 0.85 gave r 0.622 / 0.644 / 0.645 on clip-a, 0.508 / 0.529 / 0.534 on clip-b, 0.568 /
     /// 0.586 / 0.583 on clip-f; seam ratios fall as it rises).
     pub mouth_model: f64,
+    /// Other speakers' mouths ([`MouthPrior`]), which the mouth model's weights are pulled
+    /// towards instead of towards zero (`None`: the speaker's footage alone).
+    pub mouth_prior: Option<Arc<MouthPrior>>,
 }
 
 impl Default for PlanOptions {
@@ -159,6 +170,7 @@ impl Default for PlanOptions {
             visual_lead_s: None,
             speaker_pronunciations: true,
             mouth_model: 0.7,
+            mouth_prior: None,
         }
     }
 }
@@ -351,13 +363,22 @@ impl<'a> Planner<'a> {
         let mouth = corpus_params
             .filter(|_| options.mouth_model > 0.0)
             .and_then(|p| {
-                MouthModel::fit(
+                let prior = options
+                    .mouth_prior
+                    .as_deref()
+                    .zip(p.basis())
+                    .map(|(prior, basis)| mouth_model::Prior {
+                        model: &prior.model,
+                        basis,
+                    });
+                MouthModel::fit_with_prior(
                     &clip.phones,
                     p,
                     clip.fps.as_f64(),
                     clip.frames,
                     &options.exclude_from_corpus,
                     &mouth_model::LAMBDAS,
+                    prior.as_ref(),
                 )
             });
         trace("mouth model");

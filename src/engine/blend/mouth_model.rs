@@ -19,6 +19,14 @@
 //! phone-duration interaction per viseme, wider windows) were tried and did not help on
 //! these clips (r within ±0.01, clip-b worse), so they are not in.
 //!
+//! With a [`Prior`] (other speakers' mouths, `mouth_prior.rs`) the penalty pulls the weights
+//! towards the prior's, mapped into this speaker's δ and scaled per δ dimension by its
+//! least-squares gain on this speaker's frames, instead of towards zero. Measured by
+//! `retake eval --leave-one-out --prior-from …` (the other clips as the prior): r 0.644 →
+//! 0.690 on clip-a (20 s), 0.529 → 0.545 on clip-b (30 s), 0.585 → 0.585 on clip-f (71 s;
+//! its first quarter alone 0.477 → 0.449: this speaker's mouth is not the pool's). One
+//! gain for all dimensions gave 0.683 / 0.542 / 0.582; no gain 0.670 / 0.538 / 0.571.
+//!
 //! Pure computation; no I/O.
 
 use rayon::prelude::*;
@@ -65,6 +73,10 @@ const CV_FRAMES: usize = 3000;
 /// ≈ 400-feature system) would add about a second to every planner open (an hour: 1.6 s
 /// instead of 0.5 s, measured by `mouth_model_on_an_hour`).
 const CV_MAX_FRAMES: u32 = 18_000;
+
+/// Largest scale [`Sums::prior_gain`] gives a prior (a speaker who articulates twice as
+/// much as the pooled speakers is already far out).
+const MAX_PRIOR_GAIN: f64 = 2.0;
 
 /// Fewest usable frames to fit on (below that the model is not built).
 const MIN_FRAMES: usize = 60;
@@ -140,7 +152,7 @@ impl PhoneTimeline {
 }
 
 /// Ridge regression weights: `features × dims`, plus the mean δ it is relative to.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub(super) struct MouthModel {
     /// Phoneme identities with a feature of their own (those the recording has).
     labels: Vec<String>,
@@ -150,6 +162,22 @@ pub(super) struct MouthModel {
     weights: Vec<f32>,
     /// The ridge penalty it was fitted with.
     lambda: f64,
+}
+
+/// One recording of a pooled fit ([`MouthModel::fit_pooled`]).
+pub(super) struct Recording<'a> {
+    pub phones: &'a [CorpusPhone],
+    pub params: &'a dyn FrameParams,
+    pub fps: f64,
+    pub frames: u32,
+}
+
+/// What a speaker's fit is pulled towards: a pooled model of other speakers whose δ is a
+/// common deformation space, and the orthonormal basis taking this speaker's δ to it
+/// (`dims` vectors of the pooled model's length).
+pub(super) struct Prior<'a> {
+    pub model: &'a MouthModel,
+    pub basis: &'a [Vec<f32>],
 }
 
 /// Viseme classes, silence included.
@@ -220,7 +248,11 @@ impl Sums {
 
     /// The ridge solution with penalty `lambda`: the mean δ and the `features × dims`
     /// weights; `None` without rows or when the system is singular.
-    fn solve(&self, lambda: f64) -> Option<(Vec<f32>, Vec<f32>)> {
+    ///
+    /// With `prior` (`features × dims` weights), the penalty pulls the weights towards it
+    /// instead of towards zero: `(A + λI)·W = b + λ·W₀·diag(g)`, `g` the prior's gain on these
+    /// frames ([`Self::prior_gain`]: people open their mouths by different amounts).
+    fn solve(&self, lambda: f64, prior: Option<&[f64]>) -> Option<(Vec<f32>, Vec<f32>)> {
         let (nf, dims) = (self.w.len(), self.delta.len());
         if self.rows == 0 {
             return None;
@@ -235,11 +267,48 @@ impl Sums {
             }
             a[i * nf + i] += lambda.max(1e-6);
         }
+        if let Some(w0) = prior.filter(|w0| w0.len() == b.len()) {
+            let g = self.prior_gain(w0, &b);
+            for (k, (v, p)) in b.iter_mut().zip(w0).enumerate() {
+                *v += lambda * g[k % dims] * p;
+            }
+        }
         solve_spd(&mut a, &mut b, nf, dims)?;
         Some((
             mean.iter().map(|&m| m as f32).collect(),
             b.iter().map(|&v| v as f32).collect(),
         ))
+    }
+
+    /// The least-squares scale of the prior's prediction of each δ dimension on these
+    /// frames, in 0..=[`MAX_PRIOR_GAIN`]: `g_d = Σ (x·W₀)_d·(δ − m)_d / Σ ((x·W₀)_d − mean)²`,
+    /// from the sums alone (`centred` = Σ x·(δ − m)). Per dimension, because a pooled
+    /// component that this speaker's face does not move alike should not be imposed.
+    fn prior_gain(&self, w0: &[f64], centred: &[f64]) -> Vec<f64> {
+        let (nf, dims) = (self.w.len(), self.delta.len());
+        let n = self.rows.max(1) as f64;
+        (0..dims)
+            .map(|d| {
+                let col = |i: usize| w0[i * dims + d];
+                let along: f64 = (0..nf).map(|i| col(i) * centred[i * dims + d]).sum();
+                // Σ (x·W₀[:,d] − mean)² = W₀[:,d]ᵀ (A − w wᵀ / n) W₀[:,d].
+                let mut power = 0.0;
+                for i in 0..nf {
+                    let ci = col(i);
+                    if ci != 0.0 {
+                        let row = &self.a[i * nf..(i + 1) * nf];
+                        power += ci * row.iter().enumerate().map(|(j, a)| a * col(j)).sum::<f64>();
+                    }
+                }
+                let wsum: f64 = (0..nf).map(|i| self.w[i] * col(i)).sum();
+                power -= wsum * wsum / n;
+                if power <= 1e-12 {
+                    0.0
+                } else {
+                    (along / power).clamp(0.0, MAX_PRIOR_GAIN)
+                }
+            })
+            .collect()
     }
 
     fn merge(self, other: Self) -> Self {
@@ -254,6 +323,7 @@ impl MouthModel {
     /// than [`CV_MAX_FRAMES`] frames: no cross-validation, the first candidate or [`LAMBDA`]
     /// respectively); `None` when fewer than [`MIN_FRAMES`] frames qualify or the
     /// system is singular.
+    #[cfg(test)]
     pub fn fit(
         phones: &[CorpusPhone],
         params: &dyn FrameParams,
@@ -261,6 +331,20 @@ impl MouthModel {
         frames: u32,
         exclude: &[[f64; 2]],
         lambdas: &[f64],
+    ) -> Option<Self> {
+        Self::fit_with_prior(phones, params, fps, frames, exclude, lambdas, None)
+    }
+
+    /// [`Self::fit`], the weights pulled towards `prior`'s (other speakers' mouths, see
+    /// `mouth_prior.rs`) instead of towards zero where this recording's evidence is thin.
+    pub fn fit_with_prior(
+        phones: &[CorpusPhone],
+        params: &dyn FrameParams,
+        fps: f64,
+        frames: u32,
+        exclude: &[[f64; 2]],
+        lambdas: &[f64],
+        prior: Option<&Prior<'_>>,
     ) -> Option<Self> {
         let timeline = PhoneTimeline::from_corpus(phones);
         let mut labels: Vec<String> = timeline.phones.iter().map(|p| p.2.clone()).collect();
@@ -278,6 +362,7 @@ impl MouthModel {
             return None;
         }
         let nf = model.feature_count();
+        let prior = prior.and_then(|p| model.prior_weights(p));
         let usable = |i: u32| {
             let t = i as f64 / fps;
             if exclude.iter().any(|r| t >= r[0] && t < r[1]) {
@@ -298,21 +383,7 @@ impl MouthModel {
             ((f * k as u64 / folds as u64) as u32)..((f * (k as u64 + 1) / folds as u64) as u32)
         };
         let fold_sums: Vec<Sums> = (0..folds)
-            .map(|k| {
-                range(k)
-                    .into_par_iter()
-                    .with_min_len(1024)
-                    .fold(
-                        || Sums::new(nf, dims),
-                        |mut sums, i| {
-                            if let Some(e) = usable(i) {
-                                sums.add(&model.features(&timeline, i as f64 / fps), e);
-                            }
-                            sums
-                        },
-                    )
-                    .reduce(|| Sums::new(nf, dims), Sums::merge)
-            })
+            .map(|k| model.sums(&timeline, params, fps, exclude, range(k)))
             .collect();
         let total = fold_sums
             .iter()
@@ -332,7 +403,7 @@ impl MouthModel {
                         if train.rows < MIN_FRAMES || fold_sums[k].rows == 0 {
                             return Some(0.0);
                         }
-                        let (mean, weights) = train.solve(l)?;
+                        let (mean, weights) = train.solve(l, prior.as_deref())?;
                         let m = Self {
                             mean,
                             weights,
@@ -359,14 +430,149 @@ impl MouthModel {
             };
             model.lambda = lambdas[best_candidate(lambdas.len(), |i| held_out_error(lambdas[i]))?];
         }
-        let (mean, weights) = total.solve(model.lambda)?;
+        let (mean, weights) = total.solve(model.lambda, prior.as_deref())?;
         model.mean = mean;
         model.weights = weights;
         Some(model)
     }
 
+    /// The normal equations of `params`' usable frames in `frames` outside `exclude`, for
+    /// this model's features, summed in parallel (an hour is 90 000 frames): each thread sums
+    /// its frames with δ uncentred (Σ wᵢ·δ and Σ wᵢ), so the mean is taken out afterwards:
+    /// Σ wᵢ·(δ − m) = Σ wᵢ·δ − m·Σ wᵢ.
+    fn sums(
+        &self,
+        timeline: &PhoneTimeline,
+        params: &dyn FrameParams,
+        fps: f64,
+        exclude: &[[f64; 2]],
+        frames: std::ops::Range<u32>,
+    ) -> Sums {
+        let (nf, dims) = (self.feature_count(), self.dims);
+        frames
+            .into_par_iter()
+            .with_min_len(1024)
+            .fold(
+                || Sums::new(nf, dims),
+                |mut sums, i| {
+                    let t = i as f64 / fps;
+                    if exclude.iter().any(|r| t >= r[0] && t < r[1]) {
+                        return sums;
+                    }
+                    if let Some(e) = params.expression(i).filter(|e| e.len() == dims) {
+                        sums.add(&self.features(timeline, t), e);
+                    }
+                    sums
+                },
+            )
+            .reduce(|| Sums::new(nf, dims), Sums::merge)
+    }
+
+    /// One model over several recordings (other speakers, their δ mapped to a common
+    /// space by the caller: `dims` long vectors), features for every phoneme any of them
+    /// has; the penalty among `lambdas` that best predicts a recording left out of the fit
+    /// (one candidate or one recording: the first). `None` with fewer than [`MIN_FRAMES`]
+    /// frames in all or a singular system.
+    pub fn fit_pooled(recordings: &[Recording<'_>], dims: usize, lambdas: &[f64]) -> Option<Self> {
+        let timelines: Vec<PhoneTimeline> = recordings
+            .iter()
+            .map(|r| PhoneTimeline::from_corpus(r.phones))
+            .collect();
+        let mut labels: Vec<String> = timelines
+            .iter()
+            .flat_map(|t| t.phones.iter().map(|p| p.2.clone()))
+            .collect();
+        labels.sort();
+        labels.dedup();
+        let mut model = Self {
+            labels,
+            dims,
+            mean: vec![0.0; dims],
+            weights: Vec::new(),
+            lambda: lambdas.first().copied().unwrap_or(LAMBDA),
+        };
+        if dims == 0 {
+            return None;
+        }
+        let nf = model.feature_count();
+        let each: Vec<Sums> = recordings
+            .iter()
+            .zip(&timelines)
+            .map(|(r, t)| model.sums(t, r.params, r.fps, &[], 0..r.frames))
+            .collect();
+        let total = each
+            .iter()
+            .fold(Sums::new(nf, dims), |acc, s| acc.merge_ref(s));
+        if total.rows < MIN_FRAMES {
+            return None;
+        }
+        if lambdas.len() > 1 && recordings.len() > 1 {
+            let held_out_error = |l: f64| -> Option<f64> {
+                let mut err = 0.0;
+                for (k, r) in recordings.iter().enumerate() {
+                    let (mean, weights) = total.minus(&each[k]).solve(l, None)?;
+                    let m = Self {
+                        mean,
+                        weights,
+                        ..model.clone()
+                    };
+                    let mut out = vec![0f32; dims];
+                    for i in 0..r.frames {
+                        if let Some(e) = r.params.expression(i).filter(|e| e.len() == dims) {
+                            m.predict(&timelines[k], i as f64 / r.fps, &mut out);
+                            err += out
+                                .iter()
+                                .zip(e)
+                                .map(|(p, v)| f64::from(p - v).powi(2))
+                                .sum::<f64>();
+                        }
+                    }
+                }
+                Some(err)
+            };
+            model.lambda = lambdas[best_candidate(lambdas.len(), |i| held_out_error(lambdas[i]))?];
+        }
+        let (mean, weights) = total.solve(model.lambda, None)?;
+        model.mean = mean;
+        model.weights = weights;
+        Some(model)
+    }
+
+    /// `prior`'s weights in this model's feature layout and δ space (`features × dims`):
+    /// each feature takes the prior's feature of the same phoneme (or viseme) and offset,
+    /// zero where the prior lacks the phoneme, its deformation projected on `prior.basis`.
+    /// `None` when the prior's space is not the basis's.
+    fn prior_weights(&self, prior: &Prior<'_>) -> Option<Vec<f64>> {
+        let pm = prior.model;
+        if prior.basis.len() != self.dims || prior.basis.iter().any(|b| b.len() != pm.dims) {
+            return None;
+        }
+        let (nl, pnl, n_off) = (self.labels.len(), pm.labels.len(), OFFSETS.len());
+        let source = |f: usize| -> Option<usize> {
+            if f < n_off * nl {
+                let (k, i) = (f / nl, f % nl);
+                let pi = pm.labels.binary_search(&self.labels[i]).ok()?;
+                Some(k * pnl + pi)
+            } else {
+                Some(f - n_off * nl + n_off * pnl)
+            }
+        };
+        let mut out = vec![0.0; self.feature_count() * self.dims];
+        for f in 0..self.feature_count() {
+            let Some(pf) = source(f) else { continue };
+            let row = &pm.weights[pf * pm.dims..(pf + 1) * pm.dims];
+            for (d, b) in prior.basis.iter().enumerate() {
+                out[f * self.dims + d] = b
+                    .iter()
+                    .zip(row)
+                    .map(|(x, y)| f64::from(*x) * f64::from(*y))
+                    .sum();
+            }
+        }
+        Some(out)
+    }
+
     /// The ridge penalty the fit chose.
-    #[cfg(test)]
     pub fn lambda(&self) -> f64 {
         self.lambda
     }
@@ -649,6 +855,86 @@ mod tests {
         let all = MouthModel::fit(&phones, &track, 50.0, frames, &[], &[1.0]).unwrap();
         let part = MouthModel::fit(&phones, &track, 50.0, frames, &[[0.0, 2.0]], &[1.0]).unwrap();
         assert_ne!(all.weights, part.weights);
+    }
+
+    /// A speaker whose footage never shows "AA" learns nothing about it alone, but takes the
+    /// prior's mouth for it: fitted on another speaker's recording (the open mouth on x of a
+    /// 3-D deformation space), mapped through this speaker's basis (δ₁ is x).
+    #[test]
+    fn a_prior_teaches_what_the_speakers_footage_lacks() {
+        let (other_phones, other) = recording();
+        let deform = ExpressionTrack {
+            dims: 3,
+            frames: other
+                .frames
+                .iter()
+                .map(|f| f.as_ref().map(|e| vec![e[0], 0.0, 0.0]))
+                .collect(),
+        };
+        let pooled = MouthModel::fit_pooled(
+            &[Recording {
+                phones: &other_phones,
+                params: &deform,
+                fps: 50.0,
+                frames: deform.frames.len() as u32,
+            }],
+            3,
+            &[1.0],
+        )
+        .unwrap();
+        // This speaker: only M, IY and silence, mouth still (δ = 0, 0).
+        let mut phones = Vec::new();
+        let mut t = 0.0;
+        for k in 0..60 {
+            let label = ["M", "sp", "IY"][k % 3];
+            phones.push(phone(label, t, t + 0.1));
+            t += 0.1;
+        }
+        let frames = (t * 50.0) as u32;
+        let track = ExpressionTrack {
+            dims: 2,
+            frames: vec![Some(vec![0.0, 0.0]); frames as usize],
+        };
+        let basis = vec![vec![0.0, 1.0, 0.0], vec![1.0, 0.0, 0.0]];
+        let prior = Prior {
+            model: &pooled,
+            basis: &basis,
+        };
+        let alone = MouthModel::fit(&phones, &track, 50.0, frames, &[], &[1.0]).unwrap();
+        let helped =
+            MouthModel::fit_with_prior(&phones, &track, 50.0, frames, &[], &[1.0], Some(&prior))
+                .unwrap();
+        let mut tl = PhoneTimeline::default();
+        tl.push(0.0, 1.0, "sp");
+        tl.push(1.0, 1.3, "AA1");
+        tl.push(1.3, 2.0, "sp");
+        let (mut a, mut h, mut o) = ([0f32; 2], [0f32; 2], [0f32; 3]);
+        alone.predict(&tl, 1.1, &mut a);
+        helped.predict(&tl, 1.1, &mut h);
+        pooled.predict(&tl, 1.1, &mut o);
+        assert!(o[0] > 0.5, "the prior opens the mouth for AA: {o:?}");
+        assert!(a[1].abs() < 0.05, "alone it cannot know: {a:?}");
+        assert!(
+            h[1] > 0.5 * o[0],
+            "with the prior it opens on x (δ₁): {h:?} vs {o:?}"
+        );
+        assert!(h[0].abs() < 0.05, "and nothing leaks into y (δ₀): {h:?}");
+        // Where the speaker's own footage speaks (M, silence) the prior does not override it.
+        let mut m = PhoneTimeline::default();
+        m.push(0.0, 1.0, "M");
+        let mut hm = [0f32; 2];
+        helped.predict(&m, 0.5, &mut hm);
+        assert!(hm[1].abs() < 0.1, "{hm:?}");
+        // A basis of another space is refused (no prior), not misread.
+        let wrong = vec![vec![1.0, 0.0], vec![0.0, 1.0]];
+        let bad = Prior {
+            model: &pooled,
+            basis: &wrong,
+        };
+        let refused =
+            MouthModel::fit_with_prior(&phones, &track, 50.0, frames, &[], &[1.0], Some(&bad))
+                .unwrap();
+        assert_eq!(refused.weights, alone.weights);
     }
 
     /// The fit's cost on an hour of speech (a synthetic recording: every ARPABET phone,

@@ -24,10 +24,13 @@
 //! [`JobContext`].
 
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use serde::Serialize;
 
-use crate::engine::blend::{FrameParams, PlanError, PlanOptions, Planner, ProjectFaceParams};
+use crate::engine::blend::{
+    FrameParams, MouthPrior, PlanError, PlanOptions, Planner, ProjectFaceParams,
+};
 use crate::engine::face::{FaceError, FaceParams};
 use crate::engine::job::{Cancelled, JobContext};
 use crate::engine::project::Project;
@@ -58,6 +61,8 @@ pub struct LeaveOneOutOptions {
     pub held_out: bool,
     /// [`PlanOptions::mouth_model`] (0: the paper's blending of matched frames alone).
     pub mouth_model: f64,
+    /// [`PlanOptions::mouth_prior`]: other speakers' mouths (fitted without this project).
+    pub mouth_prior: Option<Arc<MouthPrior>>,
 }
 
 impl Default for LeaveOneOutOptions {
@@ -67,6 +72,7 @@ impl Default for LeaveOneOutOptions {
             warp: Warp::Phone,
             held_out: true,
             mouth_model: PlanOptions::default().mouth_model,
+            mouth_prior: None,
         }
     }
 }
@@ -126,7 +132,20 @@ pub struct LeaveOneOutReport {
     pub warp: Warp,
     pub held_out: bool,
     pub mouth_model: f64,
+    /// The other recordings the mouth model was pulled towards (`None`: none).
+    pub mouth_prior: Option<PriorSummary>,
     pub skipped: Vec<SkippedSentence>,
+}
+
+/// What a leave-one-out run's [`MouthPrior`] was fitted on.
+#[derive(Debug, Clone, Serialize)]
+pub struct PriorSummary {
+    /// Source videos of the other recordings.
+    pub sources: Vec<String>,
+    /// Their usable frames.
+    pub frames: usize,
+    /// The ridge penalty of the pooled fit (chosen leaving one recording out).
+    pub lambda: f64,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -376,6 +395,7 @@ pub fn leave_one_out(
         let plan_options = PlanOptions {
             exclude_from_corpus: exclude,
             mouth_model: options.mouth_model,
+            mouth_prior: options.mouth_prior.clone(),
             ..PlanOptions::default()
         };
         let planner = Planner::open(project, Some(&face), plan_options)?;
@@ -459,6 +479,11 @@ pub fn leave_one_out(
         warp: options.warp,
         held_out: options.held_out,
         mouth_model: options.mouth_model,
+        mouth_prior: options.mouth_prior.as_deref().map(|p| PriorSummary {
+            sources: p.sources.clone(),
+            frames: p.frames,
+            lambda: p.lambda(),
+        }),
         sentences: scored,
         skipped,
     })
