@@ -128,6 +128,7 @@ fn a_prior_from_other_speakers_lifts_clip_a_over_the_floor() {
     }
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let v = report(p, &args);
+    prior_file_and_installed_prior(p, &args[..], num(&v, "r"));
     check_shape(&v, 1.0);
     let (with, without) = (num(&v, "r"), num(alone, "r"));
     let sources = v["mouth_prior"]["sources"]
@@ -163,6 +164,98 @@ fn a_prior_from_other_speakers_lifts_clip_a_over_the_floor() {
         "its own project was accepted as a prior"
     );
     assert!(err.contains("same video"), "{err}");
+}
+
+/// The same prior saved by `retake mouth-prior -o FILE` gives the same leave-one-out r as
+/// `--prior-from` (`r_from`), and installed (`--install`, under a temporary XDG_DATA_HOME)
+/// it shapes `retake plan`'s new word (the plan says so on stderr); a file that is not a
+/// prior is refused naming it.
+fn prior_file_and_installed_prior(project: &Path, prior_from: &[&str], r_from: f64) {
+    let projects: Vec<&str> = prior_from
+        .iter()
+        .copied()
+        .filter(|a| *a != "--prior-from")
+        .collect();
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("prior.bin");
+    let o = common::run(
+        common::retake()
+            .arg("mouth-prior")
+            .args(&projects)
+            .arg("-o")
+            .arg(&file),
+    );
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let v = report(project, &["--mouth-prior", file.to_str().unwrap()]);
+    let r = num(&v, "r");
+    assert!(
+        (r - r_from).abs() < 0.005,
+        "from the file {r:.4}, fitted {r_from:.4}"
+    );
+    let bad = tmp.path().join("bad.bin");
+    std::fs::write(&bad, b"not a prior").unwrap();
+    let o = common::run(
+        common::retake()
+            .arg("eval")
+            .arg(project)
+            .args(["--leave-one-out", "--mouth-prior"])
+            .arg(&bad),
+    );
+    let err = common::stderr(&o);
+    assert!(
+        !o.status.success() && err.contains("bad.bin") && err.contains("not a retake mouth prior"),
+        "{err}"
+    );
+
+    // Installed: `retake plan` of a one-word insertion, with and without it.
+    let text =
+        std::fs::read_to_string(common::clip("clip-a.transcript.auto.txt").unwrap()).unwrap();
+    let mut words: Vec<&str> = text.split_whitespace().collect();
+    words.insert(5, "really");
+    let edited = tmp.path().join("edited.txt");
+    std::fs::write(&edited, words.join(" ")).unwrap();
+    let plan = |data: &Path| {
+        let o = common::run(
+            common::retake()
+                .env("XDG_DATA_HOME", data)
+                .arg("plan")
+                .arg(project)
+                .arg("--transcript")
+                .arg(&edited)
+                .arg("--json"),
+        );
+        assert!(o.status.success(), "{}", common::stderr(&o));
+        let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+        let frames: Vec<Value> = v["frames"].as_array().unwrap().clone();
+        (frames, common::stderr(&o))
+    };
+    let (empty, with) = (tmp.path().join("empty"), tmp.path().join("data"));
+    std::fs::create_dir_all(&empty).unwrap();
+    let o = common::run(
+        common::retake()
+            .env("XDG_DATA_HOME", &with)
+            .arg("mouth-prior")
+            .arg("--install")
+            .args(&projects),
+    );
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    assert!(with.join("retake/mouth-prior.bin").is_file());
+    let (alone, quiet) = plan(&empty);
+    let (helped, said) = plan(&with);
+    assert!(!quiet.contains("mouth prior"), "{quiet}");
+    assert!(said.contains("installed mouth prior"), "{said}");
+    assert_eq!(alone.len(), helped.len());
+    let differ = alone
+        .iter()
+        .zip(&helped)
+        .filter(|(a, b)| a["expression"] != b["expression"])
+        .count();
+    let edited_frames = alone.iter().filter(|f| !f["region"].is_null()).count();
+    assert!(
+        differ > 0 && differ <= edited_frames,
+        "the prior changes the new word's frames only: {differ} of {} frames differ, {edited_frames} edited",
+        alone.len()
+    );
 }
 
 /// Half the footage as corpus: the same sentences are evaluated (each also held out), and

@@ -112,7 +112,7 @@ fn open_planner(project: &Project) -> Result<Planner<'static>, AppError> {
         })?
         .map(|f| Arc::new(f) as Arc<dyn FrameParams + Send>);
     let planner =
-        Planner::open_owned(project, face, PlanOptions::default()).map_err(AppError::plan)?;
+        Planner::open_owned(project, face, editor_plan_options()).map_err(AppError::plan)?;
     planner.warm_pronouncer();
     Ok(planner)
 }
@@ -246,5 +246,14 @@ mod tests {
         assert!(!supersedes(Duration::from_millis(150)));
         assert!(supersedes(PLAN_FINISH_WITHIN));
         assert!(supersedes(Duration::from_secs(5)));
+    }
+}
+
+/// The editor's plan options: the defaults, with the user's installed mouth prior
+/// (`retake mouth-prior --install`), as `--render` plans.
+fn editor_plan_options() -> PlanOptions {
+    PlanOptions {
+        mouth_prior: crate::engine::blend::MouthPrior::installed(),
+        ..PlanOptions::default()
     }
 }

@@ -163,6 +163,22 @@ pub fn track(video: &Path, json_out: Option<&Path>, max_frames: Option<u32>) -> 
     Ok(())
 }
 
+/// Says on stderr when the user's installed mouth prior shapes new words' mouths
+/// (`retake mouth-prior --install`), so a plan or render that differs is explained.
+pub fn note_mouth_prior(stage: &str) {
+    if let (Some(prior), Some(path)) = (
+        retake::engine::blend::MouthPrior::installed(),
+        retake::engine::blend::installed_mouth_prior(),
+    ) {
+        eprintln!(
+            "{stage}: mouth model pulled towards the installed mouth prior {} ({} recordings, {} frames)",
+            path.display(),
+            prior.sources.len(),
+            prior.frames
+        );
+    }
+}
+
 pub fn plan(project: &Path, transcript: &Path, voice: &str, json: bool) -> Result<()> {
     let p = Project::open(project)?;
     let text = retake::engine::render::read_transcript_text(transcript)?;
@@ -171,8 +187,10 @@ pub fn plan(project: &Path, transcript: &Path, voice: &str, json: bool) -> Resul
     let params = face
         .as_ref()
         .map(|f| f as &dyn retake::engine::blend::FrameParams);
+    note_mouth_prior("plan");
     let options = retake::engine::blend::PlanOptions {
         voice: retake::engine::blend::VoiceChoice::from_arg(voice, &p.meta.language)?,
+        mouth_prior: retake::engine::blend::MouthPrior::installed(),
         ..Default::default()
     };
     let plan = retake::engine::blend::Planner::open(&p, params, options)?

@@ -120,6 +120,7 @@ pub fn render_cmd(
         reencode_all: export.reencode_all,
         signing: export.signing(),
     };
+    super::analysis::note_mouth_prior("render");
     match render::render(&req, &ctx)? {
         RenderOutcome::Unedited(s) => {
             eprintln!(

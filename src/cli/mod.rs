@@ -236,6 +236,25 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// A speaker-independent mouth prior fitted on annotated projects of other speakers,
+    /// written to FILE or installed for this user (then the editor's and --render's plans
+    /// pull each speaker's mouth model towards it).
+    MouthPrior {
+        /// Annotated projects (`retake annotate`), one per speaker.
+        #[arg(required = true)]
+        projects: Vec<PathBuf>,
+        /// Where to write the prior.
+        #[arg(
+            short,
+            long,
+            required_unless_present = "install",
+            conflicts_with = "install"
+        )]
+        out: Option<PathBuf>,
+        /// Write it to $XDG_DATA_HOME/retake/mouth-prior.bin, where every planner finds it.
+        #[arg(long)]
+        install: bool,
+    },
     /// Benchmark the viseme search on a synthetic 1-hour corpus built from a real text.
     BenchSearch {
         /// English text to build the corpus from.
@@ -374,6 +393,14 @@ enum Command {
         /// other annotated projects (other speakers; repeat the option for each).
         #[arg(long, value_name = "PROJECT", requires = "leave_one_out")]
         prior_from: Vec<PathBuf>,
+        /// With --leave-one-out: the same with a prior file (`retake mouth-prior`).
+        #[arg(
+            long,
+            value_name = "FILE",
+            requires = "leave_one_out",
+            conflicts_with = "prior_from"
+        )]
+        mouth_prior: Option<PathBuf>,
         #[arg(long)]
         json: bool,
     },
@@ -472,6 +499,9 @@ pub fn run() -> ExitCode {
             let out = out.unwrap_or_else(|| project.join("cache/corpus-stats"));
             analysis::corpus_stats_cmd(&project, &out, json)
         }
+        Some(Command::MouthPrior { projects, out, .. }) => {
+            neural_cmds::mouth_prior_cmd(&projects, out.as_deref())
+        }
         Some(Command::BenchSearch { text, json }) => analysis::bench_search(&text, json),
         Some(Command::Track {
             video,
@@ -562,9 +592,16 @@ pub fn run() -> ExitCode {
             leave_one_out: true,
             fraction,
             prior_from,
+            mouth_prior,
             json,
             ..
-        }) => neural_cmds::leave_one_out_cmd(&project, fraction.unwrap_or(1.0), &prior_from, json),
+        }) => neural_cmds::leave_one_out_cmd(
+            &project,
+            fraction.unwrap_or(1.0),
+            &prior_from,
+            mouth_prior.as_deref(),
+            json,
+        ),
         Some(Command::Eval {
             project,
             out,

@@ -126,46 +126,89 @@ pub fn eval_cmd(
     Ok(())
 }
 
+/// A prior fitted on `projects` (none of them of `not`'s video), its size printed.
+fn fit_prior(
+    projects: &[PathBuf],
+    not: Option<&retake::engine::project::Project>,
+) -> Result<retake::engine::blend::MouthPrior> {
+    use retake::engine::project::Project;
+    let others = projects
+        .iter()
+        .map(|o| {
+            let other = Project::open(o)?;
+            if let Some(p) = not {
+                anyhow::ensure!(
+                    other.meta.source.sha256 != p.meta.source.sha256,
+                    "--prior-from {}: that project is of the same video as {} (the prior must be other footage)",
+                    o.display(),
+                    p.dir().display()
+                );
+            }
+            Ok(other)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let refs: Vec<&Project> = others.iter().collect();
+    let prior = retake::engine::blend::MouthPrior::from_projects(&refs)?;
+    eprintln!(
+        "mouth prior: {} frames of {} recordings, ridge penalty {}",
+        prior.frames,
+        prior.sources.len(),
+        prior.lambda()
+    );
+    Ok(prior)
+}
+
+/// `retake mouth-prior PROJECT... (-o FILE | --install)`.
+/// Without `out`, `--install` was given (the parser requires one of them).
+pub fn mouth_prior_cmd(projects: &[PathBuf], out: Option<&Path>) -> Result<()> {
+    let dest = match out {
+        Some(o) => o.to_path_buf(),
+        None => retake::engine::blend::installed_mouth_prior().ok_or_else(|| {
+            anyhow::anyhow!(
+                "--install: neither XDG_DATA_HOME nor HOME is set, so there is no data folder; give -o FILE"
+            )
+        })?,
+    };
+    let prior = fit_prior(projects, None)?;
+    if let Some(dir) = dest.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| anyhow::anyhow!("{}: cannot create the folder: {e}", dir.display()))?;
+    }
+    prior.save(&dest)?;
+    outln!("wrote {}", dest.display());
+    Ok(())
+}
+
 /// `retake eval PROJECT --leave-one-out [--fraction F]`: a table of the sentences, then the
 /// frame-weighted totals (or the report as JSON).
 pub fn leave_one_out_cmd(
     project: &Path,
     fraction: f64,
     prior_from: &[PathBuf],
+    prior_file: Option<&Path>,
     json: bool,
 ) -> Result<()> {
+    use retake::engine::blend::MouthPrior;
     use retake::engine::project::Project;
     anyhow::ensure!(
         fraction > 0.0 && fraction <= 1.0,
         "--fraction {fraction}: expected a fraction of the footage in (0, 1]"
     );
     let p = Project::open(project)?;
-    let others = prior_from
-        .iter()
-        .map(|o| {
-            let other = Project::open(o)?;
-            anyhow::ensure!(
-                other.meta.source.sha256 != p.meta.source.sha256,
-                "--prior-from {}: that project is of the same video as {} (the prior must be other footage)",
-                o.display(),
-                project.display()
-            );
-            Ok(other)
-        })
-        .collect::<Result<Vec<_>>>()?;
-    let mouth_prior = if others.is_empty() {
-        None
-    } else {
-        let refs: Vec<&Project> = others.iter().collect();
-        let prior = retake::engine::blend::MouthPrior::from_projects(&refs)?;
-        eprintln!(
-            "mouth prior: {} frames of {} other recordings, ridge penalty {}",
-            prior.frames,
-            prior.sources.len(),
-            prior.lambda()
-        );
-        Some(std::sync::Arc::new(prior))
+    let prior = match prior_file {
+        Some(f) => Some(MouthPrior::load(f)?),
+        None if prior_from.is_empty() => None,
+        None => Some(fit_prior(prior_from, Some(&p))?),
     };
+    if let Some(prior) = &prior {
+        anyhow::ensure!(
+            !prior.source_sha256.contains(&p.meta.source.sha256),
+            "the mouth prior was fitted on {}, the video of {} itself (the prior must be other footage)",
+            p.source_path().display(),
+            project.display()
+        );
+    }
+    let mouth_prior = prior.map(std::sync::Arc::new);
     let opts = LeaveOneOutOptions {
         fraction,
         mouth_prior,

@@ -66,7 +66,7 @@ pub use face_params::ProjectFaceParams;
 pub use lead::estimate_visual_lead;
 pub use lexicon::SpeakerLexicon;
 use mouth_model::MouthModel;
-pub use mouth_prior::{MouthPrior, MouthPriorError};
+pub use mouth_prior::{installed_path as installed_mouth_prior, MouthPrior, MouthPriorError};
 
 pub trait FrameParams: Sync {
     /// Length of every expression vector.
@@ -657,6 +657,22 @@ pub(crate) fn trace(stage: &str) {
 }
 
 /// A project's source for planning: aligned words and phones, audio at the source rate.
+/// The aligner's phones of `project` as corpus phones; `None` when its transcript is not
+/// aligned.
+fn aligned_phones(project: &Project) -> Option<Vec<CorpusPhone>> {
+    let a = project.transcript.alignment.as_ref()?;
+    Some(
+        a.phones
+            .iter()
+            .map(|p| CorpusPhone {
+                label: p.label.clone(),
+                start: p.start,
+                end: p.end,
+            })
+            .collect(),
+    )
+}
+
 fn source_clip(project: &Project) -> Result<SourceClip, PlanError> {
     let media = &project.meta.media;
     let path = project.source_path();
@@ -666,18 +682,8 @@ fn source_clip(project: &Project) -> Result<SourceClip, PlanError> {
         .map_or((48_000, 1), |a| (a.sample_rate, a.channels.max(1)));
     let audio = crate::engine::project::audio_cache::source_audio(project, rate, channels)?;
     let words = project.transcript.words.clone();
-    let phones = match &project.transcript.alignment {
-        Some(a) => a
-            .phones
-            .iter()
-            .map(|p| CorpusPhone {
-                label: p.label.clone(),
-                start: p.start,
-                end: p.end,
-            })
-            .collect(),
-        None => crate::engine::search::corpus::phones_of_words(&words),
-    };
+    let phones = aligned_phones(project)
+        .unwrap_or_else(|| crate::engine::search::corpus::phones_of_words(&words));
     let clip = SourceClip {
         words,
         phones,

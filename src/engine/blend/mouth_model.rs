@@ -180,6 +180,13 @@ pub(super) struct Prior<'a> {
     pub basis: &'a [Vec<f32>],
 }
 
+impl Prior<'_> {
+    /// Whether the basis takes `dims`-long δ to the prior's space.
+    fn maps(&self, dims: usize) -> bool {
+        self.basis.len() == dims && self.basis.iter().all(|b| b.len() == self.model.dims)
+    }
+}
+
 /// Viseme classes, silence included.
 const VISEMES: usize = Viseme::ALL.len();
 
@@ -347,19 +354,15 @@ impl MouthModel {
         prior: Option<&Prior<'_>>,
     ) -> Option<Self> {
         let timeline = PhoneTimeline::from_corpus(phones);
-        let mut labels: Vec<String> = timeline.phones.iter().map(|p| p.2.clone()).collect();
-        labels.sort();
-        labels.dedup();
         let dims = params.dims();
-        let mut model = Self {
-            labels,
-            dims,
-            mean: vec![0.0; dims],
-            weights: Vec::new(),
-            lambda: lambdas.first().copied().unwrap_or(LAMBDA),
-        };
-        if dims == 0 {
-            return None;
+        let mut model = Self::unfitted([&timeline], dims, lambdas)?;
+        let prior = prior.filter(|p| p.maps(dims));
+        if let Some(p) = prior {
+            // A phoneme this recording lacks still gets the prior's mouth for it: the pooled
+            // fit splits a phone's effect between its phoneme and its viseme features.
+            model.labels.extend(p.model.labels.iter().cloned());
+            model.labels.sort();
+            model.labels.dedup();
         }
         let nf = model.feature_count();
         let prior = prior.and_then(|p| model.prior_weights(p));
@@ -436,6 +439,54 @@ impl MouthModel {
         Some(model)
     }
 
+    /// The phonemes, dimensions, mean and weights (to save the model).
+    pub(super) fn parts(&self) -> (&[String], usize, &[f32], &[f32]) {
+        (&self.labels, self.dims, &self.mean, &self.weights)
+    }
+
+    /// A model from its [`Self::parts`]; `None` when the lengths do not agree or the
+    /// phonemes are not sorted and unique.
+    pub(super) fn from_parts(
+        labels: Vec<String>,
+        dims: usize,
+        mean: Vec<f32>,
+        weights: Vec<f32>,
+        lambda: f64,
+    ) -> Option<Self> {
+        let sorted = labels.windows(2).all(|w| w[0] < w[1]);
+        let m = Self {
+            labels,
+            dims,
+            mean,
+            weights,
+            lambda,
+        };
+        (sorted && dims > 0 && m.mean.len() == dims && m.weights.len() == m.feature_count() * dims)
+            .then_some(m)
+    }
+
+    /// A model with features for every phoneme of `timelines`, no weights yet, its penalty
+    /// the first of `lambdas`; `None` for 0 dims.
+    fn unfitted<'t>(
+        timelines: impl IntoIterator<Item = &'t PhoneTimeline>,
+        dims: usize,
+        lambdas: &[f64],
+    ) -> Option<Self> {
+        let mut labels: Vec<String> = timelines
+            .into_iter()
+            .flat_map(|t| t.phones.iter().map(|p| p.2.clone()))
+            .collect();
+        labels.sort();
+        labels.dedup();
+        (dims > 0).then(|| Self {
+            labels,
+            dims,
+            mean: vec![0.0; dims],
+            weights: Vec::new(),
+            lambda: lambdas.first().copied().unwrap_or(LAMBDA),
+        })
+    }
+
     /// The normal equations of `params`' usable frames in `frames` outside `exclude`, for
     /// this model's features, summed in parallel (an hour is 90 000 frames): each thread sums
     /// its frames with δ uncentred (Σ wᵢ·δ and Σ wᵢ), so the mean is taken out afterwards:
@@ -478,22 +529,7 @@ impl MouthModel {
             .iter()
             .map(|r| PhoneTimeline::from_corpus(r.phones))
             .collect();
-        let mut labels: Vec<String> = timelines
-            .iter()
-            .flat_map(|t| t.phones.iter().map(|p| p.2.clone()))
-            .collect();
-        labels.sort();
-        labels.dedup();
-        let mut model = Self {
-            labels,
-            dims,
-            mean: vec![0.0; dims],
-            weights: Vec::new(),
-            lambda: lambdas.first().copied().unwrap_or(LAMBDA),
-        };
-        if dims == 0 {
-            return None;
-        }
+        let mut model = Self::unfitted(&timelines, dims, lambdas)?;
         let nf = model.feature_count();
         let each: Vec<Sums> = recordings
             .iter()
@@ -544,7 +580,7 @@ impl MouthModel {
     /// `None` when the prior's space is not the basis's.
     fn prior_weights(&self, prior: &Prior<'_>) -> Option<Vec<f64>> {
         let pm = prior.model;
-        if prior.basis.len() != self.dims || prior.basis.iter().any(|b| b.len() != pm.dims) {
+        if !prior.maps(self.dims) {
             return None;
         }
         let (nl, pnl, n_off) = (self.labels.len(), pm.labels.len(), OFFSETS.len());
@@ -858,17 +894,23 @@ mod tests {
     }
 
     /// A speaker whose footage never shows "AA" learns nothing about it alone, but takes the
-    /// prior's mouth for it: fitted on another speaker's recording (the open mouth on x of a
-    /// 3-D deformation space), mapped through this speaker's basis (δ₁ is x).
+    /// prior's mouth for it: fitted on another speaker's recording (AA opens fully, IY half,
+    /// on x of a 3-D deformation space), mapped through this speaker's basis (δ₁ is x) and
+    /// scaled by how far this speaker opens for IY, the one open phone it has.
     #[test]
     fn a_prior_teaches_what_the_speakers_footage_lacks() {
-        let (other_phones, other) = recording();
+        let (other_phones, _) = recording();
+        let other_tl = PhoneTimeline::from_corpus(&other_phones);
+        let opening = |tl: &PhoneTimeline, s: f64| match tl.at(s + 0.06) {
+            Some("AA") => 1.0,
+            Some("IY") => 0.5,
+            _ => 0.0,
+        };
+        let frames_of = |phones: &[CorpusPhone]| (phones.last().unwrap().end * 50.0) as u32;
         let deform = ExpressionTrack {
             dims: 3,
-            frames: other
-                .frames
-                .iter()
-                .map(|f| f.as_ref().map(|e| vec![e[0], 0.0, 0.0]))
+            frames: (0..frames_of(&other_phones))
+                .map(|i| Some(vec![opening(&other_tl, i as f64 / 50.0), 0.0, 0.0]))
                 .collect(),
         };
         let pooled = MouthModel::fit_pooled(
@@ -882,49 +924,61 @@ mod tests {
             &[1.0],
         )
         .unwrap();
-        // This speaker: only M, IY and silence, mouth still (δ = 0, 0).
+        // This speaker: only M, IY and silence; it opens `scale` × as far as the other.
         let mut phones = Vec::new();
         let mut t = 0.0;
         for k in 0..60 {
-            let label = ["M", "sp", "IY"][k % 3];
-            phones.push(phone(label, t, t + 0.1));
+            phones.push(phone(["M", "sp", "IY"][k % 3], t, t + 0.1));
             t += 0.1;
         }
-        let frames = (t * 50.0) as u32;
-        let track = ExpressionTrack {
+        let tl = PhoneTimeline::from_corpus(&phones);
+        let frames = frames_of(&phones);
+        let track = |scale: f32| ExpressionTrack {
             dims: 2,
-            frames: vec![Some(vec![0.0, 0.0]); frames as usize],
+            frames: (0..frames)
+                .map(|i| Some(vec![0.0, scale * opening(&tl, i as f64 / 50.0) as f32]))
+                .collect(),
         };
         let basis = vec![vec![0.0, 1.0, 0.0], vec![1.0, 0.0, 0.0]];
         let prior = Prior {
             model: &pooled,
             basis: &basis,
         };
-        let alone = MouthModel::fit(&phones, &track, 50.0, frames, &[], &[1.0]).unwrap();
+        let mut aa = PhoneTimeline::default();
+        aa.push(0.0, 1.0, "sp");
+        aa.push(1.0, 1.3, "AA1");
+        aa.push(1.3, 2.0, "sp");
+        let at_aa = |m: &MouthModel| {
+            let mut out = vec![0f32; m.dims()];
+            m.predict(&aa, 1.1, &mut out);
+            out
+        };
+        let full = track(1.0);
+        let alone = MouthModel::fit(&phones, &full, 50.0, frames, &[], &[1.0]).unwrap();
         let helped =
-            MouthModel::fit_with_prior(&phones, &track, 50.0, frames, &[], &[1.0], Some(&prior))
+            MouthModel::fit_with_prior(&phones, &full, 50.0, frames, &[], &[1.0], Some(&prior))
                 .unwrap();
-        let mut tl = PhoneTimeline::default();
-        tl.push(0.0, 1.0, "sp");
-        tl.push(1.0, 1.3, "AA1");
-        tl.push(1.3, 2.0, "sp");
-        let (mut a, mut h, mut o) = ([0f32; 2], [0f32; 2], [0f32; 3]);
-        alone.predict(&tl, 1.1, &mut a);
-        helped.predict(&tl, 1.1, &mut h);
-        pooled.predict(&tl, 1.1, &mut o);
-        assert!(o[0] > 0.5, "the prior opens the mouth for AA: {o:?}");
-        assert!(a[1].abs() < 0.05, "alone it cannot know: {a:?}");
-        assert!(
-            h[1] > 0.5 * o[0],
-            "with the prior it opens on x (δ₁): {h:?} vs {o:?}"
+        let half = track(0.5);
+        let helped_half =
+            MouthModel::fit_with_prior(&phones, &half, 50.0, frames, &[], &[1.0], Some(&prior))
+                .unwrap();
+        let (o, a, h, hh) = (
+            at_aa(&pooled),
+            at_aa(&alone),
+            at_aa(&helped),
+            at_aa(&helped_half),
         );
-        assert!(h[0].abs() < 0.05, "and nothing leaks into y (δ₀): {h:?}");
-        // Where the speaker's own footage speaks (M, silence) the prior does not override it.
-        let mut m = PhoneTimeline::default();
-        m.push(0.0, 1.0, "M");
-        let mut hm = [0f32; 2];
-        helped.predict(&m, 0.5, &mut hm);
-        assert!(hm[1].abs() < 0.1, "{hm:?}");
+        assert!(o[0] > 0.6, "the prior opens the mouth for AA: {o:?}");
+        assert!(
+            h[1] > a[1] + 0.2,
+            "with the prior AA opens (on δ₁): {h:?}, alone {a:?}"
+        );
+        assert!(h[0].abs() < 0.05, "and nothing leaks into δ₀: {h:?}");
+        let (lift, lift_half) = (h[1] - alone.mean[1], hh[1] - 0.5 * alone.mean[1]);
+        assert!(
+            (lift_half / lift - 0.5).abs() < 0.15,
+            "a speaker who opens half as far takes half the prior's AA: {lift_half} vs {lift}"
+        );
         // A basis of another space is refused (no prior), not misread.
         let wrong = vec![vec![1.0, 0.0], vec![0.0, 1.0]];
         let bad = Prior {
@@ -932,7 +986,7 @@ mod tests {
             basis: &wrong,
         };
         let refused =
-            MouthModel::fit_with_prior(&phones, &track, 50.0, frames, &[], &[1.0], Some(&bad))
+            MouthModel::fit_with_prior(&phones, &full, 50.0, frames, &[], &[1.0], Some(&bad))
                 .unwrap();
         assert_eq!(refused.weights, alone.weights);
     }

@@ -26,6 +26,9 @@ pub struct MouthPrior {
     pub(super) model: MouthModel,
     /// The recordings it was fitted on (their source paths), for reports.
     pub sources: Vec<String>,
+    /// Their source videos' SHA-256 (to refuse a prior that holds the video it would
+    /// judge).
+    pub source_sha256: Vec<String>,
     /// Usable frames it was fitted on, all recordings.
     pub frames: usize,
 }
@@ -41,6 +44,32 @@ pub enum MouthPriorError {
     Face(#[from] FaceError),
     #[error("the recordings {0:?} have too few usable frames to fit a mouth prior on")]
     TooLittle(Vec<String>),
+    #[error("{path}: not a retake mouth prior ({detail}); make one with `retake mouth-prior -o FILE PROJECT...`")]
+    BadFile { path: PathBuf, detail: String },
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+/// First bytes of a prior file ([`MouthPrior::save`]).
+const MAGIC: &[u8] = b"retake mouth prior 1\n";
+
+/// Name of the installed prior in the user's data folder ([`installed_path`]).
+pub const INSTALLED_FILE: &str = "mouth-prior.bin";
+
+/// The prior file's header (JSON), followed by the mean and the weights as little-endian f32.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Header {
+    labels: Vec<String>,
+    dims: usize,
+    lambda: f64,
+    sources: Vec<String>,
+    source_sha256: Vec<String>,
+    frames: usize,
+    /// Values of the weights (features × dims).
+    weights: usize,
 }
 
 impl MouthPrior {
@@ -48,24 +77,13 @@ impl MouthPrior {
     pub fn from_projects(projects: &[&Project]) -> Result<Self, MouthPriorError> {
         let mut data: Vec<(Vec<CorpusPhone>, ExpressionTrack, f64, u32)> = Vec::new();
         let mut sources = Vec::new();
+        let mut source_sha256 = Vec::new();
         for project in projects {
             let dir = project.dir();
             let face = ProjectFaceParams::load(dir)?
                 .ok_or_else(|| MouthPriorError::NoFace(dir.to_path_buf()))?;
-            let alignment = project
-                .transcript
-                .alignment
-                .as_ref()
+            let phones = super::aligned_phones(project)
                 .ok_or_else(|| MouthPriorError::NotAligned(dir.to_path_buf()))?;
-            let phones = alignment
-                .phones
-                .iter()
-                .map(|p| CorpusPhone {
-                    label: p.label.clone(),
-                    start: p.start,
-                    end: p.end,
-                })
-                .collect();
             let media = &project.meta.media;
             data.push((
                 phones,
@@ -74,6 +92,7 @@ impl MouthPrior {
                 media.frames,
             ));
             sources.push(project.source_path().display().to_string());
+            source_sha256.push(project.meta.source.sha256.clone());
         }
         let recordings: Vec<Recording<'_>> = data
             .iter()
@@ -93,6 +112,7 @@ impl MouthPrior {
         Ok(Self {
             model,
             sources,
+            source_sha256,
             frames,
         })
     }
@@ -101,6 +121,123 @@ impl MouthPrior {
     pub fn lambda(&self) -> f64 {
         self.model.lambda()
     }
+
+    /// Writes the prior to `path` (atomically): a magic line, the length of a JSON header,
+    /// the header, then the mean and the weights as little-endian f32.
+    pub fn save(&self, path: &std::path::Path) -> Result<(), MouthPriorError> {
+        let (labels, dims, mean, weights) = self.model.parts();
+        let header = serde_json::to_vec(&Header {
+            labels: labels.to_vec(),
+            dims,
+            lambda: self.lambda(),
+            sources: self.sources.clone(),
+            source_sha256: self.source_sha256.clone(),
+            frames: self.frames,
+            weights: weights.len(),
+        })
+        .map_err(|e| MouthPriorError::BadFile {
+            path: path.to_path_buf(),
+            detail: e.to_string(),
+        })?;
+        let mut bytes = MAGIC.to_vec();
+        bytes.extend_from_slice(&(header.len() as u64).to_le_bytes());
+        bytes.extend_from_slice(&header);
+        for v in mean.iter().chain(weights) {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+        crate::engine::atomic::write_atomic(path, &bytes).map_err(|source| MouthPriorError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+
+    /// Reads a prior [`Self::save`] wrote, checking every length.
+    pub fn load(path: &std::path::Path) -> Result<Self, MouthPriorError> {
+        let bad = |detail: &str| MouthPriorError::BadFile {
+            path: path.to_path_buf(),
+            detail: detail.to_string(),
+        };
+        let bytes = std::fs::read(path).map_err(|source| MouthPriorError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let rest = bytes
+            .strip_prefix(MAGIC)
+            .ok_or_else(|| bad("it does not start with the prior's magic line"))?;
+        let (len, rest) = rest
+            .split_first_chunk::<8>()
+            .ok_or_else(|| bad("it ends before its header"))?;
+        let len = usize::try_from(u64::from_le_bytes(*len)).unwrap_or(usize::MAX);
+        if len > rest.len() {
+            return Err(bad("it ends inside its header"));
+        }
+        let (header, values) = rest.split_at(len);
+        let h: Header =
+            serde_json::from_slice(header).map_err(|e| bad(&format!("its header: {e}")))?;
+        let expected = h.dims.checked_add(h.weights).and_then(|n| n.checked_mul(4));
+        if expected != Some(values.len()) {
+            return Err(bad(&format!(
+                "{} bytes of values, expected {} f32 (the mean and the weights)",
+                values.len(),
+                h.dims.saturating_add(h.weights)
+            )));
+        }
+        let floats: Vec<f32> = values
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
+        if floats.iter().any(|v| !v.is_finite()) {
+            return Err(bad("it holds values that are not finite"));
+        }
+        let (mean, weights) = floats.split_at(h.dims);
+        let model =
+            MouthModel::from_parts(h.labels, h.dims, mean.to_vec(), weights.to_vec(), h.lambda)
+                .ok_or_else(|| bad("its weights do not match its phonemes and dimensions"))?;
+        Ok(Self {
+            model,
+            sources: h.sources,
+            source_sha256: h.source_sha256,
+            frames: h.frames,
+        })
+    }
+
+    /// The prior installed for this user ([`installed_path`]), read once per process;
+    /// `None` when there is none or it cannot be read (the planners then use the speaker's
+    /// footage alone; the error is printed once).
+    pub fn installed() -> Option<std::sync::Arc<Self>> {
+        static PRIOR: std::sync::OnceLock<Option<std::sync::Arc<MouthPrior>>> =
+            std::sync::OnceLock::new();
+        PRIOR
+            .get_or_init(|| {
+                let path = installed_path()?;
+                if !path.is_file() {
+                    return None;
+                }
+                match Self::load(&path) {
+                    Ok(p) => Some(std::sync::Arc::new(p)),
+                    Err(e) => {
+                        eprintln!("retake: the installed mouth prior is not used: {e}");
+                        None
+                    }
+                }
+            })
+            .clone()
+    }
+}
+
+/// `$XDG_DATA_HOME/retake/mouth-prior.bin` (default `~/.local/share/retake/…`): the prior
+/// every planner of the editor and of `--render` uses, made by `retake mouth-prior --install`;
+/// `None` when neither variable is set.
+pub fn installed_path() -> Option<PathBuf> {
+    std::env::var_os("XDG_DATA_HOME")
+        .filter(|v| !v.is_empty())
+        .map(PathBuf::from)
+        .or_else(|| {
+            std::env::var_os("HOME")
+                .filter(|v| !v.is_empty())
+                .map(|h| PathBuf::from(h).join(".local/share"))
+        })
+        .map(|base| base.join("retake").join(INSTALLED_FILE))
 }
 
 /// Every usable frame's deformation `basis·δ` (model space, point-major xyz).

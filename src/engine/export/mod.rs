@@ -112,6 +112,7 @@ pub fn plan_for_export(
     });
     let options = PlanOptions {
         voice,
+        mouth_prior: crate::engine::blend::MouthPrior::installed(),
         ..PlanOptions::default()
     };
     let planner = Planner::open_owned(project, face, options)?;
