@@ -154,7 +154,8 @@ impl PhoneTimeline {
 /// Ridge regression weights: `features × dims`, plus the mean δ it is relative to.
 #[derive(Debug, Clone, PartialEq)]
 pub(super) struct MouthModel {
-    /// Phoneme identities with a feature of their own (those the recording has).
+    /// Phoneme identities with a feature of their own (those the recording has, and with a
+    /// prior those the prior has too).
     labels: Vec<String>,
     dims: usize,
     mean: Vec<f32>,
@@ -461,8 +462,19 @@ impl MouthModel {
             weights,
             lambda,
         };
-        (sorted && dims > 0 && m.mean.len() == dims && m.weights.len() == m.feature_count() * dims)
-            .then_some(m)
+        let values = m.feature_count().checked_mul(dims);
+        (sorted && dims > 0 && m.mean.len() == dims && values == Some(m.weights.len())).then_some(m)
+    }
+
+    /// A model over `labels` with made-up weights (tests of what holds models).
+    #[cfg(test)]
+    pub(super) fn made_up(labels: &[&str], dims: usize) -> Self {
+        let labels: Vec<String> = labels.iter().map(|l| l.to_string()).collect();
+        let n = OFFSETS.len() * (labels.len() + VISEMES) * dims;
+        let weights = (0..n).map(|i| (i as f32 * 0.37).sin()).collect();
+        Self::from_parts(labels, dims, vec![0.5; dims], weights, 30.0).unwrap_or_else(|| {
+            panic!("made-up model of {n} weights");
+        })
     }
 
     /// A model with features for every phoneme of `timelines`, no weights yet, its penalty

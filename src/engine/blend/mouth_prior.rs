@@ -11,6 +11,12 @@
 //!
 //! The penalty of the pooled fit is chosen by leaving one recording (one speaker) out at a
 //! time: the prior is judged by how well it predicts someone it has not seen.
+//!
+//! Saved as one file (`retake mouth-prior -o FILE`, [`MouthPrior::save`]); installed at
+//! [`installed_path`] (`--install`) it is read once per process by the planners of the
+//! editor, `--render` and `retake plan` ([`MouthPrior::installed`]; the editor needs a
+//! restart to see a newly installed one). The file names the source videos it was fitted on
+//! (paths and SHA-256), so evaluation refuses a prior that holds the video it judges.
 
 use std::path::PathBuf;
 
@@ -258,5 +264,75 @@ fn deformations(face: &ProjectFaceParams, frames: u32) -> ExpressionTrack {
                 Some(out)
             })
             .collect(),
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    fn prior() -> MouthPrior {
+        MouthPrior {
+            model: MouthModel::made_up(&["AA", "IY", "M"], 6),
+            sources: vec!["/videos/b.mp4".into()],
+            source_sha256: vec!["ab".repeat(32)],
+            frames: 900,
+        }
+    }
+
+    #[test]
+    fn a_saved_prior_reads_back_the_same() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("p.bin");
+        let p = prior();
+        p.save(&path).unwrap();
+        assert_eq!(MouthPrior::load(&path).unwrap(), p);
+    }
+
+    /// Every way the file can be wrong is refused naming the file, never a panic: any
+    /// truncation, a wrong magic line, a header that lies about the lengths, NaN values.
+    #[test]
+    fn broken_prior_files_are_refused_naming_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("p.bin");
+        prior().save(&path).unwrap();
+        let good = std::fs::read(&path).unwrap();
+        let bad = dir.path().join("bad.bin");
+        let refused = |bytes: &[u8]| {
+            std::fs::write(&bad, bytes).unwrap();
+            let e = MouthPrior::load(&bad).unwrap_err().to_string();
+            assert!(
+                e.contains("bad.bin") && e.contains("not a retake mouth prior"),
+                "{e}"
+            );
+        };
+        for cut in [
+            0,
+            5,
+            MAGIC.len() + 3,
+            MAGIC.len() + 20,
+            good.len() / 2,
+            good.len() - 1,
+        ] {
+            refused(&good[..cut]);
+        }
+        let mut wrong = good.clone();
+        wrong[0] = b'R';
+        refused(&wrong);
+        let mut longer = good.clone();
+        longer.extend_from_slice(&[0; 4]);
+        refused(&longer);
+        let mut nan = good.clone();
+        let n = nan.len();
+        nan[n - 4..].copy_from_slice(&f32::NAN.to_le_bytes());
+        refused(&nan);
+        let mut huge = good.clone();
+        huge[MAGIC.len()..MAGIC.len() + 8].copy_from_slice(&u64::MAX.to_le_bytes());
+        refused(&huge);
+        let missing = MouthPrior::load(&dir.path().join("none.bin"))
+            .unwrap_err()
+            .to_string();
+        assert!(missing.contains("none.bin"), "{missing}");
     }
 }
