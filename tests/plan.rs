@@ -304,6 +304,7 @@ fn leave_one_out(p: &Project, warp: Warp, held_out: bool, mouth_model: f64) -> L
         warp,
         held_out,
         mouth_model,
+        mouth_prior: None,
     };
     let report = retake::engine::eval::leave_one_out(p, &options, &JobContext::silent())
         .unwrap_or_else(|e| panic!("{}: {e}", p.dir().display()));

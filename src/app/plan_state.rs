@@ -236,6 +236,15 @@ impl RetakeApp {
     }
 }
 
+/// The editor's plan options: the defaults, with the user's installed mouth prior
+/// (`retake mouth-prior --install`), as `--render` plans.
+fn editor_plan_options() -> PlanOptions {
+    PlanOptions {
+        mouth_prior: crate::engine::blend::MouthPrior::installed(),
+        ..PlanOptions::default()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -246,14 +255,5 @@ mod tests {
         assert!(!supersedes(Duration::from_millis(150)));
         assert!(supersedes(PLAN_FINISH_WITHIN));
         assert!(supersedes(Duration::from_secs(5)));
-    }
-}
-
-/// The editor's plan options: the defaults, with the user's installed mouth prior
-/// (`retake mouth-prior --install`), as `--render` plans.
-fn editor_plan_options() -> PlanOptions {
-    PlanOptions {
-        mouth_prior: crate::engine::blend::MouthPrior::installed(),
-        ..PlanOptions::default()
     }
 }

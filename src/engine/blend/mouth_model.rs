@@ -948,7 +948,7 @@ mod tests {
         let track = |scale: f32| ExpressionTrack {
             dims: 2,
             frames: (0..frames)
-                .map(|i| Some(vec![0.0, scale * opening(&tl, i as f64 / 50.0) as f32]))
+                .map(|i| Some(vec![0.0, scale * opening(&tl, i as f64 / 50.0)]))
                 .collect(),
         };
         let basis = vec![vec![0.0, 1.0, 0.0], vec![1.0, 0.0, 0.0]];
