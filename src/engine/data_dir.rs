@@ -55,6 +55,17 @@ pub struct Layout {
     pub train_venv_script: PathBuf,
 }
 
+/// The user's data folder for retake: `$XDG_DATA_HOME/retake`, else
+/// `~/.local/share/retake` (empty variables count as unset); `None` when neither is set.
+/// Holds the signing identity, the installed mouth prior and the editor's projects.
+pub fn user_data_dir() -> Option<PathBuf> {
+    let var = |k: &str| std::env::var_os(k).filter(|v| !v.is_empty());
+    var("XDG_DATA_HOME")
+        .map(PathBuf::from)
+        .or_else(|| var("HOME").map(|h| PathBuf::from(h).join(".local/share")))
+        .map(|base| base.join("retake"))
+}
+
 impl Layout {
     /// The process's layout (resolved once).
     pub fn get() -> &'static Layout {

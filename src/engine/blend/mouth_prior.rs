@@ -235,15 +235,7 @@ impl MouthPrior {
 /// every planner of the editor and of `--render` uses, made by `retake mouth-prior --install`;
 /// `None` when neither variable is set.
 pub fn installed_path() -> Option<PathBuf> {
-    std::env::var_os("XDG_DATA_HOME")
-        .filter(|v| !v.is_empty())
-        .map(PathBuf::from)
-        .or_else(|| {
-            std::env::var_os("HOME")
-                .filter(|v| !v.is_empty())
-                .map(|h| PathBuf::from(h).join(".local/share"))
-        })
-        .map(|base| base.join("retake").join(INSTALLED_FILE))
+    crate::engine::data_dir::user_data_dir().map(|d| d.join(INSTALLED_FILE))
 }
 
 /// Every usable frame's deformation `basis·δ` (model space, point-major xyz).

@@ -86,21 +86,12 @@ impl IdentityChoice {
 
 /// `$XDG_DATA_HOME/retake/signing`, else `~/.local/share/retake/signing`.
 pub fn signing_dir() -> Result<PathBuf, SignError> {
-    let base = std::env::var_os("XDG_DATA_HOME")
-        .filter(|v| !v.is_empty())
-        .map(PathBuf::from)
-        .or_else(|| {
-            std::env::var_os("HOME")
-                .filter(|v| !v.is_empty())
-                .map(|h| PathBuf::from(h).join(".local/share"))
-        })
-        .ok_or_else(|| SignError::Identity {
-            path: PathBuf::from("$XDG_DATA_HOME"),
-            detail:
-                "neither XDG_DATA_HOME nor HOME is set: no place for retake's signing certificate"
-                    .into(),
-        })?;
-    Ok(base.join("retake/signing"))
+    let base = crate::engine::data_dir::user_data_dir().ok_or_else(|| SignError::Identity {
+        path: PathBuf::from("$XDG_DATA_HOME"),
+        detail: "neither XDG_DATA_HOME nor HOME is set: no place for retake's signing certificate"
+            .into(),
+    })?;
+    Ok(base.join("signing"))
 }
 
 /// The local CA's certificate (PEM), when the local identity has been made.
