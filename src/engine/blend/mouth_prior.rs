@@ -35,7 +35,7 @@ pub struct MouthPrior {
     /// Their source videos' SHA-256 (to refuse a prior that holds the video it would
     /// judge).
     pub source_sha256: Vec<String>,
-    /// Usable frames it was fitted on, all recordings.
+    /// Usable frames it was fitted on, all recordings (long ones read at a stride).
     pub frames: usize,
 }
 
@@ -238,14 +238,25 @@ pub fn installed_path() -> Option<PathBuf> {
     crate::engine::data_dir::user_data_dir().map(|d| d.join(INSTALLED_FILE))
 }
 
-/// Every usable frame's deformation `basis·δ` (model space, point-major xyz).
+/// Most frames of one recording the prior is fitted on: longer recordings are read at a
+/// stride. A frame's deformation is 1404 floats, so this holds a recording's share at about
+/// 50 MB (an hour at 30 fps would be 500 MB), while 5 minutes of one speaker is already far
+/// more evidence per feature than the pooled fit needs.
+const MAX_FRAMES_PER_RECORDING: u32 = 9000;
+
+/// The usable frames' deformations `basis·δ` (model space, point-major xyz), at most
+/// [`MAX_FRAMES_PER_RECORDING`] of them (evenly strided); the others are `None`.
 fn deformations(face: &ProjectFaceParams, frames: u32) -> ExpressionTrack {
     let basis = face.basis();
     let dims = crate::engine::face::SHAPE_DIM;
+    let stride = frames.div_ceil(MAX_FRAMES_PER_RECORDING).max(1);
     ExpressionTrack {
         dims,
         frames: (0..frames)
             .map(|i| {
+                if i % stride != 0 {
+                    return None;
+                }
                 let e = face.expression(i)?;
                 let mut out = vec![0f32; dims];
                 for (b, &d) in basis.iter().zip(e) {
