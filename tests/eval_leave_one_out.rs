@@ -168,8 +168,8 @@ fn a_prior_from_other_speakers_lifts_clip_a_over_the_floor() {
 
 /// The same prior saved by `retake mouth-prior -o FILE` gives the same leave-one-out r as
 /// `--prior-from` (`r_from`), and installed (`--install`, under a temporary XDG_DATA_HOME)
-/// it shapes `retake plan`'s new word (the plan says so on stderr); a file that is not a
-/// prior is refused naming it.
+/// it shapes `retake plan`'s new word (the plan says so on stderr) and is recorded in a
+/// render's provenance; a file that is not a prior is refused naming it.
 fn prior_file_and_installed_prior(project: &Path, prior_from: &[&str], r_from: f64) {
     let projects: Vec<&str> = prior_from
         .iter()
@@ -256,6 +256,29 @@ fn prior_file_and_installed_prior(project: &Path, prior_from: &[&str], r_from: f
         "the prior changes the new word's frames only: {differ} of {} frames differ, {edited_frames} edited",
         alone.len()
     );
+
+    // `--render` with it: the provenance says a prior of 4 recordings shaped the mouth,
+    // naming them by hash only (no paths of the user's other videos).
+    let out = tmp.path().join("out.mp4");
+    let o = common::run(
+        common::retake()
+            .env("XDG_DATA_HOME", &with)
+            .args(["--render", "--project"])
+            .arg(project)
+            .arg("--transcript")
+            .arg(&edited)
+            .arg("--out")
+            .arg(&out)
+            .args(["--consent", "test of the mouth prior"]),
+    );
+    assert!(o.status.success(), "{}", common::stderr(&o));
+    let record: Value =
+        serde_json::from_slice(&std::fs::read(tmp.path().join("out.provenance.json")).unwrap())
+            .unwrap();
+    let prior = &record["mouth_prior"];
+    assert_eq!(prior["recordings"], 4, "{record}");
+    assert_eq!(prior["source_sha256"].as_array().unwrap().len(), 4);
+    assert!(!prior.to_string().contains('/'), "no paths: {prior}");
 }
 
 /// Half the footage as corpus: the same sentences are evaluated (each also held out), and

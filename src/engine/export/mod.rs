@@ -392,6 +392,7 @@ pub fn export(
             watermark: &req.watermark,
             project_id: project_id(project),
             synthetic_ranges: &synthetic_ranges,
+            mouth_prior: planner.options.mouth_prior.as_deref(),
         })
         .map_err(|detail| ExportError::Write {
             path: finished.clone(),

@@ -40,6 +40,19 @@ pub struct Provenance {
     pub voice: String,
     pub watermark: WatermarkInfo,
     pub consent: String,
+    /// Other people's recordings that shaped the new words' mouths (`retake mouth-prior`);
+    /// absent when the speaker's own footage alone did.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mouth_prior: Option<MouthPriorInfo>,
+}
+
+/// What the record says of a mouth prior: how much footage of how many other recordings,
+/// named by their videos' SHA-256 only (their paths are the user's, not for publishing).
+#[derive(Debug, Clone, Serialize)]
+pub struct MouthPriorInfo {
+    pub recordings: usize,
+    pub frames: usize,
+    pub source_sha256: Vec<String>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -95,6 +108,8 @@ pub struct Inputs<'a> {
     pub watermark: &'a WatermarkOptions,
     pub project_id: u32,
     pub synthetic_ranges: &'a [[f64; 2]],
+    /// The mouth prior the plan's mouth model was pulled towards, if any.
+    pub mouth_prior: Option<&'a crate::engine::blend::MouthPrior>,
 }
 
 /// What [`Provenance::reenactment`] records.
@@ -229,6 +244,11 @@ impl Provenance {
             voice: i.plan.voice.clone(),
             watermark: watermark_info(i.watermark, i.project_id, i.synthetic_ranges.len()),
             consent: i.consent.to_owned(),
+            mouth_prior: i.mouth_prior.map(|p| MouthPriorInfo {
+                recordings: p.sources.len(),
+                frames: p.frames,
+                source_sha256: p.source_sha256.clone(),
+            }),
         })
     }
 
@@ -256,6 +276,7 @@ impl Provenance {
             voice: "none (video only)".into(),
             watermark: watermark_info(r.watermark, r.project_id, 1),
             consent: r.consent.trim().to_owned(),
+            mouth_prior: None,
         })
     }
 

@@ -233,6 +233,7 @@ pub fn export_timeline(
                 watermark: &req.watermark,
                 project_id: project_id(project),
                 synthetic_ranges: &ranges,
+                mouth_prior: planner.options.mouth_prior.as_deref(),
             })
             .map_err(|detail| write_error(&written, detail))?
             .write_beside(&written)?;
