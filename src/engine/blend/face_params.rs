@@ -30,9 +30,7 @@ impl ProjectFaceParams {
             .collect();
         Ok(Some(Self { params, shared }))
     }
-}
 
-impl ProjectFaceParams {
     /// The face model's expression basis (δ → pose-normalized deformation).
     pub fn basis(&self) -> &[Vec<f32>] {
         &self.params.model.basis
@@ -57,6 +55,6 @@ impl FrameParams for ProjectFaceParams {
     }
 
     fn basis(&self) -> Option<&[Vec<f32>]> {
-        Some(&self.params.model.basis)
+        Some(ProjectFaceParams::basis(self))
     }
 }

@@ -240,8 +240,8 @@ pub fn installed_path() -> Option<PathBuf> {
 
 /// Most frames of one recording the prior is fitted on: longer recordings are read at a
 /// stride. A frame's deformation is 1404 floats, so this holds a recording's share at about
-/// 50 MB (an hour at 30 fps would be 500 MB), while 5 minutes of one speaker is already far
-/// more evidence per feature than the pooled fit needs.
+/// 50 MB (an hour at 30 fps would be 500 MB). The cap (5 minutes at 30 fps) is a choice,
+/// not measured: every recording here is far shorter.
 const MAX_FRAMES_PER_RECORDING: u32 = 9000;
 
 /// The usable frames' deformations `basis·δ` (model space, point-major xyz), at most
